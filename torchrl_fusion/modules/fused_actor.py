@@ -1,0 +1,225 @@
+"""The fused actor: task Q-network + intent model + Boltzmann policies + a fusion operator."""
+from __future__ import annotations
+
+import torch
+from tensordict import TensorDictBase
+from tensordict.nn import TensorDictModuleBase, TensorDictSequential
+from torchrl.data import OneHot, TensorSpec
+from torchrl.envs.utils import ExplorationType, exploration_type
+
+from torchrl_fusion._checks import check_action_mask, check_finite_tensor, check_positive_float
+from torchrl_fusion.modules.fusion import FusionOperator, make_fusion_operator
+from torchrl_fusion.modules.keys import FusionKeys
+from torchrl_fusion.modules.policies import boltzmann_log_prob
+
+__all__ = ["PolicyFusion", "FusedActor"]
+
+_ACTION_SPACES = ("categorical", "one_hot")
+
+
+def _action_space_name(action_space: str | TensorSpec) -> str:
+    if isinstance(action_space, TensorSpec):
+        return "one_hot" if isinstance(action_space, OneHot) else "categorical"
+    if action_space not in _ACTION_SPACES:
+        raise ValueError(f"action_space must be one of {_ACTION_SPACES} or a TensorSpec, got {action_space!r}.")
+    return action_space
+
+
+class PolicyFusion(TensorDictModuleBase):
+    """Turns task and intent action values into Boltzmann policies, fuses them and picks an action.
+
+    Reads ``Q`` and ``Q'`` (one value per candidate action), the optional action mask and, for dynamic
+    fusion, ``T_ψ`` from the tensordict (carried by :class:`~torchrl_fusion.transforms.DynamicTemperature`).
+    Writes the action, the three log-policies and the candidate redistributed rewards
+    ``r_t(a) = Q'_t(a) − Q'_{t−1}(a_{t−1})`` (Eq. 1), where ``Q'_{t−1}(a_{t−1})`` is the carried
+    ``last_intent_value`` entry (0 when absent, i.e. at an episode start or without the transform).
+
+    The action is ``argmax`` of the fused policy over legal actions (the paper's greedy evaluation)
+    unless the exploration type is ``ExplorationType.RANDOM``, in which case it is sampled from the
+    fused policy. Note that torchrl collectors default to ``RANDOM``: pass
+    ``exploration_type=ExplorationType.DETERMINISTIC`` to evaluate greedily.
+
+    Args:
+        task_temperature (float): ``T_φ > 0``.
+
+    Keyword Args:
+        intent_temperature (float, optional): a fixed ``T_ψ`` (static fusion). ``None`` (default) reads
+            ``T_ψ`` per row from ``keys.intent_temperature`` (dynamic fusion).
+        fusion (str or FusionOperator, optional): a registered operator name (see
+            :data:`~torchrl_fusion.modules.FUSION_OPERATORS`) or an operator. Defaults to ``"geometric"``
+            (Eq. 5). ``"task"`` and ``"intent"`` give the DQN and RUDDER baselines.
+        fusion_kwargs (dict, optional): keyword arguments of the operator, when given by name.
+        action_space (str or TensorSpec, optional): ``"categorical"`` (an index, the default) or
+            ``"one_hot"``; or the env's action spec, from which the encoding is read.
+        keys (FusionKeys, optional): tensordict keys; defaults to :class:`FusionKeys`'s.
+        validate (bool, optional): reject NaN/Inf values, mismatched action counts and empty masks with
+            a ``ValueError``. Defaults to ``True``.
+        default_interaction_type (ExplorationType, optional): used when no exploration type is set.
+            Defaults to ``ExplorationType.DETERMINISTIC``.
+    """
+
+    def __init__(
+        self,
+        task_temperature: float,
+        *,
+        intent_temperature: float | None = None,
+        fusion: str | FusionOperator = "geometric",
+        fusion_kwargs: dict | None = None,
+        action_space: str | TensorSpec = "categorical",
+        keys: FusionKeys | None = None,
+        validate: bool = True,
+        default_interaction_type: ExplorationType = ExplorationType.DETERMINISTIC,
+    ) -> None:
+        super().__init__()
+        self.keys = keys = keys if keys is not None else FusionKeys()
+        self.task_temperature = check_positive_float(task_temperature, "task_temperature")
+        self.intent_temperature = (
+            None if intent_temperature is None else check_positive_float(intent_temperature, "intent_temperature")
+        )
+        self.fusion = make_fusion_operator(fusion, **(fusion_kwargs or {}))
+        self.action_space = _action_space_name(action_space)
+        self.validate = validate
+        self.default_interaction_type = default_interaction_type
+
+        in_keys = [keys.action_value, keys.intent_action_value, keys.last_intent_value]
+        if keys.action_mask is not None:
+            in_keys.append(keys.action_mask)
+        if self.intent_temperature is None:
+            in_keys.append(keys.intent_temperature)
+        self.in_keys = in_keys
+        self.out_keys = [
+            keys.action,
+            keys.task_log_prob,
+            keys.intent_log_prob,
+            keys.fused_log_prob,
+            keys.redistributed_reward,
+        ]
+
+    @property
+    def is_dynamic(self) -> bool:
+        """``True`` when ``T_ψ`` is read from the tensordict rather than fixed."""
+        return self.intent_temperature is None
+
+    def _intent_temperature(self, tensordict: TensorDictBase) -> float | torch.Tensor:
+        if self.intent_temperature is not None:
+            return self.intent_temperature
+        temperature = tensordict.get(self.keys.intent_temperature, None)
+        if temperature is None:
+            raise KeyError(
+                f"dynamic fusion reads T_ψ from {self.keys.intent_temperature!r}, which is not in the tensordict; "
+                f"wrap the env with torchrl_fusion.transforms.DynamicTemperature, or pass intent_temperature=<float> "
+                f"for static fusion."
+            )
+        return temperature
+
+    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
+        keys = self.keys
+        q_task = tensordict.get(keys.action_value)
+        q_intent = tensordict.get(keys.intent_action_value)
+        if q_task.shape != q_intent.shape:
+            raise ValueError(
+                f"task action values {keys.action_value!r} have shape {tuple(q_task.shape)} but intent action values "
+                f"{keys.intent_action_value!r} have shape {tuple(q_intent.shape)}; both need one value per action."
+            )
+        mask = tensordict.get(keys.action_mask, None) if keys.action_mask is not None else None
+        if self.validate:
+            check_finite_tensor(q_task, f"task action values {keys.action_value!r}")
+            check_finite_tensor(q_intent, f"intent action values {keys.intent_action_value!r}")
+            if mask is not None:
+                check_action_mask(mask, q_task.shape[-1], f"action mask {keys.action_mask!r}")
+
+        task_log_prob = boltzmann_log_prob(q_task, self.task_temperature, mask, validate=False)
+        intent_temperature = self._intent_temperature(tensordict)
+        intent_log_prob = boltzmann_log_prob(q_intent, intent_temperature, mask, validate=self.validate)
+        fused_log_prob = self.fusion(task_log_prob, intent_log_prob, mask)
+
+        interaction = exploration_type() or self.default_interaction_type
+        if interaction == ExplorationType.RANDOM:
+            flat = fused_log_prob.exp().reshape(-1, fused_log_prob.shape[-1])
+            index = torch.multinomial(flat, 1).reshape(fused_log_prob.shape[:-1])
+        else:
+            index = fused_log_prob.argmax(-1)
+
+        last_value = tensordict.get(keys.last_intent_value, None)
+        redistributed_reward = q_intent if last_value is None else q_intent - last_value
+
+        if self.action_space == "one_hot":
+            action = torch.nn.functional.one_hot(index, q_task.shape[-1]).to(torch.bool)
+        else:
+            action = index
+        tensordict.set(keys.action, action)
+        tensordict.set(keys.task_log_prob, task_log_prob)
+        tensordict.set(keys.intent_log_prob, intent_log_prob)
+        tensordict.set(keys.fused_log_prob, fused_log_prob)
+        tensordict.set(keys.redistributed_reward, redistributed_reward)
+        return tensordict
+
+    def extra_repr(self) -> str:
+        intent = "dynamic (from the tensordict)" if self.is_dynamic else self.intent_temperature
+        return (
+            f"fusion={self.fusion.name!r}, task_temperature={self.task_temperature}, "
+            f"intent_temperature={intent}, action_space={self.action_space!r}"
+        )
+
+
+class FusedActor(TensorDictSequential):
+    """Dynamic policy fusion as one actor (paper Algorithm 1).
+
+    Runs, in order: the task Q-network (writes ``Q(s_t, ·)``), the intent model (writes
+    ``Q'(s_t, ·)`` for every candidate action), :class:`PolicyFusion` (picks the action) and, if
+    given, ``intent_update_module`` (e.g. a recurrent intent model advancing its state with the
+    action actually taken). Together with the :class:`~torchrl_fusion.transforms.DynamicTemperature`
+    transform on the environment, which carries ``g`` and ``T_ψ`` per sub-environment, this is the
+    paper's dynamic fusion. The baselines are configurations of the same actor:
+
+    ============================  ====================================================
+    method                        configuration
+    ============================  ====================================================
+    dynamic fusion (the paper's)  ``intent_temperature=None`` + ``DynamicTemperature``
+    static fusion                 ``intent_temperature=T`` (e.g. ``T_max / 2``)
+    DQN (task only)               ``fusion="task"``
+    RUDDER (intent only)          ``fusion="intent"``
+    other fusion operators        ``fusion="product"``, ``"mixture"``, ...
+    ============================  ====================================================
+
+    Args:
+        task_module (TensorDictModuleBase): writes the task action values ``keys.action_value``, e.g.
+            the value network of a torchrl ``QValueActor`` (``actor.module[0]``).
+        intent_module (TensorDictModuleBase): writes ``keys.intent_action_value``, one value per action.
+
+    Keyword Args:
+        intent_update_module (TensorDictModuleBase, optional): run after the action is chosen.
+        **kwargs: the keyword arguments of :class:`PolicyFusion` (``task_temperature`` is required).
+
+    Examples:
+        >>> from tensordict.nn import TensorDictModule
+        >>> from torchrl.envs import TransformedEnv
+        >>> from torchrl_fusion.testing import LineWorldEnv
+        >>> from torchrl_fusion.transforms import DynamicTemperature
+        >>> env = TransformedEnv(LineWorldEnv(length=6), DynamicTemperature(t_min=0.1, t_max=2.0))
+        >>> task = TensorDictModule(torch.nn.Linear(6, 3), ["observation"], ["action_value"])
+        >>> intent = TensorDictModule(torch.nn.Linear(6, 3), ["observation"], ["intent_action_value"])
+        >>> actor = FusedActor(task, intent, task_temperature=0.5)
+        >>> rollout = env.rollout(10, actor)
+        >>> rollout["next", "intent_temperature"].shape
+        torch.Size([10, 1])
+    """
+
+    def __init__(
+        self,
+        task_module: TensorDictModuleBase,
+        intent_module: TensorDictModuleBase,
+        *,
+        intent_update_module: TensorDictModuleBase | None = None,
+        **kwargs,
+    ) -> None:
+        fusion = PolicyFusion(**kwargs)
+        modules = [task_module, intent_module, fusion]
+        if intent_update_module is not None:
+            modules.append(intent_update_module)
+        super().__init__(*modules)
+
+    @property
+    def policy_fusion(self) -> PolicyFusion:
+        """The :class:`PolicyFusion` step of this actor."""
+        return self.module[2]

@@ -1,0 +1,43 @@
+"""Tensordict keys shared by the fused actor and the :class:`~torchrl_fusion.transforms.DynamicTemperature` transform."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from tensordict.utils import NestedKey
+
+__all__ = ["FusionKeys"]
+
+
+@dataclass(frozen=True)
+class FusionKeys:
+    """The tensordict entries read and written by dynamic policy fusion.
+
+    Pass the same instance to :class:`~torchrl_fusion.modules.FusedActor` and
+    :class:`~torchrl_fusion.transforms.DynamicTemperature` when renaming an entry.
+
+    Attributes:
+        action_value: task action values ``Q(s_t, ·)``, ``[*batch, num_actions]`` (read).
+        intent_action_value: intent action values ``Q'(s_t, ·)`` for every candidate action (read).
+        action_mask: boolean legal-action mask, ``[*batch, num_actions]`` (read; ``None``: no mask).
+        action: the chosen action, in the action spec's encoding (written by the actor).
+        task_log_prob: ``log π_φ(·|s_t)`` (written).
+        intent_log_prob: ``log π_ψ(·|s_t)`` (written).
+        fused_log_prob: ``log π_f(·|s_t)`` (written).
+        redistributed_reward: the candidate redistributed rewards of Eq. 1,
+            ``r_t(a) = Q'_t(a) − Q'_{t−1}(a_{t−1})`` for every ``a`` (written by the actor, read by the transform).
+        intent_temperature: ``T_ψ`` for the current step, ``[*batch, 1]`` (carried by the transform, read by the actor).
+        accumulated_intent_reward: ``g``, the episode's accumulated shifted reward, ``[*batch, 1]`` (carried).
+        last_intent_value: ``Q'_{t−1}(a_{t−1})``, 0 at an episode start, ``[*batch, 1]`` (carried).
+    """
+
+    action_value: NestedKey = "action_value"
+    intent_action_value: NestedKey = "intent_action_value"
+    action_mask: NestedKey | None = "action_mask"
+    action: NestedKey = "action"
+    task_log_prob: NestedKey = "task_log_prob"
+    intent_log_prob: NestedKey = "intent_log_prob"
+    fused_log_prob: NestedKey = "fused_log_prob"
+    redistributed_reward: NestedKey = "redistributed_reward"
+    intent_temperature: NestedKey = "intent_temperature"
+    accumulated_intent_reward: NestedKey = "accumulated_intent_reward"
+    last_intent_value: NestedKey = "last_intent_value"
