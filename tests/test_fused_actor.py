@@ -1,0 +1,172 @@
+import pytest
+import torch
+from tensordict import TensorDict
+from tensordict.nn import TensorDictModule
+from torchrl.envs import TransformedEnv
+from torchrl.envs.utils import ExplorationType, set_exploration_type
+from torchrl.modules import QValueActor
+
+from torchrl_fusion.modules import FusedActor, PolicyFusion, boltzmann_log_prob, make_fusion_operator
+from torchrl_fusion.testing import LineWorldEnv, linear_q_module
+from torchrl_fusion.transforms import DynamicTemperature
+
+
+def random_inputs(batch=64, num_actions=4, seed=0, with_mask=True):
+    g = torch.Generator().manual_seed(seed)
+    mask = torch.rand(batch, num_actions, generator=g) > 0.5
+    mask[torch.arange(batch), torch.randint(num_actions, (batch,), generator=g)] = True
+    data = {
+        "action_value": torch.randn(batch, num_actions, generator=g),
+        "intent_action_value": torch.randn(batch, num_actions, generator=g) * 3,
+        "intent_temperature": torch.rand(batch, 1, generator=g) + 0.1,
+    }
+    if with_mask:
+        data["action_mask"] = mask
+    return TensorDict(data, batch_size=[batch])
+
+
+class TestPolicyFusion:
+    def test_outputs_match_the_formulas(self):
+        td = random_inputs()
+        PolicyFusion(0.4)(td)
+        mask = td["action_mask"]
+        task = boltzmann_log_prob(td["action_value"], 0.4, mask)
+        intent = boltzmann_log_prob(td["intent_action_value"], td["intent_temperature"], mask)
+        torch.testing.assert_close(td["task_log_prob"], task)
+        torch.testing.assert_close(td["intent_log_prob"], intent)
+        torch.testing.assert_close(td["fused_log_prob"], make_fusion_operator("geometric")(task, intent, mask))
+        torch.testing.assert_close(td["action"], td["fused_log_prob"].argmax(-1))
+        # No carried Q'_{t-1}: the redistributed reward is Q'_t itself (Q'_{-1} = 0).
+        torch.testing.assert_close(td["redistributed_reward"], td["intent_action_value"])
+
+    def test_redistributed_reward_uses_the_carried_value(self):
+        td = random_inputs()
+        td["last_intent_value"] = torch.full((64, 1), 0.25)
+        PolicyFusion(1.0)(td)
+        torch.testing.assert_close(td["redistributed_reward"], td["intent_action_value"] - 0.25)
+
+    @pytest.mark.parametrize("fusion", ["geometric", "product", "mixture", "entropy_threshold", "entropy_weighted", "task", "intent"])
+    @pytest.mark.parametrize("exploration", [ExplorationType.DETERMINISTIC, ExplorationType.RANDOM])
+    def test_never_chooses_an_illegal_action(self, fusion, exploration):
+        torch.manual_seed(0)
+        module = PolicyFusion(0.1, fusion=fusion)
+        for seed in range(5):
+            td = random_inputs(batch=512, seed=seed)
+            with set_exploration_type(exploration):
+                module(td)
+            assert td["action_mask"].gather(-1, td["action"].unsqueeze(-1)).all()
+
+    def test_sampling_follows_the_fused_policy(self):
+        td = random_inputs(batch=1, with_mask=False).expand(20000).clone()
+        torch.manual_seed(0)
+        with set_exploration_type(ExplorationType.RANDOM):
+            PolicyFusion(1.0)(td)
+        frequencies = torch.bincount(td["action"], minlength=4).float() / 20000
+        torch.testing.assert_close(frequencies, td["fused_log_prob"][0].exp(), atol=0.015, rtol=0)
+
+    def test_greedy_is_the_default(self):
+        td = random_inputs(batch=256)
+        PolicyFusion(1.0)(td)
+        torch.testing.assert_close(td["action"], td["fused_log_prob"].argmax(-1))
+
+    def test_configurations_of_the_same_actor(self):
+        td = random_inputs(batch=256)
+        mask = td["action_mask"]
+        neg_inf = torch.tensor(-float("inf"))
+        PolicyFusion(0.4, fusion="task")(td)
+        torch.testing.assert_close(td["action"], td["action_value"].where(mask, neg_inf).argmax(-1))
+        PolicyFusion(0.4, fusion="intent")(td)
+        torch.testing.assert_close(td["action"], td["intent_action_value"].where(mask, neg_inf).argmax(-1))
+        # Static fusion ignores the carried temperature.
+        static = td.clone()
+        static["intent_temperature"] = torch.full((256, 1), 123.0)
+        PolicyFusion(0.4, intent_temperature=2.5)(static)
+        dynamic = td.clone()
+        dynamic["intent_temperature"] = torch.full((256, 1), 2.5)
+        PolicyFusion(0.4)(dynamic)
+        torch.testing.assert_close(static["fused_log_prob"], dynamic["fused_log_prob"])
+
+    def test_one_hot_action_space(self):
+        env = LineWorldEnv(length=4)
+        from torchrl.data import OneHot
+
+        td = random_inputs(batch=8, num_actions=3)
+        PolicyFusion(1.0, action_space=OneHot(3))(td)
+        assert td["action"].shape == (8, 3)
+        torch.testing.assert_close(td["action"].float().argmax(-1), td["fused_log_prob"].argmax(-1))
+        assert PolicyFusion(1.0, action_space=env.action_spec).action_space == "categorical"
+
+    def test_bad_input(self):
+        td = random_inputs()
+        with pytest.raises(ValueError, match="task_temperature"):
+            PolicyFusion(0.0)
+        with pytest.raises(ValueError, match="intent_temperature"):
+            PolicyFusion(1.0, intent_temperature=-1.0)
+        with pytest.raises(ValueError, match="action_space"):
+            PolicyFusion(1.0, action_space="multi_discrete")
+        bad = td.clone()
+        bad["intent_action_value"] = torch.zeros(64, 5)
+        with pytest.raises(ValueError, match=r"shape \(64, 4\).*shape \(64, 5\)"):
+            PolicyFusion(1.0)(bad)
+        for key in ["action_value", "intent_action_value"]:
+            for value in [float("nan"), float("inf")]:
+                bad = td.clone()
+                bad[key][3, 1] = value
+                with pytest.raises(ValueError, match=rf"'{key}' contains a non-finite value \({value}\) at index \(3, 1\)"):
+                    PolicyFusion(1.0)(bad)
+        bad = td.clone()
+        bad["action_mask"][7] = False
+        with pytest.raises(ValueError, match=r"no legal action in row \(7,\)"):
+            PolicyFusion(1.0)(bad)
+        bad = td.clone()
+        bad["intent_temperature"][2] = 0.0
+        with pytest.raises(ValueError, match="temperature must be finite and > 0"):
+            PolicyFusion(1.0)(bad)
+        with pytest.raises(KeyError, match="DynamicTemperature"):
+            PolicyFusion(1.0)(td.exclude("intent_temperature"))
+
+
+class TestFusedActor:
+    def test_task_only_equals_the_qvalue_actor(self):
+        env = LineWorldEnv(length=6, batch_size=[4], start=[0, 1, 2, 3])
+        net = torch.nn.Linear(6, 3)
+        qvalue_actor = QValueActor(net, in_keys=["observation"], spec=env.action_spec_unbatched, action_mask_key="action_mask")
+        intent = linear_q_module(6, 3, "intent_action_value", seed=1)
+        actor = FusedActor(qvalue_actor.module[0], intent, task_temperature=1.0, intent_temperature=1.0, fusion="task")
+        expected = env.rollout(15, qvalue_actor, break_when_any_done=False)
+        got = env.rollout(15, actor, break_when_any_done=False)
+        torch.testing.assert_close(got["action"], expected["action"])
+
+    def test_in_a_transformed_env_rollout(self):
+        env = TransformedEnv(LineWorldEnv(length=6, batch_size=[3], start=[0, 2, 4]), DynamicTemperature(0.1, 2.0))
+        actor = FusedActor(
+            linear_q_module(6, 3, "action_value", seed=0),
+            linear_q_module(6, 3, "intent_action_value", seed=1),
+            task_temperature=0.5,
+        )
+        rollout = env.rollout(12, actor, break_when_any_done=False)
+        assert rollout["action_mask"].gather(-1, rollout["action"].unsqueeze(-1)).all()
+        for key in ["task_log_prob", "intent_log_prob", "fused_log_prob", "redistributed_reward"]:
+            assert rollout[key].shape == (3, 12, 3)
+        assert rollout["next", "intent_temperature"].shape == (3, 12, 1)
+        assert not rollout["next", "accumulated_intent_reward"].requires_grad
+
+    def test_intent_update_module_runs_after_the_action(self):
+        seen = []
+
+        def record(action):
+            seen.append(action.clone())
+            return action + 0
+
+        update = TensorDictModule(record, in_keys=["action"], out_keys=["advanced_with"])
+        actor = FusedActor(
+            linear_q_module(6, 3, "action_value"),
+            linear_q_module(6, 3, "intent_action_value", seed=1),
+            task_temperature=1.0,
+            intent_temperature=1.0,
+            intent_update_module=update,
+        )
+        td = actor(LineWorldEnv(length=6, batch_size=[2]).reset())
+        torch.testing.assert_close(td["advanced_with"], td["action"])
+        assert len(seen) == 1
+        assert isinstance(actor.policy_fusion, PolicyFusion)
