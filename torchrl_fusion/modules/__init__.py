@@ -13,12 +13,33 @@ from torchrl_fusion.modules.fusion import (
     make_fusion_operator,
     register_fusion_operator,
 )
+from torchrl_fusion.modules.intent import (
+    FiLM,
+    IntentKeys,
+    IntentLSTM,
+    IntentStateUpdate,
+    RUDDERCell,
+    RewardRedistribution,
+    action_encoding_size,
+    redistribute_rewards,
+    repeated_one_hot,
+)
 from torchrl_fusion.modules.keys import FusionKeys
 from torchrl_fusion.modules.policies import boltzmann_log_prob, normalized_entropy, policy_entropy
 from torchrl_fusion.modules.temperature import SigmoidTemperatureSchedule
+from torchrl_fusion.modules.vae import VAE, VAEMeanEncoder
 
 __all__ = [
     "FUSION_OPERATORS",
+    "FiLM",
+    "IntentKeys",
+    "IntentLSTM",
+    "IntentStateUpdate",
+    "RUDDERCell",
+    "RewardRedistribution",
+    "action_encoding_size",
+    "redistribute_rewards",
+    "repeated_one_hot",
     "EntropyThresholdFusion",
     "EntropyWeightedFusion",
     "FusedActor",
@@ -31,6 +52,8 @@ __all__ = [
     "ProductFusion",
     "SigmoidTemperatureSchedule",
     "TaskOnlyFusion",
+    "VAE",
+    "VAEMeanEncoder",
     "boltzmann_log_prob",
     "make_fusion_operator",
     "normalized_entropy",

@@ -4,26 +4,16 @@ from __future__ import annotations
 import torch
 from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase, TensorDictSequential
-from torchrl.data import OneHot, TensorSpec
+from torchrl.data import TensorSpec
 from torchrl.envs.utils import ExplorationType, exploration_type
 
 from torchrl_fusion._checks import check_action_mask, check_finite_tensor, check_positive_float
+from torchrl_fusion.modules.actions import action_space_name, index_to_action
 from torchrl_fusion.modules.fusion import FusionOperator, make_fusion_operator
 from torchrl_fusion.modules.keys import FusionKeys
 from torchrl_fusion.modules.policies import boltzmann_log_prob
 
 __all__ = ["PolicyFusion", "FusedActor"]
-
-_ACTION_SPACES = ("categorical", "one_hot")
-
-
-def _action_space_name(action_space: str | TensorSpec) -> str:
-    if isinstance(action_space, TensorSpec):
-        return "one_hot" if isinstance(action_space, OneHot) else "categorical"
-    if action_space not in _ACTION_SPACES:
-        raise ValueError(f"action_space must be one of {_ACTION_SPACES} or a TensorSpec, got {action_space!r}.")
-    return action_space
-
 
 class PolicyFusion(TensorDictModuleBase):
     """Turns task and intent action values into Boltzmann policies, fuses them and picks an action.
@@ -77,7 +67,7 @@ class PolicyFusion(TensorDictModuleBase):
             None if intent_temperature is None else check_positive_float(intent_temperature, "intent_temperature")
         )
         self.fusion = make_fusion_operator(fusion, **(fusion_kwargs or {}))
-        self.action_space = _action_space_name(action_space)
+        self.action_space = action_space_name(action_space)
         self.validate = validate
         self.default_interaction_type = default_interaction_type
 
@@ -143,11 +133,7 @@ class PolicyFusion(TensorDictModuleBase):
         last_value = tensordict.get(keys.last_intent_value, None)
         redistributed_reward = q_intent if last_value is None else q_intent - last_value
 
-        if self.action_space == "one_hot":
-            action = torch.nn.functional.one_hot(index, q_task.shape[-1]).to(torch.bool)
-        else:
-            action = index
-        tensordict.set(keys.action, action)
+        tensordict.set(keys.action, index_to_action(index, self.action_space, q_task.shape[-1]))
         tensordict.set(keys.task_log_prob, task_log_prob)
         tensordict.set(keys.intent_log_prob, intent_log_prob)
         tensordict.set(keys.fused_log_prob, fused_log_prob)
@@ -188,7 +174,9 @@ class FusedActor(TensorDictSequential):
         intent_module (TensorDictModuleBase): writes ``keys.intent_action_value``, one value per action.
 
     Keyword Args:
-        intent_update_module (TensorDictModuleBase, optional): run after the action is chosen.
+        intent_update_module (TensorDictModuleBase, optional): run after the action is chosen. Defaults
+            to ``intent_module.update_module()`` when the intent module has one (as
+            :class:`~torchrl_fusion.modules.IntentLSTM` does, to advance its recurrent state).
         **kwargs: the keyword arguments of :class:`PolicyFusion` (``task_temperature`` is required).
 
     Examples:
@@ -214,6 +202,8 @@ class FusedActor(TensorDictSequential):
         **kwargs,
     ) -> None:
         fusion = PolicyFusion(**kwargs)
+        if intent_update_module is None and hasattr(intent_module, "update_module"):
+            intent_update_module = intent_module.update_module()
         modules = [task_module, intent_module, fusion]
         if intent_update_module is not None:
             modules.append(intent_update_module)

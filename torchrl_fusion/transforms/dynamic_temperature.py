@@ -5,9 +5,10 @@ from typing import Callable
 
 import torch
 from tensordict import TensorDictBase
-from torchrl.data import Composite, OneHot, Unbounded
+from torchrl.data import Composite, Unbounded
 from torchrl.envs.transforms import Transform
 
+from torchrl_fusion.modules.actions import action_space_name, action_to_index
 from torchrl_fusion.modules.keys import FusionKeys
 from torchrl_fusion.modules.temperature import SigmoidTemperatureSchedule
 
@@ -107,14 +108,10 @@ class DynamicTemperature(Transform):
         return tensordict_reset
 
     def _action_index(self, tensordict: TensorDictBase, num_actions: int) -> torch.Tensor:
-        action = tensordict.get(self.keys.action)
         spec = self.parent.full_action_spec[self.keys.action] if self.parent is not None else None
-        if isinstance(spec, OneHot):
-            return action.to(torch.long).argmax(-1, keepdim=True)
-        index = action.to(torch.long).reshape(*tensordict.batch_size, 1)
-        if (index < 0).any() or (index >= num_actions).any():
-            raise ValueError(f"action {self.keys.action!r} has values outside [0, {num_actions}).")
-        return index
+        space = action_space_name(spec) if spec is not None else "categorical"
+        index = action_to_index(tensordict.get(self.keys.action), space, tensordict.batch_size, num_actions, repr(self.keys.action))
+        return index.unsqueeze(-1)
 
     def _step(self, tensordict: TensorDictBase, next_tensordict: TensorDictBase) -> TensorDictBase:
         keys = self.keys

@@ -1,0 +1,324 @@
+import io
+
+import pytest
+import torch
+from tensordict import TensorDict
+from tensordict.nn import TensorDictModule
+from torchrl.envs import Compose, InitTracker, TransformedEnv
+from torchrl.modules import set_recurrent_mode
+
+from torchrl_fusion.modules import (
+    FiLM,
+    FusedActor,
+    IntentLSTM,
+    RUDDERCell,
+    RewardRedistribution,
+    VAE,
+    action_encoding_size,
+    redistribute_rewards,
+    repeated_one_hot,
+)
+from torchrl_fusion.modules.intent import rudder_scan
+from torchrl_fusion.objectives import RUDDER_AUTHORS_CODE, RUDDER_PAPER, VAE_PAPER, RUDDERLoss, make_optimizer
+from torchrl_fusion.testing import LineWorldEnv, linear_q_module, marker_episodes
+from torchrl_fusion.transforms import DynamicTemperature
+
+
+def sequence_outputs(model, episodes):
+    with set_recurrent_mode(True):
+        return model(episodes.clone())
+
+
+def run_step_mode(model, episodes):
+    """Feeds each episode step by step, carrying the state with the update module; returns Q'(s_t, ·)."""
+    update = model.update_module()
+    state = None
+    values = []
+    for t in range(episodes.shape[1]):
+        td = episodes[:, t].select("observation", "action").clone()
+        if state is not None:
+            td["intent_state"] = state
+        model(td)
+        values.append(td["intent_action_value"])
+        state = update(td)["next", "intent_state"]
+    return torch.stack(values, 1)
+
+
+class TestEncoding:
+    def test_encoding_size_matches_the_paper(self):
+        assert action_encoding_size(26, 5) == 25  # Highway: 26 features, 5 actions → 25
+        assert action_encoding_size(16, 4) == 16  # grid, VAE latent 16
+        assert action_encoding_size(2, 4) == 4  # fewer features than actions: one repetition
+
+    def test_repeated_one_hot_blocks(self):
+        encoded = repeated_one_hot(torch.tensor([0, 4]), num_actions=5, num_features=26)
+        assert encoded.shape == (2, 25)
+        assert encoded[0, :5].eq(1).all() and encoded[0, 5:].eq(0).all()
+        assert encoded[1, 20:].eq(1).all() and encoded[1, :20].eq(0).all()
+
+    def test_film_all_actions_equals_each_action(self):
+        film = FiLM(6, 3)
+        features = torch.randn(4, 6)
+        every = film.all_actions(features)
+        for action in range(3):
+            torch.testing.assert_close(every[:, action], film(features, torch.full((4,), action)))
+
+
+class TestRUDDERCell:
+    def test_scan_gradients_match_autograd_through_the_loop(self):
+        torch.manual_seed(0)
+        cell = RUDDERCell(5, 8).double()
+        cell_input = torch.randn(3, 6, 8, dtype=torch.double, requires_grad=True)
+        initial = torch.randn(3, 8, dtype=torch.double, requires_grad=True)
+        assert torch.autograd.gradcheck(rudder_scan, (cell_input, initial, cell.recurrent_weight, cell.recurrent_bias))
+        states, c = [], initial
+        for t in range(6):
+            c = cell.step(cell_input[:, t], c)
+            states.append(c)
+        torch.testing.assert_close(cell.scan(cell_input, initial), torch.stack(states, 1))
+
+    def test_gates_forget_and_output_fixed_to_one(self):
+        cell = RUDDERCell(3, 4)
+        state = torch.randn(2, 4)
+        # No input: the state is kept exactly (forget gate 1); h = c (output gate 1, identity activation).
+        torch.testing.assert_close(cell.step(torch.zeros(2, 4), state), state)
+        gate = cell.input_gate(state)
+        torch.testing.assert_close(cell.step(torch.ones(2, 4), state), state + gate)
+
+    def test_initialisation(self):
+        torch.manual_seed(0)
+        cell = RUDDERCell(64, 256)
+        assert cell.recurrent_bias.mean().item() == pytest.approx(-5.0, abs=0.2)
+        assert cell.input_bias.std().item() == pytest.approx(1.0, abs=0.15)
+        assert cell.input_weight.std().item() == pytest.approx(0.1, abs=0.01)
+        assert cell.recurrent_weight.std().item() == pytest.approx(0.1, abs=0.01)
+
+
+class TestIntentLSTM:
+    def test_step_mode_equals_sequence_mode(self):
+        torch.manual_seed(0)
+        model = IntentLSTM(8, 4)
+        episodes = marker_episodes(5, generator=torch.Generator().manual_seed(1))
+        sequence = sequence_outputs(model, episodes)["intent_value"].squeeze(-1)
+        with torch.no_grad():
+            step_values = run_step_mode(model, episodes)
+        taken = step_values.gather(-1, episodes["action"].unsqueeze(-1)).squeeze(-1)
+        mask = episodes["mask"]
+        torch.testing.assert_close(taken[mask], sequence[mask].detach(), atol=1e-5, rtol=0)
+
+    def test_padding_changes_no_output_and_no_loss(self):
+        torch.manual_seed(0)
+        model = IntentLSTM(8, 4)
+        loss = RUDDERLoss(model)
+        short = marker_episodes(6, max_length=30, min_length=10, generator=torch.Generator().manual_seed(2))
+        padded = torch.cat([short, short[:, :15].clone()], 1)  # 15 more steps of garbage ...
+        padded["mask"][:, 30:] = False
+        padded["observation"][:, 30:] = 1e3
+        padded["action"][:, 30:] = 77  # ... even with out-of-range actions
+        out_short, out_padded = sequence_outputs(model, short), sequence_outputs(model, padded)
+        for key in ["intent_value", "intent_value_lookahead"]:
+            torch.testing.assert_close(out_padded[key][:, :30], out_short[key])
+            assert (out_padded[key][:, 30:] == 0).all()
+        for key, value in loss(short).items():
+            torch.testing.assert_close(loss(padded)[key], value)
+
+    def test_state_dict_round_trip(self):
+        torch.manual_seed(0)
+        model = IntentLSTM(8, 4)
+        episodes = marker_episodes(3, generator=torch.Generator().manual_seed(3))
+        buffer = io.BytesIO()
+        torch.save(model.state_dict(), buffer)
+        buffer.seek(0)
+        restored = IntentLSTM(8, 4)
+        restored.load_state_dict(torch.load(buffer))
+        for key in ["intent_value", "intent_value_lookahead"]:
+            assert torch.equal(sequence_outputs(restored, episodes)[key], sequence_outputs(model, episodes)[key])
+
+    def test_sub_environments_reset_independently_in_a_fused_actor(self):
+        torch.manual_seed(0)
+        model = IntentLSTM(6, 3, hidden_size=16)
+
+        def make_env(**kwargs):
+            env = TransformedEnv(LineWorldEnv(length=6, **kwargs), Compose(InitTracker(), DynamicTemperature(0.2, 3.0)))
+            return env.append_transform(model.make_tensordict_primer())
+
+        def actor():
+            table_task = linear_q_module(6, 3, "action_value", seed=0)
+            return FusedActor(table_task, model, task_temperature=0.5)
+
+        steps = 12
+        with torch.no_grad():
+            batched = make_env(batch_size=[2], start=[0, 3], max_steps=[5, 8]).rollout(steps, actor(), break_when_any_done=False)
+            solos = [
+                make_env(start=0, max_steps=5).rollout(steps, actor(), break_when_any_done=False),
+                make_env(start=3, max_steps=8).rollout(steps, actor(), break_when_any_done=False),
+            ]
+        assert not torch.equal(batched["next", "done"][0], batched["next", "done"][1])
+        for i, solo in enumerate(solos):
+            for key in ["action", "intent_action_value", "intent_state", ("next", "intent_state")]:
+                torch.testing.assert_close(batched[key][i], solo[key])
+        assert "intent_state_candidates" not in batched.keys()
+        # The state restarts from zero at each episode's first step.
+        assert (batched["intent_state"][batched["is_init"].squeeze(-1)] == 0).all()
+        # Step mode equals sequence mode on the episodes the actor produced.
+        episode = solos[0][:5]
+        sequence = sequence_outputs(model, episode.unsqueeze(0))["intent_value"][0, :, 0]
+        taken = episode["intent_action_value"].gather(-1, episode["action"].unsqueeze(-1)).squeeze(-1)
+        torch.testing.assert_close(taken, sequence, atol=1e-5, rtol=0)
+
+    def test_vae_featuriser_in_both_modes(self):
+        torch.manual_seed(0)
+        vae = VAE()
+        model = IntentLSTM(16, 4, feature_extractor=vae.mean_encoder())
+        frames = torch.rand(2, 5, 1, 40, 40)
+        episodes = TensorDict(
+            observation=frames, action=torch.randint(4, (2, 5)), mask=torch.ones(2, 5, dtype=torch.bool), batch_size=[2, 5]
+        )
+        sequence = sequence_outputs(model, episodes)["intent_value"].squeeze(-1)
+        with torch.no_grad():
+            taken = run_step_mode(model, episodes).gather(-1, episodes["action"].unsqueeze(-1)).squeeze(-1)
+        torch.testing.assert_close(taken, sequence.detach(), atol=1e-5, rtol=0)
+        assert not any(p.requires_grad for p in vae.parameters())  # frozen, pretrained featuriser
+
+    def test_bad_input(self):
+        model = IntentLSTM(8, 4)
+        episodes = marker_episodes(3, generator=torch.Generator().manual_seed(4))
+        with pytest.raises(ValueError, match="expects 8 features per step"):
+            sequence_outputs(model, episodes.clone().set("observation", torch.randn(3, 50, 5)))
+        bad = episodes.clone()
+        bad["action"][1, 2] = 4
+        with pytest.raises(ValueError, match="index 4 is out of range for 4 actions"):
+            sequence_outputs(model, bad)
+        with pytest.raises(ValueError, match="empty batch"):
+            sequence_outputs(model, episodes[:0])
+        bad = episodes.clone()
+        bad["mask"][2, 5] = False
+        with pytest.raises(ValueError, match="hole in row 2: step 5 is padding but step 6 is valid"):
+            sequence_outputs(model, bad)
+        with pytest.raises(ValueError, match="expects 8 features per step"):
+            model(TensorDict(observation=torch.randn(2, 3), batch_size=[2]))
+        bad = episodes.clone()
+        bad["is_init"] = torch.zeros(3, 50, 1, dtype=torch.bool)
+        bad["is_init"][0, 7] = True
+        with pytest.raises(ValueError, match="more than one episode"):
+            sequence_outputs(model, bad)
+
+
+class StubModel(TensorDictModule):
+    """Writes fixed predictions, to check the loss formulas by hand."""
+
+    def __init__(self, value, lookahead):
+        super().__init__(lambda obs: (value, lookahead), in_keys=["observation"], out_keys=["intent_value", "intent_value_lookahead"])
+
+
+class TestRUDDERLoss:
+    def test_hand_worked(self):
+        # One episode of 5 valid steps (H = 4) and 1 padded step, score 2, δ = 3.
+        value = torch.tensor([[0.0, 1.0, 1.0, 2.0, 3.0, 9.0]]).unsqueeze(-1)
+        lookahead = torch.tensor([[1.0, 2.0, 0.0, 0.0, 0.0, 0.0]]).unsqueeze(-1)
+        batch = TensorDict(
+            observation=torch.zeros(1, 6, 1),
+            mask=torch.tensor([[True] * 5 + [False]]),
+            score=torch.full((1, 6), 2.0),
+            batch_size=[1, 6],
+        )
+        loss = RUDDERLoss(StubModel(value, lookahead), delta=3)
+        out = loss(batch)
+        l_m = (2 - 3) ** 2  # the last valid step is t = 4
+        l_c = ((2 - 0) ** 2 + (2 - 1) ** 2 + (2 - 1) ** 2 + 0 + (2 - 3) ** 2) / 5
+        l_e = ((2 - 1) ** 2 + (3 - 2) ** 2) / 2  # t = 0, 1: (Q̃_{t+3} − β_t)²
+        assert out["loss_main"].item() == pytest.approx(l_m)
+        assert out["loss_continuous"].item() == pytest.approx(0.1 * l_c)
+        assert out["loss_lookahead"].item() == pytest.approx(0.1 * l_e)
+        assert out["final_prediction_mae"].item() == pytest.approx(1.0)
+        weighted = RUDDERLoss(StubModel(value, lookahead), main_weight=2.0, continuous_weight=0.5, lookahead_weight=0.0)(batch)
+        total = sum(v for k, v in weighted.items() if k.startswith("loss_"))
+        assert total.item() == pytest.approx(2 * l_m + 0.5 * l_c)
+
+    def test_set_keys(self):
+        value = torch.ones(2, 4, 1)
+        batch = TensorDict(observation=torch.zeros(2, 4, 1), label=torch.full((2, 4), 3.0), batch_size=[2, 4])
+        loss = RUDDERLoss(StubModel(value, value))
+        loss.set_keys(score="label")
+        assert loss(batch)["loss_main"].item() == pytest.approx(4.0)
+        with pytest.raises(ValueError, match="not an accepted tensordict key"):
+            loss.set_keys(nope="x")
+
+    def test_bad_input(self):
+        model = IntentLSTM(8, 4)
+        with pytest.raises(ValueError, match="delta"):
+            RUDDERLoss(model, delta=0)
+        episodes = marker_episodes(3, generator=torch.Generator().manual_seed(5))
+        episodes["score"][1, 4] += 1
+        with pytest.raises(ValueError, match="changes within episode 1"):
+            RUDDERLoss(model)(episodes)
+
+
+class TestRedistribution:
+    def test_rewards_sum_to_the_final_prediction(self):
+        torch.manual_seed(0)
+        model = IntentLSTM(8, 4)
+        episodes = marker_episodes(6, generator=torch.Generator().manual_seed(6))
+        out = RewardRedistribution(model)(episodes.clone())
+        rewards, values, mask = out["next", "intent_reward"], out["intent_value"], episodes["mask"]
+        assert rewards.shape == (6, 50, 1)
+        lengths = mask.sum(-1)
+        final = values.squeeze(-1).gather(-1, (lengths - 1).unsqueeze(-1)).squeeze(-1)
+        torch.testing.assert_close(rewards.squeeze(-1).sum(-1), final, atol=1e-5, rtol=1e-5)
+        assert (rewards[~mask] == 0).all()
+
+    def test_function(self):
+        values = torch.tensor([[1.0, 3.0, 2.0, 5.0]])
+        mask = torch.tensor([[True, True, True, False]])
+        torch.testing.assert_close(redistribute_rewards(values, mask), torch.tensor([[1.0, 2.0, -1.0, 0.0]]))
+
+
+def correlation(x, y):
+    return torch.corrcoef(torch.stack([x, y.to(x.dtype)]))[0, 1].item()
+
+
+def train_marker_model(binary, continuous_weight, updates, seed=0):
+    torch.manual_seed(seed)
+    generator = torch.Generator().manual_seed(seed)
+    model = IntentLSTM(8, 4)
+    loss = RUDDERLoss(model, continuous_weight=continuous_weight)
+    config = RUDDER_AUTHORS_CODE
+    optimizer = make_optimizer(model.parameters(), config)
+    from torchrl_fusion.objectives import optimisation_step
+
+    for _ in range(updates):
+        optimisation_step(loss, marker_episodes(64, binary=binary, generator=generator), optimizer, config)
+    held_out = marker_episodes(512, binary=binary, generator=torch.Generator().manual_seed(1000 + seed))
+    with torch.no_grad():
+        out = RewardRedistribution(model)(held_out.clone())
+    after_first = held_out["mask"].clone()
+    after_first[:, 0] = False  # r_0 = Q̃_0 carries the baseline
+    corr = correlation(out["next", "intent_reward"].squeeze(-1)[after_first], held_out["marker"][after_first])
+    lengths = held_out["mask"].sum(-1)
+    final = out["intent_value"].squeeze(-1).gather(-1, (lengths - 1).unsqueeze(-1)).squeeze(-1)
+    return corr, final, held_out["score"][:, 0]
+
+
+def test_credit_assignment_graded():
+    # w_c = 0: with the paper's w_c = 0.1 the continuous loss makes Q̃_t anticipate the final score
+    # while the horizon is unknown (lengths 20–50), which adds a time-dependent baseline to r_t
+    # (measured: correlation peaks at 0.88, then settles near 0.65 as the final MAE keeps falling).
+    corr, final, score = train_marker_model(binary=False, continuous_weight=0.0, updates=2500)
+    assert corr >= 0.9
+    assert (final - score).abs().mean().item() < 0.5
+
+
+def test_credit_assignment_binary():
+    # Binary labels (1 if ≥ 25 % of the steps are marked) with the paper's loss weights.
+    corr, final, score = train_marker_model(binary=True, continuous_weight=0.1, updates=2500)
+    assert corr >= 0.85
+    assert ((final > 0.5).float() == score).float().mean().item() >= 0.9
+
+
+def test_optimisation_defaults():
+    assert (RUDDER_PAPER.lr, RUDDER_PAPER.weight_decay, RUDDER_PAPER.grad_clip) == (1e-4, 1e-8, 10.0)
+    assert (RUDDER_AUTHORS_CODE.lr, RUDDER_AUTHORS_CODE.grad_clip) == (1e-3, None)
+    assert (VAE_PAPER.lr, VAE_PAPER.weight_decay, VAE_PAPER.grad_clip) == (1e-3, 1e-6, 10.0)
+    optimizer = make_optimizer(IntentLSTM(4, 2).parameters(), RUDDER_PAPER)
+    assert isinstance(optimizer, torch.optim.Adam)
+    assert optimizer.param_groups[0]["lr"] == 1e-4 and optimizer.param_groups[0]["weight_decay"] == 1e-8

@@ -1,0 +1,269 @@
+"""The intent model: FiLM + RUDDER LSTM with a main and a look-ahead head, as a TensorDictModule."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+from tensordict import TensorDictBase
+from tensordict.nn import TensorDictModuleBase
+from tensordict.utils import NestedKey
+from torch import nn
+from torchrl.data import TensorSpec, Unbounded
+from torchrl.modules import recurrent_mode
+
+from torchrl_fusion.modules.actions import action_space_name, action_to_index
+from torchrl_fusion.modules.intent.film import FiLM
+from torchrl_fusion.modules.intent.rudder_cell import RUDDERCell
+
+__all__ = ["IntentKeys", "IntentLSTM", "IntentStateUpdate"]
+
+
+@dataclass(frozen=True)
+class IntentKeys:
+    """Tensordict keys of :class:`IntentLSTM`.
+
+    Attributes:
+        observation: the state ``s_t`` (raw; :class:`IntentLSTM`'s ``feature_extractor`` maps it to features).
+        action: the action taken ``a_t`` (read in sequence mode and by :class:`IntentStateUpdate`).
+        mask: sequence mode: ``[B, T]`` boolean, ``True`` on the valid (unpadded) steps of each episode.
+        is_init: step mode: ``True`` at the first step of an episode (``InitTracker``); resets the state.
+        state: step mode: the carried cell state ``c_{t-1}`` (equal to ``h_{t-1}``), ``[*batch, H]``.
+        state_candidates: step mode: ``c_t(a)`` for every candidate action, ``[*batch, n, H]`` (transient).
+        value: sequence mode: the main head's prediction ``Q̃_t``, ``[B, T, 1]``.
+        lookahead: sequence mode: the auxiliary head's ``β_t``, the prediction of ``Q̃_{t+δ}``, ``[B, T, 1]``.
+        action_value: step mode: ``Q'(s_t, a)`` for every candidate action, ``[*batch, n]``.
+    """
+
+    observation: NestedKey = "observation"
+    action: NestedKey = "action"
+    mask: NestedKey = "mask"
+    is_init: NestedKey = "is_init"
+    state: NestedKey = "intent_state"
+    state_candidates: NestedKey = "intent_state_candidates"
+    value: NestedKey = "intent_value"
+    lookahead: NestedKey = "intent_value_lookahead"
+    action_value: NestedKey = "intent_action_value"
+
+
+def _head(hidden_size: int, head_hidden: int) -> nn.Sequential:
+    return nn.Sequential(nn.Linear(hidden_size, head_hidden), nn.LeakyReLU(0.2), nn.Linear(head_hidden, 1))
+
+
+class IntentLSTM(TensorDictModuleBase):
+    """RUDDER return decomposition of trajectory scores: ``Q'(s, a)`` from the user's feedback.
+
+    At step ``t`` the state features ``s_t`` are conditioned on the action by :class:`FiLM`, fed to a
+    :class:`RUDDERCell` (64 units by default), and two heads (``H → 32 → 1``, LeakyReLU 0.2) read the
+    state: the main head predicts the trajectory's score ``Q̃_t`` and the auxiliary head ``β_t``
+    predicts ``Q̃_{t+δ}``.
+
+    **Sequence mode** (inside :func:`torchrl.modules.set_recurrent_mode`, or ``default_recurrent_mode=True``),
+    for training and analyses. Input: a ``[B, T]`` tensordict of padded episodes, each row one episode
+    starting at its first step, with ``keys.observation``, ``keys.action`` and the validity mask
+    ``keys.mask`` (optional: all valid). Output: ``keys.value`` (``Q̃``) and ``keys.lookahead`` (``β``),
+    ``[B, T, 1]``, zero on padded steps.
+
+    **Step mode** (default), inside actors and collectors. Input: ``keys.observation`` and the carried
+    state ``keys.state`` (zeros when absent, zeroed where ``keys.is_init``). Output:
+    ``keys.action_value``, ``Q'(s_t, a)`` for every candidate ``a``, computed from the same state in
+    one batched call (``[*batch, n]``), and the candidate states. :meth:`update_module` then advances
+    the state with the action actually taken (``("next", keys.state)``); :class:`~torchrl_fusion.modules.FusedActor`
+    wires it automatically. The per-step cost does not depend on ``t``: no prefix is re-run.
+    ``Q'(s_t, a_t)`` in step mode equals ``Q̃_t`` in sequence mode on the same trajectory.
+
+    Register the state with the environment through :meth:`make_tensordict_primer` (and add an
+    ``InitTracker`` for ``is_init``), as for torchrl's ``LSTMModule``.
+
+    Args:
+        num_features (int): size ``F`` of the state features (the featuriser's output size, if any).
+        num_actions (int): number of discrete actions ``n``.
+
+    Keyword Args:
+        hidden_size (int, optional): LSTM units. Defaults to 64.
+        head_hidden (int, optional): hidden units of each head. Defaults to 32.
+        feature_extractor (nn.Module, optional): maps an observation batch ``[N, *obs_shape]`` to
+            ``[N, F]``, e.g. a pretrained VAE's latent mean (:meth:`~torchrl_fusion.modules.VAE.mean_encoder`).
+            Defaults to flattening the observation.
+        action_space (str or TensorSpec, optional): encoding of ``keys.action``. Defaults to ``"categorical"``.
+        keys (IntentKeys, optional): tensordict keys.
+        default_recurrent_mode (bool, optional): mode used when ``set_recurrent_mode`` is not active.
+            Defaults to ``False`` (step mode).
+
+    Examples:
+        >>> from tensordict import TensorDict
+        >>> from torchrl.modules import set_recurrent_mode
+        >>> model = IntentLSTM(num_features=5, num_actions=3)
+        >>> episodes = TensorDict({"observation": torch.randn(2, 7, 5), "action": torch.randint(3, (2, 7)),
+        ...                        "mask": torch.ones(2, 7, dtype=torch.bool)}, batch_size=[2, 7])
+        >>> with set_recurrent_mode(True):
+        ...     model(episodes)["intent_value"].shape
+        torch.Size([2, 7, 1])
+        >>> model(TensorDict({"observation": torch.randn(4, 5)}, batch_size=[4]))["intent_action_value"].shape
+        torch.Size([4, 3])
+    """
+
+    def __init__(
+        self,
+        num_features: int,
+        num_actions: int,
+        *,
+        hidden_size: int = 64,
+        head_hidden: int = 32,
+        feature_extractor: nn.Module | None = None,
+        action_space: str | TensorSpec = "categorical",
+        keys: IntentKeys | None = None,
+        default_recurrent_mode: bool = False,
+    ) -> None:
+        super().__init__()
+        if num_features < 1 or num_actions < 1:
+            raise ValueError(f"num_features and num_actions must be >= 1, got {num_features} and {num_actions}.")
+        self.num_features = int(num_features)
+        self.num_actions = int(num_actions)
+        self.hidden_size = int(hidden_size)
+        self.keys = keys = keys if keys is not None else IntentKeys()
+        self.action_space = action_space_name(action_space)
+        self.default_recurrent_mode = bool(default_recurrent_mode)
+        self.feature_extractor = feature_extractor if feature_extractor is not None else nn.Flatten(start_dim=1)
+        self.film = FiLM(num_features, num_actions)
+        self.cell = RUDDERCell(num_features, hidden_size)
+        self.value_head = _head(hidden_size, head_hidden)
+        self.lookahead_head = _head(hidden_size, head_hidden)
+        # The step-mode (actor) interface; sequence mode also reads keys.action/keys.mask
+        # and writes keys.value/keys.lookahead.
+        self.in_keys = [keys.observation, keys.state, keys.is_init]
+        self.out_keys = [keys.action_value, keys.state_candidates]
+
+    @property
+    def recurrent_mode(self) -> bool:
+        mode = recurrent_mode()
+        return self.default_recurrent_mode if mode is None else bool(mode)
+
+    def features(self, observation: torch.Tensor, batch_shape: torch.Size) -> torch.Tensor:
+        """State features ``[*batch_shape, F]`` of an observation batch ``[*batch_shape, *obs_shape]``."""
+        if observation.shape[: len(batch_shape)] != batch_shape:
+            raise ValueError(
+                f"observation {self.keys.observation!r} of shape {tuple(observation.shape)} does not start with the "
+                f"batch shape {tuple(batch_shape)}."
+            )
+        flat = observation.reshape(-1, *observation.shape[len(batch_shape) :])
+        features = self.feature_extractor(flat.to(self.film.scale.weight.dtype))
+        if features.ndim != 2 or features.shape[-1] != self.num_features:
+            raise ValueError(
+                f"the state features have shape {tuple(features.shape)} (from observation {self.keys.observation!r} "
+                f"of shape {tuple(observation.shape)}) but the model expects {self.num_features} features per step."
+            )
+        return features.reshape(*batch_shape, self.num_features)
+
+    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
+        if tensordict.batch_size.numel() == 0:
+            raise ValueError(f"IntentLSTM got an empty batch (batch size {tuple(tensordict.batch_size)}).")
+        if self.recurrent_mode:
+            return self._forward_sequence(tensordict)
+        return self._forward_step(tensordict)
+
+    # -- sequence mode ------------------------------------------------------------------------
+    def _valid_mask(self, tensordict: TensorDictBase) -> torch.Tensor | None:
+        mask = tensordict.get(self.keys.mask, None)
+        if mask is None:
+            return None
+        if mask.dtype != torch.bool:
+            raise ValueError(f"mask {self.keys.mask!r} must be boolean, got {mask.dtype}.")
+        mask = mask.reshape(tensordict.batch_size)
+        empty = ~mask.any(-1)
+        if empty.any():
+            raise ValueError(f"mask {self.keys.mask!r} marks no valid step in row {int(empty.nonzero()[0])}.")
+        hole = mask[:, 1:] & ~mask[:, :-1]
+        if hole.any():
+            row, step = (int(i) for i in hole.nonzero()[0])
+            raise ValueError(
+                f"mask {self.keys.mask!r} has a hole in row {row}: step {step} is padding but step {step + 1} is "
+                f"valid; each row must be one episode, valid steps first, then padding."
+            )
+        return mask
+
+    def _forward_sequence(self, tensordict: TensorDictBase) -> TensorDictBase:
+        keys = self.keys
+        if tensordict.ndim == 1:  # a single episode [T]
+            return self._forward_sequence(tensordict.unsqueeze(0)).squeeze(0)
+        if tensordict.ndim != 2:
+            raise ValueError(f"sequence mode expects a [B, T] tensordict of episodes, got batch size {tuple(tensordict.batch_size)}.")
+        mask = self._valid_mask(tensordict)
+        is_init = tensordict.get(keys.is_init, None)
+        if is_init is not None:
+            restarts = is_init.reshape(tensordict.batch_size)[:, 1:]
+            if mask is not None:
+                restarts = restarts & mask[:, 1:]
+            if restarts.any():
+                raise ValueError(
+                    f"row {int(restarts.nonzero()[0, 0])} holds more than one episode ({keys.is_init!r} is set after "
+                    f"its first step); give one episode per row (e.g. torchrl.collectors.utils.split_trajectories)."
+                )
+        action = tensordict.get(keys.action)
+        if mask is not None and self.action_space == "categorical":
+            action = torch.where(mask.reshape(action.shape[:2] + (1,) * (action.ndim - 2)), action, 0)
+        index = action_to_index(action, self.action_space, tensordict.batch_size, self.num_actions, repr(keys.action))
+        features = self.features(tensordict.get(keys.observation), tensordict.batch_size)
+        states = self.cell.scan(self.cell.cell_input(self.film(features, index)))
+        value = self.value_head(states)
+        lookahead = self.lookahead_head(states)
+        if mask is not None:
+            valid = mask.unsqueeze(-1)
+            value = torch.where(valid, value, 0.0)
+            lookahead = torch.where(valid, lookahead, 0.0)
+        tensordict.set(keys.value, value)
+        tensordict.set(keys.lookahead, lookahead)
+        return tensordict
+
+    # -- step mode ----------------------------------------------------------------------------
+    def _forward_step(self, tensordict: TensorDictBase) -> TensorDictBase:
+        keys = self.keys
+        batch_shape = tensordict.batch_size
+        features = self.features(tensordict.get(keys.observation), batch_shape)
+        state = tensordict.get(keys.state, None)
+        if state is None:
+            state = features.new_zeros((*batch_shape, self.hidden_size))
+        elif state.shape != (*batch_shape, self.hidden_size):
+            raise ValueError(
+                f"state {keys.state!r} has shape {tuple(state.shape)}, expected {(*batch_shape, self.hidden_size)}."
+            )
+        is_init = tensordict.get(keys.is_init, None)
+        if is_init is not None:
+            state = torch.where(is_init.reshape(*batch_shape, 1), 0.0, state)
+        candidates = self.cell.step(self.cell.cell_input(self.film.all_actions(features)), state)
+        tensordict.set(keys.action_value, self.value_head(candidates).squeeze(-1))
+        tensordict.set(keys.state_candidates, candidates)
+        return tensordict
+
+    def update_module(self) -> IntentStateUpdate:
+        """The module that advances the carried state with the action taken (run after the action is chosen)."""
+        return IntentStateUpdate(self.num_actions, action_space=self.action_space, keys=self.keys)
+
+    def make_tensordict_primer(self):
+        """A ``TensorDictPrimer`` registering the carried state (zeros at every reset) with the environment."""
+        from torchrl.envs.transforms import TensorDictPrimer
+
+        return TensorDictPrimer({self.keys.state: Unbounded(shape=(self.hidden_size,))}, expand_specs=True)
+
+
+class IntentStateUpdate(TensorDictModuleBase):
+    """Selects the candidate state of the action taken: writes ``("next", keys.state) = c_t(a_t)``.
+
+    Removes the transient candidate states from the tensordict, so rollouts do not store them.
+    """
+
+    def __init__(self, num_actions: int, *, action_space: str = "categorical", keys: IntentKeys | None = None) -> None:
+        super().__init__()
+        self.keys = keys = keys if keys is not None else IntentKeys()
+        self.num_actions = int(num_actions)
+        self.action_space = action_space_name(action_space)
+        self.in_keys = [keys.state_candidates, keys.action]
+        self.out_keys = [("next", keys.state)] if isinstance(keys.state, str) else [("next", *keys.state)]
+
+    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
+        candidates = tensordict.pop(self.keys.state_candidates)
+        index = action_to_index(
+            tensordict.get(self.keys.action), self.action_space, tensordict.batch_size, self.num_actions, repr(self.keys.action)
+        )
+        gather_index = index.reshape(*index.shape, 1, 1).expand(*index.shape, 1, candidates.shape[-1])
+        tensordict.set(self.out_keys[0], candidates.gather(-2, gather_index).squeeze(-2))
+        return tensordict

@@ -1,0 +1,22 @@
+"""Loss modules and optimisation settings."""
+from torchrl_fusion.objectives.optim import (
+    RUDDER_AUTHORS_CODE,
+    RUDDER_PAPER,
+    VAE_PAPER,
+    OptimConfig,
+    make_optimizer,
+    optimisation_step,
+)
+from torchrl_fusion.objectives.rudder import RUDDERLoss
+from torchrl_fusion.objectives.vae import VAELoss
+
+__all__ = [
+    "RUDDER_AUTHORS_CODE",
+    "RUDDER_PAPER",
+    "VAE_PAPER",
+    "OptimConfig",
+    "RUDDERLoss",
+    "VAELoss",
+    "make_optimizer",
+    "optimisation_step",
+]

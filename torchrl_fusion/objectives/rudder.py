@@ -1,0 +1,153 @@
+"""The RUDDER return-decomposition loss (paper appendix B)."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+from tensordict import TensorDict, TensorDictBase
+from tensordict.utils import NestedKey
+from torchrl.modules import set_recurrent_mode
+from torchrl.objectives import LossModule
+
+from torchrl_fusion._checks import check_finite_float
+
+__all__ = ["RUDDERLoss"]
+
+
+class RUDDERLoss(LossModule):
+    """``L = w_m · L_m + w_c · L_c + w_e · L_e`` over the valid (unpadded) steps of each episode.
+
+    With ``l`` the episode's score, ``Q̃_t`` the main head's prediction, ``β_t`` the look-ahead head's
+    prediction of ``Q̃_{t+δ}`` and ``H`` the episode's last valid step:
+
+    - ``L_m = (l − Q̃_H)²`` — the final prediction matches the score;
+    - ``L_c = 1/(H+1) · Σ_{t≤H} (l − Q̃_t)²`` — every step predicts the score (continuous credit);
+    - ``L_e = 1/(H−δ+1) · Σ_{t≤H−δ} (Q̃_{t+δ} − β_t)²`` — the auxiliary look-ahead task.
+
+    Each term is averaged over the episodes of the batch (``L_e`` over the episodes longer than
+    ``δ``; it is 0 when there are none). The output holds ``loss_main = w_m · L_m``,
+    ``loss_continuous = w_c · L_c`` and ``loss_lookahead = w_e · L_e`` — the weights are applied
+    inside each entry, so the entries sum to ``L`` — plus the detached diagnostics
+    ``final_prediction_mae`` (``mean |l − Q̃_H|``) and ``score_mean``. The paper's weights are
+    ``w_m = 1``, ``w_c = w_e = 0.1`` and ``δ = 3``.
+
+    The loss runs its intent model in sequence mode on the input batch: a ``[B, T]`` tensordict of
+    padded episodes with the model's inputs, the validity mask and the scores.
+
+    To write another return-decomposition loss, copy this structure: an ``_AcceptedKeys`` dataclass,
+    the model as a submodule, ``forward`` returning ``loss_*`` entries.
+
+    Args:
+        intent_model (IntentLSTM): writes ``value`` and ``lookahead`` in sequence mode.
+
+    Keyword Args:
+        delta (int, optional): the look-ahead ``δ >= 1``. Defaults to 3.
+        main_weight (float, optional): ``w_m``. Defaults to 1.
+        continuous_weight (float, optional): ``w_c``. Defaults to 0.1.
+        lookahead_weight (float, optional): ``w_e``. Defaults to 0.1.
+
+    Examples:
+        >>> from tensordict import TensorDict
+        >>> from torchrl_fusion.modules import IntentLSTM
+        >>> loss = RUDDERLoss(IntentLSTM(num_features=5, num_actions=3))
+        >>> batch = TensorDict({"observation": torch.randn(4, 9, 5), "action": torch.randint(3, (4, 9)),
+        ...                     "mask": torch.ones(4, 9, dtype=torch.bool), "score": torch.randn(4, 1).expand(4, 9)}, [4, 9])
+        >>> sorted(k for k in loss(batch).keys() if k.startswith("loss_"))
+        ['loss_continuous', 'loss_lookahead', 'loss_main']
+    """
+
+    @dataclass
+    class _AcceptedKeys:
+        """Configurable tensordict keys (``loss.set_keys(score="my_label")``).
+
+        Attributes:
+            score: the episode's score ``l``, repeated at every step (``[B, T]`` or ``[B, T, 1]``), since a
+                ``[B, T]`` tensordict holds per-step entries; it must be constant over each episode's valid steps.
+            mask: ``[B, T]`` boolean validity of each step (all steps valid when absent).
+            value: the main head's output ``Q̃``, ``[B, T, 1]``, written by the model.
+            lookahead: the auxiliary head's output ``β``, ``[B, T, 1]``, written by the model.
+        """
+
+        score: NestedKey = "score"
+        mask: NestedKey = "mask"
+        value: NestedKey = "intent_value"
+        lookahead: NestedKey = "intent_value_lookahead"
+
+    default_keys = _AcceptedKeys
+    tensor_keys: _AcceptedKeys
+    out_keys = ["loss_main", "loss_continuous", "loss_lookahead", "final_prediction_mae", "score_mean"]
+
+    def __init__(
+        self,
+        intent_model,
+        *,
+        delta: int = 3,
+        main_weight: float = 1.0,
+        continuous_weight: float = 0.1,
+        lookahead_weight: float = 0.1,
+    ) -> None:
+        super().__init__()
+        if int(delta) != delta or delta < 1:
+            raise ValueError(f"delta must be an integer >= 1, got {delta!r}.")
+        self.delta = int(delta)
+        self.main_weight = check_finite_float(main_weight, "main_weight")
+        self.continuous_weight = check_finite_float(continuous_weight, "continuous_weight")
+        self.lookahead_weight = check_finite_float(lookahead_weight, "lookahead_weight")
+        self.intent_model = intent_model
+        model_keys = getattr(intent_model, "keys", None)
+        if model_keys is not None:  # read what the model writes
+            self.set_keys(value=model_keys.value, lookahead=model_keys.lookahead, mask=model_keys.mask)
+
+    def _forward_value_estimator_keys(self, **kwargs) -> None:
+        pass
+
+    @property
+    def in_keys(self):
+        model_in = getattr(self.intent_model, "keys", None)
+        extra = [model_in.observation, model_in.action] if model_in is not None else []
+        return [*extra, self.tensor_keys.mask, self.tensor_keys.score]
+
+    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
+        keys = self.tensor_keys
+        if tensordict.ndim != 2:
+            raise ValueError(f"RUDDERLoss expects a [B, T] tensordict of episodes, got batch size {tuple(tensordict.batch_size)}.")
+        if tensordict.batch_size.numel() == 0:
+            raise ValueError(f"RUDDERLoss got an empty batch (batch size {tuple(tensordict.batch_size)}).")
+        with set_recurrent_mode(True):
+            tensordict = self.intent_model(tensordict.copy())
+        value = tensordict.get(keys.value).squeeze(-1)  # [B, T]
+        lookahead = tensordict.get(keys.lookahead).squeeze(-1)
+        mask = tensordict.get(keys.mask, None)
+        mask = torch.ones_like(value, dtype=torch.bool) if mask is None else mask.reshape(value.shape)
+        score = tensordict.get(keys.score).reshape(value.shape).to(value.dtype)
+        if ((score != score[:, :1]) & mask).any():
+            row = int(((score != score[:, :1]) & mask).any(-1).nonzero()[0])
+            raise ValueError(f"score {keys.score!r} changes within episode {row}; give one score per episode, repeated at every step.")
+        score = score[:, 0]
+        valid = mask.to(value.dtype)
+        lengths = valid.sum(-1)
+
+        final = value.gather(-1, (lengths.long() - 1).clamp_min(0).unsqueeze(-1)).squeeze(-1)
+        loss_main = (score - final).square().mean()
+        loss_continuous = (((score.unsqueeze(-1) - value).square() * valid).sum(-1) / lengths).mean()
+
+        delta = self.delta
+        if value.shape[-1] > delta:
+            target_valid = valid[:, delta:]  # step t + δ is valid, hence t too
+            count = target_valid.sum(-1)
+            per_episode = ((value[:, delta:] - lookahead[:, :-delta]).square() * target_valid).sum(-1)
+            eligible = count > 0
+            loss_lookahead = (per_episode[eligible] / count[eligible]).mean() if eligible.any() else value.sum() * 0
+        else:
+            loss_lookahead = value.sum() * 0
+
+        return TensorDict(
+            {
+                "loss_main": self.main_weight * loss_main,
+                "loss_continuous": self.continuous_weight * loss_continuous,
+                "loss_lookahead": self.lookahead_weight * loss_lookahead,
+                "final_prediction_mae": (score - final).abs().mean().detach(),
+                "score_mean": score.mean().detach(),
+            },
+            batch_size=[],
+        )
