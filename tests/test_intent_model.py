@@ -322,3 +322,27 @@ def test_optimisation_defaults():
     optimizer = make_optimizer(IntentLSTM(4, 2).parameters(), RUDDER_PAPER)
     assert isinstance(optimizer, torch.optim.Adam)
     assert optimizer.param_groups[0]["lr"] == 1e-4 and optimizer.param_groups[0]["weight_decay"] == 1e-8
+
+
+def test_fused_actor_with_intent_lstm_in_a_collector():
+    from torchrl.collectors import Collector
+    from torchrl.envs import SerialEnv
+    from torchrl.envs.utils import ExplorationType
+
+    torch.manual_seed(0)
+    model = IntentLSTM(6, 3, hidden_size=16)
+    env_fns = [lambda: LineWorldEnv(length=6, start=0, max_steps=5), lambda: LineWorldEnv(length=6, start=3, max_steps=8)]
+
+    def make_env():
+        return TransformedEnv(SerialEnv(2, env_fns), Compose(InitTracker(), DynamicTemperature(0.2, 3.0), model.make_tensordict_primer()))
+
+    actor = FusedActor(linear_q_module(6, 3, "action_value"), model, task_temperature=0.5)
+    collector = Collector(make_env, actor, frames_per_batch=24, total_frames=24, exploration_type=ExplorationType.DETERMINISTIC)
+    try:
+        data = next(iter(collector))
+    finally:
+        collector.shutdown()
+    with torch.no_grad():
+        expected = make_env().rollout(12, actor, break_when_any_done=False)
+    for key in ["action", "intent_action_value", ("next", "intent_state"), ("next", "accumulated_intent_reward")]:
+        torch.testing.assert_close(data[key], expected[key])
