@@ -1,0 +1,32 @@
+"""The paper's environments as TorchRL envs, each recording the per-step signals the user's feedback needs."""
+from torchrl_fusion.envs.grid_navigation import GRID_ACTIONS, GridNavigationEnv
+from torchrl_fusion.envs.highway import HIGHWAY_ACTIONS, HIGHWAY_CONFIG, HighwayFeatures, make_highway_env
+from torchrl_fusion.envs.pong import PONG_ACTIONS, PONG_STATE_KEYS, PongEnv
+from torchrl_fusion.envs.regions import (
+    GRID_DESIRED,
+    GRID_UNDESIRED,
+    HIGHWAY_LANES,
+    PONG_BANDS,
+    CellRectangle,
+    HighwayLanes,
+    PongBands,
+)
+
+__all__ = [
+    "GRID_ACTIONS",
+    "HIGHWAY_ACTIONS",
+    "HIGHWAY_CONFIG",
+    "HighwayFeatures",
+    "PONG_ACTIONS",
+    "PONG_STATE_KEYS",
+    "PongEnv",
+    "make_highway_env",
+    "GRID_DESIRED",
+    "GRID_UNDESIRED",
+    "HIGHWAY_LANES",
+    "PONG_BANDS",
+    "CellRectangle",
+    "GridNavigationEnv",
+    "HighwayLanes",
+    "PongBands",
+]

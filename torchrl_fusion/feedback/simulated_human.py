@@ -1,0 +1,185 @@
+"""The simulated human of the paper's appendix A: trajectory scores from stored per-step signals."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+from tensordict import TensorDict, TensorDictBase
+from tensordict.utils import NestedKey
+
+__all__ = ["MODES", "FEEDBACK_TYPES", "FeedbackNoise", "SimulatedHuman", "snippets"]
+
+MODES = ("preference", "avoidance", "mixed")
+FEEDBACK_TYPES = ("graded", "binary")
+
+
+@dataclass(frozen=True)
+class FeedbackNoise:
+    """Imperfect feedback, for robustness studies (all off by default).
+
+    Attributes:
+        flip_probability: probability that a label is flipped — a binary label ``b`` becomes ``s − b``
+            where ``s`` is the mode's sign (1 ↔ 0, or −1 ↔ 0 in avoidance); a graded score changes sign.
+        score_std: standard deviation of Gaussian noise added to graded scores.
+        skip_probability: probability that the human does not label a trajectory (its score is NaN and
+            ``SimulatedHuman.score`` reports it in the returned ``labelled`` mask).
+    """
+
+    flip_probability: float = 0.0
+    score_std: float = 0.0
+    skip_probability: float = 0.0
+
+    def __post_init__(self):
+        for name in ("flip_probability", "skip_probability"):
+            value = getattr(self, name)
+            if not 0.0 <= value <= 1.0:
+                raise ValueError(f"{name} must lie in [0, 1], got {value}.")
+        if self.score_std < 0:
+            raise ValueError(f"score_std must be >= 0, got {self.score_std}.")
+
+    @property
+    def active(self) -> bool:
+        return self.flip_probability > 0 or self.score_std > 0 or self.skip_probability > 0
+
+
+class SimulatedHuman:
+    """Scores whole trajectories from the per-step signals stored with them — never from a live env.
+
+    Per step: +1 in a desired state (``preference``), −1 in an undesired state (``avoidance``), both
+    for ``mixed``; with ``speed_limit`` (Highway's conflict experiment), also −1 per step faster than
+    the limit. The graded score is the sum over the episode's valid steps. Binary feedback keeps
+    only whether the behaviour was substantial: ``sign(score)`` if ``|score| >= 0.25 · length``, else 0
+    — for ``preference`` exactly the paper's "1 if the preferred states fill at least 25 % of the
+    trajectory, 0 otherwise"; in ``avoidance`` the label is −1/0, so that the intent model still
+    learns to stay away from the avoided states rather than to seek them.
+
+    Signals are read at ``("next", key)``: the state each action led to, so an episode of ``L``
+    steps has ``L`` scored states.
+
+    Args:
+        mode (str): ``"preference"``, ``"avoidance"`` or ``"mixed"``.
+
+    Keyword Args:
+        feedback (str, optional): ``"graded"`` (default) or ``"binary"``.
+        speed_limit (float, optional): adds −1 per step with ``speed > speed_limit``.
+        binary_fraction (float, optional): the binary threshold as a fraction of the length. Defaults to 0.25.
+        noise (FeedbackNoise, optional): imperfect feedback; none by default.
+        desired_key, undesired_key, speed_key, mask_key (NestedKey, optional): where the signals live.
+
+    Examples:
+        >>> steps = TensorDict({"next": {"in_desired": torch.tensor([[[True], [True], [False], [False]]]),
+        ...                             "in_undesired": torch.tensor([[[False], [False], [False], [True]]])}},
+        ...                    batch_size=[1, 4])
+        >>> SimulatedHuman("mixed").score(steps)[0]
+        tensor([1.])
+    """
+
+    def __init__(
+        self,
+        mode: str,
+        *,
+        feedback: str = "graded",
+        speed_limit: float | None = None,
+        binary_fraction: float = 0.25,
+        noise: FeedbackNoise | None = None,
+        desired_key: NestedKey = "in_desired",
+        undesired_key: NestedKey = "in_undesired",
+        speed_key: NestedKey = "speed",
+        mask_key: NestedKey = "mask",
+    ) -> None:
+        if mode not in MODES:
+            raise ValueError(f"unknown feedback mode {mode!r}; choose one of {MODES}.")
+        if feedback not in FEEDBACK_TYPES:
+            raise ValueError(f"unknown feedback type {feedback!r}; choose one of {FEEDBACK_TYPES}.")
+        if not 0.0 < binary_fraction <= 1.0:
+            raise ValueError(f"binary_fraction must lie in (0, 1], got {binary_fraction}.")
+        self.mode, self.feedback, self.speed_limit = mode, feedback, speed_limit
+        self.binary_fraction = binary_fraction
+        self.noise = noise if noise is not None else FeedbackNoise()
+        self.desired_key, self.undesired_key, self.speed_key, self.mask_key = desired_key, undesired_key, speed_key, mask_key
+
+    @staticmethod
+    def _next(key: NestedKey) -> tuple:
+        return ("next", *((key,) if isinstance(key, str) else key))
+
+    def _signal(self, episodes: TensorDictBase, key: NestedKey) -> torch.Tensor:
+        value = episodes.get(self._next(key), None)
+        if value is None:
+            raise KeyError(
+                f"the {self.mode!r} feedback needs the per-step signal {self._next(key)!r}, which the episodes do not hold."
+            )
+        return value.reshape(episodes.batch_size).to(torch.float32)
+
+    def step_scores(self, episodes: TensorDictBase) -> torch.Tensor:
+        """The per-step contributions ``[B, T]`` (0 on padded steps)."""
+        if episodes.ndim != 2:
+            raise ValueError(f"expected [B, T] episodes, got batch size {tuple(episodes.batch_size)}.")
+        per_step = torch.zeros(episodes.batch_size)
+        if self.mode in ("preference", "mixed"):
+            per_step = per_step + self._signal(episodes, self.desired_key)
+        if self.mode in ("avoidance", "mixed"):
+            per_step = per_step - self._signal(episodes, self.undesired_key)
+        if self.speed_limit is not None:
+            per_step = per_step - (self._signal(episodes, self.speed_key) > self.speed_limit).to(torch.float32)
+        mask = episodes.get(self.mask_key, None)
+        if mask is not None:
+            per_step = per_step * mask.reshape(episodes.batch_size)
+        return per_step
+
+    def score(self, episodes: TensorDictBase, generator: torch.Generator | None = None) -> tuple[torch.Tensor, torch.Tensor]:
+        """Scores ``[B]`` of padded episodes ``[B, T]`` and the mask ``[B]`` of labelled ones.
+
+        Args:
+            episodes (TensorDictBase): with the signals at ``("next", key)`` and, if padded, the mask.
+            generator (torch.Generator, optional): randomness of the noise models.
+        """
+        per_step = self.step_scores(episodes)
+        mask = episodes.get(self.mask_key, None)
+        lengths = mask.reshape(episodes.batch_size).sum(-1) if mask is not None else torch.full((episodes.shape[0],), episodes.shape[1])
+        score = per_step.sum(-1)
+        if self.feedback == "binary":
+            score = torch.where(score.abs() >= self.binary_fraction * lengths, torch.sign(score), 0.0)
+        labelled = torch.ones_like(score, dtype=torch.bool)
+        if self.noise.active:
+            score, labelled = self._add_noise(score, generator)
+        return score, labelled
+
+    def _add_noise(self, score: torch.Tensor, generator: torch.Generator | None) -> tuple[torch.Tensor, torch.Tensor]:
+        noise = self.noise
+        n = score.shape[0]
+        if noise.score_std > 0 and self.feedback == "graded":
+            score = score + noise.score_std * torch.randn(n, generator=generator)
+        if noise.flip_probability > 0:
+            flip = torch.rand(n, generator=generator) < noise.flip_probability
+            if self.feedback == "binary":
+                sign = -1.0 if self.mode == "avoidance" else 1.0
+                score = torch.where(flip, sign - score, score)
+            else:
+                score = torch.where(flip, -score, score)
+        labelled = torch.rand(n, generator=generator) >= noise.skip_probability
+        return torch.where(labelled, score, float("nan")), labelled
+
+
+def snippets(episodes: TensorDictBase, length: int = 50, *, mask_key: NestedKey = "mask", generator: torch.Generator | None = None) -> TensorDict:
+    """One random window of ``length`` steps from each padded episode (Pong's 50-step snippets).
+
+    Episodes shorter than ``length`` are kept whole (padded). The windows come back as a
+    ``[B, length]`` TensorDict with their own ``mask``, ready to be scored on their own steps by
+    :meth:`SimulatedHuman.score`; ``"snippet_start"`` records where each one starts.
+    """
+    if length < 1:
+        raise ValueError(f"snippet length must be >= 1, got {length}.")
+    batch, horizon = episodes.shape
+    mask = episodes.get(mask_key, None)
+    lengths = mask.reshape(batch, horizon).sum(-1) if mask is not None else torch.full((batch,), horizon)
+    latest_start = (lengths - length).clamp_min(0)
+    start = (torch.rand(batch, generator=generator) * (latest_start + 1)).floor().long().clamp_max(latest_start)
+    offsets = torch.arange(length)
+    index = start.unsqueeze(-1) + offsets  # [B, length]
+    valid = index < lengths.unsqueeze(-1)
+    index = index.clamp_max(horizon - 1)
+    rows = torch.arange(batch).unsqueeze(-1).expand(batch, length)
+    windows = episodes[rows, index]
+    windows.set(mask_key, valid)
+    windows.set("snippet_start", start.unsqueeze(-1).expand(batch, length).clone())
+    return windows
