@@ -217,7 +217,7 @@ class TrajectoryStorage:
         return self._lengths.clone()
 
     def _positions(self, episode_ids: torch.Tensor) -> torch.Tensor:
-        position = torch.searchsorted(self._ids, episode_ids)
+        position = torch.searchsorted(self._ids, episode_ids.contiguous())
         unknown = (position >= self._ids.numel()) | (self._ids[position.clamp_max(max(self._ids.numel() - 1, 0))] != episode_ids)
         if self._ids.numel() == 0 or unknown.any():
             bad = episode_ids[unknown] if self._ids.numel() else episode_ids
@@ -226,7 +226,7 @@ class TrajectoryStorage:
 
     def episodes(self, episode_ids) -> TensorDict:
         """The given episodes as a zero-padded ``[K, T_max]`` TensorDict with ``"mask"`` and, if scored, ``"score"``."""
-        episode_ids = torch.as_tensor(episode_ids, dtype=torch.long).reshape(-1)
+        episode_ids = torch.as_tensor(episode_ids, dtype=torch.long).reshape(-1).contiguous()
         position = self._positions(episode_ids)
         starts, lengths = self._starts[position], self._lengths[position]
         horizon = int(lengths.max())
