@@ -1,0 +1,5 @@
+"""Recipe: `evaluate`. Usage: python recipes/evaluate.py [--config grid|pong|highway|quickstart|<path>] [section.key=value ...]"""
+from torchrl_fusion.pipeline.cli import main
+
+if __name__ == "__main__":
+    main("evaluate")

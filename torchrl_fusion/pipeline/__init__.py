@@ -1,0 +1,21 @@
+"""The recipes' stages as library functions: train_task, train_vae, train_intent, train_morl, evaluate, run_pipeline."""
+from torchrl_fusion.pipeline.config import apply_overrides, load_config
+from torchrl_fusion.pipeline.evaluation import METHODS, METRICS, build_actor, evaluate
+from torchrl_fusion.pipeline.intent import train_intent, train_vae
+from torchrl_fusion.pipeline.morl import train_morl
+from torchrl_fusion.pipeline.quickstart import run_pipeline
+from torchrl_fusion.pipeline.task import train_task
+
+__all__ = [
+    "METHODS",
+    "METRICS",
+    "apply_overrides",
+    "build_actor",
+    "evaluate",
+    "load_config",
+    "run_pipeline",
+    "train_intent",
+    "train_morl",
+    "train_task",
+    "train_vae",
+]

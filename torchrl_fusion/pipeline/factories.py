@@ -1,0 +1,168 @@
+"""Builders shared by the recipes: environments, Q-networks, the intent model, loss and fusion settings."""
+from __future__ import annotations
+
+import functools
+import importlib
+
+import torch
+from tensordict.nn import TensorDictModule
+from torch import nn
+from torchrl.data import Categorical
+from torchrl.envs import Compose, EnvBase, InitTracker, SerialEnv, TransformedEnv
+from torchrl.modules import MLP, QValueActor
+
+from torchrl_fusion.envs import GridNavigationEnv, PongEnv, make_highway_env
+from torchrl_fusion.modules import IntentLSTM, VAE
+from torchrl_fusion.transforms import DynamicTemperature
+
+__all__ = [
+    "NUM_ACTIONS",
+    "make_env",
+    "observation_key",
+    "make_q_network",
+    "make_qvalue_actor",
+    "make_intent_model",
+    "make_intent_loss",
+    "import_object",
+    "fusion_transforms",
+]
+
+NUM_ACTIONS = {"grid": 4, "pong": 3, "highway": 5}
+
+
+def observation_key(config: dict) -> str:
+    """The observation the task network and the intent model read."""
+    if config["env"]["name"] == "grid" and config["env"].get("observation", "coordinates") == "pixels":
+        return "pixels"
+    return "observation"
+
+
+def make_env(config: dict, *, num_envs: int, seed: int) -> EnvBase:
+    """A batched env of ``num_envs`` sub-environments for ``config["env"]``, seeded."""
+    env_cfg = config["env"]
+    name = env_cfg["name"]
+    if name == "grid":
+        grid = dict(env_cfg.get("grid", {}))
+        for key in ("start", "target"):
+            if key in grid and grid[key] is not None:
+                grid[key] = tuple(grid[key])
+        pixels = env_cfg.get("observation", "coordinates") == "pixels"
+        return GridNavigationEnv(batch_size=[num_envs], pixels=pixels, coordinates=True, seed=seed, **grid)
+    if name == "pong":
+        return PongEnv(batch_size=[num_envs], seed=seed, **env_cfg.get("pong", {}))
+    if name == "highway":
+        factories = [functools.partial(make_highway_env, seed=seed + i, config=env_cfg.get("highway")) for i in range(num_envs)]
+        return SerialEnv(num_envs, factories)
+    raise ValueError(f"unknown env {name!r}.")
+
+
+class _GridCNN(nn.Module):
+    """The paper's DQN CNN for 40×40 frames: channels 32/64/64, kernels 11/5/3, strides 2/2/1, FC 512."""
+
+    def __init__(self, num_actions: int) -> None:
+        super().__init__()
+        self.net = nn.Sequential(
+            nn.Conv2d(1, 32, 11, 2), nn.ReLU(), nn.Conv2d(32, 64, 5, 2), nn.ReLU(), nn.Conv2d(64, 64, 3, 1), nn.ReLU(),
+            nn.Flatten(), nn.Linear(64 * 4 * 4, 512), nn.ReLU(), nn.Linear(512, num_actions),
+        )
+
+    def forward(self, pixels: torch.Tensor) -> torch.Tensor:
+        batch = pixels.shape[:-3]
+        return self.net(pixels.reshape(-1, *pixels.shape[-3:])).reshape(*batch, -1)
+
+
+def make_q_network(config: dict) -> nn.Module:
+    """MLP 256-512-512 (ReLU) on vectors, or the paper's CNN on the grid's pixels."""
+    num_actions = NUM_ACTIONS[config["env"]["name"]]
+    if observation_key(config) == "pixels":
+        return _GridCNN(num_actions)
+    return MLP(out_features=num_actions, num_cells=list(config["task"].get("hidden", [256, 512, 512])), activation_class=nn.ReLU)
+
+
+def make_qvalue_actor(config: dict, network: nn.Module | None = None) -> QValueActor:
+    """A greedy ``QValueActor`` (writes ``"action_value"``), masking illegal actions."""
+    network = network if network is not None else make_q_network(config)
+    spec = Categorical(NUM_ACTIONS[config["env"]["name"]])
+    return QValueActor(network, in_keys=[observation_key(config)], spec=spec, action_mask_key="action_mask")
+
+
+class GridCellOneHot(nn.Module):
+    """The grid agent's cell ``(x, y)`` as a one-hot over the ``grid_size²`` cells.
+
+    A tabular state featuriser: with it the RUDDER cell's input (one tanh layer) can single out any set
+    of cells, e.g. a rectangular region, which it cannot do from the two raw coordinates.
+    """
+
+    def __init__(self, grid_size: int) -> None:
+        super().__init__()
+        self.grid_size = int(grid_size)
+
+    def forward(self, position: torch.Tensor) -> torch.Tensor:
+        cell = position[..., 0].long() * self.grid_size + position[..., 1].long()
+        return nn.functional.one_hot(cell, self.grid_size**2).to(torch.get_default_dtype())
+
+
+def make_intent_model(config: dict, vae: VAE | None = None) -> IntentLSTM:
+    """The intent model on the features named by ``intent.features``.
+
+    ``"observation"``: the env's observation vector (Pong 7, Highway 26, grid 4 coordinates);
+    ``"cell_onehot"`` (grid): the agent's cell as a one-hot; ``"vae"`` (grid pixels): the latent mean of
+    the pretrained VAE, as in the paper.
+    """
+    intent_cfg = config["intent"]
+    name = config["env"]["name"]
+    num_actions = NUM_ACTIONS[name]
+    features = intent_cfg.get("features", "vae" if observation_key(config) == "pixels" else "observation")
+    if features == "cell_onehot":
+        if name != "grid":
+            raise ValueError(f"intent.features = 'cell_onehot' needs the grid env, not {name!r}.")
+        grid_size = config["env"].get("grid", {}).get("grid_size", 10)
+        return IntentLSTM(grid_size**2, num_actions, hidden_size=intent_cfg.get("hidden_size", 64),
+                          feature_extractor=GridCellOneHot(grid_size), keys=_intent_keys("position"))
+    if features not in ("observation", "vae"):
+        raise ValueError(f"intent.features must be 'observation', 'cell_onehot' or 'vae', got {features!r}.")
+    if features == "vae":
+        if vae is None:
+            raise ValueError("the grid's pixel observations need a trained VAE (run train_vae first).")
+        return IntentLSTM(vae.latent_dim, num_actions, hidden_size=intent_cfg.get("hidden_size", 64),
+                          feature_extractor=vae.mean_encoder(), keys=_intent_keys("pixels"))
+    num_features = {"grid": 4, "pong": 7, "highway": 26}[name]
+    return IntentLSTM(num_features, num_actions, hidden_size=intent_cfg.get("hidden_size", 64))
+
+
+def _intent_keys(observation: str):
+    from torchrl_fusion.modules import IntentKeys
+
+    return IntentKeys(observation=observation)
+
+
+def import_object(path: str):
+    """``"package.module.Name"`` → the object (for loss modules and fusion operators named in configs)."""
+    module_name, _, attribute = path.rpartition(".")
+    if not module_name:
+        raise ValueError(f"{path!r} is not a dotted import path like 'package.module.Name'.")
+    try:
+        return getattr(importlib.import_module(module_name), attribute)
+    except (ImportError, AttributeError) as err:
+        raise ValueError(f"cannot import {path!r}: {err}") from None
+
+
+def make_intent_loss(config: dict, model: IntentLSTM):
+    """The loss module named in ``intent.loss.target`` (default ``RUDDERLoss``) with the other ``intent.loss`` keys."""
+    loss_cfg = dict(config["intent"].get("loss", {}))
+    target = loss_cfg.pop("target", "torchrl_fusion.objectives.RUDDERLoss")
+    return import_object(target)(model, **loss_cfg)
+
+
+def fusion_transforms(config: dict, intent: IntentLSTM) -> Compose:
+    """InitTracker + DynamicTemperature + the intent state's primer: what an env needs under the fused actor."""
+    fusion = config["fusion"]
+    return Compose(
+        InitTracker(),
+        DynamicTemperature(fusion["t_min"], fusion["t_max"], slope=fusion.get("slope", 1.0), eta=fusion.get("eta", 0.0)),
+        intent.make_tensordict_primer(),
+    )
+
+
+def with_fusion(env: EnvBase, config: dict, intent: IntentLSTM) -> TransformedEnv:
+    return TransformedEnv(env, fusion_transforms(config, intent))

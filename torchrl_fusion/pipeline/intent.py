@@ -1,0 +1,137 @@
+"""Stages 2 and 3: the VAE (pixels only) and the intent model, trained from stored episodes only."""
+from __future__ import annotations
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import torch  # noqa: E402
+from tensordict import TensorDict  # noqa: E402
+from tqdm.auto import tqdm  # noqa: E402
+
+from torchrl_fusion.data import TrajectoryStorage  # noqa: E402
+from torchrl_fusion.feedback import SimulatedHuman, snippets  # noqa: E402
+from torchrl_fusion.modules import VAE, IntentLSTM  # noqa: E402
+from torchrl_fusion.objectives import OptimConfig, VAELoss, make_optimizer, optimisation_step  # noqa: E402
+from torchrl_fusion.pipeline.factories import make_intent_loss, make_intent_model, observation_key  # noqa: E402
+from torchrl_fusion.pipeline.run import RunDirectory, seed_everything  # noqa: E402
+
+__all__ = ["train_vae", "train_intent", "load_intent_model", "load_vae", "label_episodes"]
+
+
+def _optim_config(section: dict) -> OptimConfig:
+    return OptimConfig(lr=section["lr"], weight_decay=section.get("weight_decay", 0.0), grad_clip=section.get("grad_clip"))
+
+
+def load_vae(config: dict) -> VAE | None:
+    if observation_key(config) != "pixels":
+        return None
+    vae = VAE()
+    vae.load_state_dict(RunDirectory(config).load_checkpoint("vae")["vae"])
+    return vae
+
+
+def train_vae(config: dict) -> dict:
+    """Trains the VAE on the stored frames (grid pixels); writes ``checkpoints/vae.pt``."""
+    vae_cfg = config["vae"]
+    seed_everything(config["intent"]["seed"])
+    run = RunDirectory(config)
+    run.save_config("vae")
+    storage = TrajectoryStorage.load(run.trajectories)
+    frames = storage.buffer.storage[: storage.num_steps]["pixels"]
+    vae = VAE()
+    loss = VAELoss(vae)
+    optim = _optim_config(vae_cfg)
+    optimizer = make_optimizer(vae.parameters(), optim)
+    logger = run.logger("vae")
+    generator = torch.Generator().manual_seed(config["intent"]["seed"])
+    out = None
+    for update in tqdm(range(vae_cfg["updates"]), desc="train_vae", mininterval=2.0):
+        index = torch.randint(frames.shape[0], (vae_cfg["batch_size"],), generator=generator)
+        out = optimisation_step(loss, TensorDict(pixels=frames[index].clone(), batch_size=[len(index)]), optimizer, optim)
+        if update % 50 == 0:
+            logger.log_scalar("loss", out["loss"].item(), step=update)
+            logger.log_scalar("mse", out["mse"].item(), step=update)
+    run.save_checkpoint("vae", {"vae": vae.state_dict()})
+    return {"vae_mse": out["mse"].item() if out is not None else float("nan")}
+
+
+def label_episodes(config: dict, storage: TrajectoryStorage, generator: torch.Generator) -> TensorDict:
+    """Samples ``intent.episodes`` stored episodes, scores them with the simulated human, and stores the scores.
+
+    With ``intent.snippet_length`` (Pong), each episode contributes one random snippet scored on its own steps.
+    """
+    intent = config["intent"]
+    human = SimulatedHuman(intent["mode"], feedback=intent["feedback"], speed_limit=intent.get("speed_limit"))
+    if intent["episodes"] > len(storage):
+        raise ValueError(f"intent.episodes = {intent['episodes']} but the storage holds {len(storage)} episodes.")
+    episodes = storage.sample_episodes(intent["episodes"], generator=generator)
+    if intent.get("snippet_length"):
+        episodes = snippets(episodes, intent["snippet_length"], generator=generator)
+    score, labelled = human.score(episodes)
+    if not intent.get("snippet_length"):
+        storage.set_scores(episodes["episode_id"][:, 0], score, name=f"{intent['mode']}_{intent['feedback']}")
+    episodes = episodes[labelled]
+    episodes.set("score", score[labelled].unsqueeze(-1).expand(episodes.shape).clone())
+    return episodes
+
+
+def load_intent_model(config: dict) -> IntentLSTM:
+    model = make_intent_model(config, load_vae(config))
+    model.load_state_dict(RunDirectory(config).load_checkpoint("intent")["model"])
+    return model
+
+
+def _plot_losses(history: list[dict], path) -> None:
+    figure, axis = plt.subplots(figsize=(6, 3.5))
+    steps = [h["update"] for h in history]
+    for key in ("loss", "loss_main", "loss_continuous", "loss_lookahead"):
+        if key in history[0]:
+            axis.plot(steps, [h[key] for h in history], label=key)
+    axis.set_yscale("log")
+    axis.set_xlabel("update")
+    axis.set_title("intent model loss")
+    axis.legend()
+    figure.tight_layout()
+    figure.savefig(path, dpi=100)
+    plt.close(figure)
+
+
+def train_intent(config: dict) -> dict:
+    """Labels stored episodes with the simulated human and trains the intent model on them.
+
+    Reads only the trajectory storage (no environment is created). Writes ``checkpoints/intent.pt``,
+    ``logs/intent`` and ``intent_loss.png``. The loss module is ``intent.loss.target`` (any
+    ``LossModule`` taking the model as first argument), so a user's loss plugs in by config.
+    """
+    intent = config["intent"]
+    seed_everything(intent["seed"])
+    run = RunDirectory(config)
+    run.save_config("intent")
+    storage = TrajectoryStorage.load(run.trajectories)
+    generator = torch.Generator().manual_seed(intent["seed"])
+    data = label_episodes(config, storage, generator)
+    model = make_intent_model(config, load_vae(config))
+    loss = make_intent_loss(config, model)
+    optim = _optim_config(intent)
+    optimizer = make_optimizer(model.parameters(), optim)
+    logger = run.logger("intent")
+    history = []
+    batch_size = min(intent["batch_size"], data.shape[0])
+    progress = tqdm(range(intent["updates"]), desc="train_intent", mininterval=2.0)
+    for update in progress:
+        index = torch.randint(data.shape[0], (batch_size,), generator=generator)
+        out = optimisation_step(loss, data[index], optimizer, optim)
+        if update % 25 == 0 or update == intent["updates"] - 1:
+            record = {"update": update, **{k: v.item() for k, v in out.items() if v.numel() == 1}}
+            history.append(record)
+            for key, value in record.items():
+                if key != "update":
+                    logger.log_scalar(key, value, step=update)
+            progress.set_postfix(loss=round(record["loss"], 4), refresh=False)
+    if history:
+        _plot_losses(history, run.path / "intent_loss.png")
+    run.save_checkpoint("intent", {"model": model.state_dict(), "labelled_episodes": int(data.shape[0])})
+    final = history[-1] if history else {}
+    return {"intent_loss": final.get("loss", float("nan")), "final_prediction_mae": final.get("final_prediction_mae", float("nan")),
+            "labelled_episodes": int(data.shape[0]), "score_mean": float(data["score"][:, 0].mean())}

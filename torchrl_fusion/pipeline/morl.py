@@ -1,0 +1,68 @@
+"""Stage 4: the MORL baseline — stored transitions relabelled with α·r_env + (1−α)·r_h, a new DQN trained offline."""
+from __future__ import annotations
+
+import torch
+from torchrl.data import Categorical, LazyTensorStorage, ReplayBuffer
+from torchrl.objectives import HardUpdate
+from tqdm.auto import tqdm
+
+from torchrl_fusion.data import TrajectoryStorage
+from torchrl_fusion.modules import RewardRedistribution
+from torchrl_fusion.pipeline.factories import NUM_ACTIONS, make_qvalue_actor
+from torchrl_fusion.pipeline.intent import load_intent_model
+from torchrl_fusion.pipeline.run import RunDirectory, seed_everything
+from torchrl_fusion.pipeline.task import dqn_update_loop, make_dqn_loss
+
+__all__ = ["relabelled_transitions", "train_morl"]
+
+
+@torch.no_grad()
+def relabelled_transitions(config: dict, storage: TrajectoryStorage, intent, chunk: int = 256):
+    """All stored transitions with ``("next", "reward") = α·r_env + (1−α)·r_h``.
+
+    ``r_h`` is the intent model's redistributed reward (Eq. 1), divided by its largest magnitude over
+    the storage so that it lies in ``[−1, 1]``; the environment reward is kept as ``("next", "env_reward")``.
+    """
+    alpha = config["morl"]["alpha"]
+    if not 0.0 <= alpha <= 1.0:
+        raise ValueError(f"morl.alpha must lie in [0, 1], got {alpha}.")
+    redistribution = RewardRedistribution(intent)
+    parts = []
+    ids = storage.episode_ids
+    for start in range(0, len(ids), chunk):
+        episodes = redistribution(storage.episodes(ids[start : start + chunk]))
+        parts.append(episodes[episodes["mask"]])
+    steps = torch.cat(parts)
+    human = steps["next", "intent_reward"]
+    scale = human.abs().max().clamp_min(1e-8)
+    env_reward = steps["next", "reward"]
+    steps.set(("next", "env_reward"), env_reward.clone())
+    steps.set(("next", "human_reward"), human / scale)
+    steps.set(("next", "reward"), alpha * env_reward + (1 - alpha) * human / scale)
+    return steps
+
+
+def train_morl(config: dict) -> dict:
+    """Trains the MORL DQN offline from the stored transitions (no environment step); writes ``checkpoints/morl.pt``."""
+    morl = config["morl"]
+    seed_everything(morl["seed"])
+    run = RunDirectory(config)
+    run.save_config("morl")
+    storage = TrajectoryStorage.load(run.trajectories)
+    steps = relabelled_transitions(config, storage, load_intent_model(config))
+    steps = steps.exclude("intent_value", "intent_value_lookahead", "mask", ("next", "intent_reward"))
+    replay = ReplayBuffer(storage=LazyTensorStorage(steps.shape[0]), batch_size=morl["batch_size"])
+    replay.extend(steps)
+    actor = make_qvalue_actor(config)
+    loss = make_dqn_loss(config, actor, Categorical(NUM_ACTIONS[config["env"]["name"]]))
+    optimizer = torch.optim.Adam(loss.parameters(), lr=morl["lr"])
+    target = HardUpdate(loss, value_network_update_interval=config["task"]["target_update_interval"])
+    logger = run.logger("morl")
+    chunk = 100
+    progress = tqdm(range(0, morl["updates"], chunk), desc="train_morl", mininterval=2.0)
+    value = float("nan")
+    for start in progress:
+        value = dqn_update_loop(loss, optimizer, target, replay, min(chunk, morl["updates"] - start), config["task"].get("grad_clip"))
+        logger.log_scalar("loss", value, step=start)
+    run.save_checkpoint("morl", {"actor": actor.state_dict()})
+    return {"morl_loss": value, "transitions": int(steps.shape[0])}

@@ -1,0 +1,74 @@
+"""Run directories: the config, checkpoints and logs of one pipeline run."""
+from __future__ import annotations
+
+import os
+import random
+from pathlib import Path
+
+import numpy as np
+import torch
+from torchrl.record.loggers.csv import CSVLogger
+
+import torchrl_fusion
+from torchrl_fusion.pipeline.config import save_config
+
+__all__ = ["RunDirectory", "seed_everything"]
+
+
+def seed_everything(seed: int) -> None:
+    random.seed(seed)
+    np.random.seed(seed)
+    torch.manual_seed(seed)
+
+
+class RunDirectory:
+    """``<run.dir>/``: ``config.yaml``, ``checkpoints/<stage>.pt``, ``trajectories/``, ``logs/<stage>/``, ``evaluation/``.
+
+    Every stage of a pipeline run reads and writes the same directory, so the stages chain by path.
+    """
+
+    def __init__(self, config: dict) -> None:
+        self.config = config
+        self.path = Path(config["run"]["dir"])
+        for sub in ("checkpoints", "logs"):
+            (self.path / sub).mkdir(parents=True, exist_ok=True)
+
+    @property
+    def trajectories(self) -> Path:
+        return self.path / "trajectories"
+
+    @property
+    def evaluation(self) -> Path:
+        path = self.path / "evaluation"
+        path.mkdir(exist_ok=True)
+        return path
+
+    def save_config(self, stage: str) -> None:
+        save_config(self.config, self.path / f"config_{stage}.yaml")
+
+    def logger(self, stage: str) -> CSVLogger:
+        return CSVLogger(exp_name=stage, log_dir=str(self.path / "logs"), video_format="pt")
+
+    def checkpoint_path(self, stage: str) -> Path:
+        return self.path / "checkpoints" / f"{stage}.pt"
+
+    def save_checkpoint(self, stage: str, state: dict) -> Path:
+        """Writes ``state`` with the config and the library version, atomically (tmp file + rename)."""
+        path = self.checkpoint_path(stage)
+        payload = {"state": state, "config": self.config, "version": torchrl_fusion.__version__, "stage": stage}
+        tmp = path.with_suffix(".pt.tmp")
+        torch.save(payload, tmp)
+        os.replace(tmp, path)
+        return path
+
+    def load_checkpoint(self, stage: str) -> dict:
+        path = self.checkpoint_path(stage)
+        if not path.exists():
+            raise FileNotFoundError(f"no {stage!r} checkpoint at {path}; run the {stage!r} stage first.")
+        try:
+            payload = torch.load(path, weights_only=False)
+        except Exception as err:  # a truncated or foreign file
+            raise ValueError(f"{path} is not a readable torchrl_fusion checkpoint ({type(err).__name__}: {err}).") from None
+        if not isinstance(payload, dict) or payload.get("stage") != stage:
+            raise ValueError(f"{path} is not a {stage!r} checkpoint.")
+        return payload["state"]

@@ -1,0 +1,127 @@
+"""Stage 1: the task policy — DQN with torchrl, every complete episode written to the trajectory storage."""
+from __future__ import annotations
+
+import torch
+from tensordict.nn import TensorDictSequential
+from torchrl.collectors import Collector
+from torchrl.data import LazyTensorStorage, ReplayBuffer
+from torchrl.envs.utils import ExplorationType, set_exploration_type
+from torchrl.modules import EGreedyModule
+from torchrl.objectives import DQNLoss, HardUpdate, ValueEstimators
+from tqdm.auto import tqdm
+
+from torchrl_fusion.data import TrajectoryStorage
+from torchrl_fusion.pipeline.factories import make_env, make_qvalue_actor
+from torchrl_fusion.pipeline.run import RunDirectory, seed_everything
+
+__all__ = ["train_task", "load_task_actor", "dqn_update_loop", "episode_returns"]
+
+
+def episode_returns(episodes) -> torch.Tensor:
+    """Undiscounted returns of the complete episodes of a flat batch (delimited by ("next", "done"))."""
+    reward = episodes["next", "reward"].reshape(-1)
+    done = episodes["next", "done"].reshape(-1)
+    if not done.any():
+        return torch.zeros(0)
+    last = int(done.nonzero().max()) + 1
+    episode = torch.cumsum(done[:last].long(), 0) - done[:last].long()
+    return torch.zeros(int(done.sum())).index_add_(0, episode, reward[:last].float())
+
+
+def make_dqn_loss(config: dict, actor, action_spec) -> DQNLoss:
+    """Double DQN with a delayed (target) value network and a TD(0) target with ``task.gamma``."""
+    loss = DQNLoss(actor, double_dqn=True, delay_value=True, action_space=action_spec)
+    loss.make_value_estimator(ValueEstimators.TD0, gamma=config["task"]["gamma"])
+    return loss
+
+
+def dqn_update_loop(loss, optimizer, target_updater, replay: ReplayBuffer, updates: int, grad_clip: float | None) -> float:
+    """``updates`` DQN updates on batches from ``replay``; returns the mean loss."""
+    total = 0.0
+    for _ in range(updates):
+        batch = replay.sample()
+        value = loss(batch)["loss"]
+        optimizer.zero_grad(set_to_none=True)
+        value.backward()
+        if grad_clip:
+            torch.nn.utils.clip_grad_norm_(loss.parameters(), grad_clip)
+        optimizer.step()
+        target_updater.step()
+        total += value.detach().item()
+    return total / max(updates, 1)
+
+
+def load_task_actor(config: dict, stage: str = "task"):
+    """The trained greedy ``QValueActor`` of ``stage`` (``"task"`` or ``"morl"``)."""
+    actor = make_qvalue_actor(config)
+    actor.load_state_dict(RunDirectory(config).load_checkpoint(stage)["actor"])
+    return actor
+
+
+@torch.no_grad()
+def _greedy_evaluation(config: dict, actor, episodes: int, seed: int) -> dict:
+    env = make_env(config, num_envs=min(episodes, config["env"].get("num_envs", 8)), seed=seed)
+    collector = Collector(env, actor, frames_per_batch=env.batch_size[0] * 50, total_frames=-1, trajs_per_batch=episodes,
+                          traj_format="cat", exploration_type=ExplorationType.DETERMINISTIC, auto_register_policy_transforms=False)
+    try:
+        batch = next(iter(collector))
+    finally:
+        collector.shutdown()
+    returns = episode_returns(batch)
+    return {"eval_return": float(returns.mean()), "eval_episode_length": float(batch.numel() / max(len(returns), 1))}
+
+
+def train_task(config: dict) -> dict:
+    """Trains the task DQN; writes ``checkpoints/task.pt``, ``trajectories/`` and ``logs/task``.
+
+    Collection runs through a torchrl ``Collector`` that yields complete episodes only
+    (``trajs_per_batch``), which go both to the DQN's replay buffer and to the trajectory storage —
+    the data the user later scores. ε decays linearly over ``task.eps_anneal_frames`` frames.
+    """
+    task = config["task"]
+    seed_everything(task["seed"])
+    run = RunDirectory(config)
+    run.save_config("task")
+    logger = run.logger("task")
+    env = make_env(config, num_envs=config["env"]["num_envs"], seed=task["seed"])
+    actor = make_qvalue_actor(config)
+    explore = EGreedyModule(env.action_spec_unbatched, eps_init=task["eps_init"], eps_end=task["eps_end"],
+                            annealing_num_steps=task["eps_anneal_frames"], action_mask_key="action_mask")
+    policy = TensorDictSequential(actor, explore)
+    loss = make_dqn_loss(config, actor, env.action_spec_unbatched)
+    optimizer = torch.optim.Adam(loss.parameters(), lr=task["lr"])
+    target_updater = HardUpdate(loss, value_network_update_interval=task["target_update_interval"])
+    replay = ReplayBuffer(storage=LazyTensorStorage(task["buffer_size"]), batch_size=task["batch_size"])
+    storage = TrajectoryStorage(task["storage_steps"], run.trajectories)
+    collector = Collector(env, policy, frames_per_batch=task["frames_per_batch"], total_frames=task["total_frames"],
+                          trajs_per_batch=task["episodes_per_batch"], traj_format="cat",
+                          exploration_type=ExplorationType.RANDOM, auto_register_policy_transforms=False)
+    frames, iteration, summary = 0, 0, {}
+    progress = tqdm(total=task["total_frames"], desc="train_task", unit="frame", mininterval=2.0)
+    try:
+        for episodes in collector:
+            iteration += 1
+            episodes = episodes.exclude(("collector", "traj_ids"))
+            storage.extend(episodes)
+            replay.extend(episodes.reshape(-1))
+            frames += episodes.numel()
+            explore.step(episodes.numel())
+            progress.update(episodes.numel())
+            metrics = {"episode_return": float(episode_returns(episodes).mean()), "epsilon": float(explore.eps)}
+            if len(replay) >= task["learning_starts"]:
+                updates = max(1, int(episodes.numel() * task["updates_per_frame"]))
+                metrics["loss"] = dqn_update_loop(loss, optimizer, target_updater, replay, updates, task.get("grad_clip"))
+            if iteration % task["eval_every"] == 0:
+                metrics.update(_greedy_evaluation(config, actor, task["eval_episodes"], seed=task["seed"] + 1000))
+                run.save_checkpoint("task", {"actor": actor.state_dict(), "frames": frames})
+            for key, value in metrics.items():
+                logger.log_scalar(key, value, step=frames)
+            progress.set_postfix({k: round(v, 3) for k, v in metrics.items()}, refresh=False)
+            summary = metrics
+    finally:
+        progress.close()
+        collector.shutdown()
+    summary.update(_greedy_evaluation(config, actor, task["eval_episodes"], seed=task["seed"] + 1000))
+    run.save_checkpoint("task", {"actor": actor.state_dict(), "frames": frames})
+    summary.update({"frames": frames, "stored_episodes": len(storage)})
+    return summary
