@@ -4,6 +4,7 @@ from __future__ import annotations
 import csv
 import json
 import os
+import warnings
 from pathlib import Path
 
 import torch
@@ -139,7 +140,11 @@ class TrajectoryStorage:
     def _persist(self) -> None:
         if self.path is None:
             return
-        self.buffer.dumps(self.path)
+        with warnings.catch_warnings():
+            # After ``loads`` the storage has no "last cursor"; torchrl warns, but only its save hooks
+            # (none here) use it — the stored length is written correctly.
+            warnings.filterwarnings("ignore", message="last_cursor is None")
+            self.buffer.dumps(self.path)
         _atomic_write_json(self.path / _SCORES_FILE, {n: {str(k): v for k, v in s.items()} for n, s in self._scores.items()})
 
     # -- writing --------------------------------------------------------------------------------

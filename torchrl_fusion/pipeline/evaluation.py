@@ -183,8 +183,11 @@ def evaluate(config: dict) -> dict:
         if seed_index == 0:
             first = episodes[0]
             if method in ("static", "dynamic"):
-                traces[method] = {"temperature": first["next", "intent_temperature"].reshape(-1).tolist(),
-                                  "g": first["next", "accumulated_intent_reward"].reshape(-1).tolist()}
+                # The temperature the actor used: the schedule's (dynamic) or the fixed one (static);
+                # g is tracked by DynamicTemperature in both cases.
+                used = actor.policy_fusion.intent_temperature
+                temperature = first["intent_temperature"].reshape(-1).tolist() if used is None else [used] * first.shape[0]
+                traces[method] = {"temperature": temperature, "g": first["next", "accumulated_intent_reward"].reshape(-1).tolist()}
             if method == "dynamic":
                 mask = batch["action_mask"]
                 spreads = {"task_q_spread": _spread(batch["action_value"], mask), "intent_q_spread": _spread(batch["intent_action_value"], mask)}

@@ -1,0 +1,35 @@
+# Highway (highway-fast-v0). Table 4's caption: T_φ = 0.6, T_max = 5, T_min = 0.3, η = 0.
+# ~40 simulator steps/s per process: the paper's 10 seeds × 300 episodes is days on 2 cores — scale down.
+defaults: grid
+run:
+  dir: runs/highway
+env:
+  name: highway
+  observation: observation
+  num_envs: 2
+  highway: {}                # overrides of HIGHWAY_CONFIG, e.g. {duration: 20}
+task:
+  total_frames: 20000
+  frames_per_batch: 100
+  episodes_per_batch: 2
+  gamma: 0.9
+  learning_starts: 500
+  eps_anneal_frames: 10000
+  eval_every: 20
+  eval_episodes: 4
+intent:
+  mode: preference
+  features: observation
+  episodes: 2000
+morl:
+  updates: 6000
+fusion:
+  t_task: 0.6
+  t_min: 0.3
+  t_max: 5.0
+  eta: 0.0
+evaluate:
+  methods: [dqn, rudder, morl, dynamic]
+  seeds: 10
+  episodes: 300
+  num_envs: 2

@@ -1,0 +1,34 @@
+# Pong (our PLE re-implementation). The paper gives only η = 0 for Pong (Table 5); the temperatures
+# below are Highway's (Table 4), to be tuned against the measured action-value spreads.
+defaults: grid
+run:
+  dir: runs/pong
+env:
+  name: pong
+  observation: observation
+  num_envs: 8
+  pong: {max_steps: 1000}
+task:
+  total_frames: 200000
+  frames_per_batch: 400
+  episodes_per_batch: 8
+  gamma: 0.99
+  learning_starts: 2000
+  eps_anneal_frames: 100000
+  eval_every: 20
+  eval_episodes: 8
+intent:
+  mode: preference
+  features: observation
+  episodes: 2000
+  snippet_length: 50         # the paper trains on 50-step snippets with snippet-level labels
+fusion:
+  t_task: 0.6
+  t_min: 0.3
+  t_max: 5.0
+  eta: 0.0
+evaluate:
+  methods: [dqn, rudder, morl, dynamic]
+  seeds: 10
+  episodes: 300
+  num_envs: 8

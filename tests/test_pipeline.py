@@ -1,0 +1,139 @@
+"""End-to-end runs of the recipes' stages at tiny scale, the zero-shot property and reproducibility."""
+import json
+
+import pytest
+import torch
+
+from torchrl_fusion.envs import GridNavigationEnv, PongEnv
+from torchrl_fusion.modules import FusionOperator
+from torchrl_fusion.objectives import RUDDERLoss
+from torchrl_fusion.pipeline import build_actor, evaluate, load_config, run_pipeline, train_intent, train_morl, train_task
+from torchrl_fusion.pipeline.config import apply_overrides
+from torchrl_fusion.pipeline.intent import load_intent_model
+from torchrl_fusion.pipeline.task import load_task_actor
+
+TINY_GRID = [
+    "task.total_frames=1600", "task.learning_starts=200", "task.eps_anneal_frames=800", "task.eval_every=5",
+    "task.eval_episodes=4", "intent.episodes=60", "intent.updates=40", "morl.updates=100",
+    "evaluate.seeds=2", "evaluate.episodes=4", "evaluate.num_envs=4",
+]
+
+
+@pytest.fixture(scope="module")
+def grid_run(tmp_path_factory):
+    run_dir = tmp_path_factory.mktemp("grid")
+    config = load_config("quickstart", [f"run.dir={run_dir}", *TINY_GRID])
+    summary = run_pipeline(config, log=lambda *_: None)
+    return config, summary
+
+
+def test_grid_pipeline_end_to_end(grid_run):
+    config, summary = grid_run
+    out = config["run"]["dir"]
+    for name in ["evaluation/results.csv", "evaluation/results.json", "evaluation/results.md", "evaluation/metrics.png",
+                 "evaluation/temperature_trace.png", "intent_loss.png", "checkpoints/task.pt", "checkpoints/intent.pt",
+                 "checkpoints/morl.pt", "config_task.yaml", "logs/task"]:
+        assert (torch.tensor(0) if False else __import__("pathlib").Path(out, name)).exists(), name
+    table = summary["table"].splitlines()
+    assert [row.split("|")[1].strip() for row in table[2:]] == config["evaluate"]["methods"]
+    results = json.loads(__import__("pathlib").Path(out, "evaluation/results.json").read_text())
+    assert set(results["results"]["dynamic"]) == {"desired_visits", "undesired_visits", "score"}
+    assert results["spreads"]["task_q_spread"] >= 0
+
+
+def test_evaluate_is_reproducible(grid_run):
+    config, _ = grid_run
+    first = evaluate(config)["results"]
+    second = evaluate(config)["results"]
+    assert first == second
+
+
+class CountingSteps:
+    """Counts environment steps by wrapping the envs' ``_step`` methods."""
+
+    def __init__(self, monkeypatch):
+        self.count = 0
+        for cls in (GridNavigationEnv, PongEnv):
+            original = cls._step
+
+            def counted(env, tensordict, _original=original):
+                self.count += int(env.batch_size.numel())
+                return _original(env, tensordict)
+
+            monkeypatch.setattr(cls, "_step", counted)
+
+
+def test_zero_shot_only_task_training_and_evaluation_step_an_env(tmp_path, monkeypatch):
+    counter = CountingSteps(monkeypatch)
+    config = load_config("quickstart", [f"run.dir={tmp_path}", *TINY_GRID])
+    train_task(config)
+    assert counter.count > 0
+    counter.count = 0
+    train_intent(config)
+    train_morl(config)
+    task_actor, intent = load_task_actor(config), load_intent_model(config)
+    build_actor(config, "dynamic", task_actor, intent)
+    assert counter.count == 0, "intent training, MORL or building the fused actor stepped an environment"
+    evaluate(config)
+    assert counter.count > 0
+
+
+class ScaledRUDDERLoss(RUDDERLoss):
+    """A user's loss module, named in the config by import path."""
+
+    calls = 0
+
+    def forward(self, tensordict):
+        ScaledRUDDERLoss.calls += 1
+        return super().forward(tensordict)
+
+
+class HalfGeometric(FusionOperator):
+    """A user's fusion operator, named in the config by import path."""
+
+    calls = 0
+
+    def fuse(self, task_log_prob, intent_log_prob):
+        HalfGeometric.calls += 1
+        return 0.5 * (task_log_prob + intent_log_prob)
+
+
+def test_loss_and_fusion_operator_come_from_the_config(grid_run, tmp_path):
+    config, _ = grid_run
+    config = apply_overrides(config, [f"intent.loss.target={__name__}.ScaledRUDDERLoss", f"fusion.operator={__name__}.HalfGeometric",
+                                      "intent.updates=3", "evaluate.methods=[dynamic]", "evaluate.seeds=1"])
+    train_intent(config)
+    assert ScaledRUDDERLoss.calls == 3
+    evaluate(config)
+    assert HalfGeometric.calls > 0
+
+
+def test_pong_pipeline_smoke(tmp_path):
+    config = load_config("pong", [
+        f"run.dir={tmp_path}", "env.num_envs=4", "env.pong.max_steps=100", "task.total_frames=400", "task.frames_per_batch=100",
+        "task.episodes_per_batch=4", "task.learning_starts=100", "task.eval_every=100", "task.eval_episodes=2",
+        "intent.episodes=4", "intent.updates=5", "intent.snippet_length=20", "morl.updates=20",
+        "evaluate.seeds=1", "evaluate.episodes=2", "evaluate.num_envs=2",
+    ])
+    summary = run_pipeline(config, log=lambda *_: None)
+    assert "desired percent" in summary["table"]
+
+
+def test_highway_pipeline_smoke(tmp_path):
+    config = load_config("highway", [
+        f"run.dir={tmp_path}", "env.num_envs=1", "env.highway={duration: 8}", "task.total_frames=40", "task.frames_per_batch=10",
+        "task.episodes_per_batch=1", "task.learning_starts=10", "task.batch_size=8", "task.eval_every=100", "task.eval_episodes=1",
+        "intent.episodes=2", "intent.updates=3", "morl.updates=10", "evaluate.seeds=1", "evaluate.episodes=1",
+        "evaluate.num_envs=1", "evaluate.methods=[dqn,dynamic]",
+    ])
+    summary = run_pipeline(config, log=lambda *_: None)
+    assert "hits" in summary["table"]
+
+
+def test_config_errors():
+    with pytest.raises(ValueError, match="unknown key 'total_frame'"):
+        load_config("grid", ["task.total_frame=10"])
+    with pytest.raises(FileNotFoundError, match="available"):
+        load_config("nope")
+    with pytest.raises(ValueError, match="unknown method 'best'"):
+        evaluate(load_config("grid", ["evaluate.methods=[best]"]))
