@@ -2,6 +2,7 @@
 # every key can be overridden on the command line: section.key=value.
 run:
   dir: runs/grid
+  logger: csv                # csv | tensorboard | wandb (torchrl.record.loggers; the latter two when installed)
 
 env:
   name: grid

@@ -46,8 +46,15 @@ class RunDirectory:
     def save_config(self, stage: str) -> None:
         save_config(self.config, self.path / f"config_{stage}.yaml")
 
-    def logger(self, stage: str) -> CSVLogger:
-        return CSVLogger(exp_name=stage, log_dir=str(self.path / "logs"), video_format="pt")
+    def logger(self, stage: str):
+        """The torchrl logger named by ``run.logger``: ``csv`` (default), ``tensorboard`` or ``wandb`` when installed."""
+        backend = self.config["run"].get("logger", "csv")
+        if backend == "csv":
+            # Built directly: get_logger("csv") insists on mp4 videos, which need torchcodec.
+            return CSVLogger(exp_name=stage, log_dir=str(self.path / "logs"), video_format="pt")
+        from torchrl.record.loggers import get_logger
+
+        return get_logger(backend, logger_name=str(self.path / "logs"), experiment_name=stage)
 
     def checkpoint_path(self, stage: str) -> Path:
         return self.path / "checkpoints" / f"{stage}.pt"
