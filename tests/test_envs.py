@@ -2,7 +2,7 @@ import functools
 
 import pytest
 import torch
-from torchrl.envs import ParallelEnv, SerialEnv
+from torchrl.envs import ParallelEnv
 from torchrl.envs.utils import check_env_specs
 
 from torchrl_fusion.envs import CellRectangle, GridNavigationEnv, PongEnv, make_highway_env

@@ -1,8 +1,8 @@
 """End-to-end runs of the recipes' stages at tiny scale, the zero-shot property and reproducibility."""
 import json
+from pathlib import Path
 
 import pytest
-import torch
 
 from torchrl_fusion.envs import GridNavigationEnv, PongEnv
 from torchrl_fusion.modules import FusionOperator
@@ -33,10 +33,10 @@ def test_grid_pipeline_end_to_end(grid_run):
     for name in ["evaluation/results.csv", "evaluation/results.json", "evaluation/results.md", "evaluation/metrics.png",
                  "evaluation/temperature_trace.png", "intent_loss.png", "checkpoints/task.pt", "checkpoints/intent.pt",
                  "checkpoints/morl.pt", "config_task.yaml", "logs/task"]:
-        assert (torch.tensor(0) if False else __import__("pathlib").Path(out, name)).exists(), name
+        assert Path(out, name).exists(), name
     table = summary["table"].splitlines()
     assert [row.split("|")[1].strip() for row in table[2:]] == config["evaluate"]["methods"]
-    results = json.loads(__import__("pathlib").Path(out, "evaluation/results.json").read_text())
+    results = json.loads(Path(out, "evaluation/results.json").read_text())
     assert set(results["results"]["dynamic"]) == {"desired_visits", "undesired_visits", "score"}
     assert results["spreads"]["task_q_spread"] >= 0
 
@@ -121,10 +121,10 @@ def test_pong_pipeline_smoke(tmp_path):
 
 def test_highway_pipeline_smoke(tmp_path):
     config = load_config("highway", [
-        f"run.dir={tmp_path}", "env.num_envs=1", "env.highway={duration: 8}", "task.total_frames=40", "task.frames_per_batch=10",
+        f"run.dir={tmp_path}", "env.num_envs=2", "env.num_workers=2", "env.highway={duration: 8}", "task.total_frames=40", "task.frames_per_batch=10",
         "task.episodes_per_batch=1", "task.learning_starts=10", "task.batch_size=8", "task.eval_every=100", "task.eval_episodes=1",
         "intent.episodes=2", "intent.updates=3", "morl.updates=10", "evaluate.seeds=1", "evaluate.episodes=1",
-        "evaluate.num_envs=1", "evaluate.methods=[dqn,dynamic]",
+        "evaluate.num_envs=2", "evaluate.methods=[dqn,dynamic]",
     ])
     summary = run_pipeline(config, log=lambda *_: None)
     assert "hits" in summary["table"]

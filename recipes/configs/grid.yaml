@@ -8,6 +8,7 @@ env:
   name: grid
   observation: coordinates   # "pixels" for the paper's 40×40 frames (CNN + VAE), "coordinates" for fast runs
   num_envs: 8
+  num_workers: 1             # > 1: a MultiSyncCollector with this many worker processes
   grid: {grid_size: 10, start: [0, 0], target: [0, 9], max_steps: 20}
 
 task:                        # DQN (torchrl DQNLoss, double DQN, hard target updates, ε-greedy)

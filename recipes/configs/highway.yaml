@@ -7,6 +7,7 @@ env:
   name: highway
   observation: observation
   num_envs: 2
+  num_workers: 2             # two collector workers (MultiSyncCollector): ×2.08 on 2 cores; ParallelEnv gains nothing
   highway: {}                # overrides of HIGHWAY_CONFIG, e.g. {duration: 20}
 task:
   total_frames: 20000

@@ -4,10 +4,11 @@ from __future__ import annotations
 from typing import Sequence
 
 import torch
-from tensordict import TensorDict, TensorDictBase
+from tensordict import TensorDictBase
 from torchrl.data import Binary, Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
+from torchrl_fusion.envs._common import done_specs, reset_mask, reset_output, step_output
 from torchrl_fusion.envs.regions import GRID_DESIRED, GRID_UNDESIRED, CellRectangle
 
 __all__ = ["GridNavigationEnv", "GRID_ACTIONS"]
@@ -124,10 +125,7 @@ class GridNavigationEnv(EnvBase):
         self.observation_spec = Composite(specs, shape=bs)
         self.action_spec = Categorical(4, shape=bs, device=self.device)
         self.reward_spec = Unbounded((*bs, 1), device=self.device)
-        self.full_done_spec = Composite(
-            {k: Categorical(2, (*bs, 1), dtype=torch.bool, device=self.device) for k in ("done", "terminated", "truncated")},
-            shape=bs,
-        )
+        self.full_done_spec = done_specs(bs, self.device)
         # Cell index of every pixel row/column, for drawing without a loop.
         self._pixel_cells = torch.arange(side, device=self.device) // self.cell_size
 
@@ -176,8 +174,7 @@ class GridNavigationEnv(EnvBase):
 
     # -- EnvBase API ----------------------------------------------------------------------------
     def _reset(self, tensordict: TensorDictBase | None = None, **kwargs) -> TensorDictBase:
-        reset = None if tensordict is None else tensordict.get("_reset", None)
-        reset = torch.ones(self.batch_size, dtype=torch.bool, device=self.device) if reset is None else reset.reshape(self.batch_size)
+        reset = reset_mask(tensordict, self.batch_size, self.device)
         rows = reset.reshape(-1)
         count = int(rows.sum())
         goal, agent = self._goal.reshape(-1, 2).clone(), self._agent.reshape(-1, 2).clone()
@@ -188,12 +185,7 @@ class GridNavigationEnv(EnvBase):
             agent[rows] = self._random_cells(count, goal[rows])
         self._goal, self._agent = goal.reshape(self._goal.shape), agent.reshape(self._agent.shape)
         self._steps = torch.where(reset, 0, self._steps)
-        done = torch.zeros((*self.batch_size, 1), dtype=torch.bool, device=self.device)
-        return TensorDict(
-            {**self._observation(), "done": done, "terminated": done.clone(), "truncated": done.clone()},
-            batch_size=self.batch_size,
-            device=self.device,
-        )
+        return reset_output(self._observation(), self.batch_size, self.device)
 
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
         action = tensordict.get("action").reshape(self.batch_size).long()
@@ -203,17 +195,7 @@ class GridNavigationEnv(EnvBase):
         self._steps = self._steps + 1
         terminated = (self._agent == self._goal).all(-1, keepdim=True)
         truncated = (self._steps >= self.max_steps).unsqueeze(-1) & ~terminated
-        return TensorDict(
-            {
-                **self._observation(),
-                "reward": terminated.to(torch.float32),
-                "done": terminated | truncated,
-                "terminated": terminated,
-                "truncated": truncated,
-            },
-            batch_size=self.batch_size,
-            device=self.device,
-        )
+        return step_output(self._observation(), terminated.to(torch.float32), terminated, truncated, self.batch_size, self.device)
 
     def _set_seed(self, seed: int | None) -> None:
         if seed is not None:

@@ -8,6 +8,7 @@ from tensordict import TensorDict, TensorDictBase
 from torchrl.data import Binary, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
+from torchrl_fusion.envs._common import done_specs, reset_mask, reset_output, step_output
 from torchrl_fusion.envs.regions import PONG_BANDS, PongBands
 
 __all__ = ["PongEnv", "PONG_ACTIONS", "PONG_STATE_KEYS"]
@@ -95,10 +96,7 @@ class PongEnv(EnvBase):
         )
         self.action_spec = Categorical(3, shape=bs, device=self.device)
         self.reward_spec = Unbounded((*bs, 1), device=self.device)
-        self.full_done_spec = Composite(
-            {k: Categorical(2, (*bs, 1), dtype=torch.bool, device=self.device) for k in ("done", "terminated", "truncated")},
-            shape=bs,
-        )
+        self.full_done_spec = done_specs(bs, self.device)
 
     @property
     def paddle_range(self) -> tuple[float, float]:
@@ -118,8 +116,7 @@ class PongEnv(EnvBase):
         }
 
     def _reset(self, tensordict: TensorDictBase | None = None, **kwargs) -> TensorDictBase:
-        reset = None if tensordict is None else tensordict.get("_reset", None)
-        reset = torch.ones(self.batch_size, dtype=torch.bool, device=self.device) if reset is None else reset.reshape(self.batch_size)
+        reset = reset_mask(tensordict, self.batch_size, self.device)
         side = torch.where(torch.rand(self.batch_size, generator=self._generator, device=self.device) < 0.5, -1.0, 1.0)
         serve = {
             "player_y": torch.full(self.batch_size, self.height / 2, device=self.device),
@@ -133,12 +130,7 @@ class PongEnv(EnvBase):
         for key, value in serve.items():
             self.state[key] = torch.where(reset, value, self.state[key])
         self.state["step_count"] = torch.where(reset, 0, self.state["step_count"])
-        done = torch.zeros((*self.batch_size, 1), dtype=torch.bool, device=self.device)
-        return TensorDict(
-            {**self._observation(), "done": done, "terminated": done.clone(), "truncated": done.clone()},
-            batch_size=self.batch_size,
-            device=self.device,
-        )
+        return reset_output(self._observation(), self.batch_size, self.device)
 
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
         s, dt, low, high = self.state, self.dt, *self.paddle_range
@@ -176,11 +168,7 @@ class PongEnv(EnvBase):
         terminated = won | lost
         truncated = (s["step_count"] >= self.max_steps).unsqueeze(-1) & ~terminated
         reward = torch.where(won, 1.0, torch.where(truncated, 0.5, 0.0))
-        return TensorDict(
-            {**self._observation(), "reward": reward, "done": terminated | truncated, "terminated": terminated, "truncated": truncated},
-            batch_size=self.batch_size,
-            device=self.device,
-        )
+        return step_output(self._observation(), reward, terminated, truncated, self.batch_size, self.device)
 
     def _set_seed(self, seed: int | None) -> None:
         if seed is not None:

@@ -10,12 +10,11 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import torch  # noqa: E402
 from tensordict import TensorDictBase  # noqa: E402
-from torchrl.collectors import Collector  # noqa: E402
 from torchrl.envs.utils import ExplorationType  # noqa: E402
 from tqdm.auto import tqdm  # noqa: E402
 
 from torchrl_fusion.modules import FUSION_OPERATORS, FusedActor, FusionOperator  # noqa: E402
-from torchrl_fusion.pipeline.factories import import_object, make_env, with_fusion  # noqa: E402
+from torchrl_fusion.pipeline.factories import import_object, make_collector  # noqa: E402
 from torchrl_fusion.pipeline.intent import load_intent_model  # noqa: E402
 from torchrl_fusion.pipeline.run import RunDirectory, seed_everything  # noqa: E402
 from torchrl_fusion.pipeline.task import load_task_actor  # noqa: E402
@@ -96,9 +95,10 @@ def episode_metrics(env_name: str, episode: TensorDictBase) -> dict:
 @torch.no_grad()
 def _run_method(config: dict, actor: FusedActor, intent, seed: int, episodes: int) -> TensorDictBase:
     evaluate_cfg = config["evaluate"]
-    env = with_fusion(make_env(config, num_envs=min(evaluate_cfg["num_envs"], episodes), seed=seed), config, intent)
-    collector = Collector(env, actor, frames_per_batch=env.batch_size[0] * 20, total_frames=-1, trajs_per_batch=episodes,
-                          traj_format="cat", exploration_type=ExplorationType.DETERMINISTIC)
+    num_envs = min(evaluate_cfg["num_envs"], episodes)
+    collector = make_collector(config, actor, num_envs=num_envs, seed=seed, fusion_state=(intent.hidden_size, intent.keys.state),
+                               frames_per_batch=num_envs * 20, total_frames=-1, trajs_per_batch=episodes, traj_format="cat",
+                               exploration_type=ExplorationType.DETERMINISTIC)
     try:
         return next(iter(collector))
     finally:

@@ -2,13 +2,13 @@
 from __future__ import annotations
 
 import torch
-from torchrl.data import Categorical, LazyTensorStorage, ReplayBuffer
+from torchrl.data import LazyTensorStorage, ReplayBuffer
 from torchrl.objectives import HardUpdate
 from tqdm.auto import tqdm
 
 from torchrl_fusion.data import TrajectoryStorage
 from torchrl_fusion.modules import RewardRedistribution
-from torchrl_fusion.pipeline.factories import NUM_ACTIONS, make_qvalue_actor
+from torchrl_fusion.pipeline.factories import action_spec, make_qvalue_actor
 from torchrl_fusion.pipeline.intent import load_intent_model
 from torchrl_fusion.pipeline.run import RunDirectory, seed_everything
 from torchrl_fusion.pipeline.task import dqn_update_loop, make_dqn_loss
@@ -51,10 +51,11 @@ def train_morl(config: dict) -> dict:
     storage = TrajectoryStorage.load(run.trajectories)
     steps = relabelled_transitions(config, storage, load_intent_model(config))
     steps = steps.exclude("intent_value", "intent_value_lookahead", "mask", ("next", "intent_reward"))
-    replay = ReplayBuffer(storage=LazyTensorStorage(steps.shape[0]), batch_size=morl["batch_size"])
+    replay = ReplayBuffer(storage=LazyTensorStorage(steps.shape[0]), batch_size=morl["batch_size"],
+                          generator=torch.Generator().manual_seed(morl["seed"]))
     replay.extend(steps)
     actor = make_qvalue_actor(config)
-    loss = make_dqn_loss(config, actor, Categorical(NUM_ACTIONS[config["env"]["name"]]))
+    loss = make_dqn_loss(config, actor, action_spec(config))
     optimizer = torch.optim.Adam(loss.parameters(), lr=morl["lr"])
     target = HardUpdate(loss, value_network_update_interval=config["task"]["target_update_interval"])
     logger = run.logger("morl")

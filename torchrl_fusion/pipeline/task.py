@@ -3,15 +3,14 @@ from __future__ import annotations
 
 import torch
 from tensordict.nn import TensorDictSequential
-from torchrl.collectors import Collector
 from torchrl.data import LazyTensorStorage, ReplayBuffer
-from torchrl.envs.utils import ExplorationType, set_exploration_type
+from torchrl.envs.utils import ExplorationType
 from torchrl.modules import EGreedyModule
 from torchrl.objectives import DQNLoss, HardUpdate, ValueEstimators
 from tqdm.auto import tqdm
 
 from torchrl_fusion.data import TrajectoryStorage
-from torchrl_fusion.pipeline.factories import make_env, make_qvalue_actor
+from torchrl_fusion.pipeline.factories import action_spec, make_collector, make_qvalue_actor
 from torchrl_fusion.pipeline.run import RunDirectory, seed_everything
 
 __all__ = ["train_task", "load_task_actor", "dqn_update_loop", "episode_returns"]
@@ -60,9 +59,9 @@ def load_task_actor(config: dict, stage: str = "task"):
 
 @torch.no_grad()
 def _greedy_evaluation(config: dict, actor, episodes: int, seed: int) -> dict:
-    env = make_env(config, num_envs=min(episodes, config["env"].get("num_envs", 8)), seed=seed)
-    collector = Collector(env, actor, frames_per_batch=env.batch_size[0] * 50, total_frames=-1, trajs_per_batch=episodes,
-                          traj_format="cat", exploration_type=ExplorationType.DETERMINISTIC, auto_register_policy_transforms=False)
+    num_envs = min(episodes, config["env"].get("num_envs", 8))
+    collector = make_collector(config, actor, num_envs=num_envs, seed=seed, frames_per_batch=num_envs * 50, total_frames=-1,
+                               trajs_per_batch=episodes, traj_format="cat", exploration_type=ExplorationType.DETERMINISTIC)
     try:
         batch = next(iter(collector))
     finally:
@@ -83,19 +82,20 @@ def train_task(config: dict) -> dict:
     run = RunDirectory(config)
     run.save_config("task")
     logger = run.logger("task")
-    env = make_env(config, num_envs=config["env"]["num_envs"], seed=task["seed"])
     actor = make_qvalue_actor(config)
-    explore = EGreedyModule(env.action_spec_unbatched, eps_init=task["eps_init"], eps_end=task["eps_end"],
+    explore = EGreedyModule(action_spec(config), eps_init=task["eps_init"], eps_end=task["eps_end"],
                             annealing_num_steps=task["eps_anneal_frames"], action_mask_key="action_mask")
     policy = TensorDictSequential(actor, explore)
-    loss = make_dqn_loss(config, actor, env.action_spec_unbatched)
+    loss = make_dqn_loss(config, actor, action_spec(config))
     optimizer = torch.optim.Adam(loss.parameters(), lr=task["lr"])
     target_updater = HardUpdate(loss, value_network_update_interval=task["target_update_interval"])
-    replay = ReplayBuffer(storage=LazyTensorStorage(task["buffer_size"]), batch_size=task["batch_size"])
+    # Own generator: sampling stays reproducible whatever else consumes the global RNG (collectors, evaluations).
+    replay = ReplayBuffer(storage=LazyTensorStorage(task["buffer_size"]), batch_size=task["batch_size"],
+                          generator=torch.Generator().manual_seed(task["seed"]))
     storage = TrajectoryStorage(task["storage_steps"], run.trajectories)
-    collector = Collector(env, policy, frames_per_batch=task["frames_per_batch"], total_frames=task["total_frames"],
-                          trajs_per_batch=task["episodes_per_batch"], traj_format="cat",
-                          exploration_type=ExplorationType.RANDOM, auto_register_policy_transforms=False)
+    collector = make_collector(config, policy, num_envs=config["env"]["num_envs"], seed=task["seed"],
+                               frames_per_batch=task["frames_per_batch"], total_frames=task["total_frames"],
+                               trajs_per_batch=task["episodes_per_batch"], traj_format="cat", exploration_type=ExplorationType.RANDOM)
     frames, iteration, summary = 0, 0, {}
     progress = tqdm(total=task["total_frames"], desc="train_task", unit="frame", mininterval=2.0)
     try:
@@ -111,6 +111,7 @@ def train_task(config: dict) -> dict:
             if len(replay) >= task["learning_starts"]:
                 updates = max(1, int(episodes.numel() * task["updates_per_frame"]))
                 metrics["loss"] = dqn_update_loop(loss, optimizer, target_updater, replay, updates, task.get("grad_clip"))
+                collector.update_policy_weights_()  # workers act with the new weights (and ε)
             if iteration % task["eval_every"] == 0:
                 metrics.update(_greedy_evaluation(config, actor, task["eval_episodes"], seed=task["seed"] + 1000))
                 run.save_checkpoint("task", {"actor": actor.state_dict(), "frames": frames})

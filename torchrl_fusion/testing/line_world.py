@@ -4,9 +4,11 @@ from __future__ import annotations
 from typing import Sequence
 
 import torch
-from tensordict import TensorDict, TensorDictBase
+from tensordict import TensorDictBase
 from torchrl.data import Binary, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
+
+from torchrl_fusion.envs._common import done_specs, reset_mask, reset_output, step_output
 
 __all__ = ["LineWorldEnv"]
 
@@ -68,13 +70,7 @@ class LineWorldEnv(EnvBase):
         )
         self.action_spec = Categorical(3, shape=bs, device=self.device)
         self.reward_spec = Unbounded((*bs, 1), device=self.device)
-        self.full_done_spec = Composite(
-            {
-                key: Categorical(2, shape=(*bs, 1), dtype=torch.bool, device=self.device)
-                for key in ("done", "terminated", "truncated")
-            },
-            shape=bs,
-        )
+        self.full_done_spec = done_specs(bs, self.device)
 
     def _observation(self) -> dict:
         mask = torch.ones((*self.batch_size, 3), dtype=torch.bool, device=self.device)
@@ -87,19 +83,10 @@ class LineWorldEnv(EnvBase):
         }
 
     def _reset(self, tensordict: TensorDictBase | None = None, **kwargs) -> TensorDictBase:
-        reset = None if tensordict is None else tensordict.get("_reset", None)
-        if reset is None:
-            reset = torch.ones(self.batch_size, dtype=torch.bool, device=self.device)
-        else:
-            reset = reset.reshape(self.batch_size)
+        reset = reset_mask(tensordict, self.batch_size, self.device)
         self._position = torch.where(reset, self._start, self._position)
         self._step_count = torch.where(reset, 0, self._step_count)
-        done = torch.zeros((*self.batch_size, 1), dtype=torch.bool, device=self.device)
-        return TensorDict(
-            {**self._observation(), "done": done, "terminated": done.clone(), "truncated": done.clone()},
-            batch_size=self.batch_size,
-            device=self.device,
-        )
+        return reset_output(self._observation(), self.batch_size, self.device)
 
     def _step(self, tensordict: TensorDictBase) -> TensorDictBase:
         action = tensordict.get("action").reshape(self.batch_size).to(torch.long)
@@ -108,17 +95,7 @@ class LineWorldEnv(EnvBase):
         self._step_count = self._step_count + 1
         terminated = (self._position == self.length - 1).unsqueeze(-1)
         truncated = (self._step_count >= self._max_steps).unsqueeze(-1) & ~terminated
-        return TensorDict(
-            {
-                **self._observation(),
-                "reward": terminated.to(torch.float32),
-                "done": terminated | truncated,
-                "terminated": terminated,
-                "truncated": truncated,
-            },
-            batch_size=self.batch_size,
-            device=self.device,
-        )
+        return step_output(self._observation(), terminated.to(torch.float32), terminated, truncated, self.batch_size, self.device)
 
     def _set_seed(self, seed: int | None) -> None:
         # Deterministic dynamics: nothing to seed.

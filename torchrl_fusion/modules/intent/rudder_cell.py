@@ -11,43 +11,45 @@ class _RUDDERScan(torch.autograd.Function):
     """``c_t = c_{t-1} + σ(c_{t-1} Rᵀ + b) ⊙ ci_t`` over all ``t``, with a hand-written backward.
 
     Autograd through a Python loop records ~5 nodes per step; this Function runs the loop twice
-    with no graph (forward and reverse) and accumulates ``∂L/∂R`` in one matmul at the end.
+    with no graph (forward and reverse), writes every step into time-major buffers in place
+    (``out=``, no strided copies) and accumulates ``∂L/∂R`` in one matmul at the end.
     """
 
     @staticmethod
     def forward(ctx, cell_input, initial, recurrent_weight, recurrent_bias):
-        steps = cell_input.shape[1]
-        states = cell_input.new_empty((cell_input.shape[0], steps + 1, cell_input.shape[2]))
-        gates = torch.empty_like(cell_input)
-        states[:, 0] = initial
-        c = initial
+        inputs = cell_input.transpose(0, 1).contiguous()  # [T, B, H]: one copy instead of T strided reads
+        steps = inputs.shape[0]
+        states = cell_input.new_empty((steps + 1, *initial.shape))
+        gates = cell_input.new_empty((steps, *initial.shape))
+        states[0] = initial
         weight_t = recurrent_weight.t()
         for t in range(steps):
-            gate = torch.sigmoid(torch.addmm(recurrent_bias, c, weight_t))
-            c = torch.addcmul(c, gate, cell_input[:, t])
-            gates[:, t] = gate
-            states[:, t + 1] = c
-        ctx.save_for_backward(cell_input, states, gates, recurrent_weight)
-        return states[:, 1:]
+            torch.addmm(recurrent_bias, states[t], weight_t, out=gates[t])
+            torch.sigmoid(gates[t], out=gates[t])
+            torch.addcmul(states[t], gates[t], inputs[t], out=states[t + 1])
+        ctx.save_for_backward(inputs, states, gates, recurrent_weight)
+        return states[1:].transpose(0, 1)
 
     @staticmethod
     def backward(ctx, grad_states):
-        cell_input, states, gates, recurrent_weight = ctx.saved_tensors
-        steps = cell_input.shape[1]
-        grad_input = torch.empty_like(cell_input)
-        grad_pre = torch.empty_like(cell_input)  # ∂L/∂z_t, z_t = c_{t-1} Rᵀ + b
-        grad_c = torch.zeros_like(states[:, 0])
+        inputs, states, gates, recurrent_weight = ctx.saved_tensors
+        grads = grad_states.transpose(0, 1).contiguous()
+        steps = inputs.shape[0]
+        grad_input = torch.empty_like(gates)  # time-major
+        grad_pre = torch.empty_like(gates)  # ∂L/∂z_t, z_t = c_{t-1} Rᵀ + b
+        grad_c = torch.zeros_like(states[0])
         for t in reversed(range(steps)):
-            grad_c = grad_c + grad_states[:, t]
-            gate = gates[:, t]
-            grad_input[:, t] = grad_c * gate
-            grad_z = grad_c * cell_input[:, t] * gate * (1 - gate)
-            grad_pre[:, t] = grad_z
-            grad_c = torch.addmm(grad_c, grad_z, recurrent_weight)
-        previous = states[:, :-1]
-        grad_weight = torch.einsum("bth,btk->hk", grad_pre, previous)
-        grad_bias = grad_pre.sum((0, 1))
-        return grad_input, grad_c, grad_weight, grad_bias
+            grad_c += grads[t]
+            gate = gates[t]
+            torch.mul(grad_c, gate, out=grad_input[t])
+            # σ'(z) = σ(1 − σ): grad_z = grad_c ⊙ ci ⊙ σ ⊙ (1 − σ)
+            torch.mul(grad_input[t], inputs[t], out=grad_pre[t])
+            grad_pre[t].sub_(grad_pre[t] * gate)  # ⊙ (1 − σ)
+            grad_c = torch.addmm(grad_c, grad_pre[t], recurrent_weight)
+        flat_grad = grad_pre.reshape(-1, grad_pre.shape[-1])
+        grad_weight = flat_grad.t() @ states[:-1].reshape(-1, states.shape[-1])
+        grad_bias = flat_grad.sum(0)
+        return grad_input.transpose(0, 1), grad_c, grad_weight, grad_bias
 
 
 def rudder_scan(cell_input: torch.Tensor, initial: torch.Tensor, recurrent_weight: torch.Tensor, recurrent_bias: torch.Tensor) -> torch.Tensor:

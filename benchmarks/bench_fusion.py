@@ -1,0 +1,85 @@
+"""Fusion overhead: the dynamic fused actor against the greedy DQN actor with the same Q-network."""
+from __future__ import annotations
+
+import time
+
+import torch
+from tensordict import TensorDict
+from torchrl.envs import TransformedEnv
+
+from benchmarks.common import median_seconds
+from torchrl_fusion.envs import make_highway_env
+from torchrl_fusion.pipeline import load_config
+from torchrl_fusion.pipeline.evaluation import build_actor
+from torchrl_fusion.pipeline.factories import fusion_transforms, make_intent_model, make_qvalue_actor
+from torchrl_fusion.modules import VAE
+from torchrl_fusion.transforms import DynamicTemperature
+
+
+def _inputs(config: dict, batch: int) -> TensorDict:
+    name = config["env"]["name"]
+    n = {"grid": 4, "highway": 5}[name]
+    data = {"action_mask": torch.ones(batch, n, dtype=torch.bool), "intent_temperature": torch.ones(batch, 1),
+            "accumulated_intent_reward": torch.zeros(batch, 1), "last_intent_value": torch.zeros(batch, 1),
+            "intent_state": torch.zeros(batch, 64), "is_init": torch.zeros(batch, 1, dtype=torch.bool)}
+    if name == "grid":
+        data["pixels"] = torch.rand(batch, 1, 40, 40)
+    else:
+        data["observation"] = torch.randn(batch, 26)
+    return TensorDict(data, batch_size=[batch])
+
+
+def per_step_overhead(batches=(1, 64, 1024), repeats=7) -> list[dict]:
+    rows = []
+    for setting, overrides in [("grid pixels", ["env.observation=pixels", "intent.features=vae"]), ("highway 26", [])]:
+        config = load_config("grid" if setting.startswith("grid") else "highway", overrides)
+        torch.manual_seed(0)
+        greedy = make_qvalue_actor(config)
+        intent = make_intent_model(config, VAE() if setting.startswith("grid") else None)
+        fused = build_actor(config, "dynamic", greedy, intent)
+        transform = DynamicTemperature(config["fusion"]["t_min"], config["fusion"]["t_max"])
+        for batch in batches:
+            td = _inputs(config, batch)
+
+            def run_greedy():
+                with torch.no_grad():
+                    greedy(td.copy())
+
+            def run_fused():
+                with torch.no_grad():
+                    out = fused(td.copy())
+                    transform._step(out, out.empty())
+
+            inner = 1 if batch >= 1024 else 10
+            t_greedy = median_seconds(run_greedy, repeats=repeats, inner=inner)
+            t_fused = median_seconds(run_fused, repeats=repeats, inner=inner)
+            rows.append({"setting": setting, "batch": batch, "greedy_ms": 1e3 * t_greedy, "fused_ms": 1e3 * t_fused,
+                         "ratio": t_fused / t_greedy})
+    return rows
+
+
+def highway_loop(steps: int = 150) -> dict:
+    """A full evaluation loop (env.step + policy) on Highway: fused actor against a random policy."""
+    config = load_config("highway")
+    torch.manual_seed(0)
+    intent = make_intent_model(config)
+    actor = build_actor(config, "dynamic", make_qvalue_actor(config), intent)
+
+    def loop(policy) -> float:
+        env = TransformedEnv(make_highway_env(seed=0), fusion_transforms(config, intent))
+        td = env.reset()
+        for _ in range(5):
+            td = policy(td)
+            _, td = env.step_and_maybe_reset(td)
+        start = time.perf_counter()
+        with torch.no_grad():
+            for _ in range(steps):
+                td = policy(td)
+                _, td = env.step_and_maybe_reset(td)
+        env.close()
+        return steps / (time.perf_counter() - start)
+
+    random_policy = lambda td: td.set("action", torch.randint(5, ()))  # noqa: E731
+    random_sps = loop(random_policy)
+    fused_sps = loop(actor)
+    return {"random_steps_per_s": random_sps, "fused_steps_per_s": fused_sps, "ratio": fused_sps / random_sps}

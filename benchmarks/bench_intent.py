@@ -1,0 +1,86 @@
+"""The intent model: step cost against time, and training throughput against a per-step Python loop."""
+from __future__ import annotations
+
+import statistics
+import time
+
+import torch
+from tensordict import TensorDict
+from torchrl.modules import set_recurrent_mode
+
+from benchmarks.common import median_seconds
+from torchrl_fusion.modules import IntentLSTM
+from torchrl_fusion.modules.intent.intent_lstm import IntentKeys
+from torchrl_fusion.objectives import RUDDER_AUTHORS_CODE, RUDDERLoss, make_optimizer, optimisation_step
+from torchrl_fusion.testing import marker_episodes
+
+
+def step_cost(times=(10, 1000), window: int = 50, features: int = 26, actions: int = 5) -> dict:
+    """Median step time at step ``t`` in an episode: carried state (ours) vs re-running the prefix (naive)."""
+    torch.manual_seed(0)
+    model = IntentLSTM(features, actions)
+    update = model.update_module()
+    horizon = max(times) + window
+    observations = torch.randn(horizon, 1, features)
+    ours, per_step = {}, []
+    state = torch.zeros(1, 64)
+    with torch.no_grad():
+        for t in range(horizon):
+            start = time.perf_counter()
+            td = TensorDict(observation=observations[t], intent_state=state, action=torch.zeros(1, dtype=torch.long), batch_size=[1])
+            model(td)
+            state = update(td)["next", "intent_state"]
+            per_step.append(time.perf_counter() - start)
+    for t in times:
+        ours[t] = statistics.median(per_step[t : t + window])
+
+    def naive(t: int) -> float:
+        # Q'(s_t, a) for every a by running the whole prefix once per candidate action.
+        prefix = TensorDict(observation=observations[: t + 1, 0].expand(actions, t + 1, features).clone(),
+                            action=torch.zeros(actions, t + 1, dtype=torch.long), batch_size=[actions, t + 1])
+        prefix["action"][:, -1] = torch.arange(actions)
+
+        def run():
+            with torch.no_grad(), set_recurrent_mode(True):
+                model(prefix.copy())
+
+        return median_seconds(run, repeats=5, inner=3)
+
+    naive_cost = {t: naive(t) for t in times}
+    first, last = times
+    return {"ours_us": {t: 1e6 * v for t, v in ours.items()}, "naive_us": {t: 1e6 * v for t, v in naive_cost.items()},
+            "ours_ratio": ours[last] / ours[first], "naive_ratio": naive_cost[last] / naive_cost[first]}
+
+
+class PerStepLoopLSTM(IntentLSTM):
+    """The same model, but sequence mode runs a plain per-time-step Python loop under autograd."""
+
+    def _forward_sequence(self, tensordict):
+        keys: IntentKeys = self.keys
+        features = self.features(tensordict.get(keys.observation), tensordict.batch_size)
+        actions = tensordict.get(keys.action)
+        state = features.new_zeros(features.shape[0], self.hidden_size)
+        values, lookaheads = [], []
+        for t in range(features.shape[1]):
+            x = self.film(features[:, t], actions[:, t])
+            state = self.cell.step(self.cell.cell_input(x), state)
+            values.append(self.value_head(state))
+            lookaheads.append(self.lookahead_head(state))
+        mask = tensordict.get(keys.mask).unsqueeze(-1)
+        tensordict.set(keys.value, torch.where(mask, torch.stack(values, 1), 0.0))
+        tensordict.set(keys.lookahead, torch.where(mask, torch.stack(lookaheads, 1), 0.0))
+        return tensordict
+
+
+def training_throughput(batch: int = 256, steps: int = 50, repeats: int = 7) -> dict:
+    episodes = marker_episodes(batch, min_length=steps, max_length=steps, generator=torch.Generator().manual_seed(0))
+    out = {}
+    for name, cls in [("ours", IntentLSTM), ("per_step_loop", PerStepLoopLSTM)]:
+        torch.manual_seed(0)
+        model = cls(8, 4)
+        loss = RUDDERLoss(model)
+        optimizer = make_optimizer(model.parameters(), RUDDER_AUTHORS_CODE)
+        seconds = median_seconds(lambda: optimisation_step(loss, episodes, optimizer, RUDDER_AUTHORS_CODE), repeats=repeats, inner=3)
+        out[name] = {"ms_per_update": 1e3 * seconds, "trajectory_steps_per_s": batch * steps / seconds}
+    out["speedup"] = out["per_step_loop"]["ms_per_update"] / out["ours"]["ms_per_update"]
+    return out
