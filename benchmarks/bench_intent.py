@@ -15,24 +15,30 @@ from torchrl_fusion.objectives import RUDDER_AUTHORS_CODE, RUDDERLoss, make_opti
 from torchrl_fusion.testing import marker_episodes
 
 
-def step_cost(times=(10, 1000), window: int = 50, features: int = 26, actions: int = 5) -> dict:
-    """Median step time at step ``t`` in an episode: carried state (ours) vs re-running the prefix (naive)."""
+def step_cost(times=(10, 1000), window: int = 50, features: int = 26, actions: int = 5, episodes: int = 5) -> dict:
+    """Median step time at step ``t`` in an episode: carried state (ours) vs re-running the prefix (naive).
+
+    Ours: the median over ``episodes`` episodes of the median over the ``window`` steps from ``t``.
+    """
     torch.manual_seed(0)
     model = IntentLSTM(features, actions)
     update = model.update_module()
     horizon = max(times) + window
     observations = torch.randn(horizon, 1, features)
-    ours, per_step = {}, []
-    state = torch.zeros(1, 64)
+    samples = {t: [] for t in times}
     with torch.no_grad():
-        for t in range(horizon):
-            start = time.perf_counter()
-            td = TensorDict(observation=observations[t], intent_state=state, action=torch.zeros(1, dtype=torch.long), batch_size=[1])
-            model(td)
-            state = update(td)["next", "intent_state"]
-            per_step.append(time.perf_counter() - start)
-    for t in times:
-        ours[t] = statistics.median(per_step[t : t + window])
+        for _ in range(episodes):
+            per_step = []
+            state = torch.zeros(1, 64)
+            for t in range(horizon):
+                start = time.perf_counter()
+                td = TensorDict(observation=observations[t], intent_state=state, action=torch.zeros(1, dtype=torch.long), batch_size=[1])
+                model(td)
+                state = update(td)["next", "intent_state"]
+                per_step.append(time.perf_counter() - start)
+            for t in times:
+                samples[t].append(statistics.median(per_step[t : t + window]))
+    ours = {t: statistics.median(values) for t, values in samples.items()}
 
     def naive(t: int) -> float:
         # Q'(s_t, a) for every a by running the whole prefix once per candidate action.
