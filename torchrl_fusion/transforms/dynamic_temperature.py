@@ -107,9 +107,18 @@ class DynamicTemperature(Transform):
         tensordict_reset.set(self.keys.last_intent_value, zeros.clone())
         return tensordict_reset
 
+    def _action_space(self) -> str:
+        # Read once from the parent's action spec: building transformed specs is too slow for every step.
+        space = self.__dict__.get("_action_space_name")
+        if space is None:
+            spec = self.parent.full_action_spec[self.keys.action] if self.parent is not None else None
+            space = action_space_name(spec) if spec is not None else "categorical"
+            if self.parent is not None:
+                self._action_space_name = space
+        return space
+
     def _action_index(self, tensordict: TensorDictBase, num_actions: int) -> torch.Tensor:
-        spec = self.parent.full_action_spec[self.keys.action] if self.parent is not None else None
-        space = action_space_name(spec) if spec is not None else "categorical"
+        space = self._action_space()
         index = action_to_index(tensordict.get(self.keys.action), space, tensordict.batch_size, num_actions, repr(self.keys.action))
         return index.unsqueeze(-1)
 
