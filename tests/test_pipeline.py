@@ -142,7 +142,7 @@ def test_config_errors():
 def test_grid_pixels_pipeline_with_the_vae(tmp_path):
     # The paper's grid setting: the CNN DQN on 40×40 frames and the intent model on the VAE's latent mean.
     config = load_config("quickstart", [f"run.dir={tmp_path}", *TINY_GRID, "env.observation=pixels", "intent.features=vae",
-                                        "vae.updates=5", "vae.batch_size=16", "task.total_frames=600", "intent.episodes=20",
+                                        "vae.updates=5", "vae.batch_size=16", "task.total_frames=640", "intent.episodes=20",
                                         "task.eval_every=100", "evaluate.methods=[dqn,dynamic]", "evaluate.seeds=1"])
     summary = run_pipeline(config, log=lambda *_: None)
     assert "train_vae" in summary
