@@ -147,3 +147,33 @@ def test_grid_pixels_pipeline_with_the_vae(tmp_path):
     summary = run_pipeline(config, log=lambda *_: None)
     assert "train_vae" in summary
     assert load_intent_model(config).feature_extractor.out_features == 16
+
+
+def test_user_score_file_and_checkpoint_mismatch(grid_run, tmp_path):
+    config, _ = grid_run
+    from torchrl_fusion.data import TrajectoryStorage
+
+    storage = TrajectoryStorage.load(Path(config["run"]["dir"]) / "trajectories")
+    scores = tmp_path / "scores.csv"
+    ids = storage.episode_ids[:30].tolist()
+    scores.write_text("episode_id,score\n" + "".join(f"{i},{i % 3}\n" for i in ids))
+    user = apply_overrides(config, [f"intent.score_file={scores}", "intent.episodes=30", "intent.updates=2",
+                                    f"run.dir={tmp_path / 'user_run'}"])
+    import shutil
+
+    shutil.copytree(Path(config["run"]["dir"]) / "trajectories", tmp_path / "user_run" / "trajectories")
+    assert train_intent(user)["labelled_episodes"] == 30
+    with pytest.raises(ValueError, match="intent.episodes = 31 but .* scores only 30 episodes"):
+        train_intent(apply_overrides(user, ["intent.episodes=31"]))
+    # A checkpoint trained with another intent width does not load silently.
+    with pytest.raises(ValueError, match=r"'cell.input_weight' has shape \(64, 100\) in the checkpoint but \(32, 100\) in the model"):
+        load_intent_model(apply_overrides(user, ["intent.hidden_size=32"]))
+
+
+def test_corrupt_or_missing_checkpoints_fail_clearly(tmp_path):
+    config = load_config("quickstart", [f"run.dir={tmp_path}"])
+    with pytest.raises(FileNotFoundError, match="no 'task' checkpoint .* run the 'task' stage first"):
+        load_task_actor(config)
+    (tmp_path / "checkpoints" / "task.pt").write_bytes(b"\x80\x02truncated")
+    with pytest.raises(ValueError, match="is not a readable torchrl_fusion checkpoint"):
+        load_task_actor(config)

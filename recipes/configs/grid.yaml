@@ -47,6 +47,7 @@ intent:                      # RUDDER on 2000 stored episodes scored by the simu
   speed_limit: null          # Highway's conflict variant: also −1 per step faster than this
   snippet_length: null       # Pong: train on random snippets of this many steps
   features: observation      # observation | cell_onehot (grid: the agent's cell) | vae (grid pixels)
+  score_file: null           # a real user's scores instead of the simulated human: CSV episode_id,score or JSON {"id": score}
   hidden_size: 64
   updates: 3000
   batch_size: 64

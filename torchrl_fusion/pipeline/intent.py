@@ -14,7 +14,7 @@ from torchrl_fusion.feedback import SimulatedHuman, snippets  # noqa: E402
 from torchrl_fusion.modules import VAE, IntentLSTM  # noqa: E402
 from torchrl_fusion.objectives import OptimConfig, VAELoss, make_optimizer, optimisation_step  # noqa: E402
 from torchrl_fusion.pipeline.factories import make_intent_loss, make_intent_model, observation_key  # noqa: E402
-from torchrl_fusion.pipeline.run import RunDirectory, seed_everything  # noqa: E402
+from torchrl_fusion.pipeline.run import RunDirectory, load_state_dict_checked, seed_everything  # noqa: E402
 
 __all__ = ["train_vae", "train_intent", "load_intent_model", "load_vae", "label_episodes"]
 
@@ -27,7 +27,7 @@ def load_vae(config: dict) -> VAE | None:
     if observation_key(config) != "pixels":
         return None
     vae = VAE()
-    vae.load_state_dict(RunDirectory(config).load_checkpoint("vae")["vae"])
+    load_state_dict_checked(vae, RunDirectory(config).load_checkpoint("vae")["vae"], "vae")
     return vae
 
 
@@ -60,8 +60,19 @@ def label_episodes(config: dict, storage: TrajectoryStorage, generator: torch.Ge
     """Samples ``intent.episodes`` stored episodes, scores them with the simulated human, and stores the scores.
 
     With ``intent.snippet_length`` (Pong), each episode contributes one random snippet scored on its own steps.
+    With ``intent.score_file``, the scores come from that file instead (a real user's, by episode id; see
+    :func:`torchrl_fusion.data.read_score_file`) and only the scored episodes are sampled.
     """
     intent = config["intent"]
+    score_file = intent.get("score_file")
+    if score_file:  # a real user's scores, keyed by episode id (CSV episode_id,score or JSON {"id": score})
+        storage.load_score_file(score_file, name="user")
+        available = len(storage.scores("user"))
+        if intent["episodes"] > available:
+            raise ValueError(f"intent.episodes = {intent['episodes']} but {score_file} scores only {available} episodes.")
+        episodes = storage.sample_episodes(intent["episodes"], generator=generator, scored="user")
+        episodes.set("score", episodes.get("user"))
+        return episodes
     human = SimulatedHuman(intent["mode"], feedback=intent["feedback"], speed_limit=intent.get("speed_limit"))
     if intent["episodes"] > len(storage):
         raise ValueError(f"intent.episodes = {intent['episodes']} but the storage holds {len(storage)} episodes.")
@@ -78,7 +89,7 @@ def label_episodes(config: dict, storage: TrajectoryStorage, generator: torch.Ge
 
 def load_intent_model(config: dict) -> IntentLSTM:
     model = make_intent_model(config, load_vae(config))
-    model.load_state_dict(RunDirectory(config).load_checkpoint("intent")["model"])
+    load_state_dict_checked(model, RunDirectory(config).load_checkpoint("intent")["model"], "intent")
     return model
 
 
@@ -111,6 +122,10 @@ def train_intent(config: dict) -> dict:
     storage = TrajectoryStorage.load(run.trajectories)
     generator = torch.Generator().manual_seed(intent["seed"])
     data = label_episodes(config, storage, generator)
+    delta = intent.get("loss", {}).get("delta", 3)
+    longest = int(data["mask"].sum(-1).max())
+    if delta >= longest:
+        raise ValueError(f"intent.loss.delta = {delta} must be below the longest training episode ({longest} steps).")
     model = make_intent_model(config, load_vae(config))
     loss = make_intent_loss(config, model)
     optim = _optim_config(intent)

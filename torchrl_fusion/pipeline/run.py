@@ -12,7 +12,26 @@ from torchrl.record.loggers.csv import CSVLogger
 import torchrl_fusion
 from torchrl_fusion.pipeline.config import save_config
 
-__all__ = ["RunDirectory", "seed_everything"]
+__all__ = ["RunDirectory", "load_state_dict_checked", "seed_everything"]
+
+
+def load_state_dict_checked(module: torch.nn.Module, state: dict, what: str) -> None:
+    """``module.load_state_dict(state)``, with an error naming the entry and both shapes on a mismatch."""
+    own = module.state_dict()
+    missing = sorted(set(own) - set(state))
+    unexpected = sorted(set(state) - set(own))
+    if missing or unexpected:
+        raise ValueError(
+            f"the {what} checkpoint does not fit this model: missing entries {missing[:5]}, unexpected entries "
+            f"{unexpected[:5]} — was it trained with another config (network, features, observation)?"
+        )
+    for key, value in state.items():
+        if own[key].shape != value.shape:
+            raise ValueError(
+                f"the {what} checkpoint does not fit this model: {key!r} has shape {tuple(value.shape)} in the "
+                f"checkpoint but {tuple(own[key].shape)} in the model built from the current config."
+            )
+    module.load_state_dict(state)
 
 
 def seed_everything(seed: int) -> None:

@@ -11,7 +11,7 @@ from tqdm.auto import tqdm
 
 from torchrl_fusion.data import TrajectoryStorage
 from torchrl_fusion.pipeline.factories import action_spec, make_collector, make_qvalue_actor
-from torchrl_fusion.pipeline.run import RunDirectory, seed_everything
+from torchrl_fusion.pipeline.run import RunDirectory, load_state_dict_checked, seed_everything
 
 __all__ = ["train_task", "load_task_actor", "dqn_update_loop", "episode_returns"]
 
@@ -53,7 +53,7 @@ def dqn_update_loop(loss, optimizer, target_updater, replay: ReplayBuffer, updat
 def load_task_actor(config: dict, stage: str = "task"):
     """The trained greedy ``QValueActor`` of ``stage`` (``"task"`` or ``"morl"``)."""
     actor = make_qvalue_actor(config)
-    actor.load_state_dict(RunDirectory(config).load_checkpoint(stage)["actor"])
+    load_state_dict_checked(actor, RunDirectory(config).load_checkpoint(stage)["actor"], stage)
     return actor
 
 
