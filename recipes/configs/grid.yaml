@@ -13,6 +13,7 @@ env:
 
 task:                        # DQN (torchrl DQNLoss, double DQN, hard target updates, ε-greedy)
   seed: 0
+  resume: true               # started again in the same run.dir, continue from the latest checkpoint
   total_frames: 40000
   frames_per_batch: 160      # collector polling granularity
   episodes_per_batch: 8      # complete episodes per iteration, written to the trajectory storage
@@ -54,6 +55,8 @@ intent:                      # RUDDER on 2000 stored episodes scored by the simu
   lr: 0.001                  # the authors' code; the paper's table says 0.0001 with clipping 10
   weight_decay: 0.00000001
   grad_clip: null
+  resume: true               # continue an interrupted run from checkpoints/intent_progress.pt
+  checkpoint_every: 500
   loss: {target: torchrl_fusion.objectives.RUDDERLoss, delta: 3, main_weight: 1.0, continuous_weight: 0.1, lookahead_weight: 0.1}
 
 morl:                        # α·r_env + (1−α)·r_h, a new DQN trained offline from the storage

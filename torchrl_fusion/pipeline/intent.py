@@ -112,7 +112,8 @@ def train_intent(config: dict) -> dict:
     """Labels stored episodes with the simulated human and trains the intent model on them.
 
     Reads only the trajectory storage (no environment is created). Writes ``checkpoints/intent.pt``,
-    ``logs/intent`` and ``intent_loss.png``. The loss module is ``intent.loss.target`` (any
+    ``logs/intent`` and ``intent_loss.png``. Every ``intent.checkpoint_every`` updates it saves its progress
+    (weights, optimiser, sampling RNG); started again after a kill it continues from there (``intent.resume``). The loss module is ``intent.loss.target`` (any
     ``LossModule`` taking the model as first argument), so a user's loss plugs in by config.
     """
     intent = config["intent"]
@@ -131,9 +132,23 @@ def train_intent(config: dict) -> dict:
     optim = _optim_config(intent)
     optimizer = make_optimizer(model.parameters(), optim)
     logger = run.logger("intent")
-    history = []
+    history, first_update = [], 0
+    progress_path = run.checkpoint_path("intent_progress")
+    if not intent.get("resume", True):
+        progress_path.unlink(missing_ok=True)
+    elif progress_path.exists():  # a previous run of this command was interrupted: continue it
+        payload = run.load_checkpoint("intent_progress", with_config=True)
+        if payload["config"]["intent"] != config["intent"]:
+            raise ValueError(f"{progress_path} comes from a different intent config; use another run.dir or intent.resume=false.")
+        state = payload["state"]
+        load_state_dict_checked(model, state["model"], "intent")
+        optimizer.load_state_dict(state["optimizer"])
+        generator.set_state(state["generator"])
+        history, first_update = state["history"], state["update"]
+    every = intent.get("checkpoint_every", 500)
     batch_size = min(intent["batch_size"], data.shape[0])
-    progress = tqdm(range(intent["updates"]), desc="train_intent", mininterval=2.0)
+    progress = tqdm(range(first_update, intent["updates"]), desc="train_intent", mininterval=2.0,
+                    initial=first_update, total=intent["updates"])
     for update in progress:
         index = torch.randint(data.shape[0], (batch_size,), generator=generator)
         out = optimisation_step(loss, data[index], optimizer, optim)
@@ -144,9 +159,13 @@ def train_intent(config: dict) -> dict:
                 if key != "update":
                     logger.log_scalar(key, value, step=update)
             progress.set_postfix(loss=round(record["loss"], 4), refresh=False)
+        if (update + 1) % every == 0 and update + 1 < intent["updates"]:
+            run.save_checkpoint("intent_progress", {"model": model.state_dict(), "optimizer": optimizer.state_dict(),
+                                                    "generator": generator.get_state(), "history": history, "update": update + 1})
     if history:
         _plot_losses(history, run.path / "intent_loss.png")
     run.save_checkpoint("intent", {"model": model.state_dict(), "labelled_episodes": int(data.shape[0])})
+    progress_path.unlink(missing_ok=True)
     final = history[-1] if history else {}
     return {"intent_loss": final.get("loss", float("nan")), "final_prediction_mae": final.get("final_prediction_mae", float("nan")),
             "labelled_episodes": int(data.shape[0]), "score_mean": float(data["score"][:, 0].mean())}

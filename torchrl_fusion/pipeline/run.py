@@ -87,7 +87,8 @@ class RunDirectory:
         os.replace(tmp, path)
         return path
 
-    def load_checkpoint(self, stage: str) -> dict:
+    def load_checkpoint(self, stage: str, with_config: bool = False) -> dict:
+        """The saved state of ``stage`` (with ``with_config=True``: the whole payload, config and version included)."""
         path = self.checkpoint_path(stage)
         if not path.exists():
             raise FileNotFoundError(f"no {stage!r} checkpoint at {path}; run the {stage!r} stage first.")
@@ -97,4 +98,4 @@ class RunDirectory:
             raise ValueError(f"{path} is not a readable torchrl_fusion checkpoint ({type(err).__name__}: {err}).") from None
         if not isinstance(payload, dict) or payload.get("stage") != stage:
             raise ValueError(f"{path} is not a {stage!r} checkpoint.")
-        return payload["state"]
+        return payload if with_config else payload["state"]

@@ -1,6 +1,8 @@
 """Stage 1: the task policy — DQN with torchrl, every complete episode written to the trajectory storage."""
 from __future__ import annotations
 
+import shutil
+
 import torch
 from tensordict.nn import TensorDictSequential
 from torchrl.data import LazyTensorStorage, ReplayBuffer
@@ -70,16 +72,39 @@ def _greedy_evaluation(config: dict, actor, episodes: int, seed: int) -> dict:
     return {"eval_return": float(returns.mean()), "eval_episode_length": float(batch.numel() / max(len(returns), 1))}
 
 
+def _compatible(saved: dict, current: dict, sections: dict) -> None:
+    """Raises if the run directory's checkpoint came from a different config (ignoring the given keys)."""
+    for section, ignored in sections.items():
+        a = {k: v for k, v in saved.get(section, {}).items() if k not in ignored}
+        b = {k: v for k, v in current.get(section, {}).items() if k not in ignored}
+        if a != b:
+            changed = sorted(k for k in set(a) | set(b) if a.get(k) != b.get(k))
+            raise ValueError(
+                f"{current['run']['dir']} holds a run with a different {section!r} config (changed: {changed}); "
+                f"use another run.dir, or {section}.resume=false to start over."
+            )
+
+
 def train_task(config: dict) -> dict:
     """Trains the task DQN; writes ``checkpoints/task.pt``, ``trajectories/`` and ``logs/task``.
 
     Collection runs through a torchrl ``Collector`` that yields complete episodes only
     (``trajs_per_batch``), which go both to the DQN's replay buffer and to the trajectory storage —
     the data the user later scores. ε decays linearly over ``task.eps_anneal_frames`` frames.
+
+    Resumable (``task.resume``, default true): a checkpoint (weights, target network, optimiser, ε, frames) is
+    written every ``task.eval_every`` iterations; started again with the same command after a crash or a kill,
+    it reloads it, reopens the trajectory storage (every completed episode is on disk, none is written twice),
+    refills the replay buffer from the stored steps and collects the remaining frames. A finished run is not
+    retrained. ``task.resume=false`` deletes the run's task checkpoint and trajectories and starts over.
     """
     task = config["task"]
     seed_everything(task["seed"])
     run = RunDirectory(config)
+    checkpoint = run.checkpoint_path("task")
+    if not task.get("resume", True):
+        checkpoint.unlink(missing_ok=True)
+        shutil.rmtree(run.trajectories, ignore_errors=True)
     run.save_config("task")
     logger = run.logger("task")
     actor = make_qvalue_actor(config)
@@ -92,37 +117,66 @@ def train_task(config: dict) -> dict:
     # Own generator: sampling stays reproducible whatever else consumes the global RNG (collectors, evaluations).
     replay = ReplayBuffer(storage=LazyTensorStorage(task["buffer_size"]), batch_size=task["batch_size"],
                           generator=torch.Generator().manual_seed(task["seed"]))
-    storage = TrajectoryStorage(task["storage_steps"], run.trajectories)
-    collector = make_collector(config, policy, num_envs=config["env"]["num_envs"], seed=task["seed"],
-                               frames_per_batch=task["frames_per_batch"], total_frames=task["total_frames"],
-                               trajs_per_batch=task["episodes_per_batch"], traj_format="cat", exploration_type=ExplorationType.RANDOM)
     frames, iteration, summary = 0, 0, {}
-    progress = tqdm(total=task["total_frames"], desc="train_task", unit="frame", mininterval=2.0)
-    try:
-        for episodes in collector:
-            iteration += 1
-            episodes = episodes.exclude(("collector", "traj_ids"))
-            storage.extend(episodes)
-            replay.extend(episodes.reshape(-1))
-            frames += episodes.numel()
-            explore.step(episodes.numel())
-            progress.update(episodes.numel())
-            metrics = {"episode_return": float(episode_returns(episodes).mean()), "epsilon": float(explore.eps)}
-            if len(replay) >= task["learning_starts"]:
-                updates = max(1, int(episodes.numel() * task["updates_per_frame"]))
-                metrics["loss"] = dqn_update_loop(loss, optimizer, target_updater, replay, updates, task.get("grad_clip"))
-                collector.update_policy_weights_()  # workers act with the new weights (and ε)
-            if iteration % task["eval_every"] == 0:
-                metrics.update(_greedy_evaluation(config, actor, task["eval_episodes"], seed=task["seed"] + 1000))
-                run.save_checkpoint("task", {"actor": actor.state_dict(), "frames": frames})
-            for key, value in metrics.items():
-                logger.log_scalar(key, value, step=frames)
-            progress.set_postfix({k: round(v, 3) for k, v in metrics.items()}, refresh=False)
-            summary = metrics
-    finally:
-        progress.close()
-        collector.shutdown()
+    if (run.trajectories / "trajectories.json").exists():  # resuming: the storage on disk is the source of truth
+        storage = TrajectoryStorage.load(run.trajectories)
+        if checkpoint.exists():
+            payload = run.load_checkpoint("task", with_config=True)
+            _compatible(payload["config"], config, {"env": {"num_workers"}, "task": {"resume", "total_frames", "eval_every"}})
+            state = payload["state"]
+            actor.load_state_dict(state["actor"])
+            if "loss" in state:
+                loss.load_state_dict(state["loss"])
+                optimizer.load_state_dict(state["optimizer"])
+                iteration = state["iteration"]
+            if state.get("complete") and state.get("total_frames", 0) >= task["total_frames"]:
+                print(f"[train_task] {run.path} is already trained ({state['frames']} frames); nothing to do.")
+                return {"frames": state["frames"], "stored_episodes": len(storage), "resumed": True}
+        frames = storage.num_steps
+        explore.step(frames)
+        if frames:
+            replay.extend(storage.buffer.storage[max(0, frames - task["buffer_size"]) : frames].clone())
+    else:
+        storage = TrajectoryStorage(task["storage_steps"], run.trajectories)
+
+    def save(complete: bool) -> None:
+        run.save_checkpoint("task", {"actor": actor.state_dict(), "loss": loss.state_dict(), "optimizer": optimizer.state_dict(),
+                                     "frames": frames, "iteration": iteration, "complete": complete,
+                                     "total_frames": task["total_frames"]})
+
+    # With trajs_per_batch the collector holds back unfinished episodes, so a run ends a little short of
+    # total_frames; a resumed run collects what its predecessor had left.
+    remaining = task["total_frames"] - frames
+    if remaining > 0:
+        collector = make_collector(config, policy, num_envs=config["env"]["num_envs"], seed=task["seed"] + iteration,
+                                   frames_per_batch=task["frames_per_batch"], total_frames=remaining,
+                                   trajs_per_batch=task["episodes_per_batch"], traj_format="cat", exploration_type=ExplorationType.RANDOM)
+        progress = tqdm(total=task["total_frames"], initial=frames, desc="train_task", unit="frame", mininterval=2.0)
+        try:
+            for episodes in collector:
+                iteration += 1
+                episodes = episodes.exclude(("collector", "traj_ids"))
+                storage.extend(episodes)
+                replay.extend(episodes.reshape(-1))
+                frames += episodes.numel()
+                explore.step(episodes.numel())
+                progress.update(episodes.numel())
+                metrics = {"episode_return": float(episode_returns(episodes).mean()), "epsilon": float(explore.eps)}
+                if len(replay) >= task["learning_starts"]:
+                    updates = max(1, int(episodes.numel() * task["updates_per_frame"]))
+                    metrics["loss"] = dqn_update_loop(loss, optimizer, target_updater, replay, updates, task.get("grad_clip"))
+                    collector.update_policy_weights_()  # workers act with the new weights (and ε)
+                if iteration % task["eval_every"] == 0:
+                    metrics.update(_greedy_evaluation(config, actor, task["eval_episodes"], seed=task["seed"] + 1000))
+                    save(complete=False)
+                for key, value in metrics.items():
+                    logger.log_scalar(key, value, step=frames)
+                progress.set_postfix({k: round(v, 3) for k, v in metrics.items()}, refresh=False)
+                summary = metrics
+        finally:
+            progress.close()
+            collector.shutdown()
     summary.update(_greedy_evaluation(config, actor, task["eval_episodes"], seed=task["seed"] + 1000))
-    run.save_checkpoint("task", {"actor": actor.state_dict(), "frames": frames})
+    save(complete=True)
     summary.update({"frames": frames, "stored_episodes": len(storage)})
     return summary

@@ -1,0 +1,75 @@
+"""Killed with SIGKILL and started again with the same command, training continues where it stopped."""
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import torch
+
+from torchrl_fusion.data import TrajectoryStorage
+
+REPO = Path(__file__).resolve().parents[1]
+
+
+def recipe(stage, run_dir, *overrides):
+    return [sys.executable, str(REPO / "recipes" / f"{stage}.py"), "--config", "quickstart", f"run.dir={run_dir}", *overrides]
+
+
+def kill_when(path: Path, process: subprocess.Popen, extra_seconds: float, timeout: float = 240) -> None:
+    deadline = time.time() + timeout
+    while not path.exists():
+        assert process.poll() is None, f"the process ended (rc {process.returncode}) before writing {path}"
+        assert time.time() < deadline, f"{path} did not appear within {timeout} s"
+        time.sleep(0.2)
+    time.sleep(extra_seconds)
+    os.kill(process.pid, signal.SIGKILL)
+    process.wait()
+    assert process.returncode == -signal.SIGKILL, "the process finished before it could be killed"
+
+
+def load_state(path: Path) -> dict:
+    return torch.load(path, weights_only=False)["state"]
+
+
+def test_train_task_and_train_intent_resume_after_sigkill(tmp_path):
+    run = tmp_path / "run"
+    task_args = ["task.total_frames=4000", "task.eval_every=5", "task.learning_starts=200", "task.eval_episodes=2"]
+    process = subprocess.Popen(recipe("train_task", run, *task_args), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    kill_when(run / "checkpoints" / "task.pt", process, extra_seconds=1.0)
+    before = TrajectoryStorage.load(run / "trajectories")
+    interrupted = load_state(run / "checkpoints" / "task.pt")
+    assert not interrupted["complete"] and interrupted["frames"] < 4000
+    old_ids, old_episodes = before.episode_ids, before.episodes(before.episode_ids)
+
+    result = subprocess.run(recipe("train_task", run, *task_args), capture_output=True, text=True, timeout=600)
+    assert result.returncode == 0, result.stderr[-2000:]
+    after = TrajectoryStorage.load(run / "trajectories")
+    final = load_state(run / "checkpoints" / "task.pt")
+    assert final["complete"] and final["frames"] > interrupted["frames"]
+    assert final["frames"] == after.num_steps  # every collected step is stored once
+    assert after.episode_ids.tolist() == list(range(len(after)))  # no episode lost or duplicated
+    assert len(after) > len(before)
+    assert (after.episodes(old_ids) == old_episodes).all()  # the episodes from before the kill are untouched
+    assert final["iteration"] > interrupted["iteration"]
+    rerun = subprocess.run(recipe("train_task", run, *task_args), capture_output=True, text=True, timeout=600)
+    assert "nothing to do" in rerun.stdout  # a finished run is not trained again
+    assert TrajectoryStorage.load(run / "trajectories").episode_ids.tolist() == after.episode_ids.tolist()
+
+    # train_intent: kill after its first progress checkpoint, resume, and compare with an uninterrupted run.
+    reference = tmp_path / "reference"
+    shutil.copytree(run, reference)
+    intent_args = ["intent.episodes=200", "intent.updates=600", "intent.checkpoint_every=100"]
+    process = subprocess.Popen(recipe("train_intent", run, *intent_args), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    kill_when(run / "checkpoints" / "intent_progress.pt", process, extra_seconds=0.5)
+    assert not (run / "checkpoints" / "intent.pt").exists()
+    assert load_state(run / "checkpoints" / "intent_progress.pt")["update"] < 600
+    for directory in (run, reference):
+        result = subprocess.run(recipe("train_intent", directory, *intent_args), capture_output=True, text=True, timeout=600)
+        assert result.returncode == 0, result.stderr[-2000:]
+    assert not (run / "checkpoints" / "intent_progress.pt").exists()
+    resumed = load_state(run / "checkpoints" / "intent.pt")["model"]
+    uninterrupted = load_state(reference / "checkpoints" / "intent.pt")["model"]
+    assert all(torch.equal(resumed[k], uninterrupted[k]) for k in uninterrupted)
