@@ -177,3 +177,31 @@ def test_corrupt_or_missing_checkpoints_fail_clearly(tmp_path):
     (tmp_path / "checkpoints" / "task.pt").write_bytes(b"\x80\x02truncated")
     with pytest.raises(ValueError, match="is not a readable torchrl_fusion checkpoint"):
         load_task_actor(config)
+
+
+def test_same_seed_same_results_bit_for_bit(tmp_path):
+    tables = []
+    for name in ("a", "b"):
+        config = load_config("quickstart", [f"run.dir={tmp_path / name}", *TINY_GRID, "evaluate.methods=[dqn,dynamic]"])
+        run_pipeline(config, log=lambda *_: None)
+        tables.append(json.loads(Path(tmp_path / name / "evaluation" / "results.json").read_text())["results"])
+    assert tables[0] == tables[1]
+
+
+def test_checkpoint_for_another_environment_is_refused(grid_run):
+    config, _ = grid_run
+    with pytest.raises(ValueError, match=r"was trained for \{'env': 'grid', 'observation': 'observation', 'num_actions': 4\} "
+                                         r"but the current config describes \{'env': 'grid', 'observation': 'pixels'"):
+        load_task_actor(apply_overrides(config, ["env.observation=pixels"]))
+
+
+def test_settings_are_validated(grid_run):
+    config, _ = grid_run
+    with pytest.raises(ValueError, match=r"morl.alpha must lie in \[0, 1\], got 1.5"):
+        train_morl(apply_overrides(config, ["morl.alpha=1.5"]))
+    with pytest.raises(ValueError, match=r"intent.loss.delta = 30 must be below the longest training episode \(20 steps\)"):
+        train_intent(apply_overrides(config, ["intent.loss.delta=30"]))
+    with pytest.raises(ValueError, match="intent.episodes = 100000 but the storage holds"):
+        train_intent(apply_overrides(config, ["intent.episodes=100000"]))
+    with pytest.raises(ValueError, match="t_min must not exceed t_max"):
+        evaluate(apply_overrides(config, ["fusion.t_min=5.0", "fusion.t_max=1.0"]))

@@ -222,11 +222,12 @@ class TrajectoryStorage:
         return self._lengths.clone()
 
     def _positions(self, episode_ids: torch.Tensor) -> torch.Tensor:
+        if self._ids.numel() == 0:
+            raise ValueError(f"unknown episode ids {episode_ids[:5].tolist()} (the storage is empty).")
         position = torch.searchsorted(self._ids, episode_ids.contiguous())
-        unknown = (position >= self._ids.numel()) | (self._ids[position.clamp_max(max(self._ids.numel() - 1, 0))] != episode_ids)
-        if self._ids.numel() == 0 or unknown.any():
-            bad = episode_ids[unknown] if self._ids.numel() else episode_ids
-            raise ValueError(f"unknown episode ids {bad[:5].tolist()} (the storage holds ids 0..{len(self) - 1}).")
+        unknown = (position >= self._ids.numel()) | (self._ids[position.clamp_max(self._ids.numel() - 1)] != episode_ids)
+        if unknown.any():
+            raise ValueError(f"unknown episode ids {episode_ids[unknown][:5].tolist()} (the storage holds ids 0..{len(self) - 1}).")
         return position
 
     def episodes(self, episode_ids) -> TensorDict:

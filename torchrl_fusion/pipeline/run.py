@@ -12,7 +12,14 @@ from torchrl.record.loggers.csv import CSVLogger
 import torchrl_fusion
 from torchrl_fusion.pipeline.config import save_config
 
-__all__ = ["RunDirectory", "load_state_dict_checked", "seed_everything"]
+__all__ = ["RunDirectory", "env_interface", "load_state_dict_checked", "seed_everything"]
+
+
+def env_interface(config: dict) -> dict:
+    """What a checkpoint needs from its environment: the env, the observation the networks read, the action count."""
+    from torchrl_fusion.pipeline.factories import NUM_ACTIONS, observation_key
+
+    return {"env": config["env"]["name"], "observation": observation_key(config), "num_actions": NUM_ACTIONS[config["env"]["name"]]}
 
 
 def load_state_dict_checked(module: torch.nn.Module, state: dict, what: str) -> None:
@@ -79,9 +86,10 @@ class RunDirectory:
         return self.path / "checkpoints" / f"{stage}.pt"
 
     def save_checkpoint(self, stage: str, state: dict) -> Path:
-        """Writes ``state`` with the config and the library version, atomically (tmp file + rename)."""
+        """Writes ``state`` with the config, the library version and the env's interface, atomically (tmp + rename)."""
         path = self.checkpoint_path(stage)
-        payload = {"state": state, "config": self.config, "version": torchrl_fusion.__version__, "stage": stage}
+        payload = {"state": state, "config": self.config, "version": torchrl_fusion.__version__, "stage": stage,
+                   "env_interface": env_interface(self.config)}
         tmp = path.with_suffix(".pt.tmp")
         torch.save(payload, tmp)
         os.replace(tmp, path)
@@ -98,4 +106,7 @@ class RunDirectory:
             raise ValueError(f"{path} is not a readable torchrl_fusion checkpoint ({type(err).__name__}: {err}).") from None
         if not isinstance(payload, dict) or payload.get("stage") != stage:
             raise ValueError(f"{path} is not a {stage!r} checkpoint.")
+        saved, current = payload.get("env_interface"), env_interface(self.config)
+        if saved is not None and saved != current:
+            raise ValueError(f"{path} was trained for {saved} but the current config describes {current}.")
         return payload if with_config else payload["state"]
