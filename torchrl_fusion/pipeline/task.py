@@ -15,7 +15,7 @@ from torchrl_fusion.data import TrajectoryStorage
 from torchrl_fusion.pipeline.factories import action_spec, make_collector, make_qvalue_actor
 from torchrl_fusion.pipeline.run import RunDirectory, load_state_dict_checked, seed_everything
 
-__all__ = ["train_task", "load_task_actor", "dqn_update_loop", "episode_returns"]
+__all__ = ["train_task", "load_task_actor", "make_dqn_loss", "dqn_update_loop", "episode_returns"]
 
 
 def episode_returns(episodes) -> torch.Tensor:
@@ -29,9 +29,9 @@ def episode_returns(episodes) -> torch.Tensor:
     return torch.zeros(int(done.sum())).index_add_(0, episode, reward[:last].float())
 
 
-def make_dqn_loss(config: dict, actor, action_spec) -> DQNLoss:
+def make_dqn_loss(config: dict, actor, spec) -> DQNLoss:
     """Double DQN with a delayed (target) value network and a TD(0) target with ``task.gamma``."""
-    loss = DQNLoss(actor, double_dqn=True, delay_value=True, action_space=action_spec)
+    loss = DQNLoss(actor, double_dqn=True, delay_value=True, action_space=spec)
     loss.make_value_estimator(ValueEstimators.TD0, gamma=config["task"]["gamma"])
     return loss
 
@@ -124,7 +124,7 @@ def train_task(config: dict) -> dict:
             payload = run.load_checkpoint("task", with_config=True)
             _compatible(payload["config"], config, {"env": {"num_workers"}, "task": {"resume", "total_frames", "eval_every"}})
             state = payload["state"]
-            actor.load_state_dict(state["actor"])
+            load_state_dict_checked(actor, state["actor"], "task")
             if "loss" in state:
                 loss.load_state_dict(state["loss"])
                 optimizer.load_state_dict(state["optimizer"])
