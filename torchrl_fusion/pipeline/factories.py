@@ -179,10 +179,6 @@ def _fusion_transforms(config: dict, hidden_size: int, state_key) -> Compose:
     )
 
 
-def with_fusion(env: EnvBase, config: dict, intent: IntentLSTM) -> TransformedEnv:
-    return TransformedEnv(env, fusion_transforms(config, intent))
-
-
 def build_env(config: dict, num_envs: int, seed: int, fusion_state: tuple | None = None) -> EnvBase:
     """Top-level (picklable) env factory for collector workers; ``fusion_state = (hidden_size, state_key)`` adds
     the fused actor's transforms."""
