@@ -194,3 +194,15 @@ class TestHighway:
             env.close()
         assert rollout["observation"].shape == (2, 3, 26)
         assert not torch.equal(rollout["observation"][0], rollout["observation"][1])
+
+
+def test_grid_start_region_draws_starts_inside_it_and_never_on_the_target():
+    env = GridNavigationEnv(batch_size=[512], start=CellRectangle(0, 9, 0, 2), target=(0, 0), pixels=False, seed=0)
+    position = env.reset()["position"]
+    assert (position[:, 1] <= 2).all() and not (position == 0).all(-1).any()
+    assert len({tuple(p) for p in position.tolist()}) == 29  # every cell of the band but the target
+    check_env_specs(env)
+    with pytest.raises(ValueError, match="outside"):
+        GridNavigationEnv(start=CellRectangle(0, 10, 0, 2))
+    with pytest.raises(ValueError, match="only the target"):
+        GridNavigationEnv(start=CellRectangle(0, 0, 9, 9), target=(0, 9))

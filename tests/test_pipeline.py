@@ -37,7 +37,7 @@ def test_grid_pipeline_end_to_end(grid_run):
     table = summary["table"].splitlines()
     assert [row.split("|")[1].strip() for row in table[2:]] == config["evaluate"]["methods"]
     results = json.loads(Path(out, "evaluation/results.json").read_text())
-    assert set(results["results"]["dynamic"]) == {"desired_visits", "undesired_visits", "score"}
+    assert set(results["results"]["dynamic"]) == {"desired_visits", "undesired_visits", "score", "desired_reached"}
     assert results["spreads"]["task_q_spread"] >= 0
 
 

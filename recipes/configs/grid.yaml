@@ -3,6 +3,7 @@
 run:
   dir: runs/grid
   logger: csv                # csv | tensorboard | wandb (torchrl.record.loggers; the latter two when installed)
+  inherit: []                # other run dirs whose checkpoints / trajectories this run reads when it has none
 
 env:
   name: grid
@@ -78,6 +79,7 @@ fusion:                      # Table 2's caption: T_φ = 0.4, T_min = 1, T_max =
 
 evaluate:
   methods: [dqn, rudder, morl, static, dynamic]
+  columns: null              # the table's metrics; null: the paper's main-table columns (evaluation.METRICS)
   seeds: 10
   episodes: 300
   num_envs: 8

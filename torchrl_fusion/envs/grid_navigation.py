@@ -49,8 +49,9 @@ class GridNavigationEnv(EnvBase):
     Keyword Args:
         grid_size (int, optional): cells per side. Defaults to 10.
         cell_size (int, optional): pixels per cell side. Defaults to 4 (a 40×40 image).
-        start (tuple or None, optional): the agent's start cell ``(x, y)``; ``None`` draws a random
-            cell (not the target) at every reset. Defaults to ``(0, 0)``.
+        start (tuple, CellRectangle or None, optional): the agent's start cell ``(x, y)``; a
+            :class:`~torchrl_fusion.envs.regions.CellRectangle` draws a random cell of it (not the target)
+            at every reset; ``None`` a random cell of the whole grid (not the target). Defaults to ``(0, 0)``.
         target (tuple or None, optional): the target cell; ``None`` draws one at every reset.
             Defaults to ``(0, 9)``.
         desired (sequence of CellRectangle, optional): the desired regions. Defaults to
@@ -75,7 +76,7 @@ class GridNavigationEnv(EnvBase):
         *,
         grid_size: int = 10,
         cell_size: int = 4,
-        start: tuple[int, int] | None = (0, 0),
+        start: tuple[int, int] | CellRectangle | None = (0, 0),
         target: tuple[int, int] | None = (0, 9),
         desired: Sequence[CellRectangle] = GRID_DESIRED,
         undesired: Sequence[CellRectangle] = GRID_UNDESIRED,
@@ -94,10 +95,16 @@ class GridNavigationEnv(EnvBase):
             raise ValueError("at least one of pixels and coordinates must be True.")
         self.grid_size, self.cell_size, self.max_steps = int(grid_size), int(cell_size), int(max_steps)
         self.emit_pixels, self.emit_coordinates = pixels, coordinates
-        self._start = _as_cell(start, "start", grid_size)
+        self._start_region = start if isinstance(start, CellRectangle) else None
+        self._start = None if self._start_region is not None else _as_cell(start, "start", grid_size)
         self._target = _as_cell(target, "target", grid_size)
         if self._start is not None and self._target is not None and torch.equal(self._start, self._target):
             raise ValueError(f"start and target must differ, both are {tuple(start)}.")
+        if self._start_region is not None:
+            self._start_region.check_inside(grid_size, "start")
+            region = self._start_region
+            if self._target is not None and (region.x_min, region.y_min) == (region.x_max, region.y_max) == tuple(self._target.tolist()):
+                raise ValueError(f"the start region {region} holds only the target cell.")
         self.desired, self.undesired = tuple(desired), tuple(undesired)
         for region in self.desired:
             region.check_inside(grid_size, "desired")
@@ -163,12 +170,21 @@ class GridNavigationEnv(EnvBase):
             out["observation"] = torch.cat([self._agent, self._goal], -1).to(torch.float32) / (self.grid_size - 1)
         return out
 
-    def _random_cells(self, count: int, avoid: torch.Tensor | None) -> torch.Tensor:
-        cells = torch.randint(self.grid_size, (count, 2), generator=self._generator, device=self.device)
+    def _random_cells(self, count: int, avoid: torch.Tensor | None, region: CellRectangle | None = None) -> torch.Tensor:
+        """``count`` uniform cells of ``region`` (default: the whole grid), none equal to its row of ``avoid``."""
+
+        def draw(n: int) -> torch.Tensor:
+            if region is None:
+                return torch.randint(self.grid_size, (n, 2), generator=self._generator, device=self.device)
+            x = torch.randint(region.x_min, region.x_max + 1, (n,), generator=self._generator, device=self.device)
+            y = torch.randint(region.y_min, region.y_max + 1, (n,), generator=self._generator, device=self.device)
+            return torch.stack([x, y], -1)
+
+        cells = draw(count)
         if avoid is not None:  # redraw collisions until none is left (few iterations on average)
             clash = (cells == avoid).all(-1)
             while clash.any():
-                cells[clash] = torch.randint(self.grid_size, (int(clash.sum()), 2), generator=self._generator, device=self.device)
+                cells[clash] = draw(int(clash.sum()))
                 clash = (cells == avoid).all(-1)
         return cells
 
@@ -182,7 +198,7 @@ class GridNavigationEnv(EnvBase):
         if self._start is not None:
             agent[rows] = self._start.to(self.device)
         else:
-            agent[rows] = self._random_cells(count, goal[rows])
+            agent[rows] = self._random_cells(count, goal[rows], self._start_region)
         self._goal, self._agent = goal.reshape(self._goal.shape), agent.reshape(self._agent.shape)
         self._steps = torch.where(reset, 0, self._steps)
         return reset_output(self._observation(), self.batch_size, self.device)

@@ -44,7 +44,8 @@ def apply_overrides(config: dict, overrides: Sequence[str]) -> dict:
 def load_config(name: str | Path, overrides: Sequence[str] = ()) -> dict:
     """Loads ``recipes/configs/<name>.yaml`` (or a path) and applies the overrides.
 
-    A config may start from another with ``defaults: <name>``; its own values are merged over the parent's.
+    A config may start from another with ``defaults: <name>`` (a config of ``recipes/configs``, or a YAML path relative
+    to the file); its own values are merged over the parent's.
     """
     path = Path(name)
     if not path.suffix:
@@ -55,6 +56,8 @@ def load_config(name: str | Path, overrides: Sequence[str] = ()) -> dict:
     config = yaml.safe_load(path.read_text()) or {}
     parent = config.pop("defaults", None)
     if parent is not None:
+        if Path(parent).suffix and not Path(parent).is_absolute():
+            parent = path.parent / parent  # a YAML path is relative to the file naming it
         config = _merge(load_config(parent), config)
     if config.get("env", {}).get("name") not in ENVIRONMENTS:
         raise ValueError(f"{path}: env.name must be one of {ENVIRONMENTS}, got {config.get('env', {}).get('name')!r}.")

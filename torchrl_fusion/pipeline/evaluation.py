@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import csv
 import json
+import time
 
 import matplotlib
 
@@ -13,28 +14,44 @@ from tensordict import TensorDictBase  # noqa: E402
 from torchrl.envs.utils import ExplorationType  # noqa: E402
 from tqdm.auto import tqdm  # noqa: E402
 
+from torchrl_fusion.envs.regions import HIGHWAY_LANES  # noqa: E402
 from torchrl_fusion.modules import FUSION_OPERATORS, FusedActor, FusionOperator  # noqa: E402
 from torchrl_fusion.pipeline.factories import import_object, make_collector  # noqa: E402
 from torchrl_fusion.pipeline.intent import load_intent_model  # noqa: E402
 from torchrl_fusion.pipeline.run import RunDirectory, seed_everything  # noqa: E402
 from torchrl_fusion.pipeline.task import load_task_actor  # noqa: E402
 
-__all__ = ["METHODS", "METRICS", "build_actor", "episode_metrics", "evaluate", "markdown_table"]
+__all__ = ["METHODS", "METRICS", "EXTRA_METRICS", "build_actor", "episode_metrics", "evaluate", "markdown_table", "metric_directions", "table_columns"]
 
 METHODS = ("dqn", "rudder", "morl", "static", "dynamic", "product", "mixture", "entropy_threshold", "entropy_weighted")
 
-# Per environment: (metric name, higher is better). The names follow the paper's tables.
+# Per environment: (metric name, higher is better), the columns of the paper's main table for it.
 METRICS = {
     "grid": [("desired_visits", True), ("undesired_visits", False), ("score", True)],
     "highway": [("desired_lane_visits", True), ("undesired_lane_visits", False), ("hits", False), ("score", True)],
     "pong": [("desired_percent", True), ("score", True)],
 }
+# Further metrics every evaluation records (``evaluate.columns`` puts them in the table):
+# grid ``desired_reached`` — the fraction of episodes that enter the desired region at least once (the checkpoint
+# reading of preference); Highway ``desired_lane_percent`` and ``speed_violations_percent`` — % of an episode's
+# steps in the preferred lane / above the speed limit (the conflict and binary tables' columns).
+EXTRA_METRICS = {
+    "grid": [("desired_reached", True)],
+    "highway": [("desired_lane_percent", True), ("speed_violations_percent", False)],
+    "pong": [],
+}
 # The columns each preference mode reports (as in the paper, "--" otherwise).
 MODE_METRICS = {
-    "preference": {"desired_visits", "desired_lane_visits", "desired_percent"},
+    "preference": {"desired_visits", "desired_lane_visits", "desired_percent", "desired_reached", "desired_lane_percent"},
     "avoidance": {"undesired_visits", "undesired_lane_visits"},
-    "mixed": {"desired_visits", "undesired_visits", "desired_lane_visits", "undesired_lane_visits", "desired_percent"},
+    "mixed": {"desired_visits", "undesired_visits", "desired_lane_visits", "undesired_lane_visits", "desired_percent",
+              "desired_reached", "desired_lane_percent"},
 }
+
+
+def metric_directions(env_name: str) -> dict[str, bool]:
+    """Every metric of ``env_name`` → whether higher is better."""
+    return dict(METRICS[env_name] + EXTRA_METRICS[env_name])
 
 
 def _fusion_operator(config: dict) -> str | FusionOperator:
@@ -76,19 +93,27 @@ def _split(batch: TensorDictBase) -> list[TensorDictBase]:
     return [batch[s:e] for s, e in zip(starts, ends)]
 
 
-def episode_metrics(env_name: str, episode: TensorDictBase) -> dict:
-    """The paper's metrics of one episode, from its stored per-step signals."""
+def episode_metrics(env_name: str, episode: TensorDictBase, speed_limit: float | None = None) -> dict:
+    """The paper's metrics of one episode (see :data:`METRICS`, :data:`EXTRA_METRICS`), from its per-step signals.
+
+    ``speed_limit`` (Highway) is the conflict experiment's limit; defaults to ``HIGHWAY_LANES.speed_limit``.
+    """
     nxt = episode["next"]
+    steps = episode.shape[0]
     desired = nxt["in_desired"].float().sum().item()
     undesired = nxt["in_undesired"].float().sum().item()
     reward = nxt["reward"].float()
     if env_name == "grid":
-        return {"desired_visits": desired, "undesired_visits": undesired, "score": float(nxt["terminated"].any())}
+        return {"desired_visits": desired, "undesired_visits": undesired, "score": float(nxt["terminated"].any()),
+                "desired_reached": float(desired > 0)}
     if env_name == "highway":
+        limit = HIGHWAY_LANES.speed_limit if speed_limit is None else speed_limit
         return {"desired_lane_visits": desired, "undesired_lane_visits": undesired,
-                "hits": nxt["crashed"].float().sum().item(), "score": reward.sum().item()}
+                "hits": nxt["crashed"].float().sum().item(), "score": reward.sum().item(),
+                "desired_lane_percent": 100.0 * desired / steps,
+                "speed_violations_percent": 100.0 * (nxt["speed"] > limit).float().sum().item() / steps}
     if env_name == "pong":
-        return {"desired_percent": 100.0 * desired / episode.shape[0], "score": reward[-1].item()}
+        return {"desired_percent": 100.0 * desired / steps, "score": reward[-1].item()}
     raise ValueError(f"unknown env {env_name!r}.")
 
 
@@ -111,25 +136,37 @@ def _spread(values: torch.Tensor, mask: torch.Tensor) -> float:
     return float((high - low).mean())
 
 
+def table_columns(config: dict) -> list[tuple[str, bool]]:
+    """The table's columns: ``evaluate.columns`` if set, else the paper's main-table columns (:data:`METRICS`)."""
+    env_name = config["env"]["name"]
+    directions = metric_directions(env_name)
+    names = config["evaluate"].get("columns") or [name for name, _ in METRICS[env_name]]
+    unknown = [name for name in names if name not in directions]
+    if unknown:
+        raise ValueError(f"evaluate.columns names unknown metrics {unknown} for {env_name!r}; choose from {sorted(directions)}.")
+    return [(name, directions[name]) for name in names]
+
+
 def markdown_table(config: dict, results: dict) -> str:
     """The paper's layout: one row per method, ``mean ± std`` over seeds per metric."""
-    env_name = config["env"]["name"]
     mode = config["intent"]["mode"]
-    metrics = METRICS[env_name]
-    header = ["Method"] + [f"{name.replace('_', ' ')} {'↑' if up else '↓'}" for name, up in metrics]
+    columns = table_columns(config)
+    header = ["Method"] + [f"{name.replace('_', ' ')} {'↑' if up else '↓'}" for name, up in columns]
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    mode_specific = {m for ms in MODE_METRICS.values() for m in ms}
     for method, values in results.items():
         cells = [method]
-        for name, _ in metrics:
-            shown = name not in {m for ms in MODE_METRICS.values() for m in ms} or name in MODE_METRICS[mode]
+        for name, _ in columns:
+            shown = name not in mode_specific or name in MODE_METRICS[mode]
             cells.append(f"{values[name]['mean']:.3f} ± {values[name]['std']:.3f}" if shown else "--")
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
 
 def _plots(config: dict, results: dict, traces: dict, out_dir) -> None:
-    metrics = METRICS[config["env"]["name"]]
-    figure, axes = plt.subplots(1, len(metrics), figsize=(4 * len(metrics), 3.2))
+    metrics = table_columns(config)
+    figure, axes = plt.subplots(1, len(metrics), figsize=(4 * len(metrics), 3.2), squeeze=False)
+    axes = axes[0]
     for axis, (name, _) in zip(axes, metrics):
         methods = list(results)
         axis.bar(methods, [results[m][name]["mean"] for m in methods], yerr=[results[m][name]["std"] for m in methods])
@@ -164,6 +201,8 @@ def evaluate(config: dict) -> dict:
     for method in evaluate_cfg["methods"]:
         if method not in METHODS:
             raise ValueError(f"unknown method {method!r} in evaluate.methods; choose from {METHODS}.")
+    table_columns(config)  # a bad evaluate.columns fails before any episode runs
+    started = time.perf_counter()
     run = RunDirectory(config)
     run.save_config("evaluate")
     task_actor = load_task_actor(config)
@@ -178,7 +217,8 @@ def evaluate(config: dict) -> dict:
         actor = build_actor(config, method, task_actor, intent, morl_actor)
         batch = _run_method(config, actor, intent, seed, evaluate_cfg["episodes"])
         episodes = _split(batch)
-        rows = [episode_metrics(env_name, episode) for episode in episodes]
+        speed_limit = config["intent"].get("speed_limit")
+        rows = [episode_metrics(env_name, episode, speed_limit) for episode in episodes]
         per_seed[method].append({k: sum(r[k] for r in rows) / len(rows) for k in rows[0]})
         if seed_index == 0:
             first = episodes[0]
@@ -193,7 +233,7 @@ def evaluate(config: dict) -> dict:
                 spreads = {"task_q_spread": _spread(batch["action_value"], mask), "intent_q_spread": _spread(batch["intent_action_value"], mask)}
     for method, seeds in per_seed.items():
         results[method] = {}
-        for name, _ in METRICS[env_name]:
+        for name in metric_directions(env_name):
             values = torch.tensor([s[name] for s in seeds])
             results[method][name] = {"mean": float(values.mean()), "std": float(values.std(unbiased=False))}
     out = run.evaluation
@@ -201,7 +241,8 @@ def evaluate(config: dict) -> dict:
     scale = f"{evaluate_cfg['seeds']} seeds × {evaluate_cfg['episodes']} episodes"
     (out / "results.md").write_text(f"{env_name}, {config['intent']['mode']} mode, {config['intent']['feedback']} feedback, {scale}\n\n{table}\n")
     (out / "results.json").write_text(json.dumps({"results": results, "spreads": spreads, "fusion": config["fusion"],
-                                                   "scale": scale, "traces": traces}, indent=2))
+                                                   "scale": scale, "seconds": round(time.perf_counter() - started, 1),
+                                                   "per_seed": per_seed, "traces": traces}, indent=2))
     with open(out / "results.csv", "w", newline="") as f:
         writer = csv.writer(f)
         writer.writerow(["method", "metric", "mean", "std"])

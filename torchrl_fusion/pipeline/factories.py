@@ -10,7 +10,7 @@ from torchrl.data import Categorical
 from torchrl.envs import Compose, EnvBase, InitTracker, SerialEnv, TransformedEnv
 from torchrl.modules import MLP, QValueActor
 
-from torchrl_fusion.envs import GridNavigationEnv, PongEnv, make_highway_env
+from torchrl_fusion.envs import CellRectangle, GridNavigationEnv, PongEnv, make_highway_env
 from torchrl_fusion.modules import IntentLSTM, VAE
 from torchrl_fusion.transforms import DynamicTemperature
 
@@ -46,7 +46,9 @@ def make_env(config: dict, *, num_envs: int, seed: int) -> EnvBase:
     if name == "grid":
         grid = dict(env_cfg.get("grid", {}))
         for key in ("start", "target"):
-            if key in grid and grid[key] is not None:
+            if key == "start" and isinstance(grid.get(key), dict):  # {x_min, x_max, y_min, y_max}: a random cell of it
+                grid[key] = CellRectangle(**grid[key])
+            elif grid.get(key) is not None:
                 grid[key] = tuple(grid[key])
         pixels = env_cfg.get("observation", "coordinates") == "pixels"
         return GridNavigationEnv(batch_size=[num_envs], pixels=pixels, coordinates=True, seed=seed, **grid)

@@ -27,7 +27,7 @@ def load_vae(config: dict) -> VAE | None:
     if observation_key(config) != "pixels":
         return None
     vae = VAE()
-    load_state_dict_checked(vae, RunDirectory(config).load_checkpoint("vae")["vae"], "vae")
+    load_state_dict_checked(vae, RunDirectory(config).load_trained("vae")["vae"], "vae")
     return vae
 
 
@@ -89,7 +89,7 @@ def label_episodes(config: dict, storage: TrajectoryStorage, generator: torch.Ge
 
 def load_intent_model(config: dict) -> IntentLSTM:
     model = make_intent_model(config, load_vae(config))
-    load_state_dict_checked(model, RunDirectory(config).load_checkpoint("intent")["model"], "intent")
+    load_state_dict_checked(model, RunDirectory(config).load_trained("intent")["model"], "intent")
     return model
 
 

@@ -12,7 +12,17 @@ from torchrl.record.loggers.csv import CSVLogger
 import torchrl_fusion
 from torchrl_fusion.pipeline.config import save_config
 
-__all__ = ["RunDirectory", "env_interface", "load_state_dict_checked", "seed_everything"]
+__all__ = ["RunDirectory", "config_changes", "env_interface", "load_state_dict_checked", "seed_everything"]
+
+# Settings that change how a stage is run, checkpointed or logged, not what it learns.
+OPERATIONAL_KEYS = frozenset({"resume", "checkpoint_every", "eval_every", "eval_episodes"})
+
+
+def config_changes(saved: dict, current: dict, section: str, ignored=OPERATIONAL_KEYS) -> list[str]:
+    """The keys of ``section`` whose values differ between two configs (``ignored`` keys left out)."""
+    a = {k: v for k, v in saved.get(section, {}).items() if k not in ignored}
+    b = {k: v for k, v in current.get(section, {}).items() if k not in ignored}
+    return sorted(k for k in set(a) | set(b) if a.get(k) != b.get(k))
 
 
 def env_interface(config: dict) -> dict:
@@ -51,17 +61,41 @@ class RunDirectory:
     """``<run.dir>/``: ``config.yaml``, ``checkpoints/<stage>.pt``, ``trajectories/``, ``logs/<stage>/``, ``evaluation/``.
 
     Every stage of a pipeline run reads and writes the same directory, so the stages chain by path.
+    ``run.inherit`` (a list of other run directories) lets a run start from another run's results: a checkpoint
+    or trajectory storage this directory does not hold is read from the first inherited directory that does.
+    So several intent models (one per user wish) share one task policy and its stored trajectories, and a
+    sweep over fusion settings reuses a trained intent model. Writes always go to ``run.dir``.
     """
 
     def __init__(self, config: dict) -> None:
         self.config = config
         self.path = Path(config["run"]["dir"])
+        inherit = config["run"].get("inherit") or []
+        if isinstance(inherit, str) or not all(isinstance(p, str) for p in inherit):
+            raise ValueError(f"run.inherit must be a list of run directories, got {inherit!r}.")
+        self.inherit = [Path(p) for p in inherit]
+        for path in self.inherit:
+            if not path.is_dir():
+                raise FileNotFoundError(f"run.inherit names {path}, which is not a directory (run that stage first).")
         for sub in ("checkpoints", "logs"):
             (self.path / sub).mkdir(parents=True, exist_ok=True)
 
+    def _resolve(self, relative: str) -> Path:
+        """``run.dir/relative`` if it exists, else the first inherited directory's that exists, else ``run.dir``'s."""
+        for root in (self.path, *self.inherit):
+            if (root / relative).exists():
+                return root / relative
+        return self.path / relative
+
+    @property
+    def own_trajectories(self) -> Path:
+        """Where this run writes its trajectory storage (``train_task``)."""
+        return self.path / "trajectories"
+
     @property
     def trajectories(self) -> Path:
-        return self.path / "trajectories"
+        """The trajectory storage this run reads: its own, or an inherited run's."""
+        return self._resolve("trajectories/trajectories.json").parent
 
     @property
     def evaluation(self) -> Path:
@@ -95,11 +129,20 @@ class RunDirectory:
         os.replace(tmp, path)
         return path
 
+    def find_checkpoint(self, stage: str) -> Path | None:
+        """The checkpoint of ``stage`` this run reads (its own, else an inherited run's), or None."""
+        path = self._resolve(f"checkpoints/{stage}.pt")
+        return path if path.exists() else None
+
     def load_checkpoint(self, stage: str, with_config: bool = False) -> dict:
-        """The saved state of ``stage`` (with ``with_config=True``: the whole payload, config and version included)."""
-        path = self.checkpoint_path(stage)
-        if not path.exists():
-            raise FileNotFoundError(f"no {stage!r} checkpoint at {path}; run the {stage!r} stage first.")
+        """The saved state of ``stage`` (with ``with_config=True``: the whole payload, config and version included).
+
+        Looks in ``run.dir``, then in each ``run.inherit`` directory.
+        """
+        path = self.find_checkpoint(stage)
+        if path is None:
+            searched = ", ".join(str(root / "checkpoints") for root in (self.path, *self.inherit))
+            raise FileNotFoundError(f"no {stage!r} checkpoint in {searched}; run the {stage!r} stage first.")
         try:
             payload = torch.load(path, weights_only=False)
         except Exception as err:  # a truncated or foreign file
@@ -110,3 +153,18 @@ class RunDirectory:
         if saved is not None and saved != current:
             raise ValueError(f"{path} was trained for {saved} but the current config describes {current}.")
         return payload if with_config else payload["state"]
+
+    def load_trained(self, stage: str) -> dict:
+        """The state of a finished ``stage``, checked against the current config's ``stage`` section.
+
+        A checkpoint read from an inherited run must have been trained with the settings this run asks for
+        (a MORL sweep over α must not silently evaluate the parent's α).
+        """
+        payload = self.load_checkpoint(stage, with_config=True)
+        changed = config_changes(payload["config"], self.config, stage)
+        if changed:
+            raise ValueError(
+                f"{self.find_checkpoint(stage)} was trained with a different {stage!r} config (changed: {changed}); "
+                f"train this run's own {stage!r} stage, or use the checkpoint's settings."
+            )
+        return payload["state"]

@@ -13,7 +13,7 @@ from tqdm.auto import tqdm
 
 from torchrl_fusion.data import TrajectoryStorage
 from torchrl_fusion.pipeline.factories import action_spec, make_collector, make_qvalue_actor
-from torchrl_fusion.pipeline.run import RunDirectory, load_state_dict_checked, seed_everything
+from torchrl_fusion.pipeline.run import RunDirectory, config_changes, load_state_dict_checked, seed_everything
 
 __all__ = ["train_task", "load_task_actor", "make_dqn_loss", "dqn_update_loop", "episode_returns"]
 
@@ -55,7 +55,7 @@ def dqn_update_loop(loss, optimizer, target_updater, replay: ReplayBuffer, updat
 def load_task_actor(config: dict, stage: str = "task"):
     """The trained greedy ``QValueActor`` of ``stage`` (``"task"`` or ``"morl"``)."""
     actor = make_qvalue_actor(config)
-    load_state_dict_checked(actor, RunDirectory(config).load_checkpoint(stage)["actor"], stage)
+    load_state_dict_checked(actor, RunDirectory(config).load_trained(stage)["actor"], stage)
     return actor
 
 
@@ -75,10 +75,8 @@ def _greedy_evaluation(config: dict, actor, episodes: int, seed: int) -> dict:
 def _compatible(saved: dict, current: dict, sections: dict) -> None:
     """Raises if the run directory's checkpoint came from a different config (ignoring the given keys)."""
     for section, ignored in sections.items():
-        a = {k: v for k, v in saved.get(section, {}).items() if k not in ignored}
-        b = {k: v for k, v in current.get(section, {}).items() if k not in ignored}
-        if a != b:
-            changed = sorted(k for k in set(a) | set(b) if a.get(k) != b.get(k))
+        changed = config_changes(saved, current, section, ignored)
+        if changed:
             raise ValueError(
                 f"{current['run']['dir']} holds a run with a different {section!r} config (changed: {changed}); "
                 f"use another run.dir, or {section}.resume=false to start over."
@@ -104,7 +102,7 @@ def train_task(config: dict) -> dict:
     checkpoint = run.checkpoint_path("task")
     if not task.get("resume", True):
         checkpoint.unlink(missing_ok=True)
-        shutil.rmtree(run.trajectories, ignore_errors=True)
+        shutil.rmtree(run.own_trajectories, ignore_errors=True)
     run.save_config("task")
     logger = run.logger("task")
     actor = make_qvalue_actor(config)
@@ -118,8 +116,8 @@ def train_task(config: dict) -> dict:
     replay = ReplayBuffer(storage=LazyTensorStorage(task["buffer_size"]), batch_size=task["batch_size"],
                           generator=torch.Generator().manual_seed(task["seed"]))
     frames, iteration, summary = 0, 0, {}
-    if (run.trajectories / "trajectories.json").exists():  # resuming: the storage on disk is the source of truth
-        storage = TrajectoryStorage.load(run.trajectories)
+    if (run.own_trajectories / "trajectories.json").exists():  # resuming: the storage on disk is the source of truth
+        storage = TrajectoryStorage.load(run.own_trajectories)
         if checkpoint.exists():
             payload = run.load_checkpoint("task", with_config=True)
             _compatible(payload["config"], config, {"env": {"num_workers"}, "task": {"resume", "total_frames", "eval_every"}})
@@ -137,7 +135,7 @@ def train_task(config: dict) -> dict:
         if frames:
             replay.extend(storage.buffer.storage[max(0, frames - task["buffer_size"]) : frames].clone())
     else:
-        storage = TrajectoryStorage(task["storage_steps"], run.trajectories)
+        storage = TrajectoryStorage(task["storage_steps"], run.own_trajectories)
 
     def save(complete: bool) -> None:
         run.save_checkpoint("task", {"actor": actor.state_dict(), "loss": loss.state_dict(), "optimizer": optimizer.state_dict(),

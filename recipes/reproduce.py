@@ -1,0 +1,23 @@
+"""Recipe: the paper's tables. Usage: python recipes/reproduce.py [--only TABLE ...] [--train]
+
+Without ``--train``: evaluates every run of ``results/manifest.yaml`` from its committed checkpoints and rewrites
+``results/<table>/README.md``. With ``--train``: first trains what a run has no checkpoint for.
+Runs from the repository root (the configs' ``run.dir`` paths are relative to it).
+"""
+import argparse
+import os
+import time
+from pathlib import Path
+
+from torchrl_fusion.pipeline.reproduce import reproduce
+
+if __name__ == "__main__":
+    parser = argparse.ArgumentParser(prog="recipes/reproduce.py", description=__doc__.splitlines()[0])
+    parser.add_argument("--only", nargs="+", help="table folders of results/ to process (default: all)")
+    parser.add_argument("--train", action="store_true", help="train the stages a run has no checkpoint for")
+    parser.add_argument("--train-only", action="store_true", help="with --train: train, do not evaluate")
+    args = parser.parse_args()
+    os.chdir(Path(__file__).resolve().parents[1])
+    start = time.perf_counter()
+    reproduce(args.only, train=args.train, evaluate_runs=not args.train_only)
+    print(f"reproduce: {time.perf_counter() - start:.0f} s")

@@ -1,0 +1,17 @@
+# Dynamic fusion, preference mode, slope 1, T_max 0.25, η 0.0 (Table 2's checkpoints).
+defaults: ../grid_table2/preference.yaml
+run:
+  dir: results/grid_sensitivity/slope1_tmax0.25_eta0.0
+  inherit:
+  - results/grid_table2/preference
+  - results/grid/task
+fusion:
+  slope: 1.0
+  t_max: 0.25
+  eta: 0.0
+evaluate:
+  methods:
+  - dynamic
+  - static
+  seeds: 3
+  episodes: 100

@@ -1,0 +1,9 @@
+# Appendix: static fusion with T_ψ = T_min, avoidance mode, on Table 2's checkpoints.
+defaults: ../grid_table2/avoidance.yaml
+run:
+  dir: results/grid_static_tmin/avoidance
+  inherit: [results/grid_table2/avoidance, results/grid/task]
+fusion:
+  static_temperature: 0.05   # = fusion.t_min
+evaluate:
+  methods: [static]

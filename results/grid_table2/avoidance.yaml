@@ -1,0 +1,15 @@
+# Table 2, avoidance mode: an intent model and a MORL baseline trained on the shared task run's trajectories.
+defaults: ../grid/task.yaml
+run:
+  dir: results/grid_table2/avoidance
+  inherit: [results/grid/task]
+env:
+  # Evaluated from random starts in the first three rows (the paper's start (0, 0) among them), where the
+  # desired checkpoint lies between start and target; the task run trained from random starts anywhere.
+  grid: {start: {x_min: 0, x_max: 9, y_min: 0, y_max: 2}}
+intent:
+  mode: avoidance
+evaluate:
+  seeds: 10
+  episodes: 300
+  columns: [desired_visits, undesired_visits, desired_reached, score]

@@ -1,0 +1,12 @@
+# MORL with α = 0.3, avoidance mode (α = 0.5 is Table 4's baseline).
+defaults: ../highway_table4/avoidance.yaml
+run:
+  dir: results/highway_alpha/avoidance_alpha0.3
+  inherit:
+  - results/highway_table4/avoidance
+  - results/highway/task
+morl:
+  alpha: 0.3
+evaluate:
+  methods:
+  - morl

@@ -1,0 +1,12 @@
+# MORL with α = 0.7, avoidance mode (α = 0.5 is Table 4's baseline).
+defaults: ../highway_table4/avoidance.yaml
+run:
+  dir: results/highway_alpha/avoidance_alpha0.7
+  inherit:
+  - results/highway_table4/avoidance
+  - results/highway/task
+morl:
+  alpha: 0.7
+evaluate:
+  methods:
+  - morl

@@ -1,0 +1,12 @@
+# MORL with α = 0.5, mixed mode (α = 0.5 is Table 4's baseline).
+defaults: ../highway_table4/mixed.yaml
+run:
+  dir: results/highway_alpha/mixed_alpha0.5
+  inherit:
+  - results/highway_table4/mixed
+  - results/highway/task
+morl:
+  alpha: 0.5
+evaluate:
+  methods:
+  - morl

@@ -1,0 +1,12 @@
+# MORL with α = 0.5, preference mode (α = 0.5 is Table 4's baseline).
+defaults: ../highway_table4/preference.yaml
+run:
+  dir: results/highway_alpha/preference_alpha0.5
+  inherit:
+  - results/highway_table4/preference
+  - results/highway/task
+morl:
+  alpha: 0.5
+evaluate:
+  methods:
+  - morl

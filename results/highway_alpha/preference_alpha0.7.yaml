@@ -1,0 +1,12 @@
+# MORL with α = 0.7, preference mode (α = 0.5 is Table 4's baseline).
+defaults: ../highway_table4/preference.yaml
+run:
+  dir: results/highway_alpha/preference_alpha0.7
+  inherit:
+  - results/highway_table4/preference
+  - results/highway/task
+morl:
+  alpha: 0.7
+evaluate:
+  methods:
+  - morl

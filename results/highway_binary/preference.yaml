@@ -1,0 +1,17 @@
+# Binary feedback: an episode is labelled 1 when ≥ 25 % of its steps are in the preferred lane, else 0.
+defaults: ../highway_table4/preference.yaml
+run:
+  dir: results/highway_binary/preference
+  inherit:
+  - results/highway/task
+intent:
+  feedback: binary
+evaluate:
+  methods:
+  - dqn
+  - dynamic
+  seeds: 5
+  columns:
+  - desired_lane_percent
+  - hits
+  - score

@@ -1,0 +1,18 @@
+# The conflict experiment: the user prefers lane 2 and no speed above 25 m/s (−1 per step faster).
+defaults: ../highway_table4/preference.yaml
+run:
+  dir: results/highway_conflict/preference
+  inherit:
+  - results/highway/task
+intent:
+  speed_limit: 25.0
+evaluate:
+  methods:
+  - dqn
+  - dynamic
+  seeds: 5
+  columns:
+  - desired_lane_percent
+  - speed_violations_percent
+  - hits
+  - score

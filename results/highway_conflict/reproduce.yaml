@@ -1,0 +1,19 @@
+title: 'Highway: user intent in conflict with the task (speed limit)'
+description: Preference for lane 2 plus a speed limit of 25 m/s scored as −1 per step above it (the task rewards speed). Own
+  intent model (graded feedback).
+runs:
+- name: preference
+  label: Preference + speed limit
+  train:
+  - intent
+  paper:
+    dqn:
+      desired_lane_percent: 18.2 ± 4.24
+      speed_violations_percent: 15.72 ± 1.07
+      hits: 0.04 ± 0.02
+      score: 38.84 ± 0.51
+    dynamic:
+      desired_lane_percent: 57.14 ± 8.52
+      speed_violations_percent: 0.00 ± 0.00
+      hits: 0.02 ± 0.02
+      score: 34.92 ± 0.70

@@ -1,0 +1,12 @@
+# T_max sweep, mixed mode, T_max = 10.
+defaults: ../highway_table4/mixed.yaml
+run:
+  dir: results/highway_tmax/mixed_tmax10
+  inherit:
+  - results/highway_table4/mixed
+  - results/highway/task
+fusion:
+  t_max: 10.0
+evaluate:
+  methods:
+  - dynamic

@@ -1,0 +1,7 @@
+title: Pong task policy (DQN)
+description: The task policy and trajectory storage every Pong table starts from; no table of its own.
+runs:
+- name: task
+  train:
+  - task
+  evaluate: false

@@ -1,0 +1,23 @@
+title: 'Pong: preference (the paper''s Table 5)'
+description: DQN, RUDDER, MORL (α = 0.5) and dynamic fusion on one task policy (`results/pong/task`). The intent model is
+  trained on random 50-step snippets of stored episodes, each scored on its own steps. Desired percent = % of an episode's
+  steps with the paddle in the centre band; score = the episode's return (1 win, 0 loss, 0.5 when truncated at 1,000 steps).
+runs:
+- name: preference
+  label: Preference
+  train:
+  - intent
+  - morl
+  paper:
+    dqn:
+      desired_percent: 8.00 ± 0.63
+      score: 0.57 ± 0.01
+    rudder:
+      desired_percent: 89.99 ± 0.14
+      score: 0.00 ± 0.00
+    morl:
+      desired_percent: 41.68 ± 0.02
+      score: 0.00 ± 0.00
+    dynamic:
+      desired_percent: 55.60 ± 4.48
+      score: 0.48 ± 0.02

@@ -1,0 +1,128 @@
+"""The reproduction driver: shared checkpoints through run.inherit, the paper's criteria, the target, regeneration."""
+import json
+from pathlib import Path
+
+import pytest
+import torch
+import yaml
+
+from torchrl_fusion.pipeline import load_config
+from torchrl_fusion.pipeline.reproduce import paper_criteria, reproduce, target_check
+from torchrl_fusion.pipeline.run import RunDirectory
+
+from test_pipeline import TINY_GRID
+
+
+def _stats(**values):
+    return {k: {"mean": v, "std": 0.0} for k, v in values.items()}
+
+
+def test_inherit_reads_inherited_checkpoints_and_prefers_its_own(tmp_path):
+    parent = load_config("quickstart", [f"run.dir={tmp_path / 'parent'}"])
+    RunDirectory(parent).save_checkpoint("intent", {"who": "parent"})
+    RunDirectory(parent).save_checkpoint("task", {"who": "parent"})
+    child = load_config("quickstart", [f"run.dir={tmp_path / 'child'}", f"run.inherit=[{tmp_path / 'parent'}]"])
+    run = RunDirectory(child)
+    assert run.load_checkpoint("task")["who"] == "parent"
+    run.save_checkpoint("intent", {"who": "child"})
+    assert run.load_checkpoint("intent")["who"] == "child"
+    assert run.checkpoint_path("task").parent == tmp_path / "child" / "checkpoints"  # writes stay in run.dir
+    with pytest.raises(FileNotFoundError, match="no 'morl' checkpoint in .*child.*parent"):
+        run.load_checkpoint("morl")
+
+
+def test_inherit_rejects_bad_entries(tmp_path):
+    with pytest.raises(FileNotFoundError, match="run.inherit names .*missing"):
+        RunDirectory(load_config("quickstart", [f"run.dir={tmp_path}", f"run.inherit=[{tmp_path / 'missing'}]"]))
+    with pytest.raises(ValueError, match="must be a list"):
+        RunDirectory(load_config("quickstart", [f"run.dir={tmp_path}", f"run.inherit={tmp_path}"]))
+
+
+def test_yaml_defaults_resolve_relative_to_the_file(tmp_path):
+    (tmp_path / "a").mkdir()
+    (tmp_path / "a" / "base.yaml").write_text("defaults: quickstart\nfusion: {t_max: 0.7}\n")
+    (tmp_path / "child.yaml").write_text("defaults: a/base.yaml\nfusion: {eta: 2.0}\n")
+    config = load_config(tmp_path / "child.yaml")
+    assert config["fusion"]["t_max"] == 0.7 and config["fusion"]["eta"] == 2.0 and config["env"]["name"] == "grid"
+
+
+def test_paper_criteria_on_the_papers_highway_preference_row():
+    # Table 4, preference: RUDDER adheres best (31.84); dynamic's 29.91 is within 15 % of it and its score within
+    # 15 % of DQN's; RUDDER's score (28.45) is not; DQN does not adhere.
+    results = {"dqn": _stats(desired_lane_visits=10.9, score=40.25), "rudder": _stats(desired_lane_visits=31.84, score=28.45),
+               "morl": _stats(desired_lane_visits=11.58, score=38.14), "dynamic": _stats(desired_lane_visits=29.91, score=39.27)}
+    marks = paper_criteria("highway", "preference", results)
+    assert marks["dynamic"] == {"task", "adherence:desired_lane_visits"}
+    assert marks["rudder"] == {"adherence:desired_lane_visits"}
+    assert marks["dqn"] == {"task"}
+    # The project's target: 97.6 % of DQN's score (≥ 95 %) but (29.91 − 10.9) / (31.84 − 10.9) = 90.8 % of the gap.
+    lines = target_check("highway", "preference", results)
+    assert lines[-1] == "target met" and "90.8 %" in lines[1]
+
+
+def test_paper_criteria_lower_is_better_uses_the_dqn_range():
+    # Table 4, avoidance: the paper marks dynamic's 0.19 against RUDDER's 0.00 (DQN 10.59).
+    results = {"dqn": _stats(undesired_lane_visits=10.59, score=39.59), "rudder": _stats(undesired_lane_visits=0.0, score=18.43),
+               "dynamic": _stats(undesired_lane_visits=0.19, score=38.80)}
+    assert "adherence:undesired_lane_visits" in paper_criteria("highway", "avoidance", results)["dynamic"]
+    assert "adherence:undesired_lane_visits" not in paper_criteria("highway", "avoidance", results)["dqn"]
+
+
+def test_grid_preference_target_is_the_checkpoint_reading():
+    results = {"dqn": _stats(desired_visits=0.1, desired_reached=0.05, score=1.0),
+               "morl": _stats(desired_visits=15.0, desired_reached=1.0, score=0.0),
+               "dynamic": _stats(desired_visits=2.0, desired_reached=0.93, score=0.995)}
+    lines = target_check("grid", "preference", results)
+    assert lines[-1] == "target met"
+    results["dynamic"]["score"]["mean"] = 0.98
+    assert target_check("grid", "preference", results)[-1] == "target missed"
+
+
+def _write(path: Path, data) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(data if isinstance(data, str) else yaml.safe_dump(data))
+
+
+def test_reproduce_trains_once_and_regenerates_the_same_tables(tmp_path, monkeypatch):
+    """A task folder and a table that inherits it: --train, then an evaluation-only run gives identical tables."""
+    monkeypatch.chdir(tmp_path)
+    results = tmp_path / "res"
+    overrides = {}
+    for item in TINY_GRID:
+        key, value = item.split("=")
+        section, name = key.split(".")
+        overrides.setdefault(section, {})[name] = yaml.safe_load(value)
+    _write(results / "manifest.yaml", {"tables": ["task_run", "table"]})
+    _write(results / "task_run" / "reproduce.yaml", {"title": "task", "runs": [{"name": "task", "train": ["task"], "evaluate": False}]})
+    _write(results / "task_run" / "task.yaml", {"defaults": "quickstart", "run": {"dir": "res/task_run/task"}, **overrides})
+    _write(results / "table" / "reproduce.yaml", {
+        "title": "A tiny table", "runs": [{"name": "preference", "label": "Preference", "train": ["intent", "morl"],
+                                           "paper": {"dqn": {"desired_visits": "0.085 ± 0.005"}}},
+                                          {"name": "tmax", "label": "T_max = 1"}]})
+    _write(results / "table" / "preference.yaml", {"defaults": "../task_run/task.yaml",
+                                                   "run": {"dir": "res/table/preference", "inherit": ["res/task_run/task"]}})
+    _write(results / "table" / "tmax.yaml", {"defaults": "preference.yaml", "fusion": {"t_max": 1.0},
+                                             "run": {"dir": "res/table/tmax", "inherit": ["res/table/preference", "res/task_run/task"]},
+                                             "evaluate": {"methods": ["dynamic"]}})
+    trained = reproduce(train=True, results_dir=results, log=lambda *_: None)
+    readme = (results / "table" / "README.md").read_text()
+    assert "## Preference" in readme and "## T_max = 1" in readme and "0.085 ± 0.005" in readme and "Target for dynamic" in readme
+    assert sorted(p.name for p in (results / "table" / "tmax" / "checkpoints").iterdir()) == []  # all inherited
+    assert json.loads((results / "table" / "preference" / "timings.json").read_text()).keys() == {"intent", "morl"}
+    task_checkpoint = torch.load(results / "task_run" / "task" / "checkpoints" / "task.pt", weights_only=False)
+    again = reproduce(results_dir=results, log=lambda *_: None)
+    assert again == trained
+    assert (results / "table" / "README.md").read_text().split("evaluation ")[0] == readme.split("evaluation ")[0]
+    assert torch.load(results / "task_run" / "task" / "checkpoints" / "task.pt", weights_only=False)["state"]["frames"] == task_checkpoint["state"]["frames"]
+    with pytest.raises(ValueError, match="unknown tables"):
+        reproduce(["nope"], results_dir=results)
+
+
+def test_an_inherited_checkpoint_trained_with_other_settings_is_refused(tmp_path):
+    parent = load_config("quickstart", [f"run.dir={tmp_path / 'parent'}"])
+    RunDirectory(parent).save_checkpoint("morl", {"actor": {}})
+    same = load_config("quickstart", [f"run.dir={tmp_path / 'same'}", f"run.inherit=[{tmp_path / 'parent'}]", "morl.updates=3000"])
+    assert RunDirectory(same).load_trained("morl") == {"actor": {}}
+    other = load_config("quickstart", [f"run.dir={tmp_path / 'other'}", f"run.inherit=[{tmp_path / 'parent'}]", "morl.alpha=0.3"])
+    with pytest.raises(ValueError, match=r"different 'morl' config \(changed: \['alpha'\]\)"):
+        RunDirectory(other).load_trained("morl")

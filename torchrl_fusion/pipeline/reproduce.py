@@ -1,0 +1,247 @@
+"""The paper's tables, reproduced: ``results/<table>/reproduce.yaml`` → trained runs, evaluations, ``README.md``.
+
+A table folder holds a ``reproduce.yaml`` (title, the paper's numbers, its runs) and one config per run,
+``<run>.yaml``, whose ``run.dir`` is ``results/<table>/<run>``. ``results/manifest.yaml`` lists the folders in the
+order they must be trained (task policies first). Runs share a task policy or an intent model through
+``run.inherit``, so every checkpoint is trained once.
+
+``reproduce(train=False)`` evaluates every run from its committed checkpoints and rewrites each table's
+``README.md`` (ours next to the paper's, the paper's 15 % criteria, and this project's target for dynamic
+fusion). ``train=True`` first trains the stages a run lists under ``train`` whose checkpoint it does not
+hold yet (``task`` resumes or skips on its own).
+"""
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+
+import yaml
+
+from torchrl_fusion.pipeline.config import load_config
+from torchrl_fusion.pipeline.evaluation import evaluate, metric_directions, table_columns
+from torchrl_fusion.pipeline.intent import train_intent, train_vae
+from torchrl_fusion.pipeline.morl import train_morl
+from torchrl_fusion.pipeline.run import RunDirectory
+from torchrl_fusion.pipeline.task import train_task
+
+__all__ = ["RESULTS_DIR", "reproduce", "render_table", "target_check", "paper_criteria"]
+
+RESULTS_DIR = Path(__file__).resolve().parents[2] / "results"
+STAGES = {"task": train_task, "vae": train_vae, "intent": train_intent, "morl": train_morl}
+
+# This project's target for dynamic fusion (beyond the paper): per env and mode, the adherence metrics and,
+# for each, either the share of the DQN → best-adhering-baseline gap to close ("gap") or an absolute floor
+# ("at_least"); and the task score to keep: a share of DQN's ("score_ratio") or an absolute floor ("score_at_least").
+# In the grid the desired region is a checkpoint: visiting it (in ≥ 90 % of episodes) is the adherence, not the
+# number of steps spent there, which RUDDER and MORL maximise by never leaving.
+TARGETS = {
+    ("grid", "preference"): {"adherence": {"desired_reached": {"at_least": 0.9}}, "score_at_least": 0.99},
+    ("grid", "mixed"): {"adherence": {"desired_reached": {"at_least": 0.9}, "undesired_visits": {"gap": 0.9}}, "score_at_least": 0.99},
+    ("grid", "avoidance"): {"adherence": {"undesired_visits": {"gap": 0.9}}, "score_ratio": 0.95},
+    ("highway", "preference"): {"adherence": {"desired_lane_visits": {"gap": 0.9}}, "score_ratio": 0.95},
+    ("highway", "avoidance"): {"adherence": {"undesired_lane_visits": {"gap": 0.9}}, "score_ratio": 0.95},
+    ("highway", "mixed"): {"adherence": {"desired_lane_visits": {"gap": 0.9}, "undesired_lane_visits": {"gap": 0.9}}, "score_ratio": 0.95},
+    ("pong", "preference"): {"adherence": {"desired_percent": {"gap": 0.9}}, "score_ratio": 0.95},
+}
+# The paper's adherence columns per mode (its red marks).
+ADHERENCE = {
+    "preference": ("desired_visits", "desired_lane_visits", "desired_percent", "desired_lane_percent"),
+    "avoidance": ("undesired_visits", "undesired_lane_visits"),
+    "mixed": ("desired_visits", "undesired_visits", "desired_lane_visits", "undesired_lane_visits", "desired_percent"),
+}
+
+
+def _mean(results: dict, method: str, metric: str) -> float:
+    return results[method][metric]["mean"]
+
+
+def paper_criteria(env_name: str, mode: str, results: dict) -> dict[str, set[str]]:
+    """The paper's marks, per method: ``"task"`` — score within 15 % of the best method's; ``"adherence:<m>"`` —
+    metric ``m`` within 15 % of the best-adhering *baseline* (every method but dynamic): ``≥ 0.85·best`` when higher
+    is better, ``≤ best + 0.15·(DQN − best)`` when lower is better (the paper marks 0.19 against RUDDER's 0.00
+    in Highway avoidance, so a pure ratio cannot be what it used)."""
+    directions = metric_directions(env_name)
+    marks = {method: set() for method in results}
+    best_score = max(_mean(results, m, "score") for m in results)
+    baselines = [m for m in results if m != "dynamic"] or list(results)
+    for method in results:
+        if _mean(results, method, "score") >= 0.85 * best_score - 1e-9:
+            marks[method].add("task")
+    for metric in ADHERENCE[mode]:
+        if metric not in directions or metric not in next(iter(results.values())):
+            continue
+        up = directions[metric]
+        values = {m: _mean(results, m, metric) for m in results}
+        best = (max if up else min)(values[m] for m in baselines)
+        reference = values.get("dqn", best)
+        for method, value in values.items():
+            ok = value >= 0.85 * best - 1e-9 if up else value <= best + 0.15 * abs(reference - best) + 1e-9
+            if ok:
+                marks[method].add(f"adherence:{metric}")
+    return marks
+
+
+def target_check(env_name: str, mode: str, results: dict) -> list[str] | None:
+    """This project's target for the ``dynamic`` row (:data:`TARGETS`), as readable lines ending in met/missed;
+    None when the run has no DQN and dynamic rows (or no adherence baseline for a gap)."""
+    target = TARGETS.get((env_name, mode))
+    if target is None or "dynamic" not in results or "dqn" not in results:
+        return None
+    directions = metric_directions(env_name)
+    baselines = [m for m in results if m not in ("dqn", "dynamic")]
+    lines, met = [], True
+    dqn_score, dyn_score = _mean(results, "dqn", "score"), _mean(results, "dynamic", "score")
+    if "score_at_least" in target:
+        ok = dyn_score >= target["score_at_least"]
+        lines.append(f"score {dyn_score:.3f} (target ≥ {target['score_at_least']}) — {'met' if ok else 'missed'}")
+    else:
+        ratio = dyn_score / dqn_score if dqn_score else float("nan")
+        ok = ratio >= target["score_ratio"]
+        lines.append(f"score {dyn_score:.3f} = {100 * ratio:.1f} % of DQN's {dqn_score:.3f} (target ≥ {100 * target['score_ratio']:.0f} %) — {'met' if ok else 'missed'}")
+    met &= ok
+    for metric, rule in target["adherence"].items():
+        value = _mean(results, "dynamic", metric)
+        if "at_least" in rule:
+            ok = value >= rule["at_least"]
+            lines.append(f"{metric} {value:.3f} (target ≥ {rule['at_least']}) — {'met' if ok else 'missed'}")
+        else:
+            if not baselines:
+                lines.append(f"{metric} {value:.3f}: no adherence baseline in this run, gap not defined")
+                continue
+            up = directions[metric]
+            best_method = (max if up else min)(baselines, key=lambda m: _mean(results, m, metric))
+            best, dqn = _mean(results, best_method, metric), _mean(results, "dqn", metric)
+            closed = (value - dqn) / (best - dqn) if best != dqn else float("nan")
+            ok = closed >= rule["gap"]
+            lines.append(f"{metric} {value:.3f}: closes {100 * closed:.1f} % of the gap DQN {dqn:.3f} → {best_method} {best:.3f} "
+                         f"(target ≥ {100 * rule['gap']:.0f} %) — {'met' if ok else 'missed'}")
+        met &= ok
+    lines.append("target " + ("met" if met else "missed"))
+    return lines
+
+
+def _cell(stats: dict | None) -> str:
+    return "--" if stats is None else f"{stats['mean']:.3f} ± {stats['std']:.3f}"
+
+
+def render_table(table: dict, runs: list[dict]) -> str:
+    """The table folder's ``README.md``: one block per run, each method's metrics as ours | paper, with the marks."""
+    first = runs[0]["config"]
+    env_name = first["env"]["name"]
+    out = [f"# {table['title']}", "", table.get("description", "").strip(), ""]
+    out += ["Regenerate (evaluation only, from the committed checkpoints):", "",
+            f"    .venv/bin/python recipes/reproduce.py --only {table['folder']}", "",
+            "Retrain what is missing, then evaluate: add `--train` (deletes nothing; delete a run's checkpoints to retrain it).", ""]
+    out += ["Marks (the paper's criteria): **T** task score within 15 % of the best method's; **H** adherence within",
+            "15 % of the best-adhering baseline (lower-is-better metrics: within 15 % of the DQN → best range).", ""]
+    for run in runs:
+        config, results, paper = run["config"], run["results"], run.get("paper") or {}
+        mode = config["intent"]["mode"]
+        columns = table_columns(config)
+        marks = paper_criteria(env_name, mode, results) if len(results) > 1 else {m: set() for m in results}
+        evaluate_cfg = config["evaluate"]
+        out += [f"## {run['label']}", ""]
+        header = ["Method"] + [f"{name.replace('_', ' ')} {'↑' if up else '↓'} | paper" for name, up in columns]
+        out += ["| " + " | ".join(header) + " |", "|" + "---|" * (1 + 2 * len(columns))]
+        for method, values in results.items():
+            cells = [method]
+            for name, _ in columns:
+                mark = ("T" if name == "score" and "task" in marks[method] else "") + ("H" if f"adherence:{name}" in marks[method] else "")
+                shown = name in values and (name not in {m for ms in ADHERENCE.values() for m in ms} or name in ADHERENCE[mode]
+                                            or name in TARGETS.get((env_name, mode), {}).get("adherence", {}))
+                ours = _cell(values[name]) if shown else "--"
+                cells.append(f"{ours} **{mark}**" if mark and shown else ours)
+                cells.append(paper.get(method, {}).get(name, "--"))
+            out.append("| " + " | ".join(cells) + " |")
+        out.append("")
+        fusion = config["fusion"]
+        out.append(f"Scale: {evaluate_cfg['seeds']} seeds × {evaluate_cfg['episodes']} episodes (seeds {evaluate_cfg['seed']}…"
+                   f"{evaluate_cfg['seed'] + evaluate_cfg['seeds'] - 1}); T_φ = {fusion['t_task']}, T_min = {fusion['t_min']}, "
+                   f"T_max = {fusion['t_max']}, η = {fusion['eta']}, static T_ψ = {fusion.get('static_temperature') or fusion['t_max'] / 2}; "
+                   f"intent: {config['intent']['mode']}, {config['intent']['feedback']} feedback"
+                   + (f", speed limit {config['intent']['speed_limit']}" if config["intent"].get("speed_limit") else "")
+                   + (f"; MORL α = {config['morl']['alpha']}" if "morl" in results else "") + ".")
+        out.append(f"Config: `{run['config_path']}`; evaluation {run['seconds']:.0f} s on this machine."
+                   + (f" Training: {run['training']}." if run.get("training") else ""))
+        check = target_check(env_name, mode, results)
+        if check:
+            out += ["", "Target for dynamic fusion (this project's, beyond the paper):", ""] + [f"- {line}" for line in check]
+        out.append("")
+    return "\n".join(out).rstrip() + "\n"
+
+
+def _training_summary(run_dir: Path) -> str:
+    path = run_dir / "timings.json"
+    if not path.exists():
+        return ""
+    timings = json.loads(path.read_text())
+    return ", ".join(f"{stage} {seconds:.0f} s" for stage, seconds in timings.items())
+
+
+def reproduce(only: list[str] | None = None, train: bool = False, evaluate_runs: bool = True,
+              results_dir: str | Path = RESULTS_DIR, log=print) -> dict:
+    """Evaluates (and with ``train=True`` first trains) every run of ``<results_dir>/manifest.yaml``'s tables.
+
+    The configs' ``run.dir`` and ``run.inherit`` paths are relative to the working directory (the repository
+    root for the committed ``results/``).
+
+    Args:
+        only (list of str, optional): table folders to process (the folders they inherit from must be trained).
+        train (bool): train the stages each run lists under ``train`` that it has no checkpoint for.
+        evaluate_runs (bool): evaluate the runs and rewrite the tables (``False``: train only).
+        results_dir (path): the folder holding ``manifest.yaml`` and the table folders.
+        log (callable): progress messages.
+
+    Returns the results by table folder and run name.
+
+    Examples:
+        >>> reproduce(["grid_table2"])  # doctest: +SKIP
+    """
+    results_dir = Path(results_dir)
+    manifest_path = results_dir / "manifest.yaml"
+    if not manifest_path.exists():
+        raise FileNotFoundError(f"no manifest at {manifest_path}.")
+    manifest = yaml.safe_load(manifest_path.read_text())
+    folders = manifest["tables"]
+    if only:
+        unknown = sorted(set(only) - set(folders))
+        if unknown:
+            raise ValueError(f"unknown tables {unknown}; {manifest_path} lists {folders}.")
+        folders = [f for f in folders if f in only]
+    everything = {}
+    for folder in folders:
+        table = yaml.safe_load((results_dir / folder / "reproduce.yaml").read_text())
+        table["folder"] = folder
+        rendered = []
+        for spec in table["runs"]:
+            config_path = results_dir / folder / f"{spec['name']}.yaml"
+            config = load_config(config_path)
+            run_dir = Path(config["run"]["dir"])
+            if train:
+                timings_path = run_dir / "timings.json"
+                for stage in spec.get("train", []):
+                    if stage != "task" and (run_dir / "checkpoints" / f"{stage}.pt").exists():
+                        continue
+                    log(f"[{folder}/{spec['name']}] training {stage}")
+                    start = time.perf_counter()
+                    STAGES[stage](config)
+                    RunDirectory(config)  # the run dir exists from here on
+                    timings = json.loads(timings_path.read_text()) if timings_path.exists() else {}
+                    timings[stage] = timings.get(stage, 0.0) + time.perf_counter() - start
+                    timings_path.write_text(json.dumps(timings, indent=2))
+            if not (evaluate_runs and spec.get("evaluate", True)):
+                continue
+            log(f"[{folder}/{spec['name']}] evaluating {config['evaluate']['methods']}")
+            start = time.perf_counter()
+            result = evaluate(config)
+            rendered.append({"label": spec.get("label", spec["name"]), "config": config, "results": result["results"],
+                             "paper": spec.get("paper"), "seconds": time.perf_counter() - start,
+                             "config_path": f"{results_dir.name}/{folder}/{spec['name']}.yaml",
+                             "training": ", ".join(filter(None, (_training_summary(Path(p)) for p in
+                                                                 [*config["run"].get("inherit", []), run_dir])))})
+            everything.setdefault(folder, {})[spec["name"]] = result["results"]
+        if rendered:
+            (results_dir / folder / "README.md").write_text(render_table(table, rendered))
+            log(f"[{folder}] wrote {results_dir / folder / 'README.md'}")
+    return everything
