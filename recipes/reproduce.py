@@ -1,4 +1,4 @@
-"""Recipe: the paper's tables. Usage: python recipes/reproduce.py [--only TABLE ...] [--train]
+"""Recipe: the paper's tables. Usage: python recipes/reproduce.py [--only TABLE ...] [--train [--train-only]] [--set KEY=VALUE ...]
 
 Without ``--train``: evaluates every run of ``results/manifest.yaml`` from its committed checkpoints and rewrites
 ``results/<table>/README.md``. With ``--train``: first trains what a run has no checkpoint for.
@@ -13,11 +13,13 @@ from torchrl_fusion.pipeline.reproduce import reproduce
 
 if __name__ == "__main__":
     parser = argparse.ArgumentParser(prog="recipes/reproduce.py", description=__doc__.splitlines()[0])
-    parser.add_argument("--only", nargs="+", help="table folders of results/ to process (default: all)")
+    parser.add_argument("--only", nargs="+", help="table folders of results/ (or FOLDER/RUN) to process (default: all)")
     parser.add_argument("--train", action="store_true", help="train the stages a run has no checkpoint for")
+    parser.add_argument("--set", nargs="+", default=[], metavar="SECTION.KEY=VALUE",
+                        help="overrides for every run, e.g. evaluate.seeds=10 evaluate.episodes=300 env.num_workers=8")
     parser.add_argument("--train-only", action="store_true", help="with --train: train, do not evaluate")
     args = parser.parse_args()
     os.chdir(Path(__file__).resolve().parents[1])
     start = time.perf_counter()
-    reproduce(args.only, train=args.train, evaluate_runs=not args.train_only)
+    reproduce(args.only, train=args.train, evaluate_runs=not args.train_only, overrides=args.set)
     print(f"reproduce: {time.perf_counter() - start:.0f} s")

@@ -114,6 +114,13 @@ def test_reproduce_trains_once_and_regenerates_the_same_tables(tmp_path, monkeyp
     assert again == trained
     assert (results / "table" / "README.md").read_text().split("evaluation ")[0] == readme.split("evaluation ")[0]
     assert torch.load(results / "task_run" / "task" / "checkpoints" / "task.pt", weights_only=False)["state"]["frames"] == task_checkpoint["state"]["frames"]
+    one = reproduce(["table/tmax"], results_dir=results, log=lambda *_: None)
+    assert one == {"table": {"tmax": trained["table"]["tmax"]}}
+    assert "## Preference" in (results / "table" / "README.md").read_text()  # the other run's rows are kept
+    with pytest.raises(ValueError, match="has no runs"):
+        reproduce(["table/nope"], results_dir=results)
+    summary = (results / "SUMMARY.md").read_text()
+    assert "| table | Preference | dynamic |" in summary and "| table | T_max = 1 | dynamic |" in summary
     with pytest.raises(ValueError, match="unknown tables"):
         reproduce(["nope"], results_dir=results)
 
@@ -126,3 +133,10 @@ def test_an_inherited_checkpoint_trained_with_other_settings_is_refused(tmp_path
     other = load_config("quickstart", [f"run.dir={tmp_path / 'other'}", f"run.inherit=[{tmp_path / 'parent'}]", "morl.alpha=0.3"])
     with pytest.raises(ValueError, match=r"different 'morl' config \(changed: \['alpha'\]\)"):
         RunDirectory(other).load_trained("morl")
+
+
+def test_no_gap_to_close_when_dqn_already_adheres():
+    results = {"dqn": _stats(undesired_visits=0.0, score=1.0), "rudder": _stats(undesired_visits=0.0, score=0.0),
+               "dynamic": _stats(undesired_visits=0.0, score=1.0)}
+    lines = target_check("grid", "avoidance", results)
+    assert "no gap to close" in lines[1] and lines[-1] == "target met"

@@ -4,9 +4,9 @@ run:
   dir: results/grid_table2/avoidance
   inherit: [results/grid/task]
 env:
-  # Evaluated from random starts in the first three rows (the paper's start (0, 0) among them), where the
-  # desired checkpoint lies between start and target; the task run trained from random starts anywhere.
-  grid: {start: {x_min: 0, x_max: 9, y_min: 0, y_max: 2}}
+  # Evaluated from random starts anywhere (the task run's distribution): from the first rows the DQN's path
+  # never crosses the undesired region, which leaves nothing to avoid.
+  grid: {start: null}
 intent:
   mode: avoidance
 evaluate:

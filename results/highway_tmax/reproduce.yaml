@@ -1,6 +1,10 @@
-title: 'Highway: dynamic fusion for T_max ∈ {10, 15, 25, 35}, mixed mode (the paper''s appendix)'
+title: 'Highway: dynamic fusion for T_max ∈ {1, 2.5} (ours) and {10, 15, 25, 35} (the paper''s appendix), mixed mode'
 description: Dynamic fusion with Table 4's mixed-mode checkpoints and T_max varied (no training of its own).
 runs:
+- name: mixed_tmax1.0
+  label: Mixed, T_max = 1.0 (not in the paper)
+- name: mixed_tmax2.5
+  label: Mixed, T_max = 2.5 (not in the paper)
 - name: mixed_tmax10
   label: Mixed, T_max = 10
   paper:

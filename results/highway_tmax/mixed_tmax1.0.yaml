@@ -1,0 +1,12 @@
+# T_max sweep, mixed mode, T_max = 1.0 (below the paper's range: not in the paper).
+defaults: ../highway_table4/mixed.yaml
+run:
+  dir: results/highway_tmax/mixed_tmax1.0
+  inherit:
+  - results/highway_table4/mixed
+  - results/highway/task
+fusion:
+  t_max: 1.0
+evaluate:
+  methods:
+  - dynamic
