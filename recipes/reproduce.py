@@ -1,4 +1,4 @@
-"""Recipe: the paper's tables. Usage: python recipes/reproduce.py [--only TABLE ...] [--train [--train-only]] [--set KEY=VALUE ...]
+"""Recipe: the paper's tables. Usage: python recipes/reproduce.py [--only TABLE ...] [--train] [--no-evaluate] [--set KEY=VALUE ...]
 
 Without ``--train``: evaluates every run of ``results/manifest.yaml`` from its committed checkpoints and rewrites
 ``results/<table>/README.md``. With ``--train``: first trains what a run has no checkpoint for.
@@ -17,9 +17,10 @@ if __name__ == "__main__":
     parser.add_argument("--train", action="store_true", help="train the stages a run has no checkpoint for")
     parser.add_argument("--set", nargs="+", default=[], metavar="SECTION.KEY=VALUE",
                         help="overrides for every run, e.g. evaluate.seeds=10 evaluate.episodes=300 env.num_workers=8")
-    parser.add_argument("--train-only", action="store_true", help="with --train: train, do not evaluate")
+    parser.add_argument("--no-evaluate", action="store_true",
+                        help="do not evaluate: with --train, train only; alone, rewrite the tables from the last evaluations")
     args = parser.parse_args()
     os.chdir(Path(__file__).resolve().parents[1])
     start = time.perf_counter()
-    reproduce(args.only, train=args.train, evaluate_runs=not args.train_only, overrides=args.set)
+    reproduce(args.only, train=args.train, evaluate_runs=not args.no_evaluate, overrides=args.set)
     print(f"reproduce: {time.perf_counter() - start:.0f} s")

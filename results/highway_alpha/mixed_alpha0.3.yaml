@@ -1,4 +1,5 @@
 # MORL with α = 0.3, mixed mode (α = 0.5 is Table 4's baseline).
+# 2-core scale: 2 seeds × 4 episodes.
 defaults: ../highway_table4/mixed.yaml
 run:
   dir: results/highway_alpha/mixed_alpha0.3
@@ -10,3 +11,5 @@ morl:
 evaluate:
   methods:
   - morl
+  seeds: 2
+  episodes: 4

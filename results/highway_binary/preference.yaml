@@ -1,4 +1,5 @@
 # Binary feedback: an episode is labelled 1 when ≥ 25 % of its steps are in the preferred lane, else 0.
+# 2-core scale: 3 seeds × 8 episodes.
 defaults: ../highway_table4/preference.yaml
 run:
   dir: results/highway_binary/preference
@@ -10,8 +11,9 @@ evaluate:
   methods:
   - dqn
   - dynamic
-  seeds: 5
+  seeds: 3
   columns:
   - desired_lane_percent
   - hits
   - score
+  episodes: 8

@@ -1,4 +1,5 @@
 # η sweep, avoidance mode, η = 1.
+# 2-core scale: 2 seeds × 4 episodes.
 defaults: ../highway_table4/avoidance.yaml
 run:
   dir: results/highway_eta/avoidance_eta1
@@ -10,3 +11,5 @@ fusion:
 evaluate:
   methods:
   - dynamic
+  seeds: 2
+  episodes: 4

@@ -1,4 +1,5 @@
 # η sweep, mixed mode, η = 0.
+# 2-core scale: 2 seeds × 4 episodes.
 defaults: ../highway_table4/mixed.yaml
 run:
   dir: results/highway_eta/mixed_eta0
@@ -10,3 +11,5 @@ fusion:
 evaluate:
   methods:
   - dynamic
+  seeds: 2
+  episodes: 4

@@ -1,4 +1,5 @@
 # T_max sweep, mixed mode, T_max = 35.
+# 2-core scale: 2 seeds × 4 episodes.
 defaults: ../highway_table4/mixed.yaml
 run:
   dir: results/highway_tmax/mixed_tmax35
@@ -10,3 +11,5 @@ fusion:
 evaluate:
   methods:
   - dynamic
+  seeds: 2
+  episodes: 4

@@ -2,7 +2,8 @@
 
 A table folder holds a ``reproduce.yaml`` (title, the paper's numbers, its runs) and one config per run,
 ``<run>.yaml``, whose ``run.dir`` is ``results/<table>/<run>``. ``results/manifest.yaml`` lists the folders in the
-order they must be trained (task policies first). Runs share a task policy or an intent model through
+order they must be trained (task policies first) under ``tables``; folders under ``pending`` are configured but
+not trained yet and run only when named with ``only``. Runs share a task policy or an intent model through
 ``run.inherit``, so every checkpoint is trained once.
 
 ``reproduce(train=False)`` evaluates every run from its committed checkpoints and rewrites each table's
@@ -84,7 +85,7 @@ def paper_criteria(env_name: str, mode: str, results: dict) -> dict[str, set[str
 
 def target_check(env_name: str, mode: str, results: dict) -> list[str] | None:
     """This project's target for the ``dynamic`` row (:data:`TARGETS`), as readable lines ending in met/missed;
-    None when the run has no DQN and dynamic rows (or no adherence baseline for a gap)."""
+    None when the run has no DQN and dynamic rows, or no adherence baseline to measure a gap against."""
     target = TARGETS.get((env_name, mode))
     if target is None or "dynamic" not in results or "dqn" not in results:
         return None
@@ -106,9 +107,8 @@ def target_check(env_name: str, mode: str, results: dict) -> list[str] | None:
             ok = value >= rule["at_least"]
             lines.append(f"{metric} {value:.3f} (target ≥ {rule['at_least']}) — {'met' if ok else 'missed'}")
         else:
-            if not baselines:
-                lines.append(f"{metric} {value:.3f}: no adherence baseline in this run, gap not defined")
-                continue
+            if not baselines:  # e.g. the conflict and binary tables (DQN and dynamic only): no gap to measure
+                return None
             up = directions[metric]
             best_method = (max if up else min)(baselines, key=lambda m: _mean(results, m, metric))
             best, dqn = _mean(results, best_method, metric), _mean(results, "dqn", metric)
@@ -232,7 +232,7 @@ def reproduce(only: list[str] | None = None, train: bool = False, evaluate_runs:
         only (list of str, optional): table folders (``"grid_table2"``) or single runs (``"grid_table2/avoidance"``)
             to process; a folder's other runs keep their last evaluation in its table.
         train (bool): train the stages each run lists under ``train`` that it has no checkpoint for.
-        evaluate_runs (bool): evaluate the runs and rewrite the tables (``False``: train only).
+        evaluate_runs (bool): evaluate the runs (``False``: only rewrite the tables from their last evaluation).
         overrides (list of str): ``section.key=value`` applied to every run's config, e.g. a larger scale
             (``evaluate.seeds=10``, ``evaluate.episodes=300``) or more collector workers (``env.num_workers=8``).
         results_dir (path): the folder holding ``manifest.yaml`` and the table folders.
@@ -250,6 +250,7 @@ def reproduce(only: list[str] | None = None, train: bool = False, evaluate_runs:
     manifest = yaml.safe_load(manifest_path.read_text())
     folders = manifest["tables"]
     selected: dict[str, set[str] | None] = {folder: None for folder in folders}  # None: every run of the folder
+    folders = folders + list(manifest.get("pending") or [])  # configured, not trained yet: only by name
     if only:
         selected = {}
         for item in only:  # "folder" or "folder/run"
@@ -287,10 +288,10 @@ def reproduce(only: list[str] | None = None, train: bool = False, evaluate_runs:
                     timings = json.loads(timings_path.read_text()) if timings_path.exists() else {}
                     timings[stage] = timings.get(stage, 0.0) + time.perf_counter() - start
                     timings_path.write_text(json.dumps(timings, indent=2))
-            if not (evaluate_runs and spec.get("evaluate", True)):
+            if not spec.get("evaluate", True):
                 continue
             saved = run_dir / "evaluation" / "results.json"
-            if chosen:
+            if chosen and evaluate_runs:
                 log(f"[{folder}/{spec['name']}] evaluating {config['evaluate']['methods']}")
                 results = evaluate(config)["results"]
                 everything.setdefault(folder, {})[spec["name"]] = results

@@ -1,0 +1,98 @@
+run:
+  dir: results/grid_static_tmin/avoidance
+  logger: csv
+  inherit:
+  - results/grid_table2/avoidance
+  - results/grid/task
+env:
+  name: grid
+  observation: coordinates
+  num_envs: 8
+  num_workers: 1
+  grid:
+    grid_size: 10
+    start: null
+    target:
+    - 0
+    - 9
+    max_steps: 20
+task:
+  seed: 0
+  resume: true
+  total_frames: 24000
+  frames_per_batch: 160
+  episodes_per_batch: 8
+  gamma: 0.95
+  lr: 0.001
+  batch_size: 128
+  updates_per_frame: 0.25
+  learning_starts: 1000
+  buffer_size: 100000
+  target_update_interval: 200
+  eps_init: 1.0
+  eps_end: 0.1
+  eps_anneal_frames: 12000
+  grad_clip: 10.0
+  hidden:
+  - 256
+  - 512
+  - 512
+  eval_every: 50
+  eval_episodes: 16
+  storage_steps: 1000000
+vae:
+  updates: 2000
+  batch_size: 128
+  lr: 0.001
+  weight_decay: 1.0e-06
+  grad_clip: 10.0
+intent:
+  seed: 0
+  episodes: 1500
+  mode: avoidance
+  feedback: graded
+  speed_limit: null
+  snippet_length: null
+  features: cell_onehot
+  score_file: null
+  hidden_size: 64
+  updates: 3000
+  batch_size: 64
+  lr: 0.001
+  weight_decay: 1.0e-08
+  grad_clip: null
+  resume: true
+  checkpoint_every: 500
+  loss:
+    target: torchrl_fusion.objectives.RUDDERLoss
+    delta: 3
+    main_weight: 1.0
+    continuous_weight: 0.1
+    lookahead_weight: 0.1
+morl:
+  seed: 0
+  alpha: 0.5
+  updates: 3000
+  batch_size: 128
+  lr: 0.001
+fusion:
+  t_task: 0.05
+  t_min: 0.05
+  t_max: 0.5
+  eta: 0.0
+  slope: 10.0
+  static_temperature: 0.05
+  operator: geometric
+  operator_kwargs: {}
+evaluate:
+  methods:
+  - static
+  columns:
+  - desired_visits
+  - undesired_visits
+  - desired_reached
+  - score
+  seeds: 10
+  episodes: 300
+  num_envs: 8
+  seed: 100
