@@ -100,8 +100,10 @@ class HalfGeometric(FusionOperator):
 
 def test_loss_and_fusion_operator_come_from_the_config(grid_run, tmp_path):
     config, _ = grid_run
+    # Its own run dir (task policy and trajectories inherited), so the shared run's intent model stays as trained.
     config = apply_overrides(config, [f"intent.loss.target={__name__}.ScaledRUDDERLoss", f"fusion.operator={__name__}.HalfGeometric",
-                                      "intent.updates=3", "evaluate.methods=[dynamic]", "evaluate.seeds=1"])
+                                      "intent.updates=3", "evaluate.methods=[dynamic]", "evaluate.seeds=1",
+                                      f"run.dir={tmp_path}", f"run.inherit=[{config['run']['dir']}]"])
     train_intent(config)
     assert ScaledRUDDERLoss.calls == 3
     evaluate(config)
@@ -165,9 +167,16 @@ def test_user_score_file_and_checkpoint_mismatch(grid_run, tmp_path):
     assert train_intent(user)["labelled_episodes"] == 30
     with pytest.raises(ValueError, match="intent.episodes = 31 but .* scores only 30 episodes"):
         train_intent(apply_overrides(user, ["intent.episodes=31"]))
-    # A checkpoint trained with another intent width does not load silently.
-    with pytest.raises(ValueError, match=r"'cell.input_weight' has shape \(64, 100\) in the checkpoint but \(32, 100\) in the model"):
+    # A checkpoint trained with another intent width does not load silently: the config check names the setting,
+    # the state-dict check the entry and both shapes.
+    with pytest.raises(ValueError, match=r"different 'intent' config \(changed: \['hidden_size'\]\)"):
         load_intent_model(apply_overrides(user, ["intent.hidden_size=32"]))
+    from torchrl_fusion.pipeline.factories import make_intent_model
+    from torchrl_fusion.pipeline.run import RunDirectory, load_state_dict_checked
+
+    state = RunDirectory(user).load_checkpoint("intent")["model"]
+    with pytest.raises(ValueError, match=r"'cell.input_weight' has shape \(64, 100\) in the checkpoint but \(32, 100\) in the model"):
+        load_state_dict_checked(make_intent_model(apply_overrides(user, ["intent.hidden_size=32"])), state, "intent")
 
 
 def test_corrupt_or_missing_checkpoints_fail_clearly(tmp_path):

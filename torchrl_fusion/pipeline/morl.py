@@ -16,6 +16,13 @@ from torchrl_fusion.pipeline.task import dqn_update_loop, make_dqn_loss
 __all__ = ["relabelled_transitions", "train_morl"]
 
 
+def _checked_alpha(config: dict) -> float:
+    alpha = config["morl"]["alpha"]
+    if not 0.0 <= alpha <= 1.0:
+        raise ValueError(f"morl.alpha must lie in [0, 1], got {alpha}.")
+    return alpha
+
+
 @torch.no_grad()
 def relabelled_transitions(config: dict, storage: TrajectoryStorage, intent, chunk: int = 256):
     """All stored transitions with ``("next", "reward") = α·r_env + (1−α)·r_h``.
@@ -23,9 +30,7 @@ def relabelled_transitions(config: dict, storage: TrajectoryStorage, intent, chu
     ``r_h`` is the intent model's redistributed reward (Eq. 1), divided by its largest magnitude over
     the storage so that it lies in ``[−1, 1]``; the environment reward is kept as ``("next", "env_reward")``.
     """
-    alpha = config["morl"]["alpha"]
-    if not 0.0 <= alpha <= 1.0:
-        raise ValueError(f"morl.alpha must lie in [0, 1], got {alpha}.")
+    alpha = _checked_alpha(config)
     redistribution = RewardRedistribution(intent)
     parts = []
     ids = storage.episode_ids
@@ -45,6 +50,7 @@ def relabelled_transitions(config: dict, storage: TrajectoryStorage, intent, chu
 def train_morl(config: dict) -> dict:
     """Trains the MORL DQN offline from the stored transitions (no environment step); writes ``checkpoints/morl.pt``."""
     morl = config["morl"]
+    _checked_alpha(config)  # before any loading
     seed_everything(morl["seed"])
     run = RunDirectory(config)
     run.save_config("morl")
