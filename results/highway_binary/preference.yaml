@@ -1,5 +1,6 @@
 # Binary feedback: an episode is labelled 1 when ≥ 25 % of its steps are in the preferred lane, else 0.
 # 2-core scale: 3 seeds × 8 episodes.
+# T_max = 5 (the paper's), as evaluated; Table 4 itself uses the tuned T_max = 1.
 defaults: ../highway_table4/preference.yaml
 run:
   dir: results/highway_binary/preference
@@ -17,3 +18,5 @@ evaluate:
   - hits
   - score
   episodes: 8
+fusion:
+  t_max: 5.0

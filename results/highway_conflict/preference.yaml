@@ -1,5 +1,6 @@
 # The conflict experiment: the user prefers lane 2 and no speed above 25 m/s (−1 per step faster).
 # 2-core scale: 3 seeds × 8 episodes.
+# T_max = 5 (the paper's), as evaluated; Table 4 itself uses the tuned T_max = 1.
 defaults: ../highway_table4/preference.yaml
 run:
   dir: results/highway_conflict/preference
@@ -18,3 +19,5 @@ evaluate:
   - hits
   - score
   episodes: 8
+fusion:
+  t_max: 5.0

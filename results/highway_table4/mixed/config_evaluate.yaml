@@ -80,7 +80,7 @@ morl:
 fusion:
   t_task: 0.6
   t_min: 0.3
-  t_max: 5.0
+  t_max: 1.0
   eta: 0.0
   slope: 1.0
   static_temperature: null
