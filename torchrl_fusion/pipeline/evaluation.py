@@ -21,7 +21,7 @@ from torchrl_fusion.pipeline.intent import load_intent_model  # noqa: E402
 from torchrl_fusion.pipeline.run import RunDirectory, seed_everything  # noqa: E402
 from torchrl_fusion.pipeline.task import load_task_actor  # noqa: E402
 
-__all__ = ["METHODS", "METRICS", "EXTRA_METRICS", "build_actor", "episode_metrics", "evaluate", "markdown_table", "metric_directions", "table_columns"]
+__all__ = ["METHODS", "METRICS", "EXTRA_METRICS", "build_actor", "episode_metrics", "evaluate", "markdown_table", "metric_directions", "shown_in_mode", "table_columns"]
 
 METHODS = ("dqn", "rudder", "morl", "static", "dynamic", "product", "mixture", "entropy_threshold", "entropy_weighted")
 
@@ -47,6 +47,11 @@ MODE_METRICS = {
     "mixed": {"desired_visits", "undesired_visits", "desired_lane_visits", "undesired_lane_visits", "desired_percent",
               "desired_reached", "desired_lane_percent"},
 }
+
+
+def shown_in_mode(name: str, mode: str) -> bool:
+    """Whether metric ``name`` belongs in a ``mode`` table (a mode-specific metric of another mode shows as "--")."""
+    return name not in {m for ms in MODE_METRICS.values() for m in ms} or name in MODE_METRICS[mode]
 
 
 def metric_directions(env_name: str) -> dict[str, bool]:
@@ -153,11 +158,10 @@ def markdown_table(config: dict, results: dict) -> str:
     columns = table_columns(config)
     header = ["Method"] + [f"{name.replace('_', ' ')} {'↑' if up else '↓'}" for name, up in columns]
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-    mode_specific = {m for ms in MODE_METRICS.values() for m in ms}
     for method, values in results.items():
         cells = [method]
         for name, _ in columns:
-            shown = name not in mode_specific or name in MODE_METRICS[mode]
+            shown = shown_in_mode(name, mode)
             cells.append(f"{values[name]['mean']:.3f} ± {values[name]['std']:.3f}" if shown else "--")
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)

@@ -20,7 +20,7 @@ from pathlib import Path
 import yaml
 
 from torchrl_fusion.pipeline.config import load_config
-from torchrl_fusion.pipeline.evaluation import evaluate, metric_directions, table_columns
+from torchrl_fusion.pipeline.evaluation import MODE_METRICS, evaluate, metric_directions, shown_in_mode, table_columns
 from torchrl_fusion.pipeline.intent import train_intent, train_vae
 from torchrl_fusion.pipeline.morl import train_morl
 from torchrl_fusion.pipeline.run import RunDirectory
@@ -45,12 +45,8 @@ TARGETS = {
     ("highway", "mixed"): {"adherence": {"desired_lane_visits": {"gap": 0.9}, "undesired_lane_visits": {"gap": 0.9}}, "score_ratio": 0.95},
     ("pong", "preference"): {"adherence": {"desired_percent": {"gap": 0.9}}, "score_ratio": 0.95},
 }
-# The paper's adherence columns per mode (its red marks).
-ADHERENCE = {
-    "preference": ("desired_visits", "desired_lane_visits", "desired_percent", "desired_lane_percent"),
-    "avoidance": ("undesired_visits", "undesired_lane_visits"),
-    "mixed": ("desired_visits", "undesired_visits", "desired_lane_visits", "undesired_lane_visits", "desired_percent"),
-}
+# Metrics this project adds (see TARGETS); the paper's criteria do not mark them.
+OWN_METRICS = frozenset({"desired_reached"})
 
 
 def _mean(results: dict, method: str, metric: str) -> float:
@@ -69,7 +65,7 @@ def paper_criteria(env_name: str, mode: str, results: dict) -> dict[str, set[str
     for method in results:
         if _mean(results, method, "score") >= 0.85 * best_score - 1e-9:
             marks[method].add("task")
-    for metric in ADHERENCE[mode]:
+    for metric in sorted(MODE_METRICS[mode] - OWN_METRICS):  # the mode's adherence columns the paper marks red
         if metric not in directions or metric not in next(iter(results.values())):
             continue
         up = directions[metric]
@@ -153,8 +149,7 @@ def render_table(table: dict, runs: list[dict]) -> str:
             cells = [method]
             for name, _ in columns:
                 mark = ("T" if name == "score" and "task" in marks[method] else "") + ("H" if f"adherence:{name}" in marks[method] else "")
-                shown = name in values and (name not in {m for ms in ADHERENCE.values() for m in ms} or name in ADHERENCE[mode]
-                                            or name in TARGETS.get((env_name, mode), {}).get("adherence", {}))
+                shown = name in values and shown_in_mode(name, mode)
                 ours = _cell(values[name]) if shown else "--"
                 cells.append(f"{ours} **{mark}**" if mark and shown else ours)
                 cells.append(paper.get(method, {}).get(name, "--"))
@@ -201,8 +196,7 @@ def render_summary(results_dir: str | Path = RESULTS_DIR) -> str:
             env_name, mode = config["env"]["name"], config["intent"]["mode"]
             method = "dynamic" if "dynamic" in results else next(iter(results))
             paper = (spec.get("paper") or {}).get(method, {})
-            names = [n for n, _ in table_columns(config) if n == "score" or n in ADHERENCE[mode]
-                     or n in TARGETS.get((env_name, mode), {}).get("adherence", {})]
+            names = [n for n, _ in table_columns(config) if n == "score" or n in MODE_METRICS[mode]]
             cells = "; ".join(f"{n.replace('_', ' ')} {results[method][n]['mean']:.3f}"
                               + (f" ({paper[n].split(' ±')[0]})" if n in paper else "") for n in names)
             marks = paper_criteria(env_name, mode, results)[method] if len(results) > 1 else set()
