@@ -214,3 +214,25 @@ def test_settings_are_validated(grid_run):
         train_intent(apply_overrides(config, ["intent.episodes=100000"]))
     with pytest.raises(ValueError, match="t_min must not exceed t_max"):
         evaluate(apply_overrides(config, ["fusion.t_min=5.0", "fusion.t_max=1.0"]))
+
+
+@pytest.mark.parametrize("num_workers", [1, 2])
+def test_evaluation_keeps_a_fixed_quota_of_complete_episodes_per_sub_env(grid_run, num_workers):
+    """6 episodes over 4 sub-envs: 2, 2, 1, 1 complete episodes from each, the same on every run — with a
+    MultiSyncCollector too, whose workers' timing must not decide which episodes are kept."""
+    from torchrl_fusion.pipeline.evaluation import _run_method
+
+    config, _ = grid_run
+    config = apply_overrides(config, [f"env.num_workers={num_workers}", "evaluate.num_envs=4"])
+    task_actor, intent = load_task_actor(config), load_intent_model(config)
+    runs = []
+    for _ in range(2):
+        episodes = _run_method(config, build_actor(config, "dynamic", task_actor, intent), intent, seed=3, episodes=6)
+        assert len(episodes) == 6
+        for episode in episodes:
+            done = episode["next", "done"].reshape(-1)
+            assert done[-1] and not done[:-1].any()
+        runs.append(episodes)
+    for first, second in zip(*runs):
+        assert (first["action"] == second["action"]).all()
+        assert (first["observation"] == second["observation"]).all()

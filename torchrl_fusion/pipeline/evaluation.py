@@ -123,16 +123,34 @@ def episode_metrics(env_name: str, episode: TensorDictBase, speed_limit: float |
 
 
 @torch.no_grad()
-def _run_method(config: dict, actor: FusedActor, intent, seed: int, episodes: int) -> TensorDictBase:
-    evaluate_cfg = config["evaluate"]
-    num_envs = min(evaluate_cfg["num_envs"], episodes)
+def _run_method(config: dict, actor: FusedActor, intent, seed: int, episodes: int) -> list[TensorDictBase]:
+    """``episodes`` complete episodes of ``actor``: the first ones of every sub-environment, spread evenly over them.
+
+    A fixed quota per sub-env (not the first ``episodes`` to finish anywhere) makes the sample depend only on the
+    seeds: not on how fast collector workers run, and not on episode length (the first episodes to finish are the
+    short ones). Sub-envs that filled their quota keep stepping until all have; those steps are dropped.
+    """
+    num_envs = min(config["evaluate"]["num_envs"], episodes)
     collector = make_collector(config, actor, num_envs=num_envs, seed=seed, fusion_state=(intent.hidden_size, intent.keys.state),
-                               frames_per_batch=num_envs * 20, total_frames=-1, trajs_per_batch=episodes, traj_format="cat",
-                               exploration_type=ExplorationType.DETERMINISTIC)
+                               frames_per_batch=num_envs * 50, total_frames=-1, exploration_type=ExplorationType.DETERMINISTIC)
+    chunks, completed, quota = [], None, None
     try:
-        return next(iter(collector))
+        for batch in collector:
+            # [sub-env, time]: a MultiSyncCollector stacks its workers' [sub-env, time] batches in worker order.
+            batch = batch.reshape(-1, batch.shape[-1]).exclude("collector").clone()  # collectors reuse their buffers
+            if quota is None:
+                rows = batch.shape[0]
+                quota = torch.full((rows,), episodes // rows)
+                quota[: episodes % rows] += 1
+                completed = torch.zeros(rows, dtype=torch.long)
+            chunks.append(batch)
+            completed += batch["next", "done"].reshape(batch.shape).sum(-1)
+            if bool((completed >= quota).all()):
+                break
     finally:
         collector.shutdown()
+    stream = torch.cat(chunks, dim=1)
+    return [episode for row, count in zip(stream, quota.tolist()) for episode in _split(row)[:count]]
 
 
 def _spread(values: torch.Tensor, mask: torch.Tensor) -> float:
@@ -219,8 +237,7 @@ def evaluate(config: dict) -> dict:
         seed = evaluate_cfg["seed"] + seed_index
         seed_everything(seed)
         actor = build_actor(config, method, task_actor, intent, morl_actor)
-        batch = _run_method(config, actor, intent, seed, evaluate_cfg["episodes"])
-        episodes = _split(batch)
+        episodes = _run_method(config, actor, intent, seed, evaluate_cfg["episodes"])
         speed_limit = config["intent"].get("speed_limit")
         rows = [episode_metrics(env_name, episode, speed_limit) for episode in episodes]
         per_seed[method].append({k: sum(r[k] for r in rows) / len(rows) for k in rows[0]})
@@ -233,6 +250,7 @@ def evaluate(config: dict) -> dict:
                 temperature = first["intent_temperature"].reshape(-1).tolist() if used is None else [used] * first.shape[0]
                 traces[method] = {"temperature": temperature, "g": first["next", "accumulated_intent_reward"].reshape(-1).tolist()}
             if method == "dynamic":
+                batch = torch.cat(episodes)
                 mask = batch["action_mask"]
                 spreads = {"task_q_spread": _spread(batch["action_value"], mask), "intent_q_spread": _spread(batch["intent_action_value"], mask)}
     for method, seeds in per_seed.items():
