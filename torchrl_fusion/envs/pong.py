@@ -11,7 +11,7 @@ from torchrl.envs import EnvBase
 from torchrl_fusion.envs._common import done_specs, reset_mask, reset_output, step_output
 from torchrl_fusion.envs.regions import PONG_BANDS, PongBands
 
-__all__ = ["PongEnv", "PONG_ACTIONS", "PONG_STATE_KEYS"]
+__all__ = ["PongEnv", "PONG_ACTIONS", "PONG_STATE_KEYS", "ball_tracking_potential"]
 
 PONG_ACTIONS = ("up", "down", "noop")
 PONG_STATE_KEYS = ("player_y", "player_v", "cpu_y", "ball_x", "ball_y", "ball_vx", "ball_vy")
@@ -173,3 +173,15 @@ class PongEnv(EnvBase):
     def _set_seed(self, seed: int | None) -> None:
         if seed is not None:
             self._generator.manual_seed(seed)
+
+
+def ball_tracking_potential(observation: torch.Tensor) -> torch.Tensor:
+    """``Φ = −|ball_y − player_y| / H``: a shaping potential (see :class:`~torchrl_fusion.transforms.PotentialShaping`).
+
+    Pong's reward is sparse — only a win (+1) or surviving 1,000 steps (0.5) pays, and a random policy wins
+    about 1 % of its games (measured over 2,000) — so the task DQN gets this dense hint to keep its paddle level
+    with the ball; being potential-based, it does not change which policy is optimal.
+    """
+    player_y = observation[..., PONG_STATE_KEYS.index("player_y")]
+    ball_y = observation[..., PONG_STATE_KEYS.index("ball_y")]
+    return -(ball_y - player_y).abs() / PongEnv.height

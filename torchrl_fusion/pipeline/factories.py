@@ -26,6 +26,7 @@ __all__ = [
     "fusion_transforms",
     "build_env",
     "make_collector",
+    "make_reward_shaping",
 ]
 
 NUM_ACTIONS = {"grid": 4, "pong": 3, "highway": 5}
@@ -205,3 +206,18 @@ def make_collector(config: dict, policy, *, num_envs: int, seed: int, fusion_sta
     factories = [functools.partial(build_env, config, per_worker, seed + 1000 * i, fusion_state) for i in range(workers)]
     kwargs.pop("auto_register_policy_transforms")
     return MultiSyncCollector(factories, policy, **kwargs)
+
+
+def make_reward_shaping(config: dict, weight: float = 1.0):
+    """The task DQN's :class:`~torchrl_fusion.transforms.PotentialShaping` (``task.shaping_potential``), or ``None``.
+
+    ``weight`` multiplies ``task.shaping_scale``: MORL passes its α, so that its ``α·r_env`` part is shaped as
+    the task DQN's reward was.
+    """
+    from torchrl_fusion.transforms import PotentialShaping
+
+    task = config["task"]
+    if not task.get("shaping_potential"):
+        return None
+    return PotentialShaping(import_object(task["shaping_potential"]), gamma=task["gamma"],
+                            scale=weight * task.get("shaping_scale", 1.0), observation_key=observation_key(config))

@@ -8,7 +8,7 @@ from tqdm.auto import tqdm
 
 from torchrl_fusion.data import TrajectoryStorage
 from torchrl_fusion.modules import RewardRedistribution
-from torchrl_fusion.pipeline.factories import action_spec, make_qvalue_actor
+from torchrl_fusion.pipeline.factories import action_spec, make_qvalue_actor, make_reward_shaping
 from torchrl_fusion.pipeline.intent import load_intent_model
 from torchrl_fusion.pipeline.run import RunDirectory, seed_everything
 from torchrl_fusion.pipeline.task import dqn_update_loop, make_dqn_loss
@@ -57,8 +57,10 @@ def train_morl(config: dict) -> dict:
     storage = TrajectoryStorage.load(run.trajectories)
     steps = relabelled_transitions(config, storage, load_intent_model(config))
     steps = steps.exclude("intent_value", "intent_value_lookahead", "mask", ("next", "intent_reward"))
+    # The task DQN's shaping, if any, on the α·r_env part.
     replay = ReplayBuffer(storage=LazyTensorStorage(steps.shape[0]), batch_size=morl["batch_size"],
-                          generator=torch.Generator().manual_seed(morl["seed"]))
+                          generator=torch.Generator().manual_seed(morl["seed"]),
+                          transform=make_reward_shaping(config, weight=_checked_alpha(config)))
     replay.extend(steps)
     actor = make_qvalue_actor(config)
     loss = make_dqn_loss(config, actor, action_spec(config))

@@ -12,7 +12,7 @@ from torchrl.objectives import DQNLoss, HardUpdate, ValueEstimators
 from tqdm.auto import tqdm
 
 from torchrl_fusion.data import TrajectoryStorage
-from torchrl_fusion.pipeline.factories import action_spec, make_collector, make_qvalue_actor
+from torchrl_fusion.pipeline.factories import action_spec, make_collector, make_qvalue_actor, make_reward_shaping
 from torchrl_fusion.pipeline.run import RunDirectory, config_changes, load_state_dict_checked, seed_everything
 
 __all__ = ["train_task", "load_task_actor", "make_dqn_loss", "dqn_update_loop", "episode_returns"]
@@ -113,8 +113,9 @@ def train_task(config: dict) -> dict:
     optimizer = torch.optim.Adam(loss.parameters(), lr=task["lr"])
     target_updater = HardUpdate(loss, value_network_update_interval=task["target_update_interval"])
     # Own generator: sampling stays reproducible whatever else consumes the global RNG (collectors, evaluations).
+    # Shaping (task.shaping_potential) applies to sampled batches only; storage and logged returns keep the env reward.
     replay = ReplayBuffer(storage=LazyTensorStorage(task["buffer_size"]), batch_size=task["batch_size"],
-                          generator=torch.Generator().manual_seed(task["seed"]))
+                          generator=torch.Generator().manual_seed(task["seed"]), transform=make_reward_shaping(config))
     frames, iteration, summary = 0, 0, {}
     if (run.own_trajectories / "trajectories.json").exists():  # resuming: the storage on disk is the source of truth
         storage = TrajectoryStorage.load(run.own_trajectories)
