@@ -17,6 +17,9 @@ task:
   eps_anneal_frames: 100000
   eval_every: 20
   eval_episodes: 8
+  # Pong pays only for a win (+1) or 1,000-step survival (0.5); a random policy wins ~1 % of games. Without a
+  # per-return bonus the DQN learned nothing in 50k frames (measured); the bonus shapes the DQN's sampled batches only.
+  shaping: {term: torchrl_fusion.envs.pong.paddle_return_bonus, scale: 0.1}
 intent:
   mode: preference
   features: observation

@@ -11,10 +11,14 @@ from torchrl.envs import EnvBase
 from torchrl_fusion.envs._common import done_specs, reset_mask, reset_output, step_output
 from torchrl_fusion.envs.regions import PONG_BANDS, PongBands
 
-__all__ = ["PongEnv", "PONG_ACTIONS", "PONG_STATE_KEYS", "ball_tracking_potential"]
+__all__ = ["PongEnv", "PONG_ACTIONS", "PONG_STATE_KEYS", "PONG_OBSERVATION_SCALE", "paddle_return_bonus"]
 
 PONG_ACTIONS = ("up", "down", "noop")
 PONG_STATE_KEYS = ("player_y", "player_v", "cpu_y", "ball_x", "ball_y", "ball_vx", "ball_vy")
+# The typical magnitude of each observation entry (screen height/width in px, the paddle's terminal speed of
+# 7.2 px/frame, the ball's serve speed of 36 px/s): the recipes divide by it (an ObservationNorm), as raw values
+# of up to ~50 are poor MLP inputs.
+PONG_OBSERVATION_SCALE = (48.0, 7.2, 48.0, 64.0, 48.0, 36.0, 36.0)
 
 
 class PongEnv(EnvBase):
@@ -175,13 +179,15 @@ class PongEnv(EnvBase):
             self._generator.manual_seed(seed)
 
 
-def ball_tracking_potential(observation: torch.Tensor) -> torch.Tensor:
-    """``Φ = −|ball_y − player_y| / H``: a shaping potential (see :class:`~torchrl_fusion.transforms.PotentialShaping`).
 
-    Pong's reward is sparse — only a win (+1) or surviving 1,000 steps (0.5) pays, and a random policy wins
-    about 1 % of its games (measured over 2,000) — so the task DQN gets this dense hint to keep its paddle level
-    with the ball; being potential-based, it does not change which policy is optimal.
+def paddle_return_bonus(transition: TensorDictBase) -> torch.Tensor:
+    """1 on the steps where the agent's paddle returns the ball (its ``vx`` turns from towards the agent to away).
+
+    A training-reward term for the task DQN (``task.shaping``, see :class:`~torchrl_fusion.transforms.RewardShaping`):
+    Pong's own reward is sparse — only a win (+1) or surviving 1,000 steps (0.5) pays, and a uniformly random
+    policy wins about 1 % of its games — so the DQN is also paid a little for every return. Reads only the
+    observation (the sign of ``ball_vx``, which a positive rescaling keeps).
     """
-    player_y = observation[..., PONG_STATE_KEYS.index("player_y")]
-    ball_y = observation[..., PONG_STATE_KEYS.index("ball_y")]
-    return -(ball_y - player_y).abs() / PongEnv.height
+    vx = PONG_STATE_KEYS.index("ball_vx")
+    before, after = transition.get("observation")[..., vx], transition.get(("next", "observation"))[..., vx]
+    return ((before < 0) & (after > 0)).to(torch.get_default_dtype())

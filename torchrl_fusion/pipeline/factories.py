@@ -7,10 +7,11 @@ import importlib
 import torch
 from torch import nn
 from torchrl.data import Categorical
-from torchrl.envs import Compose, EnvBase, InitTracker, SerialEnv, TransformedEnv
+from torchrl.envs import Compose, EnvBase, InitTracker, ObservationNorm, SerialEnv, TransformedEnv
 from torchrl.modules import MLP, QValueActor
 
 from torchrl_fusion.envs import CellRectangle, GridNavigationEnv, PongEnv, make_highway_env
+from torchrl_fusion.envs.pong import PONG_OBSERVATION_SCALE
 from torchrl_fusion.modules import IntentLSTM, VAE
 from torchrl_fusion.transforms import DynamicTemperature
 
@@ -54,7 +55,10 @@ def make_env(config: dict, *, num_envs: int, seed: int) -> EnvBase:
         pixels = env_cfg.get("observation", "coordinates") == "pixels"
         return GridNavigationEnv(batch_size=[num_envs], pixels=pixels, coordinates=True, seed=seed, **grid)
     if name == "pong":
-        return PongEnv(batch_size=[num_envs], seed=seed, **env_cfg.get("pong", {}))
+        env = PongEnv(batch_size=[num_envs], seed=seed, **env_cfg.get("pong", {}))
+        # Raw PLE values (pixels, px/s) rescaled to O(1): the task DQN learns with it, not without (REPRODUCTION.md).
+        scale = 1.0 / torch.tensor(PONG_OBSERVATION_SCALE)
+        return TransformedEnv(env, ObservationNorm(loc=torch.zeros_like(scale), scale=scale, in_keys=["observation"]))
     if name == "highway":
         factories = [functools.partial(make_highway_env, seed=seed + i, config=env_cfg.get("highway")) for i in range(num_envs)]
         return SerialEnv(num_envs, factories)
@@ -186,7 +190,13 @@ def build_env(config: dict, num_envs: int, seed: int, fusion_state: tuple | None
     """Top-level (picklable) env factory for collector workers; ``fusion_state = (hidden_size, state_key)`` adds
     the fused actor's transforms."""
     env = make_env(config, num_envs=num_envs, seed=seed)
-    return env if fusion_state is None else TransformedEnv(env, _fusion_transforms(config, *fusion_state))
+    if fusion_state is None:
+        return env
+    transforms = _fusion_transforms(config, *fusion_state)
+    if isinstance(env, TransformedEnv):  # Pong's ObservationNorm: one transform stack, not nested envs
+        env.append_transform(transforms)
+        return env
+    return TransformedEnv(env, transforms)
 
 
 def make_collector(config: dict, policy, *, num_envs: int, seed: int, fusion_state: tuple | None = None, **kwargs):
@@ -209,15 +219,17 @@ def make_collector(config: dict, policy, *, num_envs: int, seed: int, fusion_sta
 
 
 def make_reward_shaping(config: dict, weight: float = 1.0):
-    """The task DQN's :class:`~torchrl_fusion.transforms.PotentialShaping` (``task.shaping_potential``), or ``None``.
+    """The task DQN's training-reward :class:`~torchrl_fusion.transforms.RewardShaping` (``task.shaping``), or ``None``.
 
-    ``weight`` multiplies ``task.shaping_scale``: MORL passes its α, so that its ``α·r_env`` part is shaped as
-    the task DQN's reward was.
+    ``task.shaping`` is ``null`` or ``{term: <import path of a transition → tensor callable>, scale: <float>}``.
+    ``weight`` multiplies the scale: MORL passes its α, so that its ``α·r_env`` part is shaped as the task
+    DQN's reward was.
     """
-    from torchrl_fusion.transforms import PotentialShaping
+    from torchrl_fusion.transforms import RewardShaping
 
-    task = config["task"]
-    if not task.get("shaping_potential"):
+    shaping = config["task"].get("shaping")
+    if not shaping:
         return None
-    return PotentialShaping(import_object(task["shaping_potential"]), gamma=task["gamma"],
-                            scale=weight * task.get("shaping_scale", 1.0), observation_key=observation_key(config))
+    if not isinstance(shaping, dict) or "term" not in shaping or set(shaping) - {"term", "scale"}:
+        raise ValueError(f"task.shaping must be null or {{term: <import path>, scale: <float>}}, got {shaping!r}.")
+    return RewardShaping(import_object(shaping["term"]), scale=weight * float(shaping.get("scale", 1.0)))
