@@ -37,6 +37,7 @@ task:
   eps_end: 0.1
   eps_anneal_frames: 12000
   grad_clip: 10.0
+  shaping: null
   hidden:
   - 256
   - 512
