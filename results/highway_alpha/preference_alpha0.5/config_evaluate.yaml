@@ -36,6 +36,7 @@ task:
   eps_end: 0.1
   eps_anneal_frames: 15000
   grad_clip: 10.0
+  shaping: null
   hidden:
   - 256
   - 512
@@ -81,7 +82,7 @@ morl:
 fusion:
   t_task: 0.6
   t_min: 0.3
-  t_max: 5.0
+  t_max: 1.0
   eta: 0.0
   slope: 1.0
   static_temperature: null

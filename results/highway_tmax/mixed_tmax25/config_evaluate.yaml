@@ -36,6 +36,7 @@ task:
   eps_end: 0.1
   eps_anneal_frames: 15000
   grad_clip: 10.0
+  shaping: null
   hidden:
   - 256
   - 512
