@@ -19,6 +19,7 @@ evaluate:
   episodes: 8
   num_envs: 2
 fusion:
-  # Tuned (results/highway_tmax): T_max = 1 instead of the paper's 5 — the intent Q' spread is ≈ 0.6, so at
-  # T_ψ ≈ T_max / 2 = 2.5 the intent policy is nearly uniform. T_φ = 0.6, T_min = 0.3, η = 0 as in the paper.
-  t_max: 1.0
+  # Tuned: T_max = 1.5 instead of the paper's 5 — the intent Q' spread is ≈ 0.6, so at T_ψ ≈ T_max / 2 = 2.5 the
+  # intent policy is nearly uniform (results/highway_tmax); dynamic at T_max = 1 / 1.5 / 2 in every mode is in
+  # REPRODUCTION.md (1.5 keeps ≥ 94 % of DQN's score in all three). T_φ = 0.6, T_min = 0.3, η = 0 as in the paper.
+  t_max: 1.5

@@ -81,7 +81,7 @@ morl:
 fusion:
   t_task: 0.6
   t_min: 0.3
-  t_max: 1.0
+  t_max: 1.5
   eta: 0.0
   slope: 1.0
   static_temperature: null
