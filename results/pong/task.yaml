@@ -1,8 +1,7 @@
-# The Pong task policy shared by the Pong tables: pong.yaml's DQN (MLP 256-512-512 on the 7 state values).
+# The Pong task policy shared by the Pong tables: pong.yaml's DQN (MLP 256-512-512 on the 7 rescaled state values,
+# 200k frames, ε annealed over the first 100k, a 0.1 bonus per return in its sampled batches).
 defaults: pong
 run:
   dir: results/pong/task
 task:
-  # 2-core scale: 120k frames (pong.yaml: 200k), ε annealed over the first half.
-  total_frames: 120000
-  eps_anneal_frames: 60000
+  total_frames: 300000       # pong.yaml: 200k (greedy score 0.36 there, 1,224 stored episodes)
