@@ -12,9 +12,9 @@ tables:
   - highway_eta
   - highway_tmax
   - highway_alpha
-# Configured but not trained yet (see REPRODUCTION.md, Pong): not part of a plain run; train them with
-# `recipes/reproduce.py --only pong pong_table5 pong_binary --train`, then move them up to `tables`.
-pending:
   - pong
   - pong_table5
   - pong_binary
+# Configured but not trained yet: not part of a plain run; train one with `recipes/reproduce.py --only F --train`,
+# then move it up to `tables`.
+pending: []
