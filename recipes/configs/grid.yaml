@@ -29,8 +29,8 @@ task:                        # DQN (torchrl DQNLoss, double DQN, hard target upd
   eps_end: 0.1               # the paper's minimum ε
   eps_anneal_frames: 20000
   grad_clip: 10.0
-  shaping: null              # {potential: import path of Φ(observation), scale: 1.0}: potential-based shaping of the
-                             # DQN's sampled rewards (policy-invariant; stored trajectories and scores keep the env reward)
+  shaping: null              # {term: import path of a transition → tensor callable, scale: float}: added to the
+                             # DQN's sampled rewards only (stored trajectories and scores keep the env reward)
   hidden: [256, 512, 512]
   eval_every: 25
   eval_episodes: 16

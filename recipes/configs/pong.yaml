@@ -1,5 +1,6 @@
-# Pong (our PLE re-implementation). The paper gives only η = 0 for Pong (Table 5); the temperatures
-# below are Highway's (Table 4), to be tuned against the measured action-value spreads.
+# Pong (our PLE re-implementation). The paper gives only η = 0 for Pong (Table 5); the temperatures below are
+# Highway's (Table 4). Measured on the trained policies they are far off (task Q spread ≈ 0.013, intent Q' ≈ 1.5):
+# results/pong_table5/preference.yaml holds the tuned T_φ = 0.005, T_min = 0.3, T_max = 5, η = 10.
 defaults: grid
 run:
   dir: runs/pong

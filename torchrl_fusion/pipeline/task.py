@@ -113,7 +113,7 @@ def train_task(config: dict) -> dict:
     optimizer = torch.optim.Adam(loss.parameters(), lr=task["lr"])
     target_updater = HardUpdate(loss, value_network_update_interval=task["target_update_interval"])
     # Own generator: sampling stays reproducible whatever else consumes the global RNG (collectors, evaluations).
-    # Shaping (task.shaping_potential) applies to sampled batches only; storage and logged returns keep the env reward.
+    # Shaping (task.shaping) applies to sampled batches only; storage and logged returns keep the env reward.
     replay = ReplayBuffer(storage=LazyTensorStorage(task["buffer_size"]), batch_size=task["batch_size"],
                           generator=torch.Generator().manual_seed(task["seed"]), transform=make_reward_shaping(config))
     frames, iteration, summary = 0, 0, {}
