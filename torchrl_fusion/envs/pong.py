@@ -179,7 +179,6 @@ class PongEnv(EnvBase):
             self._generator.manual_seed(seed)
 
 
-
 def paddle_return_bonus(transition: TensorDictBase) -> torch.Tensor:
     """1 on the steps where the agent's paddle returns the ball (its ``vx`` turns from towards the agent to away).
 

@@ -13,7 +13,7 @@ from torchrl.modules import MLP, QValueActor
 from torchrl_fusion.envs import CellRectangle, GridNavigationEnv, PongEnv, make_highway_env
 from torchrl_fusion.envs.pong import PONG_OBSERVATION_SCALE
 from torchrl_fusion.modules import IntentLSTM, VAE
-from torchrl_fusion.transforms import DynamicTemperature
+from torchrl_fusion.transforms import DynamicTemperature, RewardShaping
 
 __all__ = [
     "NUM_ACTIONS",
@@ -225,8 +225,6 @@ def make_reward_shaping(config: dict, weight: float = 1.0):
     ``weight`` multiplies the scale: MORL passes its α, so that its ``α·r_env`` part is shaped as the task
     DQN's reward was.
     """
-    from torchrl_fusion.transforms import RewardShaping
-
     shaping = config["task"].get("shaping")
     if not shaping:
         return None
