@@ -11,28 +11,26 @@ from benchmarks.common import median_seconds
 from torchrl_fusion.envs import make_highway_env
 from torchrl_fusion.pipeline import load_config
 from torchrl_fusion.pipeline.evaluation import build_actor
-from torchrl_fusion.pipeline.factories import fusion_transforms, make_intent_model, make_qvalue_actor
+from torchrl_fusion.pipeline.factories import fusion_transforms, make_intent_model, make_qvalue_actor, registration
 from torchrl_fusion.modules import VAE
 from torchrl_fusion.transforms import DynamicTemperature
 
 
 def _inputs(config: dict, batch: int) -> TensorDict:
-    name = config["env"]["name"]
-    n = {"grid": 4, "highway": 5}[name]
-    data = {"action_mask": torch.ones(batch, n, dtype=torch.bool), "intent_temperature": torch.ones(batch, 1),
+    """One step's inputs for ``batch`` sub-environments, shaped from the env registration's specs."""
+    reg = registration(config)
+    data = {"action_mask": torch.ones(batch, reg.num_actions, dtype=torch.bool), "intent_temperature": torch.ones(batch, 1),
             "accumulated_intent_reward": torch.zeros(batch, 1), "last_intent_value": torch.zeros(batch, 1),
-            "intent_state": torch.zeros(batch, 64), "is_init": torch.zeros(batch, 1, dtype=torch.bool)}
-    if name == "grid":
-        data["pixels"] = torch.rand(batch, 1, 40, 40)
-    else:
-        data["observation"] = torch.randn(batch, 26)
+            "intent_state": torch.zeros(batch, 64), "is_init": torch.zeros(batch, 1, dtype=torch.bool),
+            reg.observation_key: torch.rand(batch, *reg.observation_shape)}
     return TensorDict(data, batch_size=[batch])
 
 
 def per_step_overhead(batches=(1, 64, 1024), repeats=7) -> list[dict]:
     rows = []
-    for setting, overrides in [("grid pixels", ["env.observation=pixels", "intent.features=vae"]), ("highway 26", [])]:
-        config = load_config("grid" if setting.startswith("grid") else "highway", overrides)
+    for setting, overrides in [("grid pixels", ["env.registration.observation=pixels", "intent.features=vae"]),
+                               ("highway 26", ["env=highway"])]:
+        config = load_config("config", overrides)
         torch.manual_seed(0)
         greedy = make_qvalue_actor(config)
         intent = make_intent_model(config, VAE() if setting.startswith("grid") else None)
@@ -60,7 +58,7 @@ def per_step_overhead(batches=(1, 64, 1024), repeats=7) -> list[dict]:
 
 def highway_loop(steps: int = 150) -> dict:
     """A full evaluation loop (env.step + policy) on Highway: fused actor against a random policy."""
-    config = load_config("highway")
+    config = load_config("config", ["env=highway"])
     torch.manual_seed(0)
     intent = make_intent_model(config)
     actor = build_actor(config, "dynamic", make_qvalue_actor(config), intent)

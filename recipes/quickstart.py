@@ -1,8 +1,16 @@
 """The quickstart: the whole pipeline on the grid at a small scale, printing the results table.
 
-Usage: python recipes/quickstart.py [--config quickstart] [section.key=value ...]
+Usage: python recipes/quickstart.py [section.key=value ...]   (config: torchrl_fusion/configs/quickstart.yaml)
 """
-from torchrl_fusion.pipeline.cli import main
+import hydra
+
+from torchrl_fusion.pipeline.cli import CONFIG_PATH, run_stage
+
+
+@hydra.main(config_path=CONFIG_PATH, config_name="quickstart", version_base=None)
+def main(cfg) -> None:
+    run_stage("quickstart", cfg)
+
 
 if __name__ == "__main__":
-    main("quickstart")
+    main()

@@ -3,7 +3,7 @@ import torch
 from tensordict import TensorDict
 
 from torchrl_fusion.envs import HIGHWAY_LANES
-from torchrl_fusion.feedback import FeedbackNoise, SimulatedHuman, snippets
+from torchrl_fusion.feedback import EpisodeScoreWish, FeedbackNoise, SignalWish, SimulatedHuman, WishTerm, snippets
 
 
 def episodes(desired, undesired, speed=None, lengths=None):
@@ -50,7 +50,8 @@ def test_padding_is_not_scored():
 def test_highway_conflict_variant():
     speed = [[20, 26, 30, 24, 25, 26, 10, 10], [30] * 8]
     data = episodes(DESIRED, UNDESIRED, speed=speed)
-    human = SimulatedHuman("preference", speed_limit=HIGHWAY_LANES.speed_limit)
+    human = SimulatedHuman([{"signal": "in_desired", "weight": 1.0},
+                            {"signal": "speed", "above": HIGHWAY_LANES.speed_limit, "weight": -1.0}])
     # Episode 0: +3 desired, −3 steps above 25; episode 1: −8.
     assert human.score(data)[0].tolist() == [0.0, -8.0]
 
@@ -87,7 +88,7 @@ def test_noise_is_off_by_default_and_seeded_when_on():
 
 
 def test_bad_input():
-    with pytest.raises(ValueError, match="unknown feedback mode 'prefer'"):
+    with pytest.raises(ValueError, match="unknown wish .prefer."):
         SimulatedHuman("prefer")
     with pytest.raises(ValueError, match="unknown feedback type"):
         SimulatedHuman("mixed", feedback="ternary")
@@ -95,3 +96,21 @@ def test_bad_input():
         FeedbackNoise(flip_probability=1.5)
     with pytest.raises(KeyError, match="'in_undesired'"):
         SimulatedHuman("avoidance").score(episodes(DESIRED, UNDESIRED).exclude(("next", "in_undesired")))
+
+
+def test_any_signals_and_an_episode_scoring_function():
+    data = episodes(DESIRED, UNDESIRED, speed=[[20, 26, 30, 24, 25, 26, 10, 10], [30] * 8])
+    # Floats, thresholds and booleans in one wish: 0.5 · speed summed, minus 2 per desired step.
+    wish = SignalWish([WishTerm("speed", 0.5), WishTerm("in_desired", -2.0)])
+    assert SimulatedHuman(wish).score(data)[0].tolist() == [0.5 * 171 - 6.0, 0.5 * 240]
+    assert SimulatedHuman(wish, feedback="binary").score(data)[0].tolist() == [1.0, 1.0]
+    fast = EpisodeScoreWish(lambda ep, valid: (ep["next", "speed"] > 25).float().mul(valid).sum(-1))
+    assert SimulatedHuman(fast).score(data)[0].tolist() == [3.0, 8.0]
+    # An avoidance-like wish (all terms negative) labels −1 / 0 in binary feedback.
+    assert SignalWish({"in_undesired": -1.0, "speed": -0.1}).sign == -1.0
+    with pytest.raises(ValueError, match="one score per episode"):
+        SimulatedHuman(EpisodeScoreWish(lambda ep, valid: torch.zeros(3))).score(data)
+    with pytest.raises(ValueError, match="must be finite"):
+        SimulatedHuman(EpisodeScoreWish(lambda ep, valid: torch.tensor([1.0, float("inf")]))).score(data)
+    with pytest.raises(ValueError, match="'above' or 'below'"):
+        WishTerm("speed", 1.0, above=1.0, below=2.0)

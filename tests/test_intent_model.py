@@ -38,6 +38,8 @@ def run_step_mode(model, episodes):
         td = episodes[:, t].select("observation", "action").clone()
         if state is not None:
             td["intent_state"] = state
+        else:
+            td["is_init"] = torch.ones(td.shape[0], 1, dtype=torch.bool)
         model(td)
         values.append(td["intent_action_value"])
         state = update(td)["next", "intent_state"]
@@ -197,11 +199,35 @@ class TestIntentLSTM:
             sequence_outputs(model, bad)
         with pytest.raises(ValueError, match="expects 8 features per step"):
             model(TensorDict(observation=torch.randn(2, 3), batch_size=[2]))
-        bad = episodes.clone()
-        bad["is_init"] = torch.zeros(3, 50, 1, dtype=torch.bool)
-        bad["is_init"][0, 7] = True
-        with pytest.raises(ValueError, match="more than one episode"):
-            sequence_outputs(model, bad)
+        with pytest.raises(KeyError, match="add intent.make_tensordict_primer"):
+            model(TensorDict(observation=torch.randn(2, 8), batch_size=[2]))  # no state, not a first step
+
+    def test_rows_holding_several_episodes_are_split_on_is_init(self):
+        """A raw collector batch (episodes back to back in a row, delimited by is_init) gives, step for step, the
+        outputs of the same episodes one per row."""
+        torch.manual_seed(0)
+        model = IntentLSTM(8, 4)
+        episodes = marker_episodes(4, max_length=12, min_length=5, generator=torch.Generator().manual_seed(3))
+        lengths = episodes["mask"].sum(-1).tolist()
+        reference = sequence_outputs(model, episodes)
+        # Row 0: episodes 0 and 1 back to back; row 1: the tail of episode 2 then episode 3, then padding.
+        tail = 2
+        rows = [torch.cat([episodes[0, : lengths[0]], episodes[1, : lengths[1]]]),
+                torch.cat([episodes[2, tail : lengths[2]], episodes[3, : lengths[3]]])]
+        width = max(len(r) for r in rows)
+        raw = torch.stack([torch.cat([r, r[:1].expand(width - len(r)).clone()]) if len(r) < width else r for r in rows])
+        raw["mask"] = torch.arange(width).expand(2, width) < torch.tensor([[len(r)] for r in rows])
+        raw["is_init"] = torch.zeros(2, width, 1, dtype=torch.bool)
+        raw["is_init"][0, lengths[0]] = True
+        raw["is_init"][1, lengths[2] - tail] = True
+        out = sequence_outputs(model, raw.exclude("score"))
+        tail_alone = sequence_outputs(model, episodes[2:3, tail:].clone())["intent_value"][0]
+        expected = [torch.cat([reference["intent_value"][0, : lengths[0]], reference["intent_value"][1, : lengths[1]]]),
+                    torch.cat([tail_alone[: lengths[2] - tail], reference["intent_value"][3, : lengths[3]]])]
+        for row in range(2):
+            n = len(expected[row])
+            torch.testing.assert_close(out["intent_value"][row, :n], expected[row], atol=1e-5, rtol=0)
+            assert (out["intent_value"][row, n:] == 0).all()
 
 
 class StubModel(TensorDictModule):

@@ -3,6 +3,7 @@ import json
 from pathlib import Path
 
 import pytest
+import torch
 
 from torchrl_fusion.envs import GridNavigationEnv, PongEnv
 from torchrl_fusion.modules import FusionOperator
@@ -101,7 +102,8 @@ class HalfGeometric(FusionOperator):
 def test_loss_and_fusion_operator_come_from_the_config(grid_run, tmp_path):
     config, _ = grid_run
     # Its own run dir (task policy and trajectories inherited), so the shared run's intent model stays as trained.
-    config = apply_overrides(config, [f"intent.loss.target={__name__}.ScaledRUDDERLoss", f"fusion.operator={__name__}.HalfGeometric",
+    config = apply_overrides(config, [f"intent.loss._target_={__name__}.ScaledRUDDERLoss",
+                                      f"fusion.operator={{_target_: {__name__}.HalfGeometric}}",
                                       "intent.updates=3", "evaluate.methods=[dynamic]", "evaluate.seeds=1",
                                       f"run.dir={tmp_path}", f"run.inherit=[{config['run']['dir']}]"])
     train_intent(config)
@@ -110,40 +112,103 @@ def test_loss_and_fusion_operator_come_from_the_config(grid_run, tmp_path):
     assert HalfGeometric.calls > 0
 
 
+class OwnLoss(torch.nn.Module):
+    """A user's loss taking only the model: RUDDERLoss's own arguments (delta, weights) must not be passed to it."""
+
+    def __init__(self, model):
+        super().__init__()
+        self.inner = RUDDERLoss(model, delta=2)
+
+    def forward(self, tensordict):
+        return self.inner(tensordict)
+
+
+def test_a_users_loss_gets_only_its_own_arguments(grid_run, tmp_path):
+    # Before: intent.loss.target=mypkg.MyLoss passed RUDDERLoss's delta & co → TypeError: unexpected keyword 'delta'.
+    config, _ = grid_run
+    config = apply_overrides(config, [f"intent.loss._target_={__name__}.OwnLoss", "intent.updates=2",
+                                      f"run.dir={tmp_path}", f"run.inherit=[{config['run']['dir']}]"])
+    assert train_intent(config)["labelled_episodes"] > 0
+
+
 def test_pong_pipeline_smoke(tmp_path):
-    config = load_config("pong", [
-        f"run.dir={tmp_path}", "env.num_envs=4", "env.pong.max_steps=100", "task.total_frames=400", "task.frames_per_batch=100",
+    config = load_config("config", [
+        "env=pong", f"run.dir={tmp_path}", "env.num_envs=4", "env.registration.max_steps=100", "task.total_frames=400", "task.frames_per_batch=100",
         "task.episodes_per_batch=4", "task.learning_starts=100", "task.eval_every=100", "task.eval_episodes=2",
         "intent.episodes=4", "intent.updates=5", "intent.snippet_length=20", "morl.updates=20",
         "evaluate.seeds=1", "evaluate.episodes=2", "evaluate.num_envs=2",
     ])
     summary = run_pipeline(config, log=lambda *_: None)
     assert "desired percent" in summary["table"]
+    rows = json.loads(Path(tmp_path, "evaluation/results.json").read_text())["results"]
+    assert 0 <= rows["dynamic"]["desired_percent"]["mean"] <= 100 and 0 <= rows["dqn"]["score"]["mean"] <= 1
 
 
 def test_highway_pipeline_smoke(tmp_path):
-    config = load_config("highway", [
-        f"run.dir={tmp_path}", "env.num_envs=2", "env.num_workers=2", "env.highway={duration: 8}", "task.total_frames=40", "task.frames_per_batch=10",
+    config = load_config("config", [
+        "env=highway", f"run.dir={tmp_path}", "env.num_envs=2", "env.num_workers=2", "env.registration.config={duration: 8}", "task.total_frames=40", "task.frames_per_batch=10",
         "task.episodes_per_batch=1", "task.learning_starts=10", "task.batch_size=8", "task.eval_every=100", "task.eval_episodes=1",
         "intent.episodes=2", "intent.updates=3", "morl.updates=10", "evaluate.seeds=1", "evaluate.episodes=1",
         "evaluate.num_envs=2", "evaluate.methods=[dqn,dynamic]",
     ])
     summary = run_pipeline(config, log=lambda *_: None)
     assert "hits" in summary["table"]
+    rows = json.loads(Path(tmp_path, "evaluation/results.json").read_text())["results"]
+    assert rows["dqn"]["desired_lane_visits"]["mean"] <= 8 and rows["dqn"]["hits"]["mean"] in (0.0, 1.0)
 
 
-def test_config_errors():
-    with pytest.raises(ValueError, match="unknown key 'total_frame'"):
-        load_config("grid", ["task.total_frame=10"])
-    with pytest.raises(FileNotFoundError, match="available"):
+def test_config_errors(tmp_path):
+    from torchrl_fusion.pipeline import ConfigError
+
+    with pytest.raises(ConfigError, match=r"Key 'total_frame' not in 'TaskConfig' full_key: task.total_frame"):
+        load_config("config", ["task.total_frame=10"])
+    with pytest.raises(ConfigError, match="available"):
         load_config("nope")
-    with pytest.raises(ValueError, match="unknown method 'best'"):
-        evaluate(load_config("grid", ["evaluate.methods=[best]"]))
+    with pytest.raises(ConfigError, match=r"evaluate.methods names unknown methods \['best'\]"):
+        load_config("config", ["evaluate.methods=[best]"])
+    with pytest.raises(ConfigError, match="Could not find 'env/nope'.*Available options in 'env': grid highway pong"):
+        load_config("config", ["env=nope"])
+    # A YAML file with an unknown key, a mistyped value and a bad range: each names the key (and the file).
+    for body, message in [
+        ("fusion: {t_mx: 99}", r"In 'bad': .*Key 't_mx' not in 'FusionConfig' full_key: fusion.t_mx"),
+        ("task: {total_frames: 1e3}", r"In 'bad': .*could not be converted to Integer full_key: task.total_frames"),
+        ("task: {eval_every: 0}", r"task.eval_every must be > 0, got 0"),
+        ("task: {total_frames: -5}", r"task.total_frames must be > 0, got -5"),
+        ("fusion: {static_temperature: 0}", r"fusion.static_temperature must be > 0, got 0"),
+    ]:
+        path = tmp_path / "bad.yaml"
+        path.write_text("defaults:\n  - /quickstart@_here_\n  - _self_\n" + body + "\n")
+        with pytest.raises(ConfigError, match=message):
+            load_config(path)
+    # The same through overrides.
+    for override, message in [("fusion.t_mx=99", r"Key 't_mx' not in 'FusionConfig'"),
+                              ("task.total_frames=1e3", r"could not be converted to Integer full_key: task.total_frames"),
+                              ("task.eval_every=0", "task.eval_every must be > 0")]:
+        with pytest.raises(ConfigError, match=message):
+            load_config("quickstart", [override])
+        with pytest.raises(ConfigError, match=message):
+            apply_overrides(load_config("quickstart"), [override])
+
+
+def test_recipes_print_one_line_and_exit_non_zero_on_a_bad_config(tmp_path):
+    import subprocess
+    import sys
+
+    recipe = Path(__file__).resolve().parents[1] / "recipes" / "train_task.py"
+    for override, message in [("task.total_frames=0", "error: task.total_frames must be > 0, got 0."),
+                              ("intent.mode=nope", "error: intent.mode = 'nope' is not a wish of 'grid'")]:
+        out = subprocess.run([sys.executable, str(recipe), f"run.dir={tmp_path / 'run'}", override], capture_output=True,
+                             text=True, cwd=tmp_path, timeout=120)
+        assert out.returncode == 2 and out.stderr.strip().startswith(message) and "Traceback" not in out.stderr, out.stderr
+        assert not (tmp_path / "run").exists(), "a config that cannot run must not write into run.dir"
+    out = subprocess.run([sys.executable, str(recipe), "fusion.t_mx=1"], capture_output=True, text=True, cwd=tmp_path, timeout=120)
+    assert out.returncode != 0 and "Key 't_mx' not in 'FusionConfig'" in out.stderr and "Traceback" not in out.stderr
 
 
 def test_grid_pixels_pipeline_with_the_vae(tmp_path):
     # The paper's grid setting: the CNN DQN on 40×40 frames and the intent model on the VAE's latent mean.
-    config = load_config("quickstart", [f"run.dir={tmp_path}", *TINY_GRID, "env.observation=pixels", "intent.features=vae",
+    config = load_config("quickstart", [f"run.dir={tmp_path}", *TINY_GRID, "env.registration.observation=pixels",
+                                        "intent.features=vae",
                                         "vae.updates=5", "vae.batch_size=16", "task.total_frames=640", "intent.episodes=20",
                                         "task.eval_every=100", "evaluate.methods=[dqn,dynamic]", "evaluate.seeds=1"])
     summary = run_pipeline(config, log=lambda *_: None)
@@ -201,19 +266,35 @@ def test_checkpoint_for_another_environment_is_refused(grid_run):
     config, _ = grid_run
     with pytest.raises(ValueError, match=r"was trained for \{'env': 'grid', 'observation': 'observation', 'num_actions': 4\} "
                                          r"but the current config describes \{'env': 'grid', 'observation': 'pixels'"):
-        load_task_actor(apply_overrides(config, ["env.observation=pixels"]))
+        load_task_actor(apply_overrides(config, ["env.registration.observation=pixels"]))
 
 
 def test_settings_are_validated(grid_run):
     config, _ = grid_run
     with pytest.raises(ValueError, match=r"morl.alpha must lie in \[0, 1\], got 1.5"):
-        train_morl(apply_overrides(config, ["morl.alpha=1.5"]))
+        apply_overrides(config, ["morl.alpha=1.5"])
     with pytest.raises(ValueError, match=r"intent.loss.delta = 30 must be below the longest training episode \(20 steps\)"):
         train_intent(apply_overrides(config, ["intent.loss.delta=30"]))
     with pytest.raises(ValueError, match="intent.episodes = 100000 but the storage holds"):
         train_intent(apply_overrides(config, ["intent.episodes=100000"]))
-    with pytest.raises(ValueError, match="t_min must not exceed t_max"):
-        evaluate(apply_overrides(config, ["fusion.t_min=5.0", "fusion.t_max=1.0"]))
+    with pytest.raises(ValueError, match="fusion.t_min = 5.0 must not exceed fusion.t_max = 1.0"):
+        apply_overrides(config, ["fusion.t_min=5.0", "fusion.t_max=1.0"])
+
+
+def test_static_fusion_needs_no_valid_schedule_and_a_zero_static_temperature_is_an_error(grid_run):
+    # Before: static fusion still built a DynamicTemperature(t_min, t_max), so t_min > t_max failed a static-only run;
+    # and fusion.static_temperature=0 silently became T_max / 2.
+    config, _ = grid_run
+    static_only = apply_overrides(config, ["fusion.t_min=5.0", "fusion.t_max=1.0", "evaluate.methods=[dqn,static]",
+                                           "evaluate.seeds=1", "fusion.static_temperature=0.3"])
+    table = evaluate(static_only)["results"]
+    assert set(table) == {"dqn", "static"}
+    from torchrl_fusion.pipeline.evaluation import static_temperature
+
+    assert static_temperature(static_only) == 0.3
+    assert static_temperature(apply_overrides(config, ["fusion.static_temperature=null"])) == config["fusion"]["t_max"] / 2
+    with pytest.raises(ValueError, match="fusion.static_temperature must be > 0, got 0"):
+        apply_overrides(config, ["fusion.static_temperature=0"])
 
 
 @pytest.mark.parametrize("num_workers", [1, 2])

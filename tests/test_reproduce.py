@@ -13,6 +13,12 @@ from torchrl_fusion.pipeline.run import RunDirectory
 from test_pipeline import TINY_GRID
 
 
+HIGHWAY = load_config("config", ["env=highway"])
+HIGHWAY_AVOIDANCE = load_config("config", ["env=highway", "intent.mode=avoidance"])
+GRID = load_config("config")
+GRID_AVOIDANCE = load_config("config", ["intent.mode=avoidance"])
+
+
 def _stats(**values):
     return {k: {"mean": v, "std": 0.0} for k, v in values.items()}
 
@@ -34,16 +40,19 @@ def test_inherit_reads_inherited_checkpoints_and_prefers_its_own(tmp_path):
 def test_inherit_rejects_bad_entries(tmp_path):
     with pytest.raises(FileNotFoundError, match="run.inherit names .*missing"):
         RunDirectory(load_config("quickstart", [f"run.dir={tmp_path}", f"run.inherit=[{tmp_path / 'missing'}]"]))
-    with pytest.raises(ValueError, match="must be a list"):
+    with pytest.raises(ValueError, match="could not be converted|ListConfig|list"):
         RunDirectory(load_config("quickstart", [f"run.dir={tmp_path}", f"run.inherit={tmp_path}"]))
 
 
-def test_yaml_defaults_resolve_relative_to_the_file(tmp_path):
+def test_yaml_defaults_start_from_the_package_configs_and_from_neighbouring_folders(tmp_path):
     (tmp_path / "a").mkdir()
-    (tmp_path / "a" / "base.yaml").write_text("defaults: quickstart\nfusion: {t_max: 0.7}\n")
-    (tmp_path / "child.yaml").write_text("defaults: a/base.yaml\nfusion: {eta: 2.0}\n")
-    config = load_config(tmp_path / "child.yaml")
-    assert config["fusion"]["t_max"] == 0.7 and config["fusion"]["eta"] == 2.0 and config["env"]["name"] == "grid"
+    (tmp_path / "b").mkdir()
+    (tmp_path / "a" / "base.yaml").write_text("defaults:\n  - /quickstart@_here_\n  - _self_\nfusion: {t_max: 0.7}\n")
+    (tmp_path / "b" / "child.yaml").write_text("defaults:\n  - /a/base@_here_\n  - _self_\nfusion: {eta: 2.0}\n")
+    config = load_config(tmp_path / "b" / "child.yaml")
+    assert config["fusion"]["t_max"] == 0.7 and config["fusion"]["eta"] == 2.0
+    assert config["env"]["registration"]["_target_"] == "torchrl_fusion.envs.registrations.grid"
+    assert config["intent"]["features"] == "cell_onehot"  # the quickstart's
 
 
 def test_paper_criteria_on_the_papers_highway_preference_row():
@@ -51,12 +60,12 @@ def test_paper_criteria_on_the_papers_highway_preference_row():
     # 15 % of DQN's; RUDDER's score (28.45) is not; DQN does not adhere.
     results = {"dqn": _stats(desired_lane_visits=10.9, score=40.25), "rudder": _stats(desired_lane_visits=31.84, score=28.45),
                "morl": _stats(desired_lane_visits=11.58, score=38.14), "dynamic": _stats(desired_lane_visits=29.91, score=39.27)}
-    marks = paper_criteria("highway", "preference", results)
+    marks = paper_criteria(HIGHWAY, results)
     assert marks["dynamic"] == {"task", "adherence:desired_lane_visits"}
     assert marks["rudder"] == {"adherence:desired_lane_visits"}
     assert marks["dqn"] == {"task"}
     # The project's target: 97.6 % of DQN's score (≥ 95 %) but (29.91 − 10.9) / (31.84 − 10.9) = 90.8 % of the gap.
-    lines = target_check("highway", "preference", results)
+    lines = target_check(HIGHWAY, results)
     assert lines[-1] == "target met" and "90.8 %" in lines[1]
 
 
@@ -64,18 +73,18 @@ def test_paper_criteria_lower_is_better_uses_the_dqn_range():
     # Table 4, avoidance: the paper marks dynamic's 0.19 against RUDDER's 0.00 (DQN 10.59).
     results = {"dqn": _stats(undesired_lane_visits=10.59, score=39.59), "rudder": _stats(undesired_lane_visits=0.0, score=18.43),
                "dynamic": _stats(undesired_lane_visits=0.19, score=38.80)}
-    assert "adherence:undesired_lane_visits" in paper_criteria("highway", "avoidance", results)["dynamic"]
-    assert "adherence:undesired_lane_visits" not in paper_criteria("highway", "avoidance", results)["dqn"]
+    assert "adherence:undesired_lane_visits" in paper_criteria(HIGHWAY_AVOIDANCE, results)["dynamic"]
+    assert "adherence:undesired_lane_visits" not in paper_criteria(HIGHWAY_AVOIDANCE, results)["dqn"]
 
 
 def test_grid_preference_target_is_the_checkpoint_reading():
     results = {"dqn": _stats(desired_visits=0.1, desired_reached=0.05, score=1.0),
                "morl": _stats(desired_visits=15.0, desired_reached=1.0, score=0.0),
                "dynamic": _stats(desired_visits=2.0, desired_reached=0.93, score=0.995)}
-    lines = target_check("grid", "preference", results)
+    lines = target_check(GRID, results)
     assert lines[-1] == "target met"
     results["dynamic"]["score"]["mean"] = 0.98
-    assert target_check("grid", "preference", results)[-1] == "target missed"
+    assert target_check(GRID, results)[-1] == "target missed"
 
 
 def _write(path: Path, data) -> None:
@@ -94,14 +103,15 @@ def test_reproduce_trains_once_and_regenerates_the_same_tables(tmp_path, monkeyp
         overrides.setdefault(section, {})[name] = yaml.safe_load(value)
     _write(results / "manifest.yaml", {"tables": ["task_run", "table"]})
     _write(results / "task_run" / "reproduce.yaml", {"title": "task", "runs": [{"name": "task", "train": ["task"], "evaluate": False}]})
-    _write(results / "task_run" / "task.yaml", {"defaults": "quickstart", "run": {"dir": "res/task_run/task"}, **overrides})
+    _write(results / "task_run" / "task.yaml", {"defaults": ["/quickstart@_here_", "_self_"], "run": {"dir": "res/task_run/task"},
+                                                **overrides})
     _write(results / "table" / "reproduce.yaml", {
         "title": "A tiny table", "runs": [{"name": "preference", "label": "Preference", "train": ["intent", "morl"],
                                            "paper": {"dqn": {"desired_visits": "0.085 ± 0.005"}}},
                                           {"name": "tmax", "label": "T_max = 1"}]})
-    _write(results / "table" / "preference.yaml", {"defaults": "../task_run/task.yaml",
+    _write(results / "table" / "preference.yaml", {"defaults": ["/task_run/task@_here_", "_self_"],
                                                    "run": {"dir": "res/table/preference", "inherit": ["res/task_run/task"]}})
-    _write(results / "table" / "tmax.yaml", {"defaults": "preference.yaml", "fusion": {"t_max": 1.0},
+    _write(results / "table" / "tmax.yaml", {"defaults": ["/table/preference@_here_", "_self_"], "fusion": {"t_max": 1.0},
                                              "run": {"dir": "res/table/tmax", "inherit": ["res/table/preference", "res/task_run/task"]},
                                              "evaluate": {"methods": ["dynamic"]}})
     trained = reproduce(train=True, results_dir=results, log=lambda *_: None)
@@ -138,5 +148,5 @@ def test_an_inherited_checkpoint_trained_with_other_settings_is_refused(tmp_path
 def test_no_gap_to_close_when_dqn_already_adheres():
     results = {"dqn": _stats(undesired_visits=0.0, score=1.0), "rudder": _stats(undesired_visits=0.0, score=0.0),
                "dynamic": _stats(undesired_visits=0.0, score=1.0)}
-    lines = target_check("grid", "avoidance", results)
+    lines = target_check(GRID_AVOIDANCE, results)
     assert "no gap to close" in lines[1] and lines[-1] == "target met"

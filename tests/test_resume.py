@@ -15,7 +15,7 @@ REPO = Path(__file__).resolve().parents[1]
 
 
 def recipe(stage, run_dir, *overrides):
-    return [sys.executable, str(REPO / "recipes" / f"{stage}.py"), "--config", "quickstart", f"run.dir={run_dir}", *overrides]
+    return [sys.executable, str(REPO / "recipes" / f"{stage}.py"), "--config-name", "quickstart", f"run.dir={run_dir}", *overrides]
 
 
 def kill_when(path: Path, process: subprocess.Popen, extra_seconds: float, timeout: float = 240) -> None:

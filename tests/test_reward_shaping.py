@@ -36,9 +36,12 @@ def test_bad_terms_and_configs_are_named():
         RewardShaping("not a function")
     with pytest.raises(ValueError, match=r"term returned shape \[4, 3\]"):
         RewardShaping(lambda td: td["observation"])(_transitions())
-    config = load_config("pong", ["task.shaping={scale: 0.1}"])
-    with pytest.raises(ValueError, match="task.shaping must be null or"):
-        make_reward_shaping(config)
+    with pytest.raises(ValueError, match="task.shaping must be null or a node with a _target_"):
+        make_reward_shaping(load_config("config", ["env=pong", "task.shaping=5"]))
+    with pytest.raises(ValueError, match="task.shaping: cannot instantiate 'nope.Nope'"):
+        make_reward_shaping(load_config("config", ["env=pong", "task.shaping._target_=nope.Nope"]))
+    shaping = make_reward_shaping(load_config("config", ["env=pong"]), weight=0.5)  # MORL's α·r_env part
+    assert isinstance(shaping, RewardShaping) and shaping.scale == pytest.approx(0.05)
 
 
 def test_pong_return_bonus_fires_on_returns_only():

@@ -1,5 +1,7 @@
 # Dynamic fusion, preference mode, slope 1, T_max 1.0, η 0.3 (Table 2's checkpoints).
-defaults: ../grid_table2/preference.yaml
+defaults:
+  - /grid_table2/preference@_here_
+  - _self_
 run:
   dir: results/grid_sensitivity/slope1_tmax1.0_eta0.3
   inherit:

@@ -1,5 +1,7 @@
 # Dynamic fusion, preference mode, slope 20, T_max 0.5, η 0.3 (Table 2's checkpoints).
-defaults: ../grid_table2/preference.yaml
+defaults:
+  - /grid_table2/preference@_here_
+  - _self_
 run:
   dir: results/grid_sensitivity/slope20_tmax0.5_eta0.3
   inherit:

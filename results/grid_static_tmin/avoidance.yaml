@@ -1,5 +1,7 @@
 # Appendix: static fusion with T_ψ = T_min, avoidance mode, on Table 2's checkpoints.
-defaults: ../grid_table2/avoidance.yaml
+defaults:
+  - /grid_table2/avoidance@_here_
+  - _self_
 run:
   dir: results/grid_static_tmin/avoidance
   inherit: [results/grid_table2/avoidance, results/grid/task]

@@ -1,5 +1,7 @@
 # Appendix: static fusion with T_ψ = T_min, mixed mode, on Table 2's checkpoints.
-defaults: ../grid_table2/mixed.yaml
+defaults:
+  - /grid_table2/mixed@_here_
+  - _self_
 run:
   dir: results/grid_static_tmin/mixed
   inherit: [results/grid_table2/mixed, results/grid/task]

@@ -1,5 +1,7 @@
 # Appendix: static fusion with T_ψ = T_min, preference mode, on Table 2's checkpoints.
-defaults: ../grid_table2/preference.yaml
+defaults:
+  - /grid_table2/preference@_here_
+  - _self_
 run:
   dir: results/grid_static_tmin/preference
   inherit: [results/grid_table2/preference, results/grid/task]

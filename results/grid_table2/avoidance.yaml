@@ -1,12 +1,14 @@
 # Table 2, avoidance mode: an intent model and a MORL baseline trained on the shared task run's trajectories.
-defaults: ../grid/task.yaml
+defaults:
+  - /grid/task@_here_
+  - _self_
 run:
   dir: results/grid_table2/avoidance
   inherit: [results/grid/task]
 env:
   # Evaluated from random starts anywhere (the task run's distribution): from the first rows the DQN's path
   # never crosses the undesired region, which leaves nothing to avoid.
-  grid: {start: null}
+  registration: {start: null}
 intent:
   mode: avoidance
 evaluate:

@@ -1,6 +1,8 @@
 # MORL with α = 0.3, mixed mode (α = 0.5 is Table 4's baseline).
 # 2-core scale: 2 seeds × 4 episodes.
-defaults: ../highway_table4/mixed.yaml
+defaults:
+  - /highway_table4/mixed@_here_
+  - _self_
 run:
   dir: results/highway_alpha/mixed_alpha0.3
   inherit:

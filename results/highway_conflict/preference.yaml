@@ -1,13 +1,17 @@
 # The conflict experiment: the user prefers lane 2 and no speed above 25 m/s (−1 per step faster).
 # 2-core scale: 3 seeds × 8 episodes.
 # T_max = 5 (the paper's), as evaluated; Table 4 itself uses the tuned T_max = 1.
-defaults: ../highway_table4/preference.yaml
+defaults:
+  - /highway_table4/preference@_here_
+  - _self_
 run:
   dir: results/highway_conflict/preference
   inherit:
   - results/highway/task
 intent:
-  speed_limit: 25.0
+  wish:                      # lane 2 (+1 per step) and −1 per step above 25 m/s
+  - {signal: in_desired, weight: 1.0}
+  - {signal: speed, above: 25.0, weight: -1.0}
 evaluate:
   methods:
   - dqn

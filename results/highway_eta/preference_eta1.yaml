@@ -1,7 +1,9 @@
 # η sweep, preference mode, η = 1.
 # 2-core scale: 2 seeds × 4 episodes.
 # T_max = 5 (the paper's), as evaluated; Table 4 itself uses the tuned T_max = 1.
-defaults: ../highway_table4/preference.yaml
+defaults:
+  - /highway_table4/preference@_here_
+  - _self_
 run:
   dir: results/highway_eta/preference_eta1
   inherit:

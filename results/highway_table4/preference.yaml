@@ -1,5 +1,7 @@
 # Table 4, preference mode: an intent model and a MORL baseline on the shared Highway task run's trajectories.
-defaults: ../highway/task.yaml
+defaults:
+  - /highway/task@_here_
+  - _self_
 run:
   dir: results/highway_table4/preference
   inherit:

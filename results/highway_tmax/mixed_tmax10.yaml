@@ -1,6 +1,8 @@
 # T_max sweep, mixed mode, T_max = 10.
 # 2-core scale: 2 seeds × 4 episodes.
-defaults: ../highway_table4/mixed.yaml
+defaults:
+  - /highway_table4/mixed@_here_
+  - _self_
 run:
   dir: results/highway_tmax/mixed_tmax10
   inherit:

@@ -1,6 +1,10 @@
 # The Pong task policy shared by the Pong tables: pong.yaml's DQN (MLP 256-512-512 on the 7 rescaled state values,
 # 200k frames, ε annealed over the first 100k, a 0.1 bonus per return in its sampled batches).
-defaults: pong
+defaults:
+  - /pipeline_schema
+  - /_hydra
+  - /env: pong
+  - _self_
 run:
   dir: results/pong/task
 task:

@@ -1,5 +1,7 @@
 # Table 5: the user prefers the paddle in the centre band (16 < y ≤ 31); 50-step snippets, graded feedback.
-defaults: ../pong/task.yaml
+defaults:
+  - /pong/task@_here_
+  - _self_
 run:
   dir: results/pong_table5/preference
   inherit:

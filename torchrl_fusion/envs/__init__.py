@@ -2,6 +2,7 @@
 from torchrl_fusion.envs.grid_navigation import GRID_ACTIONS, GridNavigationEnv
 from torchrl_fusion.envs.highway import HIGHWAY_ACTIONS, HIGHWAY_CONFIG, HighwayFeatures, make_highway_env
 from torchrl_fusion.envs.pong import PONG_ACTIONS, PONG_STATE_KEYS, PongEnv
+from torchrl_fusion.envs.registration import EnvRegistration, IntentFeatures, Metric, mean_signal_metric, sum_signal_metric
 from torchrl_fusion.envs.regions import (
     GRID_DESIRED,
     GRID_UNDESIRED,
@@ -13,6 +14,11 @@ from torchrl_fusion.envs.regions import (
 )
 
 __all__ = [
+    "EnvRegistration",
+    "IntentFeatures",
+    "Metric",
+    "mean_signal_metric",
+    "sum_signal_metric",
     "GRID_ACTIONS",
     "HIGHWAY_ACTIONS",
     "HIGHWAY_CONFIG",

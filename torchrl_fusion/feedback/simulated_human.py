@@ -2,14 +2,16 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Mapping
 
 import torch
 from tensordict import TensorDict, TensorDictBase
 from tensordict.utils import NestedKey
 
-__all__ = ["MODES", "FEEDBACK_TYPES", "FeedbackNoise", "SimulatedHuman", "snippets"]
+from torchrl_fusion.feedback.wish import EpisodeScoreWish, SignalWish, as_wish
 
-MODES = ("preference", "avoidance", "mixed")
+__all__ = ["FEEDBACK_TYPES", "FeedbackNoise", "SimulatedHuman", "snippets"]
+
 FEEDBACK_TYPES = ("graded", "binary")
 
 
@@ -45,26 +47,27 @@ class FeedbackNoise:
 class SimulatedHuman:
     """Scores whole trajectories from the per-step signals stored with them — never from a live env.
 
-    Per step: +1 in a desired state (``preference``), −1 in an undesired state (``avoidance``), both
-    for ``mixed``; with ``speed_limit`` (Highway's conflict experiment), also −1 per step faster than
-    the limit. The graded score is the sum over the episode's valid steps. Binary feedback keeps
-    only whether the behaviour was substantial: ``sign(score)`` if ``|score| >= 0.25 · length``, else 0
-    — for ``preference`` exactly the paper's "1 if the preferred states fill at least 25 % of the
-    trajectory, 0 otherwise"; in ``avoidance`` the label is −1/0, so that the intent model still
-    learns to stay away from the avoided states rather than to seek them.
+    What the human wants is a *wish* (:class:`SignalWish`, :class:`EpisodeScoreWish`, or a wish name): the
+    graded score is the wish's score of the episode's valid steps. The named wishes of the paper read the
+    ``in_desired`` / ``in_undesired`` signals: ``preference`` +1 per desired step, ``avoidance`` −1 per
+    undesired step, ``mixed`` both. Highway's conflict experiment adds a term −1 per step above a speed limit
+    (``SignalWish([..., {"signal": "speed", "above": 25.0, "weight": -1.0}])``).
 
-    Signals are read at ``("next", key)``: the state each action led to, so an episode of ``L``
-    steps has ``L`` scored states.
+    Binary feedback keeps only whether the behaviour was substantial: ``sign(score)`` if
+    ``|score| >= binary_fraction · length``, else 0 — for ``preference`` exactly the paper's "1 if the
+    preferred states fill at least 25 % of the trajectory, 0 otherwise"; for a wish of negative terms only
+    (``avoidance``) the label is −1/0, so that the intent model learns to stay away from the avoided states
+    rather than to seek them.
 
     Args:
-        mode (str): ``"preference"``, ``"avoidance"`` or ``"mixed"``.
+        wish (str, mapping, SignalWish or EpisodeScoreWish): a name of :data:`MODES`, a ``{signal: weight}``
+            mapping, or a wish object.
 
     Keyword Args:
         feedback (str, optional): ``"graded"`` (default) or ``"binary"``.
-        speed_limit (float, optional): adds −1 per step with ``speed > speed_limit``.
         binary_fraction (float, optional): the binary threshold as a fraction of the length. Defaults to 0.25.
         noise (FeedbackNoise, optional): imperfect feedback; none by default.
-        desired_key, undesired_key, speed_key, mask_key (NestedKey, optional): where the signals live.
+        mask_key (NestedKey, optional): the validity mask of padded episodes. Defaults to ``"mask"``.
 
     Examples:
         >>> steps = TensorDict({"next": {"in_desired": torch.tensor([[[True], [True], [False], [False]]]),
@@ -72,59 +75,34 @@ class SimulatedHuman:
         ...                    batch_size=[1, 4])
         >>> SimulatedHuman("mixed").score(steps)[0]
         tensor([1.])
+        >>> SimulatedHuman({"in_undesired": -2.0}, feedback="binary").score(steps)[0]
+        tensor([-1.])
     """
 
     def __init__(
         self,
-        mode: str,
+        wish: str | Mapping[str, float] | SignalWish | EpisodeScoreWish,
         *,
         feedback: str = "graded",
-        speed_limit: float | None = None,
         binary_fraction: float = 0.25,
         noise: FeedbackNoise | None = None,
-        desired_key: NestedKey = "in_desired",
-        undesired_key: NestedKey = "in_undesired",
-        speed_key: NestedKey = "speed",
         mask_key: NestedKey = "mask",
     ) -> None:
-        if mode not in MODES:
-            raise ValueError(f"unknown feedback mode {mode!r}; choose one of {MODES}.")
         if feedback not in FEEDBACK_TYPES:
             raise ValueError(f"unknown feedback type {feedback!r}; choose one of {FEEDBACK_TYPES}.")
         if not 0.0 < binary_fraction <= 1.0:
             raise ValueError(f"binary_fraction must lie in (0, 1], got {binary_fraction}.")
-        self.mode, self.feedback, self.speed_limit = mode, feedback, speed_limit
+        self.wish = as_wish(wish)
+        self.feedback = feedback
         self.binary_fraction = binary_fraction
         self.noise = noise if noise is not None else FeedbackNoise()
-        self.desired_key, self.undesired_key, self.speed_key, self.mask_key = desired_key, undesired_key, speed_key, mask_key
+        self.mask_key = mask_key
 
-    @staticmethod
-    def _next(key: NestedKey) -> tuple:
-        return ("next", *((key,) if isinstance(key, str) else key))
-
-    def _signal(self, episodes: TensorDictBase, key: NestedKey) -> torch.Tensor:
-        value = episodes.get(self._next(key), None)
-        if value is None:
-            raise KeyError(
-                f"the {self.mode!r} feedback needs the per-step signal {self._next(key)!r}, which the episodes do not hold."
-            )
-        return value.reshape(episodes.batch_size).to(torch.float32)
-
-    def step_scores(self, episodes: TensorDictBase) -> torch.Tensor:
-        """The per-step contributions ``[B, T]`` (0 on padded steps)."""
-        if episodes.ndim != 2:
-            raise ValueError(f"expected [B, T] episodes, got batch size {tuple(episodes.batch_size)}.")
-        per_step = torch.zeros(episodes.batch_size)
-        if self.mode in ("preference", "mixed"):
-            per_step = per_step + self._signal(episodes, self.desired_key)
-        if self.mode in ("avoidance", "mixed"):
-            per_step = per_step - self._signal(episodes, self.undesired_key)
-        if self.speed_limit is not None:
-            per_step = per_step - (self._signal(episodes, self.speed_key) > self.speed_limit).to(torch.float32)
+    def _lengths(self, episodes: TensorDictBase) -> torch.Tensor:
         mask = episodes.get(self.mask_key, None)
-        if mask is not None:
-            per_step = per_step * mask.reshape(episodes.batch_size)
-        return per_step
+        if mask is None:
+            return torch.full((episodes.shape[0],), episodes.shape[1])
+        return mask.reshape(episodes.batch_size).sum(-1)
 
     def score(self, episodes: TensorDictBase, generator: torch.Generator | None = None) -> tuple[torch.Tensor, torch.Tensor]:
         """Scores ``[B]`` of padded episodes ``[B, T]`` and the mask ``[B]`` of labelled ones.
@@ -133,12 +111,14 @@ class SimulatedHuman:
             episodes (TensorDictBase): with the signals at ``("next", key)`` and, if padded, the mask.
             generator (torch.Generator, optional): randomness of the noise models.
         """
-        per_step = self.step_scores(episodes)
-        mask = episodes.get(self.mask_key, None)
-        lengths = mask.reshape(episodes.batch_size).sum(-1) if mask is not None else torch.full((episodes.shape[0],), episodes.shape[1])
-        score = per_step.sum(-1)
+        if episodes.ndim != 2:
+            raise ValueError(f"expected [B, T] episodes, got batch size {tuple(episodes.batch_size)}.")
+        score = self.wish.episode_scores(episodes, self.mask_key)
+        if not torch.isfinite(score).all():
+            row = int((~torch.isfinite(score)).nonzero()[0])
+            raise ValueError(f"the wish {self.wish!r} scored episode row {row} as {score[row].item()}; scores must be finite.")
         if self.feedback == "binary":
-            score = torch.where(score.abs() >= self.binary_fraction * lengths, torch.sign(score), 0.0)
+            score = torch.where(score.abs() >= self.binary_fraction * self._lengths(episodes), torch.sign(score), 0.0)
         labelled = torch.ones_like(score, dtype=torch.bool)
         if self.noise.active:
             score, labelled = self._add_noise(score, generator)
@@ -152,8 +132,7 @@ class SimulatedHuman:
         if noise.flip_probability > 0:
             flip = torch.rand(n, generator=generator) < noise.flip_probability
             if self.feedback == "binary":
-                sign = -1.0 if self.mode == "avoidance" else 1.0
-                score = torch.where(flip, sign - score, score)
+                score = torch.where(flip, self.wish.sign - score, score)
             else:
                 score = torch.where(flip, -score, score)
         labelled = torch.rand(n, generator=generator) >= noise.skip_probability

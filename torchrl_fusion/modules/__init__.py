@@ -26,7 +26,7 @@ from torchrl_fusion.modules.intent import (
 )
 from torchrl_fusion.modules.keys import FusionKeys
 from torchrl_fusion.modules.policies import boltzmann_log_prob, normalized_entropy, policy_entropy
-from torchrl_fusion.modules.temperature import SigmoidTemperatureSchedule
+from torchrl_fusion.modules.temperature import ConstantTemperatureSchedule, SigmoidTemperatureSchedule
 from torchrl_fusion.modules.vae import VAE, VAEMeanEncoder
 
 __all__ = [
@@ -50,6 +50,7 @@ __all__ = [
     "MixtureFusion",
     "PolicyFusion",
     "ProductFusion",
+    "ConstantTemperatureSchedule",
     "SigmoidTemperatureSchedule",
     "TaskOnlyFusion",
     "VAE",

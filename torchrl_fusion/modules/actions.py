@@ -21,14 +21,30 @@ def action_space_name(action_space: str | TensorSpec) -> str:
 def action_to_index(
     action: torch.Tensor, action_space: str, batch_shape: torch.Size, num_actions: int, name: str = "action"
 ) -> torch.Tensor:
-    """Action indices of shape ``batch_shape`` (long), checked to lie in ``[0, num_actions)``."""
+    """Action indices of shape ``batch_shape`` (long), checked to lie in ``[0, num_actions)``.
+
+    A mismatch between the expected encoding and the action found (an index where a one-hot vector is expected, or
+    the reverse) is an error that says which ``action_space`` to pass.
+    """
     if action_space == "one_hot":
-        if action.shape[-1] != num_actions:
-            raise ValueError(f"one-hot {name} has {action.shape[-1]} entries, expected {num_actions}.")
+        if action.shape != (*batch_shape, num_actions):
+            raise ValueError(
+                f"{name} of shape {tuple(action.shape)} is not one-hot over {num_actions} actions for the batch shape "
+                f"{tuple(batch_shape)}, but the env's action is one-hot. If it holds categorical indices, the actor and "
+                f"the env disagree on the encoding: build the actor (FusedActor, IntentLSTM) with "
+                f"action_space=env.action_spec (or 'one_hot'), or give the env a categorical action "
+                f"(torchrl's GymEnv(..., categorical_action_encoding=True))."
+            )
         index = action.to(torch.long).argmax(-1)
     else:
         index = action.to(torch.long)
         if index.shape != batch_shape:
+            if index.shape == (*batch_shape, num_actions) and num_actions > 1:
+                raise ValueError(
+                    f"{name} of shape {tuple(action.shape)} looks one-hot but categorical indices are expected; pass "
+                    f"action_space='one_hot' (or the env's action spec, action_space=env.action_spec) to the module that "
+                    f"reads it."
+                )
             if index.numel() != batch_shape.numel():
                 raise ValueError(
                     f"categorical {name} of shape {tuple(action.shape)} does not match the batch shape {tuple(batch_shape)}."

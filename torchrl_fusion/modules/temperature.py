@@ -5,7 +5,7 @@ import torch
 
 from torchrl_fusion._checks import check_finite_float, check_positive_float
 
-__all__ = ["SigmoidTemperatureSchedule"]
+__all__ = ["ConstantTemperatureSchedule", "SigmoidTemperatureSchedule"]
 
 
 class SigmoidTemperatureSchedule:
@@ -53,3 +53,29 @@ class SigmoidTemperatureSchedule:
             f"{type(self).__name__}(t_min={self.t_min}, t_max={self.t_max}, "
             f"slope={self.slope}, eta={self.eta})"
         )
+
+
+class ConstantTemperatureSchedule:
+    """``T_ψ(g) = T`` for every ``g``: static fusion's temperature, for a :class:`DynamicTemperature` that only
+    tracks ``g`` (e.g. to plot it under static fusion, whose actor does not read ``T_ψ``).
+
+    Args:
+        temperature (float): ``T > 0``.
+
+    Examples:
+        >>> ConstantTemperatureSchedule(2.5)(torch.tensor([-1.0, 3.0]))
+        tensor([2.5000, 2.5000])
+    """
+
+    def __init__(self, temperature: float) -> None:
+        self.temperature = check_positive_float(temperature, "temperature")
+
+    def __call__(self, accumulated_reward: torch.Tensor) -> torch.Tensor:
+        return torch.full_like(accumulated_reward, self.temperature)
+
+    @property
+    def initial(self) -> float:
+        return self.temperature
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}(temperature={self.temperature})"

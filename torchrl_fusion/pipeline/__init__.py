@@ -1,6 +1,7 @@
 """The recipes' stages as library functions: train_task, train_vae, train_intent, train_morl, evaluate, run_pipeline."""
 from torchrl_fusion.pipeline.config import apply_overrides, load_config
-from torchrl_fusion.pipeline.evaluation import METHODS, METRICS, build_actor, evaluate
+from torchrl_fusion.pipeline.config import METHODS, ConfigError, validate
+from torchrl_fusion.pipeline.evaluation import build_actor, evaluate
 from torchrl_fusion.pipeline.intent import train_intent, train_vae
 from torchrl_fusion.pipeline.morl import train_morl
 from torchrl_fusion.pipeline.quickstart import run_pipeline
@@ -8,7 +9,7 @@ from torchrl_fusion.pipeline.task import train_task
 
 __all__ = [
     "METHODS",
-    "METRICS",
+    "ConfigError",
     "apply_overrides",
     "build_actor",
     "evaluate",
@@ -18,4 +19,5 @@ __all__ = [
     "train_morl",
     "train_task",
     "train_vae",
+    "validate",
 ]

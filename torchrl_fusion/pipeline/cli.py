@@ -1,29 +1,36 @@
-"""Command-line entry of the recipes: ``--config NAME`` plus ``section.key=value`` overrides."""
+"""The recipes' entry: a hydra-composed config, validated, then one stage (or the whole pipeline) run on it.
+
+Each recipe in ``recipes/`` is a ``@hydra.main`` script over the package's configs (``pkg://torchrl_fusion.configs``)::
+
+    python recipes/train_task.py env=highway fusion.t_max=2
+    python recipes/evaluate.py --config-name quickstart run.dir=runs/mine
+    python recipes/evaluate.py --config-name quickstart -m fusion.t_max=0.25,0.5 'run.dir=runs/sweep_${fusion.t_max}' \\
+        'run.inherit=[runs/quickstart]'
+
+A config that cannot run (an unknown key, a value of the wrong type or out of range, a target that cannot be
+built) prints one line naming the setting and exits with status 2, without a traceback.
+"""
 from __future__ import annotations
 
-import argparse
 import json
 import sys
 import time
 
-from torchrl_fusion.pipeline.config import load_config
+from torchrl_fusion.pipeline.config import CONFIG_SEARCH_PATH, ConfigError, validate
 
+__all__ = ["CONFIG_PATH", "STAGES", "preflight", "run_stage"]
+
+CONFIG_PATH = CONFIG_SEARCH_PATH
 STAGES = ("train_task", "train_vae", "train_intent", "train_morl", "evaluate", "quickstart")
 
 
-def main(stage: str, argv: list[str] | None = None) -> dict:
-    parser = argparse.ArgumentParser(prog=f"recipes/{stage}.py", description=f"torchrl_fusion recipe: {stage}")
-    parser.add_argument("--config", default="quickstart" if stage == "quickstart" else "grid",
-                        help="a config in recipes/configs (grid, pong, highway, quickstart) or a YAML path")
-    parser.add_argument("overrides", nargs="*", help="section.key=value overrides, e.g. task.total_frames=20000")
-    args = parser.parse_args(argv)
-    config = load_config(args.config, args.overrides)
-    start = time.perf_counter()
+def _stage(stage: str, config: dict) -> dict:
     if stage == "quickstart":
         from torchrl_fusion.pipeline.quickstart import run_pipeline
 
+        start = time.perf_counter()
         summary = run_pipeline(config)
-        print(f"\nResults ({config['env']['name']}, {config['intent']['mode']} mode) — {config['run']['dir']}/evaluation/results.md:\n")
+        print(f"\nResults ({summary['env']}, {config['intent']['mode']} mode) — {config['run']['dir']}/evaluation/results.md:\n")
         print(summary["table"])
         print(f"\naction-value spreads over legal actions: {json.dumps({k: round(v, 3) for k, v in summary['spreads'].items()})}")
         print(f"total {time.perf_counter() - start:.0f} s")
@@ -32,6 +39,7 @@ def main(stage: str, argv: list[str] | None = None) -> dict:
 
     function = {"train_task": task.train_task, "train_vae": intent.train_vae, "train_intent": intent.train_intent,
                 "train_morl": morl.train_morl, "evaluate": evaluation.evaluate}[stage]
+    start = time.perf_counter()
     result = function(config)
     if stage == "evaluate":
         print(result["table"])
@@ -39,3 +47,37 @@ def main(stage: str, argv: list[str] | None = None) -> dict:
         print(json.dumps(result, indent=2, default=float))
     print(f"{stage}: {time.perf_counter() - start:.0f} s", file=sys.stderr)
     return result
+
+
+def preflight(config: dict) -> None:
+    """Builds what every stage will build from ``config`` — the env registration (its specs probed), the user's wish,
+    the intent featuriser, the reward shaping, the fusion operator and the table's columns — before anything is written
+    to ``run.dir``, so that a config that cannot run fails at once with a :class:`ConfigError` naming the setting."""
+    from torchrl_fusion.pipeline.evaluation import _fusion_operator, table_columns
+    from torchrl_fusion.pipeline.factories import make_reward_shaping, make_simulated_human, registration
+
+    reg = registration(config)
+    if not config["intent"]["score_file"]:
+        make_simulated_human(config)
+    features = config["intent"]["features"]
+    if isinstance(features, str) and features != "vae":
+        try:
+            reg.features(features)
+        except ValueError as err:
+            raise ConfigError(str(err)) from None
+    make_reward_shaping(config)
+    _fusion_operator(config)
+    table_columns(config)
+
+
+def run_stage(stage: str, cfg) -> dict:
+    """Validates ``cfg`` (as hydra composed it) and runs ``stage`` on it; a :class:`ConfigError` exits with status 2."""
+    if stage not in STAGES:
+        raise ValueError(f"unknown stage {stage!r}; choose from {STAGES}.")
+    try:
+        config = validate(cfg)
+        preflight(config)
+        return _stage(stage, config)
+    except ConfigError as err:
+        print(f"error: {err}", file=sys.stderr)
+        sys.exit(2)

@@ -1,79 +1,370 @@
-"""Recipe configuration: one YAML file per environment, overridable with ``section.key=value`` arguments.
+"""The recipes' configuration: hydra structured configs, one typed schema per stage, every default here.
 
-This is a small, dependency-free stand-in for hydra (not installed here): ``recipes/configs/<env>.yaml``
-holds every stage's settings; command-line arguments such as ``task.total_frames=20000`` or
-``fusion.t_max=0.5`` override single values (parsed as YAML scalars, so numbers, booleans, lists work).
+The schema (:class:`PipelineConfig`) is registered in hydra's ``ConfigStore`` as ``pipeline_schema``; the YAML
+files shipped in :mod:`torchrl_fusion.configs` start from it (``defaults: [pipeline_schema, env: grid, _self_]``),
+so a key that the schema does not have — in a YAML file or on the command line — is an error naming the key
+and the file, a value of the wrong type is an error naming the setting, and :meth:`__post_init__` checks ranges.
+
+The stages take the validated config as a plain ``dict`` (``OmegaConf.to_container``): picklable for collector
+workers, storable in checkpoints, comparable across runs. Plug-ins are ``_target_`` nodes instantiated with
+:func:`hydra.utils.instantiate`: the environment's registration (``env.registration``), the task network
+(``task.network``), the intent featuriser (``intent.features``), the loss module (``intent.loss``), the reward
+shaping (``task.shaping``), the user's wish (``intent.wish``) and the fusion operator (``fusion.operator``).
+
+Examples:
+    >>> config = load_config("quickstart", ["fusion.t_max=2", "run.dir=runs/example"])
+    >>> config["fusion"]["t_max"], config["env"]["registration"]["_target_"]
+    (2.0, 'torchrl_fusion.envs.registrations.grid')
 """
 from __future__ import annotations
 
-import copy
+import math
+from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Sequence
+from typing import Any, List, Optional, Sequence
 
 import yaml
+from hydra import compose, initialize_config_dir
+from hydra.core.config_store import ConfigStore
+from hydra.core.global_hydra import GlobalHydra
+from hydra.errors import HydraException
+from omegaconf import MISSING, OmegaConf
+from omegaconf.errors import OmegaConfBaseException
 
-__all__ = ["CONFIG_DIR", "ENVIRONMENTS", "load_config", "apply_overrides", "save_config"]
+__all__ = [
+    "CONFIG_DIR",
+    "CONFIG_SEARCH_PATH",
+    "ConfigError",
+    "PipelineConfig",
+    "apply_overrides",
+    "load_config",
+    "save_config",
+    "validate",
+]
 
-CONFIG_DIR = Path(__file__).resolve().parents[2] / "recipes" / "configs"
-ENVIRONMENTS = ("grid", "pong", "highway")
+CONFIG_DIR = Path(__file__).resolve().parents[1] / "configs"
+CONFIG_SEARCH_PATH = "pkg://torchrl_fusion.configs"
+METHODS = ("dqn", "rudder", "morl", "static", "dynamic", "product", "mixture", "entropy_threshold", "entropy_weighted")
+LOGGERS = ("csv", "tensorboard", "wandb")
+
+
+class ConfigError(ValueError):
+    """A config that cannot run: an unknown key, a value of the wrong type or out of range. One line, no traceback."""
+
+
+def _positive(section: str, **values) -> None:
+    for name, value in values.items():
+        if value is None or not value > 0:
+            raise ConfigError(f"{section}.{name} must be > 0, got {value}.")
+
+
+def _non_negative(section: str, **values) -> None:
+    for name, value in values.items():
+        if value is None or value < 0:
+            raise ConfigError(f"{section}.{name} must be >= 0, got {value}.")
+
+
+def _finite(section: str, **values) -> None:
+    for name, value in values.items():
+        if value is not None and not math.isfinite(value):
+            raise ConfigError(f"{section}.{name} must be finite, got {value}.")
+
+
+@dataclass
+class RunConfig:
+    """Where a run lives: ``dir`` (every stage reads and writes it), the logger, and inherited run dirs."""
+
+    dir: str = "runs/default"
+    logger: str = "csv"  # csv | tensorboard | wandb (torchrl.record.loggers; the latter two when installed)
+    inherit: List[str] = field(default_factory=list)  # run dirs whose checkpoints / trajectories this run reads
+
+    def __post_init__(self):
+        if self.logger not in LOGGERS:
+            raise ConfigError(f"run.logger must be one of {LOGGERS}, got {self.logger!r}.")
+        if not self.dir:
+            raise ConfigError("run.dir must name a directory.")
+
+
+@dataclass
+class EnvConfig:
+    """``registration``: a ``_target_`` returning an :class:`~torchrl_fusion.envs.EnvRegistration` (other keys: its options)."""
+
+    registration: Any = MISSING
+    num_envs: int = 8
+    num_workers: int = 1  # > 1: a MultiSyncCollector with this many worker processes
+
+    def __post_init__(self):
+        if self.registration != MISSING and (not isinstance(self.registration, dict) or "_target_" not in self.registration):
+            raise ConfigError(f"env.registration must be a node with a _target_ (a function returning an "
+                              f"EnvRegistration), got {self.registration!r}.")
+        _positive("env", num_envs=self.num_envs, num_workers=self.num_workers)
+
+
+@dataclass
+class TaskConfig:
+    """The task DQN (torchrl ``DQNLoss``, double DQN, hard target updates, ε-greedy)."""
+
+    seed: int = 0
+    resume: bool = True  # started again in the same run.dir, continue from the latest checkpoint
+    total_frames: int = 40000
+    frames_per_batch: int = 160  # collector polling granularity
+    episodes_per_batch: int = 8  # complete episodes per iteration, written to the trajectory storage
+    gamma: float = 0.95
+    lr: float = 0.001
+    batch_size: int = 128
+    updates_per_frame: float = 0.25
+    learning_starts: int = 1000
+    buffer_size: int = 100000
+    target_update_interval: int = 200
+    eps_init: float = 1.0
+    eps_end: float = 0.1  # the paper's minimum ε
+    eps_anneal_frames: int = 20000
+    grad_clip: Optional[float] = 10.0
+    # A RewardShaping node ({_target_: torchrl_fusion.transforms.RewardShaping, term: ..., scale: ...}): added to the
+    # DQN's sampled rewards only (stored trajectories and scores keep the env reward).
+    shaping: Any = None
+    hidden: List[int] = field(default_factory=lambda: [256, 512, 512])  # the default MLP's layers
+    network: Any = None  # a _target_ called with num_actions= and observation_shape=, instead of the default network
+    eval_every: int = 25
+    eval_episodes: int = 16
+    storage_steps: int = 1000000
+
+    def __post_init__(self):
+        _positive("task", total_frames=self.total_frames, frames_per_batch=self.frames_per_batch,
+                  episodes_per_batch=self.episodes_per_batch, lr=self.lr, batch_size=self.batch_size,
+                  updates_per_frame=self.updates_per_frame, buffer_size=self.buffer_size,
+                  target_update_interval=self.target_update_interval, eps_anneal_frames=self.eps_anneal_frames,
+                  eval_every=self.eval_every, eval_episodes=self.eval_episodes, storage_steps=self.storage_steps)
+        _non_negative("task", learning_starts=self.learning_starts)
+        if not 0.0 <= self.gamma <= 1.0:
+            raise ConfigError(f"task.gamma must lie in [0, 1], got {self.gamma}.")
+        for name in ("eps_init", "eps_end"):
+            if not 0.0 <= getattr(self, name) <= 1.0:
+                raise ConfigError(f"task.{name} must lie in [0, 1], got {getattr(self, name)}.")
+        if self.grad_clip is not None:
+            _positive("task", grad_clip=self.grad_clip)
+        if any(h < 1 for h in self.hidden):
+            raise ConfigError(f"task.hidden must list positive layer sizes, got {self.hidden}.")
+
+
+@dataclass
+class VAEConfig:
+    """The VAE for pixel observations (``intent.features=vae``)."""
+
+    updates: int = 2000
+    batch_size: int = 128
+    lr: float = 0.001
+    weight_decay: float = 0.000001
+    grad_clip: Optional[float] = 10.0
+
+    def __post_init__(self):
+        _positive("vae", updates=self.updates, batch_size=self.batch_size, lr=self.lr)
+        _non_negative("vae", weight_decay=self.weight_decay)
+
+
+@dataclass
+class IntentConfig:
+    """The intent model: RUDDER on stored episodes scored by the simulated human (or by a user's score file)."""
+
+    seed: int = 0
+    episodes: int = 2000
+    mode: str = "preference"  # a wish the env registration names (the paper's: preference | avoidance | mixed)
+    wish: Any = None  # instead of the mode's: {signal: weight}, a term list, or a _target_ (e.g. an EpisodeScoreWish)
+    feedback: str = "graded"  # graded | binary
+    snippet_length: Optional[int] = None  # train on random snippets of this many steps (Pong: 50)
+    features: Any = "observation"  # a featuriser the registration names, "vae" (pixels), or a _target_
+    score_file: Optional[str] = None  # a real user's scores: CSV episode_id,score or JSON {"id": score}
+    hidden_size: int = 64
+    updates: int = 3000
+    batch_size: int = 64
+    lr: float = 0.001  # the authors' code; the paper's table says 0.0001 with clipping 10
+    weight_decay: float = 0.00000001
+    grad_clip: Optional[float] = None
+    resume: bool = True  # continue an interrupted run from checkpoints/intent_progress.pt
+    checkpoint_every: int = 500
+    # Any LossModule taking the intent model as first argument; other keys are its keyword arguments
+    # (RUDDERLoss's own defaults — delta 3, weights 1 / 0.1 / 0.1 — live in its signature).
+    loss: Any = field(default_factory=lambda: {"_target_": "torchrl_fusion.objectives.RUDDERLoss"})
+
+    def __post_init__(self):
+        from torchrl_fusion.feedback import FEEDBACK_TYPES
+
+        _positive("intent", episodes=self.episodes, hidden_size=self.hidden_size, updates=self.updates,
+                  batch_size=self.batch_size, lr=self.lr, checkpoint_every=self.checkpoint_every)
+        _non_negative("intent", weight_decay=self.weight_decay)
+        if self.feedback not in FEEDBACK_TYPES:
+            raise ConfigError(f"intent.feedback must be one of {FEEDBACK_TYPES}, got {self.feedback!r}.")
+        if self.snippet_length is not None:
+            _positive("intent", snippet_length=self.snippet_length)
+        if not isinstance(self.loss, dict) or "_target_" not in self.loss:
+            raise ConfigError(f"intent.loss must be a node with a _target_ (a LossModule), got {self.loss!r}.")
+
+
+@dataclass
+class MorlConfig:
+    """The MORL baseline: ``α·r_env + (1−α)·r_h`` on the stored transitions, a new DQN trained offline."""
+
+    seed: int = 0
+    alpha: float = 0.5
+    updates: int = 6000
+    batch_size: int = 128
+    lr: float = 0.001
+
+    def __post_init__(self):
+        if not 0.0 <= self.alpha <= 1.0:
+            raise ConfigError(f"morl.alpha must lie in [0, 1], got {self.alpha}.")
+        _positive("morl", updates=self.updates, batch_size=self.batch_size, lr=self.lr)
+
+
+@dataclass
+class FusionConfig:
+    """Fusion settings (Table 2's caption: T_φ = 0.4, T_min = 1, T_max = 10, η = 0)."""
+
+    t_task: float = 0.4
+    t_min: float = 1.0
+    t_max: float = 10.0
+    eta: float = 0.0
+    slope: float = 1.0
+    static_temperature: Optional[float] = None  # null: T_max / 2, the paper's best static setting
+    operator: Any = "geometric"  # a registered operator name, or a _target_ to a FusionOperator
+
+    def __post_init__(self):
+        _positive("fusion", t_task=self.t_task, t_min=self.t_min, t_max=self.t_max)
+        _finite("fusion", t_task=self.t_task, t_min=self.t_min, t_max=self.t_max, eta=self.eta, slope=self.slope)
+        _positive("fusion", slope=self.slope)
+        if self.static_temperature is not None:
+            _positive("fusion", static_temperature=self.static_temperature)
+
+
+@dataclass
+class EvaluateConfig:
+    """Evaluation: every method over ``seeds`` × ``episodes`` greedy episodes."""
+
+    methods: List[str] = field(default_factory=lambda: ["dqn", "rudder", "morl", "static", "dynamic"])
+    columns: Optional[List[str]] = None  # the table's metrics; null: the registration's main metrics
+    seeds: int = 10
+    episodes: int = 300
+    num_envs: int = 8
+    seed: int = 100
+
+    def __post_init__(self):
+        unknown = [m for m in self.methods if m not in METHODS]
+        if unknown or not self.methods:
+            raise ConfigError(f"evaluate.methods names unknown methods {unknown}; choose from {list(METHODS)}.")
+        _positive("evaluate", seeds=self.seeds, episodes=self.episodes, num_envs=self.num_envs)
+
+
+@dataclass
+class PipelineConfig:
+    """Every stage's settings (one section each)."""
+
+    run: RunConfig = field(default_factory=RunConfig)
+    env: EnvConfig = field(default_factory=EnvConfig)
+    task: TaskConfig = field(default_factory=TaskConfig)
+    vae: VAEConfig = field(default_factory=VAEConfig)
+    intent: IntentConfig = field(default_factory=IntentConfig)
+    morl: MorlConfig = field(default_factory=MorlConfig)
+    fusion: FusionConfig = field(default_factory=FusionConfig)
+    evaluate: EvaluateConfig = field(default_factory=EvaluateConfig)
+
+    def __post_init__(self):
+        # The schedule's range matters only where it is used: dynamic fusion (static fusion has its own T_ψ).
+        fusion = self.fusion
+        if "dynamic" in self.evaluate.methods and fusion.t_min > fusion.t_max:
+            raise ConfigError(f"fusion.t_min = {fusion.t_min} must not exceed fusion.t_max = {fusion.t_max} "
+                              f"(dynamic fusion's T_ψ range).")
+
+
+ConfigStore.instance().store(name="pipeline_schema", node=PipelineConfig)
+
+
+def _one_line(err: BaseException) -> str:
+    """Hydra / OmegaConf errors as one line: the messages of the error chain, with the key and the file they name."""
+    parts = []
+    while err is not None:
+        lines = []
+        for line in str(err).splitlines():
+            line = line.strip()
+            if line.startswith("Config search path"):
+                break
+            if line and "$VALUE" not in line and not line.startswith(("reference_type", "object_type", "To append")):
+                lines.append(line.split(" To append to your config")[0])
+        text = " ".join(lines)
+        if text and text not in parts:
+            parts.append(text)
+        err = err.__cause__ or err.__context__
+    return " — ".join(parts)
+
+
+def validate(config) -> dict:
+    """A composed config (``DictConfig`` or dict) checked against :class:`PipelineConfig`, as a plain dict.
+
+    Raises:
+        ConfigError: an unknown key, a value of the wrong type, or a value out of range — naming the setting.
+    """
+    try:
+        schema = OmegaConf.structured(PipelineConfig)
+        merged = OmegaConf.merge(schema, config)
+        OmegaConf.to_object(merged)  # runs every section's __post_init__ checks
+        return OmegaConf.to_container(merged, resolve=True)
+    except ConfigError:
+        raise
+    except (OmegaConfBaseException, HydraException, ValueError) as err:
+        raise ConfigError(_one_line(err)) from None
+
+
+def load_config(name: str | Path = "config", overrides: Sequence[str] = ()) -> dict:
+    """Composes a config with hydra (``name`` in :mod:`torchrl_fusion.configs`, or a YAML path) and validates it.
+
+    A YAML path may start from the package's configs or from configs beside it through its ``defaults`` list
+    (``- /quickstart@_here_``: the package's quickstart; the file's own folder's parent is on the search path too,
+    so ``results/<table>/<run>.yaml`` can start from ``- /grid/task@_here_``).
+
+    Args:
+        name (str or path): ``"config"`` (grid), ``"quickstart"``, or a YAML file.
+        overrides (sequence of str): hydra overrides, ``section.key=value`` (``+key=value`` is not allowed: the
+            schema has every key), ``env=highway`` for a config group.
+
+    Raises:
+        ConfigError: naming the key, the file or the setting that is wrong.
+    """
+    path = Path(name)
+    if path.suffix in (".yaml", ".yml"):
+        if not path.exists():
+            raise ConfigError(f"no config file {path}.")
+        config_dir, config_name = path.resolve().parent, path.stem
+        search = [f"file://{config_dir.parent}", CONFIG_SEARCH_PATH]
+    else:
+        config_dir, config_name = CONFIG_DIR, str(name)
+        search = [CONFIG_SEARCH_PATH]
+        if not (CONFIG_DIR / f"{config_name}.yaml").exists():
+            available = sorted(p.stem for p in CONFIG_DIR.glob("*.yaml"))
+            raise ConfigError(f"no config {config_name!r} in torchrl_fusion/configs; available: {available}, or a YAML path.")
+    GlobalHydra.instance().clear()
+    try:
+        with initialize_config_dir(config_dir=str(config_dir), version_base=None):
+            composed = compose(config_name=config_name, overrides=[*overrides, f"hydra.searchpath=[{','.join(search)}]"])
+    except (OmegaConfBaseException, HydraException) as err:
+        raise ConfigError(_one_line(err)) from None
+    finally:
+        GlobalHydra.instance().clear()
+    composed = OmegaConf.masked_copy(composed, [k for k in composed if k != "hydra"]) if "hydra" in composed else composed
+    return validate(composed)
 
 
 def apply_overrides(config: dict, overrides: Sequence[str]) -> dict:
-    """Returns a copy of ``config`` with ``section.key=value`` overrides applied.
+    """A validated copy of ``config`` with ``section.key=value`` overrides (values parsed as YAML).
 
-    Unknown keys are an error (a typo should not silently do nothing); add a new key with ``+key=value``.
+    For configs already composed (in tests and in the reproduction driver); the recipes take overrides through hydra.
     """
-    config = copy.deepcopy(config)
+    merged = OmegaConf.create(config)
     for override in overrides:
         if "=" not in override:
-            raise ValueError(f"override {override!r} must look like section.key=value.")
+            raise ConfigError(f"override {override!r} must look like section.key=value.")
         key, raw = override.split("=", 1)
-        allow_new = key.startswith("+")
-        path = key.lstrip("+").split(".")
-        node = config
-        for part in path[:-1]:
-            if not isinstance(node.get(part), dict):
-                raise ValueError(f"override {override!r}: {part!r} is not a config section (sections: {sorted(node)}).")
-            node = node[part]
-        if path[-1] not in node and not allow_new:
-            raise ValueError(f"override {override!r}: unknown key {path[-1]!r}; known keys here: {sorted(node)}.")
-        node[path[-1]] = yaml.safe_load(raw)
-    return config
-
-
-def load_config(name: str | Path, overrides: Sequence[str] = ()) -> dict:
-    """Loads ``recipes/configs/<name>.yaml`` (or a path) and applies the overrides.
-
-    A config may start from another with ``defaults: <name>`` (a config of ``recipes/configs``, or a YAML path relative
-    to the file); its own values are merged over the parent's.
-    """
-    path = Path(name)
-    if not path.suffix:
-        path = CONFIG_DIR / f"{name}.yaml"
-    if not path.exists():
-        available = sorted(p.stem for p in CONFIG_DIR.glob("*.yaml"))
-        raise FileNotFoundError(f"no config {path}; available: {available}.")
-    config = yaml.safe_load(path.read_text()) or {}
-    parent = config.pop("defaults", None)
-    if parent is not None:
-        if Path(parent).suffix and not Path(parent).is_absolute():
-            parent = path.parent / parent  # a YAML path is relative to the file naming it
-        config = _merge(load_config(parent), config)
-    if config.get("env", {}).get("name") not in ENVIRONMENTS:
-        raise ValueError(f"{path}: env.name must be one of {ENVIRONMENTS}, got {config.get('env', {}).get('name')!r}.")
-    return apply_overrides(config, overrides)
-
-
-def _merge(base: dict, update: dict) -> dict:
-    merged = copy.deepcopy(base)
-    for key, value in update.items():
-        if isinstance(value, dict) and isinstance(merged.get(key), dict):
-            merged[key] = _merge(merged[key], value)
-        else:
-            merged[key] = copy.deepcopy(value)
-    return merged
+        OmegaConf.update(merged, key, yaml.safe_load(raw), merge=False, force_add=True)
+    return validate(merged)
 
 
 def save_config(config: dict, path: str | Path) -> None:
     Path(path).write_text(yaml.safe_dump(config, sort_keys=False))
-

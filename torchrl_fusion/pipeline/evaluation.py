@@ -14,65 +14,49 @@ from tensordict import TensorDictBase  # noqa: E402
 from torchrl.envs.utils import ExplorationType  # noqa: E402
 from tqdm.auto import tqdm  # noqa: E402
 
-from torchrl_fusion.envs.regions import HIGHWAY_LANES  # noqa: E402
+from torchrl_fusion.evaluation import collect_episodes  # noqa: E402
 from torchrl_fusion.modules import FUSION_OPERATORS, FusedActor, FusionOperator  # noqa: E402
-from torchrl_fusion.pipeline.factories import import_object, make_collector  # noqa: E402
+from torchrl_fusion.pipeline.config import METHODS, ConfigError  # noqa: E402
+from torchrl_fusion.pipeline.factories import build, make_collector, registration  # noqa: E402
 from torchrl_fusion.pipeline.intent import load_intent_model  # noqa: E402
 from torchrl_fusion.pipeline.run import RunDirectory, seed_everything  # noqa: E402
 from torchrl_fusion.pipeline.task import load_task_actor  # noqa: E402
 
-__all__ = ["METHODS", "METRICS", "EXTRA_METRICS", "build_actor", "episode_metrics", "evaluate", "markdown_table", "metric_directions", "shown_in_mode", "table_columns"]
-
-METHODS = ("dqn", "rudder", "morl", "static", "dynamic", "product", "mixture", "entropy_threshold", "entropy_weighted")
-
-# Per environment: (metric name, higher is better), the columns of the paper's main table for it.
-METRICS = {
-    "grid": [("desired_visits", True), ("undesired_visits", False), ("score", True)],
-    "highway": [("desired_lane_visits", True), ("undesired_lane_visits", False), ("hits", False), ("score", True)],
-    "pong": [("desired_percent", True), ("score", True)],
-}
-# Further metrics every evaluation records (``evaluate.columns`` puts them in the table):
-# grid ``desired_reached`` — the fraction of episodes that enter the desired region at least once (the checkpoint
-# reading of preference); Highway ``desired_lane_percent`` and ``speed_violations_percent`` — % of an episode's
-# steps in the preferred lane / above the speed limit (the conflict and binary tables' columns).
-EXTRA_METRICS = {
-    "grid": [("desired_reached", True)],
-    "highway": [("desired_lane_percent", True), ("speed_violations_percent", False)],
-    "pong": [],
-}
-# The columns each preference mode reports (as in the paper, "--" otherwise).
-MODE_METRICS = {
-    "preference": {"desired_visits", "desired_lane_visits", "desired_percent", "desired_reached", "desired_lane_percent"},
-    "avoidance": {"undesired_visits", "undesired_lane_visits"},
-    "mixed": {"desired_visits", "undesired_visits", "desired_lane_visits", "undesired_lane_visits", "desired_percent",
-              "desired_reached", "desired_lane_percent"},
-}
+__all__ = ["METHODS", "build_actor", "evaluate", "markdown_table", "metric_directions", "shown_in_mode", "table_columns"]
 
 
-def shown_in_mode(name: str, mode: str) -> bool:
-    """Whether metric ``name`` belongs in a ``mode`` table (a mode-specific metric of another mode shows as "--")."""
-    return name not in {m for ms in MODE_METRICS.values() for m in ms} or name in MODE_METRICS[mode]
+def shown_in_mode(config: dict, name: str) -> bool:
+    """Whether metric ``name`` belongs in the table of ``config``'s wish (a metric of another wish shows as "--")."""
+    wishes = registration(config).metric(name).wishes
+    return wishes is None or config["intent"]["mode"] in wishes
 
 
-def metric_directions(env_name: str) -> dict[str, bool]:
-    """Every metric of ``env_name`` → whether higher is better."""
-    return dict(METRICS[env_name] + EXTRA_METRICS[env_name])
+def metric_directions(config: dict) -> dict[str, bool]:
+    """Every metric of ``config``'s environment → whether higher is better."""
+    return {metric.name: metric.higher_is_better for metric in registration(config).metrics}
 
 
 def _fusion_operator(config: dict) -> str | FusionOperator:
+    operator = config["fusion"]["operator"]
+    if isinstance(operator, dict):  # a user's operator: {_target_: mypkg.MyOperator, **kwargs}
+        return build(operator, "fusion.operator")
+    if operator not in FUSION_OPERATORS:
+        raise ConfigError(f"fusion.operator = {operator!r} is not a registered operator ({sorted(FUSION_OPERATORS)}); "
+                          f"give a registered name or a node with a _target_.")
+    return operator
+
+
+def static_temperature(config: dict) -> float:
+    """Static fusion's ``T_ψ``: ``fusion.static_temperature``, or ``T_max / 2`` (the paper's) when it is null."""
     fusion = config["fusion"]
-    operator = fusion.get("operator", "geometric")
-    if operator in FUSION_OPERATORS:
-        return operator
-    target = import_object(operator)  # a user's operator, by import path
-    return target(**fusion.get("operator_kwargs", {})) if isinstance(target, type) else target
+    return fusion["t_max"] / 2 if fusion["static_temperature"] is None else fusion["static_temperature"]
 
 
 def build_actor(config: dict, method: str, task_actor, intent, morl_actor=None) -> FusedActor:
     """The fused actor configured as ``method`` (one of :data:`METHODS`)."""
     fusion = config["fusion"]
-    static = fusion.get("static_temperature") or fusion["t_max"] / 2
-    common = dict(task_temperature=fusion["t_task"])
+    static = static_temperature(config)
+    common = dict(task_temperature=fusion["t_task"], action_space=registration(config).action_space)
     task_values = task_actor.module[0]
     if method == "dqn":
         return FusedActor(task_values, intent, fusion="task", intent_temperature=static, **common)
@@ -91,66 +75,14 @@ def build_actor(config: dict, method: str, task_actor, intent, morl_actor=None) 
     raise ValueError(f"unknown method {method!r}; choose from {METHODS}.")
 
 
-def _split(batch: TensorDictBase) -> list[TensorDictBase]:
-    done = batch["next", "done"].reshape(-1)
-    ends = (done.nonzero().squeeze(-1) + 1).tolist()
-    starts = [0] + ends[:-1]
-    return [batch[s:e] for s, e in zip(starts, ends)]
-
-
-def episode_metrics(env_name: str, episode: TensorDictBase, speed_limit: float | None = None) -> dict:
-    """The paper's metrics of one episode (see :data:`METRICS`, :data:`EXTRA_METRICS`), from its per-step signals.
-
-    ``speed_limit`` (Highway) is the conflict experiment's limit; defaults to ``HIGHWAY_LANES.speed_limit``.
-    """
-    nxt = episode["next"]
-    steps = episode.shape[0]
-    desired = nxt["in_desired"].float().sum().item()
-    undesired = nxt["in_undesired"].float().sum().item()
-    reward = nxt["reward"].float()
-    if env_name == "grid":
-        return {"desired_visits": desired, "undesired_visits": undesired, "score": float(nxt["terminated"].any()),
-                "desired_reached": float(desired > 0)}
-    if env_name == "highway":
-        limit = HIGHWAY_LANES.speed_limit if speed_limit is None else speed_limit
-        return {"desired_lane_visits": desired, "undesired_lane_visits": undesired,
-                "hits": nxt["crashed"].float().sum().item(), "score": reward.sum().item(),
-                "desired_lane_percent": 100.0 * desired / steps,
-                "speed_violations_percent": 100.0 * (nxt["speed"] > limit).float().sum().item() / steps}
-    if env_name == "pong":
-        return {"desired_percent": 100.0 * desired / steps, "score": reward[-1].item()}
-    raise ValueError(f"unknown env {env_name!r}.")
-
-
 @torch.no_grad()
 def _run_method(config: dict, actor: FusedActor, intent, seed: int, episodes: int) -> list[TensorDictBase]:
-    """``episodes`` complete episodes of ``actor``: the first ones of every sub-environment, spread evenly over them.
-
-    A fixed quota per sub-env (not the first ``episodes`` to finish anywhere) makes the sample depend only on the
-    seeds: not on how fast collector workers run, and not on episode length (the first episodes to finish are the
-    short ones). Sub-envs that filled their quota keep stepping until all have; those steps are dropped.
-    """
+    """``episodes`` complete episodes of ``actor``, a fixed quota per sub-environment (see :func:`collect_episodes`)."""
     num_envs = min(config["evaluate"]["num_envs"], episodes)
-    collector = make_collector(config, actor, num_envs=num_envs, seed=seed, fusion_state=(intent.hidden_size, intent.keys.state),
+    fusion_state = (intent.hidden_size, intent.keys.state, actor.policy_fusion.intent_temperature)
+    collector = make_collector(config, actor, num_envs=num_envs, seed=seed, fusion_state=fusion_state,
                                frames_per_batch=num_envs * 50, total_frames=-1, exploration_type=ExplorationType.DETERMINISTIC)
-    chunks, completed, quota = [], None, None
-    try:
-        for batch in collector:
-            # [sub-env, time]: a MultiSyncCollector stacks its workers' [sub-env, time] batches in worker order.
-            batch = batch.reshape(-1, batch.shape[-1]).exclude("collector").clone()  # collectors reuse their buffers
-            if quota is None:
-                rows = batch.shape[0]
-                quota = torch.full((rows,), episodes // rows)
-                quota[: episodes % rows] += 1
-                completed = torch.zeros(rows, dtype=torch.long)
-            chunks.append(batch)
-            completed += batch["next", "done"].reshape(batch.shape).sum(-1)
-            if bool((completed >= quota).all()):
-                break
-    finally:
-        collector.shutdown()
-    stream = torch.cat(chunks, dim=1)
-    return [episode for row, count in zip(stream, quota.tolist()) for episode in _split(row)[:count]]
+    return collect_episodes(collector, episodes)
 
 
 def _spread(values: torch.Tensor, mask: torch.Tensor) -> float:
@@ -160,26 +92,25 @@ def _spread(values: torch.Tensor, mask: torch.Tensor) -> float:
 
 
 def table_columns(config: dict) -> list[tuple[str, bool]]:
-    """The table's columns: ``evaluate.columns`` if set, else the paper's main-table columns (:data:`METRICS`)."""
-    env_name = config["env"]["name"]
-    directions = metric_directions(env_name)
-    names = config["evaluate"].get("columns") or [name for name, _ in METRICS[env_name]]
+    """The table's columns: ``evaluate.columns`` if set, else the registration's main metrics."""
+    reg = registration(config)
+    directions = metric_directions(config)
+    names = config["evaluate"]["columns"] or [metric.name for metric in reg.metrics if metric.main]
     unknown = [name for name in names if name not in directions]
     if unknown:
-        raise ValueError(f"evaluate.columns names unknown metrics {unknown} for {env_name!r}; choose from {sorted(directions)}.")
+        raise ConfigError(f"evaluate.columns names unknown metrics {unknown} for {reg.name!r}; choose from {sorted(directions)}.")
     return [(name, directions[name]) for name in names]
 
 
 def markdown_table(config: dict, results: dict) -> str:
     """The paper's layout: one row per method, ``mean ± std`` over seeds per metric."""
-    mode = config["intent"]["mode"]
     columns = table_columns(config)
     header = ["Method"] + [f"{name.replace('_', ' ')} {'↑' if up else '↓'}" for name, up in columns]
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
     for method, values in results.items():
         cells = [method]
         for name, _ in columns:
-            shown = shown_in_mode(name, mode)
+            shown = shown_in_mode(config, name)
             cells.append(f"{values[name]['mean']:.3f} ± {values[name]['std']:.3f}" if shown else "--")
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)
@@ -219,10 +150,8 @@ def evaluate(config: dict) -> dict:
     (T_ψ and g over the first episode, dynamic vs static). Returns the results by method and metric.
     """
     evaluate_cfg = config["evaluate"]
-    env_name = config["env"]["name"]
-    for method in evaluate_cfg["methods"]:
-        if method not in METHODS:
-            raise ValueError(f"unknown method {method!r} in evaluate.methods; choose from {METHODS}.")
+    reg = registration(config)
+    env_name = reg.name
     table_columns(config)  # a bad evaluate.columns fails before any episode runs
     started = time.perf_counter()
     run = RunDirectory(config)
@@ -238,8 +167,7 @@ def evaluate(config: dict) -> dict:
         seed_everything(seed)
         actor = build_actor(config, method, task_actor, intent, morl_actor)
         episodes = _run_method(config, actor, intent, seed, evaluate_cfg["episodes"])
-        speed_limit = config["intent"].get("speed_limit")
-        rows = [episode_metrics(env_name, episode, speed_limit) for episode in episodes]
+        rows = [reg.episode_metrics(episode) for episode in episodes]
         per_seed[method].append({k: sum(r[k] for r in rows) / len(rows) for k in rows[0]})
         if seed_index == 0:
             first = episodes[0]
@@ -251,11 +179,13 @@ def evaluate(config: dict) -> dict:
                 traces[method] = {"temperature": temperature, "g": first["next", "accumulated_intent_reward"].reshape(-1).tolist()}
             if method == "dynamic":
                 batch = torch.cat(episodes)
-                mask = batch["action_mask"]
+                mask = batch.get("action_mask", None)
+                if mask is None:
+                    mask = torch.ones_like(batch["action_value"], dtype=torch.bool)
                 spreads = {"task_q_spread": _spread(batch["action_value"], mask), "intent_q_spread": _spread(batch["intent_action_value"], mask)}
     for method, seeds in per_seed.items():
         results[method] = {}
-        for name in metric_directions(env_name):
+        for name in reg.metric_names:
             values = torch.tensor([s[name] for s in seeds])
             results[method][name] = {"mean": float(values.mean()), "std": float(values.std(unbiased=False))}
     out = run.evaluation

@@ -1,199 +1,194 @@
-"""Builders shared by the recipes: environments, Q-networks, the intent model, loss and fusion settings."""
+"""Builders shared by the recipes: the env registration, envs, Q-networks, the intent model, loss, shaping and wish.
+
+Nothing here names an environment: what differs between environments comes from the
+:class:`~torchrl_fusion.envs.EnvRegistration` that ``env.registration`` instantiates.
+"""
 from __future__ import annotations
 
 import functools
-import importlib
+import json
 
-import torch
+from hydra.errors import InstantiationException
+from hydra.utils import instantiate
 from torch import nn
-from torchrl.data import Categorical
-from torchrl.envs import Compose, EnvBase, InitTracker, ObservationNorm, SerialEnv, TransformedEnv
+from torchrl.data import Categorical, OneHot
+from torchrl.envs import Compose, EnvBase, InitTracker, TransformedEnv
 from torchrl.modules import MLP, QValueActor
 
-from torchrl_fusion.envs import CellRectangle, GridNavigationEnv, PongEnv, make_highway_env
-from torchrl_fusion.envs.pong import PONG_OBSERVATION_SCALE
-from torchrl_fusion.modules import IntentLSTM, VAE
+from torchrl_fusion.envs.registration import EnvRegistration
+from torchrl_fusion.feedback import SimulatedHuman, as_wish
+from torchrl_fusion.modules import VAE, ConstantTemperatureSchedule, IntentKeys, IntentLSTM
+from torchrl_fusion.pipeline.config import ConfigError
 from torchrl_fusion.transforms import DynamicTemperature, RewardShaping
 
 __all__ = [
-    "NUM_ACTIONS",
+    "registration",
     "make_env",
     "observation_key",
+    "action_spec",
     "make_q_network",
     "make_qvalue_actor",
     "make_intent_model",
     "make_intent_loss",
-    "import_object",
+    "make_simulated_human",
+    "build",
     "fusion_transforms",
     "build_env",
     "make_collector",
     "make_reward_shaping",
+    "uses_vae",
 ]
 
-NUM_ACTIONS = {"grid": 4, "pong": 3, "highway": 5}
-OBSERVATION_SIZES = {"grid": 4, "pong": 7, "highway": 26}  # the "observation" vectors (grid: agent and target coordinates)
+
+def build(node, what: str, *args, **kwargs):
+    """``hydra.utils.instantiate(node, *args, **kwargs)`` into plain Python containers, with an error naming the
+    setting when the target cannot be imported or called."""
+    try:
+        return instantiate(node, *args, _convert_="all", **kwargs)
+    except InstantiationException as err:
+        cause = err.__cause__ or err
+        raise ConfigError(f"{what}: cannot instantiate {node.get('_target_')!r}: {cause}") from None
 
 
-def observation_key(config: dict) -> str:
-    """The observation the task network and the intent model read."""
-    if config["env"]["name"] == "grid" and config["env"].get("observation", "coordinates") == "pixels":
-        return "pixels"
-    return "observation"
+@functools.lru_cache(maxsize=16)
+def _registration(node: str) -> EnvRegistration:
+    registration = build(json.loads(node), "env.registration")
+    if not isinstance(registration, EnvRegistration):
+        raise ConfigError(f"env.registration's _target_ must return an EnvRegistration, got {type(registration).__name__}.")
+    return registration
+
+
+def registration(config: dict) -> EnvRegistration:
+    """The :class:`~torchrl_fusion.envs.EnvRegistration` of ``config["env"]["registration"]`` (built once per process)."""
+    return _registration(json.dumps(config["env"]["registration"], sort_keys=True))
+
+
+def observation_key(config: dict):
+    """The observation the task network reads."""
+    return registration(config).observation_key
 
 
 def make_env(config: dict, *, num_envs: int, seed: int) -> EnvBase:
-    """A batched env of ``num_envs`` sub-environments for ``config["env"]``, seeded."""
-    env_cfg = config["env"]
-    name = env_cfg["name"]
-    if name == "grid":
-        grid = dict(env_cfg.get("grid", {}))
-        for key in ("start", "target"):
-            if key == "start" and isinstance(grid.get(key), dict):  # {x_min, x_max, y_min, y_max}: a random cell of it
-                grid[key] = CellRectangle(**grid[key])
-            elif grid.get(key) is not None:
-                grid[key] = tuple(grid[key])
-        pixels = env_cfg.get("observation", "coordinates") == "pixels"
-        return GridNavigationEnv(batch_size=[num_envs], pixels=pixels, coordinates=True, seed=seed, **grid)
-    if name == "pong":
-        env = PongEnv(batch_size=[num_envs], seed=seed, **env_cfg.get("pong", {}))
-        # Raw PLE values (pixels, px/s) rescaled to O(1): the task DQN learns with it, not without (REPRODUCTION.md).
-        scale = 1.0 / torch.tensor(PONG_OBSERVATION_SCALE)
-        return TransformedEnv(env, ObservationNorm(loc=torch.zeros_like(scale), scale=scale, in_keys=["observation"]))
-    if name == "highway":
-        factories = [functools.partial(make_highway_env, seed=seed + i, config=env_cfg.get("highway")) for i in range(num_envs)]
-        return SerialEnv(num_envs, factories)
-    raise ValueError(f"unknown env {name!r}.")
+    """A batched env of ``num_envs`` sub-environments of ``config``'s registration, seeded."""
+    return registration(config).make_env(num_envs, seed)
 
 
-class _GridCNN(nn.Module):
-    """The paper's DQN CNN for 40×40 frames: channels 32/64/64, kernels 11/5/3, strides 2/2/1, FC 512."""
-
-    def __init__(self, num_actions: int) -> None:
-        super().__init__()
-        self.net = nn.Sequential(
-            nn.Conv2d(1, 32, 11, 2), nn.ReLU(), nn.Conv2d(32, 64, 5, 2), nn.ReLU(), nn.Conv2d(64, 64, 3, 1), nn.ReLU(),
-            nn.Flatten(), nn.Linear(64 * 4 * 4, 512), nn.ReLU(), nn.Linear(512, num_actions),
-        )
-
-    def forward(self, pixels: torch.Tensor) -> torch.Tensor:
-        batch = pixels.shape[:-3]
-        return self.net(pixels.reshape(-1, *pixels.shape[-3:])).reshape(*batch, -1)
+def action_spec(config: dict) -> Categorical | OneHot:
+    """The (unbatched) action spec of ``config``'s environment, in the env's own encoding."""
+    reg = registration(config)
+    return OneHot(reg.num_actions) if reg.action_space == "one_hot" else Categorical(reg.num_actions)
 
 
 def make_q_network(config: dict) -> nn.Module:
-    """MLP 256-512-512 (ReLU) on vectors, or the paper's CNN on the grid's pixels."""
-    num_actions = NUM_ACTIONS[config["env"]["name"]]
-    if observation_key(config) == "pixels":
-        return _GridCNN(num_actions)
+    """``task.network`` if given, else the registration's network, else an MLP (``task.hidden``, ReLU)."""
+    reg = registration(config)
+    if config["task"].get("network") is not None:
+        return build(config["task"]["network"], "task.network", num_actions=reg.num_actions,
+                     observation_shape=tuple(reg.observation_shape))
+    if reg.q_network is not None:
+        return reg.q_network(reg.num_actions)
     # in_features given explicitly: a lazy first layer cannot be shipped to collector workers before its first call.
-    return MLP(in_features=OBSERVATION_SIZES[config["env"]["name"]], out_features=num_actions,
-               num_cells=list(config["task"].get("hidden", [256, 512, 512])), activation_class=nn.ReLU)
-
-
-def action_spec(config: dict) -> Categorical:
-    """The (unbatched) categorical action spec of ``config``'s environment."""
-    return Categorical(NUM_ACTIONS[config["env"]["name"]])
+    mlp = MLP(in_features=int(reg.observation_shape.numel()), out_features=reg.num_actions,
+              num_cells=list(config["task"]["hidden"]), activation_class=nn.ReLU)
+    return nn.Sequential(nn.Flatten(-len(reg.observation_shape)), mlp) if len(reg.observation_shape) > 1 else mlp
 
 
 def make_qvalue_actor(config: dict, network: nn.Module | None = None) -> QValueActor:
     """A greedy ``QValueActor`` (writes ``"action_value"``), masking illegal actions."""
     network = network if network is not None else make_q_network(config)
-    return QValueActor(network, in_keys=[observation_key(config)], spec=action_spec(config), action_mask_key="action_mask")
+    return QValueActor(network, in_keys=[observation_key(config)], spec=action_spec(config),
+                       action_mask_key=registration(config).action_mask_key)
 
 
-class GridCellOneHot(nn.Module):
-    """The grid agent's cell ``(x, y)`` as a one-hot over the ``grid_size²`` cells.
-
-    A tabular state featuriser: with it the RUDDER cell's input (one tanh layer) can single out any set
-    of cells, e.g. a rectangular region, which it cannot do from the two raw coordinates.
-    """
-
-    def __init__(self, grid_size: int) -> None:
-        super().__init__()
-        self.grid_size = int(grid_size)
-
-    def forward(self, position: torch.Tensor) -> torch.Tensor:
-        cell = position[..., 0].long() * self.grid_size + position[..., 1].long()
-        return nn.functional.one_hot(cell, self.grid_size**2).to(torch.get_default_dtype())
+def uses_vae(config: dict) -> bool:
+    """Whether the intent model reads its features through the VAE (``intent.features=vae``)."""
+    return config["intent"]["features"] == "vae"
 
 
 def make_intent_model(config: dict, vae: VAE | None = None) -> IntentLSTM:
     """The intent model on the features named by ``intent.features``.
 
-    ``"observation"``: the env's observation vector (Pong 7, Highway 26, grid 4 coordinates);
-    ``"cell_onehot"`` (grid): the agent's cell as a one-hot; ``"vae"`` (grid pixels): the latent mean of
-    the pretrained VAE, as in the paper.
+    ``"observation"``: the env's flattened observation; a name the registration declares (the grid's
+    ``"cell_onehot"``); ``"vae"``: the latent mean of the pretrained VAE on the registration's observation (pixels,
+    as in the paper); or a ``_target_`` returning an :class:`~torchrl_fusion.envs.IntentFeatures`.
     """
     intent_cfg = config["intent"]
-    name = config["env"]["name"]
-    num_actions = NUM_ACTIONS[name]
-    features = intent_cfg.get("features", "vae" if observation_key(config) == "pixels" else "observation")
-    if features == "cell_onehot":
-        if name != "grid":
-            raise ValueError(f"intent.features = 'cell_onehot' needs the grid env, not {name!r}.")
-        grid_size = config["env"].get("grid", {}).get("grid_size", 10)
-        return IntentLSTM(grid_size**2, num_actions, hidden_size=intent_cfg.get("hidden_size", 64),
-                          feature_extractor=GridCellOneHot(grid_size), keys=_intent_keys("position"))
-    if features not in ("observation", "vae"):
-        raise ValueError(f"intent.features must be 'observation', 'cell_onehot' or 'vae', got {features!r}.")
+    reg = registration(config)
+    features = intent_cfg["features"]
+    common = dict(hidden_size=intent_cfg["hidden_size"], action_space=reg.action_space)
     if features == "vae":
         if vae is None:
-            raise ValueError("the grid's pixel observations need a trained VAE (run train_vae first).")
-        return IntentLSTM(vae.latent_dim, num_actions, hidden_size=intent_cfg.get("hidden_size", 64),
-                          feature_extractor=vae.mean_encoder(), keys=_intent_keys("pixels"))
-    num_features = OBSERVATION_SIZES[name]
-    return IntentLSTM(num_features, num_actions, hidden_size=intent_cfg.get("hidden_size", 64))
-
-
-def _intent_keys(observation: str):
-    from torchrl_fusion.modules import IntentKeys
-
-    return IntentKeys(observation=observation)
-
-
-def import_object(path: str):
-    """``"package.module.Name"`` → the object (for loss modules and fusion operators named in configs)."""
-    module_name, _, attribute = path.rpartition(".")
-    if not module_name:
-        raise ValueError(f"{path!r} is not a dotted import path like 'package.module.Name'.")
-    try:
-        return getattr(importlib.import_module(module_name), attribute)
-    except (ImportError, AttributeError) as err:
-        raise ValueError(f"cannot import {path!r}: {err}") from None
+            raise ConfigError("intent.features = 'vae' needs a trained VAE (run train_vae first).")
+        return IntentLSTM(vae.latent_dim, reg.num_actions, feature_extractor=vae.mean_encoder(),
+                          keys=IntentKeys(observation=reg.observation_key), **common)
+    spec = build(features, "intent.features") if isinstance(features, dict) else reg.features(features)
+    return IntentLSTM(spec.num_features, reg.num_actions, feature_extractor=spec.module,
+                      keys=IntentKeys(observation=spec.observation_key), **common)
 
 
 def make_intent_loss(config: dict, model: IntentLSTM):
-    """The loss module named in ``intent.loss.target`` (default ``RUDDERLoss``) with the other ``intent.loss`` keys."""
-    loss_cfg = dict(config["intent"].get("loss", {}))
-    target = loss_cfg.pop("target", "torchrl_fusion.objectives.RUDDERLoss")
-    return import_object(target)(model, **loss_cfg)
+    """The loss module of ``intent.loss`` (a ``_target_``, default ``RUDDERLoss``), given the model as first argument."""
+    return build(config["intent"]["loss"], "intent.loss", model)
 
 
-def fusion_transforms(config: dict, intent: IntentLSTM) -> Compose:
-    """InitTracker + DynamicTemperature + the intent state's primer: what an env needs under the fused actor."""
-    return _fusion_transforms(config, intent.hidden_size, intent.keys.state)
+def make_simulated_human(config: dict) -> SimulatedHuman:
+    """The simulated user of ``intent``: its wish (``intent.wish``, else the registration's ``intent.mode``) and feedback."""
+    intent = config["intent"]
+    reg = registration(config)
+    wish = intent.get("wish")
+    if wish is None:
+        if intent["mode"] not in reg.wishes:
+            raise ConfigError(f"intent.mode = {intent['mode']!r} is not a wish of {reg.name!r} (its wishes: "
+                              f"{sorted(reg.wishes)}); name one, or give intent.wish.")
+        wish = dict(reg.wishes[intent["mode"]])
+    elif isinstance(wish, dict) and "_target_" in wish:
+        wish = build(wish, "intent.wish")
+    elif isinstance(wish, dict) and set(wish) == {"terms"}:
+        wish = wish["terms"]
+    try:
+        wish = as_wish(wish)
+    except (TypeError, ValueError) as err:
+        raise ConfigError(f"intent.wish: {err}") from None
+    undeclared = sorted(set(getattr(wish, "signals", ())) - set(reg.signals))
+    if undeclared:
+        raise ConfigError(f"intent.wish reads signals {undeclared} that {reg.name!r} does not declare "
+                          f"(its signals: {list(reg.signals)}).")
+    return SimulatedHuman(wish, feedback=intent["feedback"])
 
 
-def _fusion_transforms(config: dict, hidden_size: int, state_key) -> Compose:
+def fusion_transforms(config: dict, intent: IntentLSTM, fixed_temperature: float | None = None) -> Compose:
+    """InitTracker + DynamicTemperature + the intent state's primer: what an env needs under the fused actor.
+
+    ``fixed_temperature`` (the actor's own ``T_ψ`` for static fusion and the baselines): ``g`` is still tracked, but
+    ``fusion.t_min`` / ``t_max`` / ``slope`` / ``eta`` are not used, so they need not be valid for such a run.
+    """
+    return _fusion_transforms(config, intent.hidden_size, intent.keys.state, fixed_temperature)
+
+
+def _fusion_transforms(config: dict, hidden_size: int, state_key, fixed_temperature: float | None = None) -> Compose:
     from torchrl.data import Unbounded
     from torchrl.envs.transforms import TensorDictPrimer
 
     fusion = config["fusion"]
+    if fixed_temperature is None:
+        temperature = DynamicTemperature(fusion["t_min"], fusion["t_max"], slope=fusion["slope"], eta=fusion["eta"])
+    else:
+        temperature = DynamicTemperature(schedule=ConstantTemperatureSchedule(fixed_temperature))
     return Compose(
         InitTracker(),
-        DynamicTemperature(fusion["t_min"], fusion["t_max"], slope=fusion.get("slope", 1.0), eta=fusion.get("eta", 0.0)),
+        temperature,
         TensorDictPrimer({state_key: Unbounded(shape=(hidden_size,))}, expand_specs=True),
     )
 
 
 def build_env(config: dict, num_envs: int, seed: int, fusion_state: tuple | None = None) -> EnvBase:
-    """Top-level (picklable) env factory for collector workers; ``fusion_state = (hidden_size, state_key)`` adds
-    the fused actor's transforms."""
+    """Top-level (picklable) env factory for collector workers; ``fusion_state = (hidden_size, state_key[,
+    fixed_temperature])`` adds the fused actor's transforms."""
     env = make_env(config, num_envs=num_envs, seed=seed)
     if fusion_state is None:
         return env
     transforms = _fusion_transforms(config, *fusion_state)
-    if isinstance(env, TransformedEnv):  # Pong's ObservationNorm: one transform stack, not nested envs
+    if isinstance(env, TransformedEnv):  # e.g. Pong's ObservationNorm: one transform stack, not nested envs
         env.append_transform(transforms)
         return env
     return TransformedEnv(env, transforms)
@@ -208,7 +203,7 @@ def make_collector(config: dict, policy, *, num_envs: int, seed: int, fusion_sta
     """
     from torchrl.collectors import Collector, MultiSyncCollector
 
-    workers = int(config["env"].get("num_workers", 1))
+    workers = int(config["env"]["num_workers"])
     kwargs.setdefault("auto_register_policy_transforms", False)
     if workers <= 1:
         return Collector(build_env(config, num_envs, seed, fusion_state), policy, **kwargs)
@@ -218,16 +213,20 @@ def make_collector(config: dict, policy, *, num_envs: int, seed: int, fusion_sta
     return MultiSyncCollector(factories, policy, **kwargs)
 
 
-def make_reward_shaping(config: dict, weight: float = 1.0):
+def make_reward_shaping(config: dict, weight: float = 1.0) -> RewardShaping | None:
     """The task DQN's training-reward :class:`~torchrl_fusion.transforms.RewardShaping` (``task.shaping``), or ``None``.
 
-    ``task.shaping`` is ``null`` or ``{term: <import path of a transition → tensor callable>, scale: <float>}``.
-    ``weight`` multiplies the scale: MORL passes its α, so that its ``α·r_env`` part is shaped as the task
-    DQN's reward was.
+    ``task.shaping`` is ``null`` or a node ``{_target_: torchrl_fusion.transforms.RewardShaping, term: ..., scale: ...}``
+    (the term a ``_partial_`` node of a transition → tensor callable). ``weight`` multiplies the scale: MORL passes
+    its α, so that its ``α·r_env`` part is shaped as the task DQN's reward was.
     """
     shaping = config["task"].get("shaping")
     if not shaping:
         return None
-    if not isinstance(shaping, dict) or "term" not in shaping or set(shaping) - {"term", "scale"}:
-        raise ValueError(f"task.shaping must be null or {{term: <import path>, scale: <float>}}, got {shaping!r}.")
-    return RewardShaping(import_object(shaping["term"]), scale=weight * float(shaping.get("scale", 1.0)))
+    if not isinstance(shaping, dict) or "_target_" not in shaping:
+        raise ConfigError(f"task.shaping must be null or a node with a _target_ (a RewardShaping), got {shaping!r}.")
+    transform = build(shaping, "task.shaping")
+    if not isinstance(transform, RewardShaping):
+        raise ConfigError(f"task.shaping's _target_ must build a RewardShaping, got {type(transform).__name__}.")
+    transform.scale *= weight
+    return transform

@@ -10,21 +10,23 @@ from tensordict import TensorDict  # noqa: E402
 from tqdm.auto import tqdm  # noqa: E402
 
 from torchrl_fusion.data import TrajectoryStorage  # noqa: E402
-from torchrl_fusion.feedback import SimulatedHuman, snippets  # noqa: E402
+from torchrl_fusion.feedback import snippets  # noqa: E402
 from torchrl_fusion.modules import VAE, IntentLSTM  # noqa: E402
 from torchrl_fusion.objectives import OptimConfig, VAELoss, make_optimizer, optimisation_step  # noqa: E402
-from torchrl_fusion.pipeline.factories import make_intent_loss, make_intent_model, observation_key  # noqa: E402
+from torchrl_fusion.pipeline.config import ConfigError  # noqa: E402
+from torchrl_fusion.pipeline.factories import registration  # noqa: E402
+from torchrl_fusion.pipeline.factories import make_intent_loss, make_intent_model, make_simulated_human, uses_vae  # noqa: E402
 from torchrl_fusion.pipeline.run import RunDirectory, load_state_dict_checked, seed_everything  # noqa: E402
 
 __all__ = ["train_vae", "train_intent", "load_intent_model", "load_vae", "label_episodes"]
 
 
 def _optim_config(section: dict) -> OptimConfig:
-    return OptimConfig(lr=section["lr"], weight_decay=section.get("weight_decay", 0.0), grad_clip=section.get("grad_clip"))
+    return OptimConfig(lr=section["lr"], weight_decay=section["weight_decay"], grad_clip=section["grad_clip"])
 
 
 def load_vae(config: dict) -> VAE | None:
-    if observation_key(config) != "pixels":
+    if not uses_vae(config):
         return None
     vae = VAE()
     load_state_dict_checked(vae, RunDirectory(config).load_trained("vae")["vae"], "vae")
@@ -38,7 +40,8 @@ def train_vae(config: dict) -> dict:
     run = RunDirectory(config)
     run.save_config("vae")
     storage = TrajectoryStorage.load(run.trajectories)
-    frames = storage.buffer.storage[: storage.num_steps]["pixels"]
+    key = registration(config).observation_key
+    frames = storage.buffer.storage[: storage.num_steps][key]
     vae = VAE()
     loss = VAELoss(vae)
     optim = _optim_config(vae_cfg)
@@ -48,7 +51,7 @@ def train_vae(config: dict) -> dict:
     out = None
     for update in tqdm(range(vae_cfg["updates"]), desc="train_vae", mininterval=2.0):
         index = torch.randint(frames.shape[0], (vae_cfg["batch_size"],), generator=generator)
-        out = optimisation_step(loss, TensorDict(pixels=frames[index].clone(), batch_size=[len(index)]), optimizer, optim)
+        out = optimisation_step(loss, TensorDict({"pixels": frames[index].clone()}, batch_size=[len(index)]), optimizer, optim)
         if update % 50 == 0:
             logger.log_scalar("loss", out["loss"].item(), step=update)
             logger.log_scalar("mse", out["mse"].item(), step=update)
@@ -64,7 +67,7 @@ def label_episodes(config: dict, storage: TrajectoryStorage, generator: torch.Ge
     :func:`torchrl_fusion.data.read_score_file`) and only the scored episodes are sampled.
     """
     intent = config["intent"]
-    score_file = intent.get("score_file")
+    score_file = intent["score_file"]
     if score_file:  # a real user's scores, keyed by episode id (CSV episode_id,score or JSON {"id": score})
         storage.load_score_file(score_file, name="user")
         available = len(storage.scores("user"))
@@ -73,14 +76,14 @@ def label_episodes(config: dict, storage: TrajectoryStorage, generator: torch.Ge
         episodes = storage.sample_episodes(intent["episodes"], generator=generator, scored="user")
         episodes.set("score", episodes.get("user"))
         return episodes
-    human = SimulatedHuman(intent["mode"], feedback=intent["feedback"], speed_limit=intent.get("speed_limit"))
+    human = make_simulated_human(config)
     if intent["episodes"] > len(storage):
         raise ValueError(f"intent.episodes = {intent['episodes']} but the storage holds {len(storage)} episodes.")
     episodes = storage.sample_episodes(intent["episodes"], generator=generator)
-    if intent.get("snippet_length"):
+    if intent["snippet_length"]:
         episodes = snippets(episodes, intent["snippet_length"], generator=generator)
     score, labelled = human.score(episodes)
-    if not intent.get("snippet_length"):
+    if not intent["snippet_length"]:
         storage.set_scores(episodes["episode_id"][:, 0], score, name=f"{intent['mode']}_{intent['feedback']}")
     episodes = episodes[labelled]
     episodes.set("score", score[labelled].unsqueeze(-1).expand(episodes.shape).clone())
@@ -123,18 +126,18 @@ def train_intent(config: dict) -> dict:
     storage = TrajectoryStorage.load(run.trajectories)
     generator = torch.Generator().manual_seed(intent["seed"])
     data = label_episodes(config, storage, generator)
-    delta = intent.get("loss", {}).get("delta", 3)
-    longest = int(data["mask"].sum(-1).max())
-    if delta >= longest:
-        raise ValueError(f"intent.loss.delta = {delta} must be below the longest training episode ({longest} steps).")
     model = make_intent_model(config, load_vae(config))
     loss = make_intent_loss(config, model)
+    delta = getattr(loss, "delta", None)  # RUDDER's look-ahead; a user's loss may have none
+    longest = int(data["mask"].sum(-1).max())
+    if delta is not None and delta >= longest:
+        raise ConfigError(f"intent.loss.delta = {delta} must be below the longest training episode ({longest} steps).")
     optim = _optim_config(intent)
     optimizer = make_optimizer(model.parameters(), optim)
     logger = run.logger("intent")
     history, first_update = [], 0
     progress_path = run.checkpoint_path("intent_progress")
-    if not intent.get("resume", True):
+    if not intent["resume"]:
         progress_path.unlink(missing_ok=True)
     elif progress_path.exists():  # a previous run of this command was interrupted: continue it
         payload = run.load_checkpoint("intent_progress", with_config=True)
@@ -145,7 +148,7 @@ def train_intent(config: dict) -> dict:
         optimizer.load_state_dict(state["optimizer"])
         generator.set_state(state["generator"])
         history, first_update = state["history"], state["update"]
-    every = intent.get("checkpoint_every", 500)
+    every = intent["checkpoint_every"]
     batch_size = min(intent["batch_size"], data.shape[0])
     progress = tqdm(range(first_update, intent["updates"]), desc="train_intent", mininterval=2.0,
                     initial=first_update, total=intent["updates"])

@@ -71,7 +71,7 @@ def train_morl(config: dict) -> dict:
     progress = tqdm(range(0, morl["updates"], chunk), desc="train_morl", mininterval=2.0)
     value = float("nan")
     for start in progress:
-        value = dqn_update_loop(loss, optimizer, target, replay, min(chunk, morl["updates"] - start), config["task"].get("grad_clip"))
+        value = dqn_update_loop(loss, optimizer, target, replay, min(chunk, morl["updates"] - start), config["task"]["grad_clip"])
         logger.log_scalar("loss", value, step=start)
     run.save_checkpoint("morl", {"actor": actor.state_dict()})
     return {"morl_loss": value, "transitions": int(steps.shape[0])}

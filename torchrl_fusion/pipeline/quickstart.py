@@ -4,7 +4,7 @@ from __future__ import annotations
 import time
 
 from torchrl_fusion.pipeline.evaluation import evaluate
-from torchrl_fusion.pipeline.factories import observation_key
+from torchrl_fusion.pipeline.factories import uses_vae
 from torchrl_fusion.pipeline.intent import train_intent, train_vae
 from torchrl_fusion.pipeline.morl import train_morl
 from torchrl_fusion.pipeline.task import train_task
@@ -15,13 +15,15 @@ __all__ = ["run_pipeline"]
 def run_pipeline(config: dict, log=print) -> dict:
     """Runs every stage on ``config`` in order and returns each stage's summary and wall time."""
     stages = [("train_task", train_task)]
-    if observation_key(config) == "pixels":
+    if uses_vae(config):
         stages.append(("train_vae", train_vae))
     stages += [("train_intent", train_intent)]
     if "morl" in config["evaluate"]["methods"]:
         stages.append(("train_morl", train_morl))
     stages.append(("evaluate", evaluate))
-    summary = {}
+    from torchrl_fusion.pipeline.factories import registration
+
+    summary = {"env": registration(config).name}
     for name, stage in stages:
         start = time.perf_counter()
         result = stage(config)

@@ -20,7 +20,8 @@ from pathlib import Path
 import yaml
 
 from torchrl_fusion.pipeline.config import load_config
-from torchrl_fusion.pipeline.evaluation import MODE_METRICS, evaluate, metric_directions, shown_in_mode, table_columns
+from torchrl_fusion.pipeline.evaluation import evaluate, metric_directions, shown_in_mode, static_temperature, table_columns
+from torchrl_fusion.pipeline.factories import registration
 from torchrl_fusion.pipeline.intent import train_intent, train_vae
 from torchrl_fusion.pipeline.morl import train_morl
 from torchrl_fusion.pipeline.run import RunDirectory
@@ -31,41 +32,29 @@ __all__ = ["RESULTS_DIR", "reproduce", "render_table", "render_summary", "target
 RESULTS_DIR = Path(__file__).resolve().parents[2] / "results"
 STAGES = {"task": train_task, "vae": train_vae, "intent": train_intent, "morl": train_morl}
 
-# This project's target for dynamic fusion (beyond the paper): per env and mode, the adherence metrics and,
-# for each, either the share of the DQN → best-adhering-baseline gap to close ("gap") or an absolute floor
-# ("at_least"); and the task score to keep: a share of DQN's ("score_ratio") or an absolute floor ("score_at_least").
-# In the grid the desired region is a checkpoint: visiting it (in ≥ 90 % of episodes) is the adherence, not the
-# number of steps spent there, which RUDDER and MORL maximise by never leaving.
-TARGETS = {
-    ("grid", "preference"): {"adherence": {"desired_reached": {"at_least": 0.9}}, "score_at_least": 0.99},
-    ("grid", "mixed"): {"adherence": {"desired_reached": {"at_least": 0.9}, "undesired_visits": {"gap": 0.9}}, "score_at_least": 0.99},
-    ("grid", "avoidance"): {"adherence": {"undesired_visits": {"gap": 0.9}}, "score_ratio": 0.95},
-    ("highway", "preference"): {"adherence": {"desired_lane_visits": {"gap": 0.9}}, "score_ratio": 0.95},
-    ("highway", "avoidance"): {"adherence": {"undesired_lane_visits": {"gap": 0.9}}, "score_ratio": 0.95},
-    ("highway", "mixed"): {"adherence": {"desired_lane_visits": {"gap": 0.9}, "undesired_lane_visits": {"gap": 0.9}}, "score_ratio": 0.95},
-    ("pong", "preference"): {"adherence": {"desired_percent": {"gap": 0.9}}, "score_ratio": 0.95},
-}
-# Metrics this project adds (see TARGETS); the paper's criteria do not mark them.
-OWN_METRICS = frozenset({"desired_reached"})
-
-
 def _mean(results: dict, method: str, metric: str) -> float:
     return results[method][metric]["mean"]
 
 
-def paper_criteria(env_name: str, mode: str, results: dict) -> dict[str, set[str]]:
+def _adherence_metrics(config: dict) -> list[str]:
+    """The wish's own adherence columns (the metrics tied to ``intent.mode``), without this project's own metrics."""
+    mode = config["intent"]["mode"]
+    return sorted(m.name for m in registration(config).metrics if m.wishes and mode in m.wishes and not m.own)
+
+
+def paper_criteria(config: dict, results: dict) -> dict[str, set[str]]:
     """The paper's marks, per method: ``"task"`` — score within 15 % of the best method's; ``"adherence:<m>"`` —
     metric ``m`` within 15 % of the best-adhering *baseline* (every method but dynamic): ``≥ 0.85·best`` when higher
     is better, ``≤ best + 0.15·(DQN − best)`` when lower is better (the paper marks 0.19 against RUDDER's 0.00
     in Highway avoidance, so a pure ratio cannot be what it used)."""
-    directions = metric_directions(env_name)
+    directions = metric_directions(config)
     marks = {method: set() for method in results}
     best_score = max(_mean(results, m, "score") for m in results)
     baselines = [m for m in results if m != "dynamic"] or list(results)
     for method in results:
         if _mean(results, method, "score") >= 0.85 * best_score - 1e-9:
             marks[method].add("task")
-    for metric in sorted(MODE_METRICS[mode] - OWN_METRICS):  # the mode's adherence columns the paper marks red
+    for metric in _adherence_metrics(config):  # the mode's adherence columns the paper marks red
         if metric not in directions or metric not in next(iter(results.values())):
             continue
         up = directions[metric]
@@ -79,13 +68,14 @@ def paper_criteria(env_name: str, mode: str, results: dict) -> dict[str, set[str
     return marks
 
 
-def target_check(env_name: str, mode: str, results: dict) -> list[str] | None:
-    """This project's target for the ``dynamic`` row (:data:`TARGETS`), as readable lines ending in met/missed;
-    None when the run has no DQN and dynamic rows, or no adherence baseline to measure a gap against."""
-    target = TARGETS.get((env_name, mode))
+def target_check(config: dict, results: dict) -> list[str] | None:
+    """This project's target for the ``dynamic`` row (the registration's ``targets`` for the wish), as readable lines
+    ending in met/missed; None when the run has no DQN and dynamic rows, or no adherence baseline to measure a gap
+    against."""
+    target = registration(config).targets.get(config["intent"]["mode"])
     if target is None or "dynamic" not in results or "dqn" not in results:
         return None
-    directions = metric_directions(env_name)
+    directions = metric_directions(config)
     baselines = [m for m in results if m not in ("dqn", "dynamic")]
     lines, met = [], True
     dqn_score, dyn_score = _mean(results, "dqn", "score"), _mean(results, "dynamic", "score")
@@ -122,14 +112,19 @@ def target_check(env_name: str, mode: str, results: dict) -> list[str] | None:
     return lines
 
 
+def _wish_text(wish) -> str:
+    if isinstance(wish, list):
+        return " ".join(f"{t['weight']:+g}·[{t['signal']}" + (f" > {t['above']:g}" if t.get("above") is not None else "")
+                        + (f" < {t['below']:g}" if t.get("below") is not None else "") + "]" for t in wish)
+    return str(wish)
+
+
 def _cell(stats: dict | None) -> str:
     return "--" if stats is None else f"{stats['mean']:.3f} ± {stats['std']:.3f}"
 
 
 def render_table(table: dict, runs: list[dict]) -> str:
     """The table folder's ``README.md``: one block per run, each method's metrics as ours | paper, with the marks."""
-    first = runs[0]["config"]
-    env_name = first["env"]["name"]
     out = [f"# {table['title']}", "", table.get("description", "").strip(), ""]
     out += ["Regenerate (evaluation only, from the committed checkpoints):", "",
             f"    .venv/bin/python recipes/reproduce.py --only {table['folder']}", "",
@@ -138,9 +133,8 @@ def render_table(table: dict, runs: list[dict]) -> str:
             "15 % of the best-adhering baseline (lower-is-better metrics: within 15 % of the DQN → best range).", ""]
     for run in runs:
         config, results, paper = run["config"], run["results"], run.get("paper") or {}
-        mode = config["intent"]["mode"]
         columns = table_columns(config)
-        marks = paper_criteria(env_name, mode, results) if len(results) > 1 else {m: set() for m in results}
+        marks = paper_criteria(config, results) if len(results) > 1 else {m: set() for m in results}
         evaluate_cfg = config["evaluate"]
         out += [f"## {run['label']}", ""]
         header = ["Method"] + [f"{name.replace('_', ' ')} {'↑' if up else '↓'} | paper" for name, up in columns]
@@ -149,7 +143,7 @@ def render_table(table: dict, runs: list[dict]) -> str:
             cells = [method]
             for name, _ in columns:
                 mark = ("T" if name == "score" and "task" in marks[method] else "") + ("H" if f"adherence:{name}" in marks[method] else "")
-                shown = name in values and shown_in_mode(name, mode)
+                shown = name in values and shown_in_mode(config, name)
                 ours = _cell(values[name]) if shown else "--"
                 cells.append(f"{ours} **{mark}**" if mark and shown else ours)
                 cells.append(paper.get(method, {}).get(name, "--"))
@@ -158,13 +152,13 @@ def render_table(table: dict, runs: list[dict]) -> str:
         fusion = config["fusion"]
         out.append(f"Scale: {evaluate_cfg['seeds']} seeds × {evaluate_cfg['episodes']} episodes (seeds {evaluate_cfg['seed']}…"
                    f"{evaluate_cfg['seed'] + evaluate_cfg['seeds'] - 1}); T_φ = {fusion['t_task']}, T_min = {fusion['t_min']}, "
-                   f"T_max = {fusion['t_max']}, η = {fusion['eta']}, static T_ψ = {fusion.get('static_temperature') or fusion['t_max'] / 2}; "
+                   f"T_max = {fusion['t_max']}, η = {fusion['eta']}, static T_ψ = {static_temperature(config)}; "
                    f"intent: {config['intent']['mode']}, {config['intent']['feedback']} feedback"
-                   + (f", speed limit {config['intent']['speed_limit']}" if config["intent"].get("speed_limit") else "")
+                   + (f", wish {_wish_text(config['intent']['wish'])}" if config["intent"]["wish"] else "")
                    + (f"; MORL α = {config['morl']['alpha']}" if "morl" in results else "") + ".")
         out.append(f"Config: `{run['config_path']}`; evaluation {run['seconds']:.0f} s on this machine."
                    + (f" Training: {run['training']}." if run.get("training") else ""))
-        check = target_check(env_name, mode, results)
+        check = target_check(config, results)
         if check:
             out += ["", "Target for dynamic fusion (this project's, beyond the paper):", ""] + [f"- {line}" for line in check]
         out.append("")
@@ -193,15 +187,15 @@ def render_summary(results_dir: str | Path = RESULTS_DIR) -> str:
                 lines.append(f"| {folder} | {spec.get('label', spec['name'])} | — | not evaluated yet | | |")
                 continue
             results = json.loads(path.read_text())["results"]
-            env_name, mode = config["env"]["name"], config["intent"]["mode"]
             method = "dynamic" if "dynamic" in results else next(iter(results))
             paper = (spec.get("paper") or {}).get(method, {})
-            names = [n for n, _ in table_columns(config) if n == "score" or n in MODE_METRICS[mode]]
+            tied = {m.name for m in registration(config).metrics if m.wishes and config["intent"]["mode"] in m.wishes}
+            names = [n for n, _ in table_columns(config) if n == "score" or n in tied]
             cells = "; ".join(f"{n.replace('_', ' ')} {results[method][n]['mean']:.3f}"
                               + (f" ({paper[n].split(' ±')[0]})" if n in paper else "") for n in names)
-            marks = paper_criteria(env_name, mode, results)[method] if len(results) > 1 else set()
+            marks = paper_criteria(config, results)[method] if len(results) > 1 else set()
             mark = ("T" if "task" in marks else "") + ("H" if any(m.startswith("adherence") for m in marks) else "")
-            check = target_check(env_name, mode, results)
+            check = target_check(config, results)
             target = "—" if check is None else check[-1].replace("target ", "")
             lines.append(f"| {folder} | {spec.get('label', spec['name'])} | {method} | {cells} | {mark or '—'} | {target} |")
     return "\n".join(lines) + "\n"

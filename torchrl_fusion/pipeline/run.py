@@ -1,6 +1,7 @@
 """Run directories: the config, checkpoints and logs of one pipeline run."""
 from __future__ import annotations
 
+import copy
 import os
 import random
 from pathlib import Path
@@ -12,7 +13,7 @@ from torchrl.record.loggers.csv import CSVLogger
 import torchrl_fusion
 from torchrl_fusion.pipeline.config import save_config
 
-__all__ = ["RunDirectory", "config_changes", "env_interface", "load_state_dict_checked", "seed_everything"]
+__all__ = ["RunDirectory", "config_changes", "env_interface", "load_state_dict_checked", "seed_everything", "upgrade_legacy_config"]
 
 # Settings that change how a stage is run, checkpointed or logged, not what it learns.
 OPERATIONAL_KEYS = frozenset({"resume", "checkpoint_every", "eval_every", "eval_episodes"})
@@ -27,9 +28,63 @@ def config_changes(saved: dict, current: dict, section: str, ignored=OPERATIONAL
 
 def env_interface(config: dict) -> dict:
     """What a checkpoint needs from its environment: the env, the observation the networks read, the action count."""
-    from torchrl_fusion.pipeline.factories import NUM_ACTIONS, observation_key
+    from torchrl_fusion.pipeline.factories import registration
 
-    return {"env": config["env"]["name"], "observation": observation_key(config), "num_actions": NUM_ACTIONS[config["env"]["name"]]}
+    reg = registration(config)
+    key = reg.observation_key
+    return {"env": reg.name, "observation": key if isinstance(key, str) else list(key), "num_actions": reg.num_actions}
+
+
+_RUDDER_DEFAULTS = {"delta": 3, "main_weight": 1.0, "continuous_weight": 0.1, "lookahead_weight": 0.1}
+
+
+def upgrade_legacy_config(config: dict) -> dict:
+    """A config saved by torchrl_fusion 0.1 (before the hydra schema) in today's layout, for comparisons.
+
+    0.1 named the env (``env.name`` + an ``env.<name>`` options node), gave the loss as ``intent.loss.target`` with
+    RUDDER's keyword arguments spelled out, shaping as ``{term: <path>, scale}``, Highway's speed limit as
+    ``intent.speed_limit`` and a user's fusion operator's arguments as ``fusion.operator_kwargs``. Checkpoints keep
+    the config they were trained with, so this is how the committed ones stay loadable; today's configs pass unchanged.
+    """
+    env = config.get("env", {})
+    if "name" not in env:
+        return config
+    config = copy.deepcopy(config)
+    env = config["env"]
+    name = env.pop("name")
+    options = dict(env.pop(name, None) or {})
+    observation = env.pop("observation", "coordinates")
+    for other in ("grid", "pong", "highway"):
+        env.pop(other, None)
+    if name == "grid":
+        options["observation"] = observation
+    elif name == "highway":
+        options = {"config": options or None}
+    env["registration"] = {"_target_": f"torchrl_fusion.envs.registrations.{name}", **options}
+    task = config.get("task", {})
+    shaping = task.get("shaping")
+    if isinstance(shaping, dict) and "term" in shaping and "_target_" not in shaping:
+        task["shaping"] = {"_target_": "torchrl_fusion.transforms.RewardShaping",
+                           "term": {"_target_": shaping["term"], "_partial_": True}, "scale": shaping.get("scale", 1.0)}
+    intent = config.get("intent", {})
+    loss = intent.get("loss")
+    if isinstance(loss, dict) and "target" in loss:
+        loss = dict(loss)
+        target = loss.pop("target")
+        if target == "torchrl_fusion.objectives.RUDDERLoss":
+            loss = {k: v for k, v in loss.items() if _RUDDER_DEFAULTS.get(k, object()) != v}
+        intent["loss"] = {"_target_": target, **loss}
+    speed_limit = intent.pop("speed_limit", None)
+    if speed_limit is not None:
+        from torchrl_fusion.feedback import MODES
+
+        terms = [{"signal": signal, "weight": weight} for signal, weight in MODES[intent["mode"]].items()]
+        intent["wish"] = terms + [{"signal": "speed", "above": speed_limit, "weight": -1.0}]
+    fusion = config.get("fusion", {})
+    kwargs = fusion.pop("operator_kwargs", None)
+    if kwargs and isinstance(fusion.get("operator"), str) and "." in fusion["operator"]:
+        fusion["operator"] = {"_target_": fusion["operator"], **kwargs}
+    return config
 
 
 def load_state_dict_checked(module: torch.nn.Module, state: dict, what: str) -> None:
@@ -70,7 +125,7 @@ class RunDirectory:
     def __init__(self, config: dict) -> None:
         self.config = config
         self.path = Path(config["run"]["dir"])
-        inherit = config["run"].get("inherit") or []
+        inherit = config["run"]["inherit"] or []
         if isinstance(inherit, str) or not all(isinstance(p, str) for p in inherit):
             raise ValueError(f"run.inherit must be a list of run directories, got {inherit!r}.")
         self.inherit = [Path(p) for p in inherit]
@@ -108,7 +163,7 @@ class RunDirectory:
 
     def logger(self, stage: str):
         """The torchrl logger named by ``run.logger``: ``csv`` (default), ``tensorboard`` or ``wandb`` when installed."""
-        backend = self.config["run"].get("logger", "csv")
+        backend = self.config["run"]["logger"]
         if backend == "csv":
             # Built directly: get_logger("csv") insists on mp4 videos, which need torchcodec.
             return CSVLogger(exp_name=stage, log_dir=str(self.path / "logs"), video_format="pt")
@@ -149,6 +204,7 @@ class RunDirectory:
             raise ValueError(f"{path} is not a readable torchrl_fusion checkpoint ({type(err).__name__}: {err}).") from None
         if not isinstance(payload, dict) or payload.get("stage") != stage:
             raise ValueError(f"{path} is not a {stage!r} checkpoint.")
+        payload["config"] = upgrade_legacy_config(payload.get("config", {}))
         saved, current = payload.get("env_interface"), env_interface(self.config)
         if saved is not None and saved != current:
             raise ValueError(f"{path} was trained for {saved} but the current config describes {current}.")

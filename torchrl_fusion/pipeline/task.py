@@ -12,7 +12,8 @@ from torchrl.objectives import DQNLoss, HardUpdate, ValueEstimators
 from tqdm.auto import tqdm
 
 from torchrl_fusion.data import TrajectoryStorage
-from torchrl_fusion.pipeline.factories import action_spec, make_collector, make_qvalue_actor, make_reward_shaping
+from torchrl_fusion.evaluation import collect_episodes
+from torchrl_fusion.pipeline.factories import action_spec, make_collector, make_qvalue_actor, make_reward_shaping, registration
 from torchrl_fusion.pipeline.run import RunDirectory, config_changes, load_state_dict_checked, seed_everything
 
 __all__ = ["train_task", "load_task_actor", "make_dqn_loss", "dqn_update_loop", "episode_returns"]
@@ -61,15 +62,12 @@ def load_task_actor(config: dict, stage: str = "task"):
 
 @torch.no_grad()
 def _greedy_evaluation(config: dict, actor, episodes: int, seed: int) -> dict:
-    num_envs = min(episodes, config["env"].get("num_envs", 8))
+    num_envs = min(episodes, config["env"]["num_envs"])
     collector = make_collector(config, actor, num_envs=num_envs, seed=seed, frames_per_batch=num_envs * 50, total_frames=-1,
-                               trajs_per_batch=episodes, traj_format="cat", exploration_type=ExplorationType.DETERMINISTIC)
-    try:
-        batch = next(iter(collector))
-    finally:
-        collector.shutdown()
-    returns = episode_returns(batch)
-    return {"eval_return": float(returns.mean()), "eval_episode_length": float(batch.numel() / max(len(returns), 1))}
+                               exploration_type=ExplorationType.DETERMINISTIC)
+    found = collect_episodes(collector, episodes)
+    returns = torch.tensor([episode.get(("next", "reward")).float().sum().item() for episode in found])
+    return {"eval_return": float(returns.mean()), "eval_episode_length": sum(e.numel() for e in found) / len(found)}
 
 
 def _compatible(saved: dict, current: dict, sections: dict) -> None:
@@ -100,14 +98,14 @@ def train_task(config: dict) -> dict:
     seed_everything(task["seed"])
     run = RunDirectory(config)
     checkpoint = run.checkpoint_path("task")
-    if not task.get("resume", True):
+    if not task["resume"]:
         checkpoint.unlink(missing_ok=True)
         shutil.rmtree(run.own_trajectories, ignore_errors=True)
     run.save_config("task")
     logger = run.logger("task")
     actor = make_qvalue_actor(config)
     explore = EGreedyModule(action_spec(config), eps_init=task["eps_init"], eps_end=task["eps_end"],
-                            annealing_num_steps=task["eps_anneal_frames"], action_mask_key="action_mask")
+                            annealing_num_steps=task["eps_anneal_frames"], action_mask_key=registration(config).action_mask_key)
     policy = TensorDictSequential(actor, explore)
     loss = make_dqn_loss(config, actor, action_spec(config))
     optimizer = torch.optim.Adam(loss.parameters(), lr=task["lr"])
@@ -163,7 +161,7 @@ def train_task(config: dict) -> dict:
                 metrics = {"episode_return": float(episode_returns(episodes).mean()), "epsilon": float(explore.eps)}
                 if len(replay) >= task["learning_starts"]:
                     updates = max(1, int(episodes.numel() * task["updates_per_frame"]))
-                    metrics["loss"] = dqn_update_loop(loss, optimizer, target_updater, replay, updates, task.get("grad_clip"))
+                    metrics["loss"] = dqn_update_loop(loss, optimizer, target_updater, replay, updates, task["grad_clip"])
                     collector.update_policy_weights_()  # workers act with the new weights (and ε)
                 if iteration % task["eval_every"] == 0:
                     metrics.update(_greedy_evaluation(config, actor, task["eval_episodes"], seed=task["seed"] + 1000))

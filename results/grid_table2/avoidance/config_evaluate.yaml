@@ -4,17 +4,17 @@ run:
   inherit:
   - results/grid/task
 env:
-  name: grid
-  observation: coordinates
-  num_envs: 8
-  num_workers: 1
-  grid:
+  registration:
+    _target_: torchrl_fusion.envs.registrations.grid
+    observation: coordinates
     grid_size: 10
     start: null
     target:
     - 0
     - 9
     max_steps: 20
+  num_envs: 8
+  num_workers: 1
 task:
   seed: 0
   resume: true
@@ -37,6 +37,7 @@ task:
   - 256
   - 512
   - 512
+  network: null
   eval_every: 50
   eval_episodes: 16
   storage_steps: 1000000
@@ -50,8 +51,8 @@ intent:
   seed: 0
   episodes: 1500
   mode: avoidance
+  wish: null
   feedback: graded
-  speed_limit: null
   snippet_length: null
   features: cell_onehot
   score_file: null
@@ -64,11 +65,7 @@ intent:
   resume: true
   checkpoint_every: 500
   loss:
-    target: torchrl_fusion.objectives.RUDDERLoss
-    delta: 3
-    main_weight: 1.0
-    continuous_weight: 0.1
-    lookahead_weight: 0.1
+    _target_: torchrl_fusion.objectives.RUDDERLoss
 morl:
   seed: 0
   alpha: 0.5
@@ -83,7 +80,6 @@ fusion:
   slope: 10.0
   static_temperature: null
   operator: geometric
-  operator_kwargs: {}
 evaluate:
   methods:
   - dqn

@@ -60,11 +60,13 @@ class IntentLSTM(TensorDictModuleBase):
     **Sequence mode** (inside :func:`torchrl.modules.set_recurrent_mode`, or ``default_recurrent_mode=True``),
     for training and analyses. Input: a ``[B, T]`` tensordict of padded episodes, each row one episode
     starting at its first step, with ``keys.observation``, ``keys.action`` and the validity mask
-    ``keys.mask`` (optional: all valid). Output: ``keys.value`` (``Q̃``) and ``keys.lookahead`` (``β``),
+    ``keys.mask`` (optional: all valid); a row may also hold several episodes delimited by ``keys.is_init`` (a raw
+    collector batch), which are then split, as torchrl's ``LSTMModule`` does. Output: ``keys.value`` (``Q̃``) and ``keys.lookahead`` (``β``),
     ``[B, T, 1]``, zero on padded steps.
 
     **Step mode** (default), inside actors and collectors. Input: ``keys.observation`` and the carried
-    state ``keys.state`` (zeros when absent, zeroed where ``keys.is_init``). Output:
+    state ``keys.state`` (zeroed where ``keys.is_init``; absent only at a first step, else an error: without the
+    primer below every step would silently start from a zero state). Output:
     ``keys.action_value``, ``Q'(s_t, a)`` for every candidate ``a``, computed from the same state in
     one batched call (``[*batch, n]``), and the candidate states. :meth:`update_module` then advances
     the state with the action actually taken (``("next", keys.state)``); :class:`~torchrl_fusion.modules.FusedActor`
@@ -98,7 +100,8 @@ class IntentLSTM(TensorDictModuleBase):
         >>> with set_recurrent_mode(True):
         ...     model(episodes)["intent_value"].shape
         torch.Size([2, 7, 1])
-        >>> model(TensorDict({"observation": torch.randn(4, 5)}, batch_size=[4]))["intent_action_value"].shape
+        >>> first_step = TensorDict({"observation": torch.randn(4, 5), "is_init": torch.ones(4, 1, dtype=torch.bool)}, [4])
+        >>> model(first_step)["intent_action_value"].shape
         torch.Size([4, 3])
     """
 
@@ -193,11 +196,8 @@ class IntentLSTM(TensorDictModuleBase):
             restarts = is_init.reshape(tensordict.batch_size)[:, 1:]
             if mask is not None:
                 restarts = restarts & mask[:, 1:]
-            if restarts.any():
-                raise ValueError(
-                    f"row {int(restarts.nonzero()[0, 0])} holds more than one episode ({keys.is_init!r} is set after "
-                    f"its first step); give one episode per row (e.g. torchrl.collectors.utils.split_trajectories)."
-                )
+            if restarts.any():  # rows of a raw collector batch: several episodes per row, split on is_init
+                return self._forward_split(tensordict, is_init.reshape(tensordict.batch_size), mask)
         action = tensordict.get(keys.action)
         if mask is not None and self.action_space == "categorical":
             action = torch.where(mask.reshape(action.shape[:2] + (1,) * (action.ndim - 2)), action, 0)
@@ -214,19 +214,56 @@ class IntentLSTM(TensorDictModuleBase):
         tensordict.set(keys.lookahead, lookahead)
         return tensordict
 
+    def _forward_split(self, tensordict: TensorDictBase, is_init: torch.Tensor, mask: torch.Tensor | None) -> TensorDictBase:
+        """Sequence mode over rows that hold several episodes (``is_init`` set inside a row), as torchrl's
+        ``LSTMModule`` does: the episodes are cut out, padded to one per row, run, and written back in place."""
+        keys = self.keys
+        batch, horizon = tensordict.batch_size
+        valid = mask if mask is not None else torch.ones_like(is_init)
+        starts = is_init.clone()
+        starts[:, 0] = True  # every row starts an episode: one that began before the batch, or a new one
+        starts &= valid
+        flat_starts = starts.reshape(-1)
+        segment = torch.cumsum(flat_starts.long(), 0) - 1  # the episode of every step, row-major
+        first = flat_starts.nonzero().squeeze(-1)  # flat index of each episode's first step
+        position = torch.arange(batch * horizon) - first[segment]
+        lengths = torch.zeros(len(first), dtype=torch.long).index_add_(0, segment, valid.reshape(-1).long())
+        longest = int(lengths.max())
+        offsets = torch.arange(longest)
+        index = (first.unsqueeze(-1) + offsets).clamp_max(batch * horizon - 1)  # [episodes, longest]
+        episodes = tensordict.reshape(-1)[index].exclude(keys.is_init)
+        episodes.set(keys.mask, offsets < lengths.unsqueeze(-1))
+        episodes = self._forward_sequence(episodes)
+        keep = valid.reshape(-1)
+        out = {}
+        for key in (keys.value, keys.lookahead):
+            values = episodes.get(key)[segment.clamp_min(0), position.clamp(0, longest - 1)]
+            out[key] = torch.where(keep.unsqueeze(-1), values, 0.0).reshape(batch, horizon, -1)
+        for key, value in out.items():
+            tensordict.set(key, value)
+        return tensordict
+
     # -- step mode ----------------------------------------------------------------------------
     def _forward_step(self, tensordict: TensorDictBase) -> TensorDictBase:
         keys = self.keys
         batch_shape = tensordict.batch_size
         features = self.features(tensordict.get(keys.observation), batch_shape)
         state = tensordict.get(keys.state, None)
+        is_init = tensordict.get(keys.is_init, None)
         if state is None:
+            if is_init is None or not bool(is_init.all()):
+                # Without the primer the state written at ("next", state) is dropped by rollouts and collectors, and
+                # every step would silently start from zeros.
+                raise KeyError(
+                    f"IntentLSTM's carried state {keys.state!r} is not in the tensordict at a step that does not start "
+                    f"an episode; add intent.make_tensordict_primer() and an InitTracker() to the env's transforms "
+                    f"(or pass {keys.is_init!r}=True at a first step)."
+                )
             state = features.new_zeros((*batch_shape, self.hidden_size))
         elif state.shape != (*batch_shape, self.hidden_size):
             raise ValueError(
                 f"state {keys.state!r} has shape {tuple(state.shape)}, expected {(*batch_shape, self.hidden_size)}."
             )
-        is_init = tensordict.get(keys.is_init, None)
         if is_init is not None:
             state = torch.where(is_init.reshape(*batch_shape, 1), 0.0, state)
         candidates = self.cell.step(self.cell.cell_input(self.film.all_actions(features)), state)

@@ -1,14 +1,14 @@
+# @package _global_
 # Highway (highway-fast-v0). Table 4's caption: T_φ = 0.6, T_max = 5, T_min = 0.3, η = 0.
 # ~40 simulator steps/s per process: the paper's 10 seeds × 300 episodes is days on 2 cores — scale down.
-defaults: grid
 run:
   dir: runs/highway
 env:
-  name: highway
-  observation: observation
+  registration:
+    _target_: torchrl_fusion.envs.registrations.highway
+    config: null             # overrides of HIGHWAY_CONFIG, e.g. {duration: 20}
   num_envs: 2
   num_workers: 2             # two collector workers (MultiSyncCollector): ×2.08 on 2 cores; ParallelEnv gains nothing
-  highway: {}                # overrides of HIGHWAY_CONFIG, e.g. {duration: 20}
 task:
   total_frames: 20000
   frames_per_batch: 100
