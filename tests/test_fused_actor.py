@@ -170,3 +170,28 @@ class TestFusedActor:
         torch.testing.assert_close(td["advanced_with"], td["action"])
         assert len(seen) == 1
         assert isinstance(actor.policy_fusion, PolicyFusion)
+
+
+def test_a_plain_gym_env_with_one_hot_actions():
+    """torchrl's GymEnv encodes actions one-hot by default. Before: FusedActor + DynamicTemperature died with
+    "IndexError: tuple index out of range"; now the encoding mismatch names what to pass, and passing the env's
+    action spec makes the actor, the intent model and the transform agree."""
+    from torchrl.envs import Compose, GymEnv, InitTracker
+
+    from torchrl_fusion.modules import IntentLSTM
+
+    def build(action_space):
+        base = GymEnv("CartPole-v1")
+        intent = IntentLSTM(4, 2, action_space=action_space or "categorical")
+        env = TransformedEnv(base, Compose(InitTracker(), DynamicTemperature(t_min=0.1, t_max=1.0), intent.make_tensordict_primer()))
+        task = TensorDictModule(torch.nn.Linear(4, 2), ["observation"], ["action_value"])
+        kwargs = {} if action_space is None else {"action_space": action_space}
+        return env, FusedActor(task, intent, task_temperature=0.5, **kwargs)
+
+    env, actor = build(None)
+    with pytest.raises(ValueError, match=r"build the actor \(FusedActor, IntentLSTM\) with action_space=env.action_spec"):
+        env.rollout(3, actor)
+    env, actor = build(GymEnv("CartPole-v1").action_spec)
+    rollout = env.rollout(5, actor)
+    assert rollout["action"].shape == (5, 2) and (rollout["action"].sum(-1) == 1).all()
+    assert rollout["next", "intent_state"].abs().sum() > 0  # the intent state advanced with the one-hot action

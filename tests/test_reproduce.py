@@ -150,3 +150,24 @@ def test_no_gap_to_close_when_dqn_already_adheres():
                "dynamic": _stats(undesired_visits=0.0, score=1.0)}
     lines = target_check(GRID_AVOIDANCE, results)
     assert "no gap to close" in lines[1] and lines[-1] == "target met"
+
+
+def test_every_committed_checkpoint_loads_into_the_model_its_config_builds(monkeypatch):
+    """The committed results/ runs, with today's configs: each checkpoint's saved config (written before the hydra
+    schema, upgraded on load) matches its run's config, and its weights fit the models the config builds."""
+    from torchrl_fusion.pipeline.intent import load_intent_model
+    from torchrl_fusion.pipeline.task import load_task_actor
+
+    repo = Path(__file__).resolve().parents[1]
+    monkeypatch.chdir(repo)  # the configs' run.dir and run.inherit are relative to the repository root
+    manifest = yaml.safe_load((repo / "results" / "manifest.yaml").read_text())
+    loaded = 0
+    for folder in manifest["tables"]:
+        for spec in yaml.safe_load((repo / "results" / folder / "reproduce.yaml").read_text())["runs"]:
+            config = load_config(repo / "results" / folder / f"{spec['name']}.yaml")
+            checkpoints = Path(config["run"]["dir"]) / "checkpoints"
+            for stage in ("task", "intent", "morl"):
+                if (checkpoints / f"{stage}.pt").exists():
+                    {"task": load_task_actor, "morl": lambda c: load_task_actor(c, "morl"), "intent": load_intent_model}[stage](config)
+                    loaded += 1
+    assert loaded >= 20

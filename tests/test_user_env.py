@@ -106,8 +106,8 @@ def test_the_worked_example_runs_every_stage(tmp_path, monkeypatch):
         "intent.updates=10", "morl.updates=20", "evaluate.seeds=1", "evaluate.episodes=8"])
     summary = run_pipeline(config, log=lambda *_: None)
     results = json.loads((tmp_path / "evaluation" / "results.json").read_text())["results"]
-    assert set(results["dynamic"]) == {"left_percent", "score"}
-    assert 0 <= results["dqn"]["left_percent"]["mean"] <= 100 and 0 < results["dqn"]["score"]["mean"] <= 40
+    assert set(results["dynamic"]) == {"right_percent", "score"}
+    assert 0 <= results["dqn"]["right_percent"]["mean"] <= 100 and 0 < results["dqn"]["score"]["mean"] <= 40
     assert summary["env"] == "cartpole"
 
 

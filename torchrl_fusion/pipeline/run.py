@@ -50,17 +50,10 @@ def upgrade_legacy_config(config: dict) -> dict:
     if "name" not in env:
         return config
     config = copy.deepcopy(config)
+    from torchrl_fusion.envs.registrations import legacy_registration
+
     env = config["env"]
-    name = env.pop("name")
-    options = dict(env.pop(name, None) or {})
-    observation = env.pop("observation", "coordinates")
-    for other in ("grid", "pong", "highway"):
-        env.pop(other, None)
-    if name == "grid":
-        options["observation"] = observation
-    elif name == "highway":
-        options = {"config": options or None}
-    env["registration"] = {"_target_": f"torchrl_fusion.envs.registrations.{name}", **options}
+    env["registration"] = legacy_registration(env)
     task = config.get("task", {})
     shaping = task.get("shaping")
     if isinstance(shaping, dict) and "term" in shaping and "_target_" not in shaping:

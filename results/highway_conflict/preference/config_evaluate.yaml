@@ -4,20 +4,11 @@ run:
   inherit:
   - results/highway/task
 env:
-  name: highway
-  observation: observation
+  registration:
+    _target_: torchrl_fusion.envs.registrations.highway
+    config: null
   num_envs: 2
   num_workers: 2
-  grid:
-    grid_size: 10
-    start:
-    - 0
-    - 0
-    target:
-    - 0
-    - 9
-    max_steps: 20
-  highway: {}
 task:
   seed: 0
   resume: true
@@ -40,6 +31,7 @@ task:
   - 256
   - 512
   - 512
+  network: null
   eval_every: 20
   eval_episodes: 4
   storage_steps: 1000000
@@ -53,8 +45,13 @@ intent:
   seed: 0
   episodes: 600
   mode: preference
+  wish:
+  - signal: in_desired
+    weight: 1.0
+  - signal: speed
+    above: 25.0
+    weight: -1.0
   feedback: graded
-  speed_limit: 25.0
   snippet_length: null
   features: observation
   score_file: null
@@ -67,11 +64,7 @@ intent:
   resume: true
   checkpoint_every: 500
   loss:
-    target: torchrl_fusion.objectives.RUDDERLoss
-    delta: 3
-    main_weight: 1.0
-    continuous_weight: 0.1
-    lookahead_weight: 0.1
+    _target_: torchrl_fusion.objectives.RUDDERLoss
 morl:
   seed: 0
   alpha: 0.5
@@ -86,7 +79,6 @@ fusion:
   slope: 1.0
   static_temperature: null
   operator: geometric
-  operator_kwargs: {}
 evaluate:
   methods:
   - dqn
