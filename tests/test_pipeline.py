@@ -317,3 +317,21 @@ def test_evaluation_keeps_a_fixed_quota_of_complete_episodes_per_sub_env(grid_ru
     for first, second in zip(*runs):
         assert (first["action"] == second["action"]).all()
         assert (first["observation"] == second["observation"]).all()
+
+
+def test_a_hydra_multirun_sweeps_fusion_settings_over_inherited_models(grid_run, tmp_path):
+    """`-m` with one run.dir per point, the trained models inherited: one evaluation per point, nothing retrained."""
+    import subprocess
+    import sys
+
+    config, _ = grid_run
+    recipe = Path(__file__).resolve().parents[1] / "recipes" / "evaluate.py"
+    out = subprocess.run([sys.executable, str(recipe), "--config-name", "quickstart", "-m", "fusion.t_max=0.25,1.0",
+                          f"run.dir={tmp_path}/t_max_${{fusion.t_max}}", f"run.inherit=[{config['run']['dir']}]",
+                          *TINY_GRID, "evaluate.methods=[dynamic]", "evaluate.seeds=1"],
+                         capture_output=True, text=True, cwd=tmp_path, timeout=300)
+    assert out.returncode == 0, out.stderr[-2000:]
+    for t_max in ("0.25", "1.0"):
+        saved = json.loads((tmp_path / f"t_max_{t_max}" / "evaluation" / "results.json").read_text())
+        assert saved["fusion"]["t_max"] == float(t_max)
+        assert not (tmp_path / f"t_max_{t_max}" / "checkpoints" / "intent.pt").exists()

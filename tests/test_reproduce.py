@@ -156,6 +156,7 @@ def test_every_committed_checkpoint_loads_into_the_model_its_config_builds(monke
     """The committed results/ runs, with today's configs: each checkpoint's saved config (written before the hydra
     schema, upgraded on load) matches its run's config, and its weights fit the models the config builds."""
     from torchrl_fusion.pipeline.intent import load_intent_model
+    from torchrl_fusion.pipeline.reproduce import expand_sweeps, run_config
     from torchrl_fusion.pipeline.task import load_task_actor
 
     repo = Path(__file__).resolve().parents[1]
@@ -163,11 +164,29 @@ def test_every_committed_checkpoint_loads_into_the_model_its_config_builds(monke
     manifest = yaml.safe_load((repo / "results" / "manifest.yaml").read_text())
     loaded = 0
     for folder in manifest["tables"]:
-        for spec in yaml.safe_load((repo / "results" / folder / "reproduce.yaml").read_text())["runs"]:
-            config = load_config(repo / "results" / folder / f"{spec['name']}.yaml")
+        for spec in expand_sweeps(yaml.safe_load((repo / "results" / folder / "reproduce.yaml").read_text())):
+            config, _ = run_config(repo / "results", folder, spec)
             checkpoints = Path(config["run"]["dir"]) / "checkpoints"
             for stage in ("task", "intent", "morl"):
                 if (checkpoints / f"{stage}.pt").exists():
                     {"task": load_task_actor, "morl": lambda c: load_task_actor(c, "morl"), "intent": load_intent_model}[stage](config)
                     loaded += 1
     assert loaded >= 20
+
+
+def test_a_sweep_expands_into_one_run_per_point_with_its_own_run_dir():
+    from torchrl_fusion.pipeline.reproduce import expand_sweeps, run_config
+
+    table = {"runs": [{"name": "plain"},
+                      {"sweep": ["fusion.t_max=0.25,0.5", "fusion.eta=0.0,0.3"], "name": "tmax{fusion_t_max}_eta{fusion_eta}",
+                       "label": "T_max = {fusion_t_max}", "base": "../grid_table2/preference.yaml",
+                       "overrides": ["evaluate.seeds=3"]}]}
+    runs = expand_sweeps(table)
+    assert [r["name"] for r in runs] == ["plain", "tmax0.25_eta0.0", "tmax0.25_eta0.3", "tmax0.5_eta0.0", "tmax0.5_eta0.3"]
+    assert runs[3]["overrides"] == ["fusion.t_max=0.5", "fusion.eta=0.0", "evaluate.seeds=3"] and runs[3]["label"] == "T_max = 0.5"
+    repo = Path(__file__).resolve().parents[1]
+    config, cite = run_config(repo / "results", "grid_sensitivity", runs[3])
+    assert config["fusion"]["t_max"] == 0.5 and config["evaluate"]["seeds"] == 3
+    assert config["run"]["dir"] == "results/grid_sensitivity/tmax0.5_eta0.0"
+    assert config["run"]["inherit"] == ["results/grid_table2/preference", "results/grid/task"]
+    assert cite.startswith("`results/grid_table2/preference.yaml` with `fusion.t_max=0.5")
