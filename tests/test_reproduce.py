@@ -119,11 +119,11 @@ def test_reproduce_trains_once_and_regenerates_the_same_tables(tmp_path, monkeyp
     assert "## Preference" in readme and "## T_max = 1" in readme and "0.085 ± 0.005" in readme and "Target for dynamic" in readme
     assert sorted(p.name for p in (results / "table" / "tmax" / "checkpoints").iterdir()) == []  # all inherited
     assert json.loads((results / "table" / "preference" / "timings.json").read_text()).keys() == {"intent", "morl"}
-    task_checkpoint = torch.load(results / "task_run" / "task" / "checkpoints" / "task.pt", weights_only=False)
+    task_checkpoint = torch.load(results / "task_run" / "task" / "checkpoints" / "task.pt", weights_only=True)
     again = reproduce(results_dir=results, log=lambda *_: None)
     assert again == trained
     assert (results / "table" / "README.md").read_text().split("evaluation ")[0] == readme.split("evaluation ")[0]
-    assert torch.load(results / "task_run" / "task" / "checkpoints" / "task.pt", weights_only=False)["state"]["frames"] == task_checkpoint["state"]["frames"]
+    assert torch.load(results / "task_run" / "task" / "checkpoints" / "task.pt", weights_only=True)["state"]["frames"] == task_checkpoint["state"]["frames"]
     one = reproduce(["table/tmax"], results_dir=results, log=lambda *_: None)
     assert one == {"table": {"tmax": trained["table"]["tmax"]}}
     assert "## Preference" in (results / "table" / "README.md").read_text()  # the other run's rows are kept

@@ -31,7 +31,7 @@ def kill_when(path: Path, process: subprocess.Popen, extra_seconds: float, timeo
 
 
 def load_state(path: Path) -> dict:
-    return torch.load(path, weights_only=False)["state"]
+    return torch.load(path, weights_only=True)["state"]
 
 
 def test_train_task_and_train_intent_resume_after_sigkill(tmp_path):

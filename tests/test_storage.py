@@ -129,3 +129,35 @@ def test_score_files(tmp_path):
         storage.set_scores([5], [1.0])
     with pytest.raises(KeyError, match="no scores named 'missing'"):
         storage.scores("missing")
+
+
+class _Payload:
+    """Unpickling this runs code: it creates the file named by ``marker``."""
+
+    def __init__(self, marker):
+        self.marker = str(marker)
+
+    def __reduce__(self):
+        return (open, (self.marker, "w"))
+
+
+def test_nothing_is_unpickled_from_a_run_directory(tmp_path):
+    """A payload planted in a checkpoint or beside the stored trajectories is refused or ignored, never executed."""
+    import pickle
+
+    from torchrl_fusion.pipeline import load_config
+    from torchrl_fusion.pipeline.run import RunDirectory
+
+    marker = tmp_path / "executed"
+    storage = TrajectoryStorage(1000, tmp_path / "run" / "trajectories")
+    storage.extend(GridNavigationEnv().rollout(25, break_when_any_done=True))
+    (tmp_path / "run" / "trajectories" / "prefetch.pkl").write_bytes(pickle.dumps(_Payload(marker)))
+    assert len(TrajectoryStorage.load(tmp_path / "run" / "trajectories")) == 1
+    assert not marker.exists(), "loading the trajectory storage unpickled prefetch.pkl"
+    assert not (tmp_path / "run" / "trajectories" / "buffer_metadata.json").exists()  # only storage/ and writer/ written
+    config = load_config("quickstart", [f"run.dir={tmp_path / 'run'}"])
+    run = RunDirectory(config)
+    torch.save({"stage": "task", "state": _Payload(marker)}, tmp_path / "run" / "checkpoints" / "task.pt")
+    with pytest.raises(ValueError, match="is not a readable torchrl_fusion checkpoint"):
+        run.load_checkpoint("task")
+    assert not marker.exists(), "loading a checkpoint ran code"

@@ -72,8 +72,8 @@ class TrajectoryStorage:
 
     Steps are stored flat, each tagged with its ``"episode_id"`` and its ``"step"`` within the episode;
     episodes are only ever written whole. With a ``path``, every :meth:`extend` is followed by a
-    (zero-copy) ``ReplayBuffer.dumps``, so after a crash every completed episode is readable with
-    :meth:`load`, from any process.
+    (zero-copy) dump of the storage and the writer's cursor (memmaps and JSON, nothing pickled), so after a crash
+    every completed episode is readable with :meth:`load`, from any process, without unpickling anything.
 
     Scores (from :class:`~torchrl_fusion.feedback.SimulatedHuman` or a user's file) are kept per
     episode id under a name (``"score"`` by default) in ``scores.json`` beside the steps.
@@ -121,7 +121,11 @@ class TrajectoryStorage:
             max_steps = json.loads(info.read_text())["max_steps"]
         self = cls(max_steps, path)
         if (path / "storage" / "storage_metadata.json").exists():  # at least one extend completed
-            self.buffer.loads(path)
+            # The storage (memmaps + JSON metadata) and the writer's cursor (JSON) only: ReplayBuffer.loads would also
+            # unpickle prefetch.pkl, and a run directory is no place to run code from.
+            self.buffer.storage.loads(path / "storage")
+            if (path / "writer" / "metadata.json").exists():
+                self.buffer.writer.loads(path / "writer")
         if len(self.buffer):
             stored = self.buffer.storage[: len(self.buffer)]
             self._rebuild_index(stored.get(EPISODE_KEY))
@@ -144,7 +148,9 @@ class TrajectoryStorage:
             # After ``loads`` the storage has no "last cursor"; torchrl warns, but only its save hooks
             # (none here) use it — the stored length is written correctly.
             warnings.filterwarnings("ignore", message="last_cursor is None")
-            self.buffer.dumps(self.path)
+            # What load reads, nothing pickled (ReplayBuffer.dumps would add prefetch.pkl).
+            self.buffer.storage.dumps(self.path / "storage")
+            self.buffer.writer.dumps(self.path / "writer")
         _atomic_write_json(self.path / _SCORES_FILE, {n: {str(k): v for k, v in s.items()} for n, s in self._scores.items()})
 
     # -- writing --------------------------------------------------------------------------------

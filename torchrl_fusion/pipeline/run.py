@@ -192,7 +192,8 @@ class RunDirectory:
             searched = ", ".join(str(root / "checkpoints") for root in (self.path, *self.inherit))
             raise FileNotFoundError(f"no {stage!r} checkpoint in {searched}; run the {stage!r} stage first.")
         try:
-            payload = torch.load(path, weights_only=False)
+            # weights_only: tensors, containers and numbers only — a checkpoint is never a way to run code.
+            payload = torch.load(path, weights_only=True)
         except Exception as err:  # a truncated or foreign file
             raise ValueError(f"{path} is not a readable torchrl_fusion checkpoint ({type(err).__name__}: {err}).") from None
         if not isinstance(payload, dict) or payload.get("stage") != stage:
