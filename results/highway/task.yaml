@@ -1,5 +1,5 @@
 # Highway task policy shared by every Highway table (Table 4, conflict, binary, η / T_max / α sweeps).
-# highway.yaml at a scale that fits 2 cores: 30k frames with 2 collector workers (≈ 12 minutes alone on the machine).
+# configs/env/highway.yaml at a scale that fits 2 cores: 30k frames with 2 collector workers (≈ 12 minutes alone on the machine).
 defaults:
   - /pipeline_schema
   - /_hydra

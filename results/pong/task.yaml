@@ -1,4 +1,4 @@
-# The Pong task policy shared by the Pong tables: pong.yaml's DQN (MLP 256-512-512 on the 7 rescaled state values,
+# The Pong task policy shared by the Pong tables: configs/env/pong.yaml's DQN (MLP 256-512-512 on the 7 rescaled state values,
 # 200k frames, ε annealed over the first 100k, a 0.1 bonus per return in its sampled batches).
 defaults:
   - /pipeline_schema
@@ -8,4 +8,4 @@ defaults:
 run:
   dir: results/pong/task
 task:
-  total_frames: 300000       # pong.yaml: 200k (greedy score 0.36 there, 1,224 stored episodes)
+  total_frames: 300000       # env/pong.yaml: 200k (greedy score 0.36 there, 1,224 stored episodes)

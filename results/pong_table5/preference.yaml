@@ -20,7 +20,7 @@ evaluate:
   num_envs: 100
 fusion:
   # Tuned on evaluation seeds 500-501 (2 × 100 games), not on the reported seeds 100-109 (REPRODUCTION.md, Pong):
-  # the task Q spread is ≈ 0.013 and the intent Q' spread ≈ 1.5, so T_φ = 0.005 (pong.yaml: Highway's 0.6 makes
+  # the task Q spread is ≈ 0.013 and the intent Q' spread ≈ 1.5, so T_φ = 0.005 (env/pong.yaml: Highway's 0.6 makes
   # the task policy uniform); η = 10 keeps the intent sharp until the episode has gathered g = 10.
   t_task: 0.005
   t_min: 0.3
