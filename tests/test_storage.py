@@ -123,8 +123,29 @@ def test_score_files(tmp_path):
     with pytest.raises(ValueError, match="row 2: duplicate episode id 0"):
         read_score_file(csv_file)
     csv_file.write_text("episode_id,score\n0,abc\n")
-    with pytest.raises(ValueError, match="row 1: expected an integer episode id and a number"):
+    with pytest.raises(ValueError, match="row 1: the score must be a number, got 'abc'"):
         read_score_file(csv_file)
+    # Every malformed entry names its row or key; nothing non-finite, boolean, textual or duplicated gets through.
+    for text, message in [("episode_id,score\n0,1\n1,inf\n", "row 2: the score must be finite, got 'inf'"),
+                          ("episode_id,score\n0,nan\n", "row 1: the score must be finite"),
+                          ("episode_id,score\n0,1e400\n", "row 1: the score must be finite"),
+                          ("episode_id,score\n0,1,7\n", "row 1: expected 2 fields"),
+                          ("episode_id,score\n0\n", "row 1: expected 2 fields"),
+                          ("episode_id,score\n1.5,1\n", "row 1: the episode id must be an integer, got '1.5'")]:
+        csv_file.write_text(text)
+        with pytest.raises(ValueError, match=message):
+            read_score_file(csv_file)
+    for text, message in [('{"0": true}', "key '0': the score must be a number, got True"),
+                          ('{"0": "2.5"}', "key '0': the score must be a number, got '2.5'"),
+                          ('{"0": 1, "0": 2}', "duplicate key '0'"),
+                          ('{"0": NaN}', "key '0': the score must be a number, got 'NaN'"),
+                          ('{"0": Infinity}', "key '0': the score must be a number"),
+                          ('{"zero": 1}', "key 'zero': the episode id must be an integer")]:
+        json_file.write_text(text)
+        with pytest.raises(ValueError, match=message):
+            read_score_file(json_file)
+    with pytest.raises(ValueError, match="the score of episode 1 is nan; scores must be finite"):
+        storage.set_scores([0, 1], [1.0, float("nan")])
     with pytest.raises(ValueError, match=r"unknown episode ids \[5\]"):
         storage.set_scores([5], [1.0])
     with pytest.raises(KeyError, match="no scores named 'missing'"):
@@ -161,3 +182,14 @@ def test_nothing_is_unpickled_from_a_run_directory(tmp_path):
     with pytest.raises(ValueError, match="is not a readable torchrl_fusion checkpoint"):
         run.load_checkpoint("task")
     assert not marker.exists(), "loading a checkpoint ran code"
+
+
+def test_a_non_finite_model_is_never_saved_over_a_good_one(tmp_path):
+    from torchrl_fusion.pipeline import load_config
+    from torchrl_fusion.pipeline.run import RunDirectory
+
+    run = RunDirectory(load_config("quickstart", [f"run.dir={tmp_path}"]))
+    run.save_checkpoint("intent", {"model": {"w": torch.ones(3)}})
+    with pytest.raises(ValueError, match=r"non-finite state\['model'\]\['w'\]; not saved \(the previous intent.pt"):
+        run.save_checkpoint("intent", {"model": {"w": torch.tensor([1.0, float("nan"), 2.0])}})
+    assert torch.equal(run.load_checkpoint("intent")["model"]["w"], torch.ones(3))

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import csv
 import json
+import math
 import os
 import warnings
 from pathlib import Path
@@ -28,42 +29,71 @@ def _atomic_write_json(path: Path, payload) -> None:
     os.replace(tmp, path)
 
 
+def _episode_id(value, where: str, path: Path) -> int:
+    text = str(value).strip() if value is not None else ""
+    if isinstance(value, bool) or not text.lstrip("-").isdigit():
+        raise ValueError(f"{path}: {where}: the episode id must be an integer, got {value!r}.")
+    return int(text)
+
+
+def _score(value, where: str, path: Path, *, from_text: bool) -> float:
+    # JSON scores must be numbers (not true/false, not "2.5"); CSV fields are text and must parse as one.
+    if isinstance(value, bool) or (not from_text and not isinstance(value, (int, float))) or (from_text and value is None):
+        raise ValueError(f"{path}: {where}: the score must be a number, got {value!r}.")
+    try:
+        score = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{path}: {where}: the score must be a number, got {value!r}.") from None
+    if not math.isfinite(score):
+        raise ValueError(f"{path}: {where}: the score must be finite, got {value!r}.")
+    return score
+
+
 def read_score_file(path: str | os.PathLike) -> dict[int, float]:
     """Reads a user's scores: a CSV with columns ``episode_id,score`` or a JSON object ``{"<id>": score}``.
 
-    Raises ``ValueError`` naming the row (CSV, 1-based after the header) or the key (JSON) of a
-    malformed entry, and of a duplicate episode id.
+    Every entry is checked: an integer episode id, a finite number as the score (JSON: a number, not a string or a
+    boolean), no duplicate id (JSON: no duplicate key), no extra or missing CSV field. A bad entry is a ``ValueError``
+    naming the row (CSV, 1-based after the header) or the key (JSON).
     """
     path = Path(path)
     if not path.exists():
         raise FileNotFoundError(f"score file {path} does not exist.")
     scores: dict[int, float] = {}
 
-    def add(episode, score, where):
-        try:
-            episode_id, value = int(episode), float(score)
-        except (TypeError, ValueError):
-            raise ValueError(f"{path}: {where}: expected an integer episode id and a number, got {episode!r}, {score!r}.") from None
+    def add(episode_id: int, score: float, where: str) -> None:
         if episode_id in scores:
             raise ValueError(f"{path}: {where}: duplicate episode id {episode_id}.")
-        scores[episode_id] = value
+        scores[episode_id] = score
 
     if path.suffix.lower() == ".json":
+        def pairs(items):
+            keys = [key for key, _ in items]
+            duplicate = next((key for key in keys if keys.count(key) > 1), None)
+            if duplicate is not None:
+                raise ValueError(f"{path}: duplicate key {duplicate!r}.")
+            return dict(items)
+
         try:
-            payload = json.loads(path.read_text())
+            payload = json.loads(path.read_text(), object_pairs_hook=pairs, parse_constant=lambda name: name)
         except json.JSONDecodeError as err:
             raise ValueError(f"{path}: not valid JSON ({err}).") from None
         if not isinstance(payload, dict):
             raise ValueError(f"{path}: expected a JSON object mapping episode ids to scores.")
         for key, value in payload.items():
-            add(key, value, f"key {key!r}")
+            where = f"key {key!r}"
+            add(_episode_id(key, where, path), _score(value, where, path, from_text=False), where)
     else:
         with open(path, newline="") as f:
             reader = csv.DictReader(f)
             if reader.fieldnames is None or not {"episode_id", "score"} <= set(reader.fieldnames):
                 raise ValueError(f"{path}: the CSV header must name the columns 'episode_id' and 'score', got {reader.fieldnames}.")
             for row_number, row in enumerate(reader, start=1):
-                add(row["episode_id"], row["score"], f"row {row_number}")
+                where = f"row {row_number}"
+                if row.get(None) is not None or None in row.values():
+                    raise ValueError(f"{path}: {where}: expected {len(reader.fieldnames)} fields "
+                                     f"({', '.join(reader.fieldnames)}), got {row.get(None) and 'more' or 'fewer'}.")
+                add(_episode_id(row["episode_id"], where, path), _score(row["score"], where, path, from_text=True), where)
     return scores
 
 
@@ -272,11 +302,15 @@ class TrajectoryStorage:
 
     # -- scores ---------------------------------------------------------------------------------
     def set_scores(self, episode_ids, scores, name: str = "score") -> None:
-        """Attaches one score per episode id under ``name`` (persisted beside the steps)."""
+        """Attaches one finite score per episode id under ``name`` (persisted beside the steps)."""
         episode_ids = torch.as_tensor(episode_ids, dtype=torch.long).reshape(-1)
         scores = torch.as_tensor(scores, dtype=torch.float32).reshape(-1)
         if episode_ids.numel() != scores.numel():
             raise ValueError(f"{episode_ids.numel()} episode ids but {scores.numel()} scores.")
+        bad = ~torch.isfinite(scores)
+        if bad.any():
+            raise ValueError(f"the score of episode {int(episode_ids[bad][0])} is {scores[bad][0].item()}; scores must be "
+                             f"finite (leave an unscored episode out).")
         self._positions(episode_ids)  # raises on unknown ids
         table = self._scores.setdefault(name, {})
         for episode, score in zip(episode_ids.tolist(), scores.tolist()):

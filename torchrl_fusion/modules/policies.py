@@ -44,7 +44,8 @@ def boltzmann_log_prob(
 ) -> torch.Tensor:
     """Log-probabilities of the Boltzmann policy ``softmax(Q / T)`` (paper Eq. 2 and 3).
 
-    Computed as ``log_softmax(Q / T)``, so it stays finite for ``|Q / T|`` up to at least ``1e6``.
+    Computed as ``log_softmax(Q / T)``, so it stays finite for ``|Q / T|`` up to at least ``1e6``; where ``Q / T``
+    overflows for finite ``Q`` (e.g. ``Q = ±3e38``), as ``log_softmax((Q − max_a Q) / T)``, the same policy.
     Illegal actions get log-probability ``-inf`` (probability exactly 0).
 
     Args:
@@ -69,10 +70,17 @@ def boltzmann_log_prob(
     if validate:
         check_finite_tensor(action_values, "action values")
     temperature = _as_row_temperature(temperature, action_values, validate)
+    if action_mask is not None and validate:
+        check_action_mask(action_mask, action_values.shape[-1])
     logits = action_values / temperature
+    overflow = ~torch.isfinite(logits).all(-1, keepdim=True)
+    if bool(overflow.any()):
+        # Finite Q whose Q / T overflows (|Q| near the float range, or a tiny T): the same policy from
+        # (Q − max_a Q) / T, whose best legal action has logit 0; the others may underflow to −inf (probability 0).
+        legal = action_values if action_mask is None else action_values.masked_fill(~action_mask, -math.inf)
+        shifted = (action_values - legal.amax(-1, keepdim=True)) / temperature
+        logits = torch.where(overflow, shifted, logits)
     if action_mask is not None:
-        if validate:
-            check_action_mask(action_mask, action_values.shape[-1])
         logits = logits.masked_fill(~action_mask, -math.inf)
     return torch.log_softmax(logits, dim=-1)
 

@@ -84,7 +84,8 @@ def label_episodes(config: dict, storage: TrajectoryStorage, generator: torch.Ge
         episodes = snippets(episodes, intent["snippet_length"], generator=generator)
     score, labelled = human.score(episodes)
     if not intent["snippet_length"]:
-        storage.set_scores(episodes["episode_id"][:, 0], score, name=f"{intent['mode']}_{intent['feedback']}")
+        ids = episodes["episode_id"][:, 0]
+        storage.set_scores(ids[labelled], score[labelled], name=f"{intent['mode']}_{intent['feedback']}")
     episodes = episodes[labelled]
     episodes.set("score", score[labelled].unsqueeze(-1).expand(episodes.shape).clone())
     return episodes

@@ -99,6 +99,23 @@ def load_state_dict_checked(module: torch.nn.Module, state: dict, what: str) -> 
     module.load_state_dict(state)
 
 
+def _first_non_finite(value, where: str = "state") -> str | None:
+    """The path of the first floating-point tensor in a nested state with a NaN or Inf entry, or None."""
+    if isinstance(value, torch.Tensor):
+        return where if value.is_floating_point() and not bool(torch.isfinite(value).all()) else None
+    if isinstance(value, dict):
+        items = value.items()
+    elif isinstance(value, (list, tuple)):
+        items = enumerate(value)
+    else:
+        return None
+    for key, item in items:
+        found = _first_non_finite(item, f"{where}[{key!r}]")
+        if found is not None:
+            return found
+    return None
+
+
 def seed_everything(seed: int) -> None:
     random.seed(seed)
     np.random.seed(seed)
@@ -168,7 +185,15 @@ class RunDirectory:
         return self.path / "checkpoints" / f"{stage}.pt"
 
     def save_checkpoint(self, stage: str, state: dict) -> Path:
-        """Writes ``state`` with the config, the library version and the env's interface, atomically (tmp + rename)."""
+        """Writes ``state`` with the config, the library version and the env's interface, atomically (tmp + rename).
+
+        A state holding a non-finite tensor (weights or optimiser moments gone NaN / Inf, e.g. trained on a broken
+        score) is refused with a ``ValueError`` naming the entry, and the checkpoint already on disk is kept.
+        """
+        bad = _first_non_finite(state)
+        if bad is not None:
+            raise ValueError(f"the {stage!r} stage produced a non-finite {bad}; not saved (the previous "
+                             f"{self.checkpoint_path(stage).name}, if any, is kept). Check its inputs and settings.")
         path = self.checkpoint_path(stage)
         payload = {"state": state, "config": self.config, "version": torchrl_fusion.__version__, "stage": stage,
                    "env_interface": env_interface(self.config)}
