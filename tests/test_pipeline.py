@@ -335,3 +335,19 @@ def test_a_hydra_multirun_sweeps_fusion_settings_over_inherited_models(grid_run,
         saved = json.loads((tmp_path / f"t_max_{t_max}" / "evaluation" / "results.json").read_text())
         assert saved["fusion"]["t_max"] == float(t_max)
         assert not (tmp_path / f"t_max_{t_max}" / "checkpoints" / "intent.pt").exists()
+
+
+def test_finished_stages_are_not_run_again_and_missing_trajectories_are_named(tmp_path):
+    """Before: a finished train_intent retrained all its updates when run again, and train_task retrained over a
+    complete checkpoint whose trajectories were gone (storing other episodes than those it was trained on)."""
+    import shutil
+
+    config = load_config("quickstart", [f"run.dir={tmp_path}", *TINY_GRID])
+    train_task(config)
+    first = train_intent(config)
+    again = train_intent(config)
+    assert again["resumed"] and again["intent_loss"] == first["intent_loss"]
+    assert "resumed" not in train_intent(apply_overrides(config, ["intent.updates=41"]))  # another config: it trains
+    shutil.rmtree(tmp_path / "trajectories")
+    with pytest.raises(FileNotFoundError, match="complete task checkpoint but its trajectory storage .* is missing"):
+        train_task(config)

@@ -16,7 +16,7 @@ from torchrl_fusion.objectives import OptimConfig, VAELoss, make_optimizer, opti
 from torchrl_fusion.pipeline.config import ConfigError  # noqa: E402
 from torchrl_fusion.pipeline.factories import registration  # noqa: E402
 from torchrl_fusion.pipeline.factories import make_intent_loss, make_intent_model, make_simulated_human, uses_vae  # noqa: E402
-from torchrl_fusion.pipeline.run import RunDirectory, load_state_dict_checked, seed_everything  # noqa: E402
+from torchrl_fusion.pipeline.run import RunDirectory, config_changes, load_state_dict_checked, seed_everything  # noqa: E402
 
 __all__ = ["train_vae", "train_intent", "load_intent_model", "load_vae", "label_episodes"]
 
@@ -123,6 +123,11 @@ def train_intent(config: dict) -> dict:
     intent = config["intent"]
     seed_everything(intent["seed"])
     run = RunDirectory(config)
+    # A user's score file can change under the same path: with one, the stage always runs.
+    finished = None if intent["score_file"] else _finished(run, "intent", ("intent", "task"))
+    if finished is not None:
+        print(f"[train_intent] {run.path} already holds the intent model of this config; nothing to do (intent.resume=false retrains).")
+        return finished
     run.save_config("intent")
     storage = TrajectoryStorage.load(run.trajectories)
     generator = torch.Generator().manual_seed(intent["seed"])
@@ -168,8 +173,21 @@ def train_intent(config: dict) -> dict:
                                                     "generator": generator.get_state(), "history": history, "update": update + 1})
     if history:
         _plot_losses(history, run.path / "intent_loss.png")
-    run.save_checkpoint("intent", {"model": model.state_dict(), "labelled_episodes": int(data.shape[0])})
-    progress_path.unlink(missing_ok=True)
     final = history[-1] if history else {}
-    return {"intent_loss": final.get("loss", float("nan")), "final_prediction_mae": final.get("final_prediction_mae", float("nan")),
-            "labelled_episodes": int(data.shape[0]), "score_mean": float(data["score"][:, 0].mean())}
+    summary = {"intent_loss": final.get("loss", float("nan")), "final_prediction_mae": final.get("final_prediction_mae", float("nan")),
+               "labelled_episodes": int(data.shape[0]), "score_mean": float(data["score"][:, 0].mean())}
+    run.save_checkpoint("intent", {"model": model.state_dict(), "labelled_episodes": int(data.shape[0]), "summary": summary})
+    progress_path.unlink(missing_ok=True)
+    return summary
+
+
+def _finished(run: RunDirectory, stage: str, sections: tuple[str, ...]) -> dict | None:
+    """The summary of ``stage`` when ``run.dir`` (not an inherited run) already holds its checkpoint, trained with the
+    same ``sections`` of the config and ``<stage>.resume`` not false; else None (the stage runs)."""
+    if not run.config[stage].get("resume", True) or not run.checkpoint_path(stage).exists():
+        return None
+    payload = run.load_checkpoint(stage, with_config=True)
+    if any(config_changes(payload["config"], run.config, section) for section in sections):
+        return None
+    state = payload["state"]
+    return {**state.get("summary", {}), "labelled_episodes": state.get("labelled_episodes"), "resumed": True}

@@ -134,6 +134,13 @@ def train_task(config: dict) -> dict:
         if frames:
             replay.extend(storage.buffer.storage[max(0, frames - task["buffer_size"]) : frames].clone())
     else:
+        if checkpoint.exists() and run.load_checkpoint("task").get("complete"):
+            # Retraining would replace a trained policy and, worse, store other episodes than those it was trained on.
+            raise FileNotFoundError(
+                f"{checkpoint} is a complete task checkpoint but its trajectory storage ({run.own_trajectories}) is "
+                f"missing: the stored episodes are what the user scores. Restore them, or retrain from scratch with "
+                f"task.resume=false (which deletes the checkpoint)."
+            )
         storage = TrajectoryStorage(task["storage_steps"], run.own_trajectories)
 
     def save(complete: bool) -> None:
