@@ -1,4 +1,5 @@
 import json
+import os
 import signal
 import subprocess
 import sys
@@ -193,3 +194,27 @@ def test_a_non_finite_model_is_never_saved_over_a_good_one(tmp_path):
     with pytest.raises(ValueError, match=r"non-finite state\['model'\]\['w'\]; not saved \(the previous intent.pt"):
         run.save_checkpoint("intent", {"model": {"w": torch.tensor([1.0, float("nan"), 2.0])}})
     assert torch.equal(run.load_checkpoint("intent")["model"]["w"], torch.ones(3))
+
+
+def test_one_writer_per_stage_and_no_writes_to_an_inherited_run(tmp_path):
+    """Before: two train_task on one run.dir shared task.pt.tmp and tore the storage; train_intent with run.inherit wrote
+    the parent's scores.json."""
+    from torchrl_fusion.pipeline import load_config, train_intent
+    from torchrl_fusion.pipeline.run import RunDirectory
+
+    parent = tmp_path / "parent"
+    storage = TrajectoryStorage(10_000, parent / "trajectories")
+    for seed in range(10):
+        storage.extend(GridNavigationEnv(start=None, target=None, seed=seed).rollout(25))
+    storage.set_scores([0], [1.0], name="parent")
+    scores_before = (parent / "trajectories" / "scores.json").read_bytes()
+    child = load_config("quickstart", [f"run.dir={tmp_path / 'child'}", f"run.inherit=[{parent}]", "intent.episodes=8",
+                                       "intent.updates=2"])
+    run = RunDirectory(child)
+    with run.lock("intent"):
+        with pytest.raises(RuntimeError, match=rf"{tmp_path / 'child'} is in use by pid {os.getpid()} \(stage 'intent'\)"):
+            train_intent(child)
+    assert train_intent(child)["labelled_episodes"] == 8  # the lock is released
+    assert (parent / "trajectories" / "scores.json").read_bytes() == scores_before
+    with pytest.raises(ValueError, match="opened read-only"):
+        run.open_trajectories().extend(GridNavigationEnv().rollout(25, break_when_any_done=True))

@@ -122,14 +122,16 @@ class TrajectoryStorage:
         torch.Size([1, 20])
     """
 
-    def __init__(self, max_steps: int, path: str | os.PathLike | None = None) -> None:
+    def __init__(self, max_steps: int, path: str | os.PathLike | None = None, *, writable: bool = True) -> None:
         if int(max_steps) < 1:
             raise ValueError(f"max_steps must be >= 1, got {max_steps}.")
         self.max_steps = int(max_steps)
         self.path = Path(path) if path is not None else None
+        self.writable = bool(writable)
         if self.path is not None:
-            self.path.mkdir(parents=True, exist_ok=True)
-            _atomic_write_json(self.path / _INFO_FILE, {"max_steps": self.max_steps, "format": 1})
+            if self.writable:
+                self.path.mkdir(parents=True, exist_ok=True)
+                _atomic_write_json(self.path / _INFO_FILE, {"max_steps": self.max_steps, "format": 1})
             storage = LazyMemmapStorage(self.max_steps, scratch_dir=self.path / "storage")
         else:
             storage = LazyTensorStorage(self.max_steps)
@@ -141,15 +143,19 @@ class TrajectoryStorage:
 
     # -- persistence ----------------------------------------------------------------------------
     @classmethod
-    def load(cls, path: str | os.PathLike, max_steps: int | None = None) -> TrajectoryStorage:
-        """Opens a storage written by another process (or before a crash)."""
+    def load(cls, path: str | os.PathLike, max_steps: int | None = None, *, writable: bool = True) -> TrajectoryStorage:
+        """Opens a storage written by another process (or before a crash).
+
+        ``writable=False`` (another run's storage, read through ``run.inherit``): nothing is ever written to ``path``;
+        scores set on it stay in memory, and :meth:`extend` is an error.
+        """
         path = Path(path)
         info = path / _INFO_FILE
         if not info.exists():
             raise FileNotFoundError(f"no trajectory storage at {path} (missing {info}).")
         if max_steps is None:
             max_steps = json.loads(info.read_text())["max_steps"]
-        self = cls(max_steps, path)
+        self = cls(max_steps, path, writable=writable)
         if (path / "storage" / "storage_metadata.json").exists():  # at least one extend completed
             # The storage (memmaps + JSON metadata) and the writer's cursor (JSON) only: ReplayBuffer.loads would also
             # unpickle prefetch.pkl, and a run directory is no place to run code from.
@@ -172,7 +178,7 @@ class TrajectoryStorage:
         self._starts, self._lengths, self._ids = starts, ends - starts, episode_ids[starts].clone()
 
     def _persist(self) -> None:
-        if self.path is None:
+        if self.path is None or not self.writable:
             return
         with warnings.catch_warnings():
             # After ``loads`` the storage has no "last cursor"; torchrl warns, but only its save hooks
@@ -212,6 +218,8 @@ class TrajectoryStorage:
         (episodes contiguous, each closed by ``("next", "done")``), or padded ``[K, T]`` episodes with a
         ``"mask"`` (or ``("collector", "mask")``), e.g. an ``env.rollout``.
         """
+        if not self.writable:
+            raise ValueError(f"the trajectory storage at {self.path} was opened read-only (another run's); it takes no episodes.")
         flat, lengths = self._flatten_episodes(episodes)
         if flat.batch_size.numel() == 0:
             return torch.zeros(0, dtype=torch.long)

@@ -19,7 +19,7 @@ from torchrl_fusion.modules import FUSION_OPERATORS, FusedActor, FusionOperator 
 from torchrl_fusion.pipeline.config import METHODS, ConfigError  # noqa: E402
 from torchrl_fusion.pipeline.factories import build, make_collector, registration  # noqa: E402
 from torchrl_fusion.pipeline.intent import load_intent_model  # noqa: E402
-from torchrl_fusion.pipeline.run import RunDirectory, seed_everything  # noqa: E402
+from torchrl_fusion.pipeline.run import RunDirectory, locked_stage, seed_everything  # noqa: E402
 from torchrl_fusion.pipeline.task import load_task_actor  # noqa: E402
 
 __all__ = ["METHODS", "build_actor", "evaluate", "markdown_table", "metric_directions", "shown_in_mode", "table_columns"]
@@ -142,6 +142,7 @@ def _plots(config: dict, results: dict, traces: dict, out_dir) -> None:
         plt.close(figure)
 
 
+@locked_stage("evaluate")
 def evaluate(config: dict) -> dict:
     """Runs every method of ``evaluate.methods`` over ``evaluate.seeds`` seeds × ``evaluate.episodes`` episodes.
 

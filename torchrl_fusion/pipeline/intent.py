@@ -16,7 +16,7 @@ from torchrl_fusion.objectives import OptimConfig, VAELoss, make_optimizer, opti
 from torchrl_fusion.pipeline.config import ConfigError  # noqa: E402
 from torchrl_fusion.pipeline.factories import registration  # noqa: E402
 from torchrl_fusion.pipeline.factories import make_intent_loss, make_intent_model, make_simulated_human, uses_vae  # noqa: E402
-from torchrl_fusion.pipeline.run import RunDirectory, config_changes, load_state_dict_checked, seed_everything  # noqa: E402
+from torchrl_fusion.pipeline.run import RunDirectory, config_changes, load_state_dict_checked, locked_stage, seed_everything  # noqa: E402
 
 __all__ = ["train_vae", "train_intent", "load_intent_model", "load_vae", "label_episodes"]
 
@@ -33,13 +33,14 @@ def load_vae(config: dict) -> VAE | None:
     return vae
 
 
+@locked_stage("vae")
 def train_vae(config: dict) -> dict:
     """Trains the VAE on the stored frames (grid pixels); writes ``checkpoints/vae.pt``."""
     vae_cfg = config["vae"]
     seed_everything(config["intent"]["seed"])
     run = RunDirectory(config)
     run.save_config("vae")
-    storage = TrajectoryStorage.load(run.trajectories)
+    storage = run.open_trajectories()
     key = registration(config).observation_key
     frames = storage.buffer.storage[: storage.num_steps][key]
     vae = VAE()
@@ -112,6 +113,7 @@ def _plot_losses(history: list[dict], path) -> None:
     plt.close(figure)
 
 
+@locked_stage("intent")
 def train_intent(config: dict) -> dict:
     """Labels stored episodes with the simulated human and trains the intent model on them.
 
@@ -129,7 +131,7 @@ def train_intent(config: dict) -> dict:
         print(f"[train_intent] {run.path} already holds the intent model of this config; nothing to do (intent.resume=false retrains).")
         return finished
     run.save_config("intent")
-    storage = TrajectoryStorage.load(run.trajectories)
+    storage = run.open_trajectories()
     generator = torch.Generator().manual_seed(intent["seed"])
     data = label_episodes(config, storage, generator)
     model = make_intent_model(config, load_vae(config))

@@ -10,7 +10,7 @@ from torchrl_fusion.data import TrajectoryStorage
 from torchrl_fusion.modules import RewardRedistribution
 from torchrl_fusion.pipeline.factories import action_spec, make_qvalue_actor, make_reward_shaping
 from torchrl_fusion.pipeline.intent import load_intent_model
-from torchrl_fusion.pipeline.run import RunDirectory, seed_everything
+from torchrl_fusion.pipeline.run import RunDirectory, locked_stage, seed_everything
 from torchrl_fusion.pipeline.task import dqn_update_loop, make_dqn_loss
 
 __all__ = ["relabelled_transitions", "train_morl"]
@@ -47,6 +47,7 @@ def relabelled_transitions(config: dict, storage: TrajectoryStorage, intent, chu
     return steps
 
 
+@locked_stage("morl")
 def train_morl(config: dict) -> dict:
     """Trains the MORL DQN offline from the stored transitions (no environment step); writes ``checkpoints/morl.pt``."""
     morl = config["morl"]
@@ -54,7 +55,7 @@ def train_morl(config: dict) -> dict:
     seed_everything(morl["seed"])
     run = RunDirectory(config)
     run.save_config("morl")
-    storage = TrajectoryStorage.load(run.trajectories)
+    storage = run.open_trajectories()
     steps = relabelled_transitions(config, storage, load_intent_model(config))
     steps = steps.exclude("intent_value", "intent_value_lookahead", "mask", ("next", "intent_reward"))
     # The task DQN's shaping, if any, on the α·r_env part.

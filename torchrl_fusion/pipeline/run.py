@@ -1,7 +1,10 @@
 """Run directories: the config, checkpoints and logs of one pipeline run."""
 from __future__ import annotations
 
+import contextlib
 import copy
+import fcntl
+import functools
 import os
 import random
 from pathlib import Path
@@ -13,7 +16,8 @@ from torchrl.record.loggers.csv import CSVLogger
 import torchrl_fusion
 from torchrl_fusion.pipeline.config import save_config
 
-__all__ = ["RunDirectory", "config_changes", "env_interface", "load_state_dict_checked", "seed_everything", "upgrade_legacy_config"]
+__all__ = ["RunDirectory", "config_changes", "env_interface", "load_state_dict_checked", "locked_stage", "seed_everything",
+           "upgrade_legacy_config"]
 
 # Settings that change how a stage is run, checkpointed or logged, not what it learns.
 OPERATIONAL_KEYS = frozenset({"resume", "checkpoint_every", "eval_every", "eval_episodes"})
@@ -116,6 +120,20 @@ def _first_non_finite(value, where: str = "state") -> str | None:
     return None
 
 
+def locked_stage(stage: str):
+    """Decorates a stage function ``f(config, ...)``: it runs holding :meth:`RunDirectory.lock` for ``stage``."""
+
+    def decorate(function):
+        @functools.wraps(function)
+        def run(config: dict, *args, **kwargs):
+            with RunDirectory(config).lock(stage):
+                return function(config, *args, **kwargs)
+
+        return run
+
+    return decorate
+
+
 def seed_everything(seed: int) -> None:
     random.seed(seed)
     np.random.seed(seed)
@@ -162,6 +180,36 @@ class RunDirectory:
         """The trajectory storage this run reads: its own, or an inherited run's."""
         return self._resolve("trajectories/trajectories.json").parent
 
+    def open_trajectories(self):
+        """The trajectory storage this run reads; an inherited run's is opened read-only (writes go to run.dir only)."""
+        from torchrl_fusion.data import TrajectoryStorage
+
+        return TrajectoryStorage.load(self.trajectories, writable=self.trajectories == self.own_trajectories)
+
+    @contextlib.contextmanager
+    def lock(self, stage: str):
+        """Holds ``run.dir/.<stage>.lock`` (``fcntl.flock``) while a stage writes: a second process running the same
+        stage on the same run directory fails at once, naming the holder, instead of tearing its files."""
+        path = self.path / f".{stage}.lock"
+        handle = open(path, "a+")
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            handle.seek(0)
+            holder = handle.read().strip() or "another process"
+            handle.close()
+            raise RuntimeError(f"{self.path} is in use by {holder} (stage {stage!r}); wait for it, or use another run.dir.") from None
+        try:
+            handle.seek(0)
+            handle.truncate()
+            handle.write(f"pid {os.getpid()}")
+            handle.flush()
+            yield
+        finally:
+            handle.truncate(0)
+            fcntl.flock(handle, fcntl.LOCK_UN)
+            handle.close()
+
     @property
     def evaluation(self) -> Path:
         path = self.path / "evaluation"
@@ -197,7 +245,7 @@ class RunDirectory:
         path = self.checkpoint_path(stage)
         payload = {"state": state, "config": self.config, "version": torchrl_fusion.__version__, "stage": stage,
                    "env_interface": env_interface(self.config)}
-        tmp = path.with_suffix(".pt.tmp")
+        tmp = path.with_suffix(f".pt.{os.getpid()}.tmp")  # unique per process: two writers never share a temporary
         torch.save(payload, tmp)
         os.replace(tmp, path)
         return path

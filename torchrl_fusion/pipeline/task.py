@@ -14,7 +14,7 @@ from tqdm.auto import tqdm
 from torchrl_fusion.data import TrajectoryStorage
 from torchrl_fusion.evaluation import collect_episodes
 from torchrl_fusion.pipeline.factories import action_spec, make_collector, make_qvalue_actor, make_reward_shaping, registration
-from torchrl_fusion.pipeline.run import RunDirectory, config_changes, load_state_dict_checked, seed_everything
+from torchrl_fusion.pipeline.run import RunDirectory, config_changes, load_state_dict_checked, locked_stage, seed_everything
 
 __all__ = ["train_task", "load_task_actor", "make_dqn_loss", "dqn_update_loop", "episode_returns"]
 
@@ -81,6 +81,7 @@ def _compatible(saved: dict, current: dict, sections: dict) -> None:
             )
 
 
+@locked_stage("task")
 def train_task(config: dict) -> dict:
     """Trains the task DQN; writes ``checkpoints/task.pt``, ``trajectories/`` and ``logs/task``.
 
