@@ -347,6 +347,8 @@ def test_finished_stages_are_not_run_again_and_missing_trajectories_are_named(tm
     first = train_intent(config)
     again = train_intent(config)
     assert again["resumed"] and again["intent_loss"] == first["intent_loss"]
+    morl = train_morl(config)
+    assert train_morl(config) == {**morl, "resumed": True}
     assert "resumed" not in train_intent(apply_overrides(config, ["intent.updates=41"]))  # another config: it trains
     shutil.rmtree(tmp_path / "trajectories")
     with pytest.raises(FileNotFoundError, match="complete task checkpoint but its trajectory storage .* is missing"):

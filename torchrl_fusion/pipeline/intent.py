@@ -16,7 +16,7 @@ from torchrl_fusion.objectives import OptimConfig, VAELoss, make_optimizer, opti
 from torchrl_fusion.pipeline.config import ConfigError  # noqa: E402
 from torchrl_fusion.pipeline.factories import registration  # noqa: E402
 from torchrl_fusion.pipeline.factories import make_intent_loss, make_intent_model, make_simulated_human, uses_vae  # noqa: E402
-from torchrl_fusion.pipeline.run import RunDirectory, config_changes, load_state_dict_checked, locked_stage, seed_everything  # noqa: E402
+from torchrl_fusion.pipeline.run import RunDirectory, load_state_dict_checked, locked_stage, seed_everything  # noqa: E402
 
 __all__ = ["train_vae", "train_intent", "load_intent_model", "load_vae", "label_episodes"]
 
@@ -39,6 +39,10 @@ def train_vae(config: dict) -> dict:
     vae_cfg = config["vae"]
     seed_everything(config["intent"]["seed"])
     run = RunDirectory(config)
+    finished = run.finished("vae", ("vae", "task", "intent"))
+    if finished is not None:
+        print(f"[train_vae] {run.path} already holds the VAE of this config; nothing to do.")
+        return finished
     run.save_config("vae")
     storage = run.open_trajectories()
     key = registration(config).observation_key
@@ -56,8 +60,9 @@ def train_vae(config: dict) -> dict:
         if update % 50 == 0:
             logger.log_scalar("loss", out["loss"].item(), step=update)
             logger.log_scalar("mse", out["mse"].item(), step=update)
-    run.save_checkpoint("vae", {"vae": vae.state_dict()})
-    return {"vae_mse": out["mse"].item() if out is not None else float("nan")}
+    summary = {"vae_mse": out["mse"].item() if out is not None else float("nan")}
+    run.save_checkpoint("vae", {"vae": vae.state_dict(), "summary": summary})
+    return summary
 
 
 def label_episodes(config: dict, storage: TrajectoryStorage, generator: torch.Generator) -> TensorDict:
@@ -126,7 +131,7 @@ def train_intent(config: dict) -> dict:
     seed_everything(intent["seed"])
     run = RunDirectory(config)
     # A user's score file can change under the same path: with one, the stage always runs.
-    finished = None if intent["score_file"] else _finished(run, "intent", ("intent", "task"))
+    finished = None if intent["score_file"] else run.finished("intent", ("intent", "task"))
     if finished is not None:
         print(f"[train_intent] {run.path} already holds the intent model of this config; nothing to do (intent.resume=false retrains).")
         return finished
@@ -182,14 +187,3 @@ def train_intent(config: dict) -> dict:
     progress_path.unlink(missing_ok=True)
     return summary
 
-
-def _finished(run: RunDirectory, stage: str, sections: tuple[str, ...]) -> dict | None:
-    """The summary of ``stage`` when ``run.dir`` (not an inherited run) already holds its checkpoint, trained with the
-    same ``sections`` of the config and ``<stage>.resume`` not false; else None (the stage runs)."""
-    if not run.config[stage].get("resume", True) or not run.checkpoint_path(stage).exists():
-        return None
-    payload = run.load_checkpoint(stage, with_config=True)
-    if any(config_changes(payload["config"], run.config, section) for section in sections):
-        return None
-    state = payload["state"]
-    return {**state.get("summary", {}), "labelled_episodes": state.get("labelled_episodes"), "resumed": True}

@@ -54,6 +54,11 @@ def train_morl(config: dict) -> dict:
     _checked_alpha(config)  # before any loading
     seed_everything(morl["seed"])
     run = RunDirectory(config)
+    # Its rewards come from the intent model: with a user's score file (which may have changed) it always trains.
+    finished = None if config["intent"]["score_file"] else run.finished("morl", ("morl", "intent", "task"))
+    if finished is not None:
+        print(f"[train_morl] {run.path} already holds the MORL policy of this config; nothing to do.")
+        return finished
     run.save_config("morl")
     storage = run.open_trajectories()
     steps = relabelled_transitions(config, storage, load_intent_model(config))
@@ -74,5 +79,6 @@ def train_morl(config: dict) -> dict:
     for start in progress:
         value = dqn_update_loop(loss, optimizer, target, replay, min(chunk, morl["updates"] - start), config["task"]["grad_clip"])
         logger.log_scalar("loss", value, step=start)
-    run.save_checkpoint("morl", {"actor": actor.state_dict()})
-    return {"morl_loss": value, "transitions": int(steps.shape[0])}
+    summary = {"morl_loss": value, "transitions": int(steps.shape[0])}
+    run.save_checkpoint("morl", {"actor": actor.state_dict(), "summary": summary})
+    return summary

@@ -277,6 +277,18 @@ class RunDirectory:
             raise ValueError(f"{path} was trained for {saved} but the current config describes {current}.")
         return payload if with_config else payload["state"]
 
+    def finished(self, stage: str, sections: tuple[str, ...]) -> dict | None:
+        """The saved summary of ``stage`` when ``run.dir`` itself (not an inherited run) holds its checkpoint, trained
+        with the same ``sections`` of the config, and ``<stage>.resume`` is not false; else None (the stage runs)."""
+        if not self.config[stage].get("resume", True) or not self.checkpoint_path(stage).exists():
+            return None
+        payload = self.load_checkpoint(stage, with_config=True)
+        if any(config_changes(payload["config"], self.config, section) for section in sections):
+            return None
+        state = payload["state"]
+        legacy = {"labelled_episodes": state["labelled_episodes"]} if "labelled_episodes" in state else {}
+        return {**legacy, **state.get("summary", {}), "resumed": True}
+
     def load_trained(self, stage: str) -> dict:
         """The state of a finished ``stage``, checked against the current config's ``stage`` section.
 
