@@ -199,6 +199,9 @@ class TestIntentLSTM:
             sequence_outputs(model, bad)
         with pytest.raises(ValueError, match="expects 8 features per step"):
             model(TensorDict(observation=torch.randn(2, 3), batch_size=[2]))
+        with pytest.raises(ValueError, match="observation 'observation' holds NaN or Inf"):
+            model(TensorDict(observation=torch.full((2, 8), float("nan")), is_init=torch.ones(2, 1, dtype=torch.bool),
+                             batch_size=[2]))
         with pytest.raises(KeyError, match="add intent.make_tensordict_primer"):
             model(TensorDict(observation=torch.randn(2, 8), batch_size=[2]))  # no state, not a first step
 

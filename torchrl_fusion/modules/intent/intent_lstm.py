@@ -149,6 +149,9 @@ class IntentLSTM(TensorDictModuleBase):
                 f"batch shape {tuple(batch_shape)}."
             )
         flat = observation.reshape(-1, *observation.shape[len(batch_shape) :])
+        if flat.is_floating_point() and not bool(torch.isfinite(flat).all()):
+            raise ValueError(f"observation {self.keys.observation!r} holds NaN or Inf values; the intent model needs finite "
+                             f"observations (check the env, or the stored trajectories).")
         features = self.feature_extractor(flat.to(self.film.scale.weight.dtype))
         if features.ndim != 2 or features.shape[-1] != self.num_features:
             raise ValueError(
