@@ -279,7 +279,13 @@ class TestRUDDERLoss:
             RUDDERLoss(model, delta=0)
         episodes = marker_episodes(3, generator=torch.Generator().manual_seed(5))
         episodes["score"][1, 4] += 1
-        with pytest.raises(ValueError, match="changes within episode 1"):
+        with pytest.raises(ValueError, match="changes within batch row 1"):
+            RUDDERLoss(model)(episodes)
+        episodes["episode_id"] = torch.tensor([[7], [59], [8]]).expand(3, episodes.shape[1]).clone()
+        with pytest.raises(ValueError, match=r"changes within episode 59 \(batch row 1\)"):
+            RUDDERLoss(model)(episodes)
+        episodes["score"][1] = float("nan")
+        with pytest.raises(ValueError, match=r"is not finite in episode 59 \(batch row 1\)"):
             RUDDERLoss(model)(episodes)
 
 

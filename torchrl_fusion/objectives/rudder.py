@@ -14,6 +14,12 @@ from torchrl_fusion._checks import check_finite_float
 __all__ = ["RUDDERLoss"]
 
 
+def _which_episode(tensordict, row: int) -> str:
+    """``"episode 59 (batch row 3)"`` when the batch carries stored episode ids, else ``"batch row 3"``."""
+    ids = tensordict.get("episode_id", None)
+    return f"episode {int(ids[row].reshape(-1)[0])} (batch row {row})" if ids is not None else f"batch row {row}"
+
+
 class RUDDERLoss(LossModule):
     """``L = w_m · L_m + w_c · L_c + w_e · L_e`` over the valid (unpadded) steps of each episode.
 
@@ -120,9 +126,13 @@ class RUDDERLoss(LossModule):
         mask = tensordict.get(keys.mask, None)
         mask = torch.ones_like(value, dtype=torch.bool) if mask is None else mask.reshape(value.shape)
         score = tensordict.get(keys.score).reshape(value.shape).to(value.dtype)
+        if not bool(torch.isfinite(score[mask]).all()):
+            row = int((~torch.isfinite(score) & mask).any(-1).nonzero()[0])
+            raise ValueError(f"score {keys.score!r} is not finite in {_which_episode(tensordict, row)}; scores must be finite numbers.")
         if ((score != score[:, :1]) & mask).any():
             row = int(((score != score[:, :1]) & mask).any(-1).nonzero()[0])
-            raise ValueError(f"score {keys.score!r} changes within episode {row}; give one score per episode, repeated at every step.")
+            raise ValueError(f"score {keys.score!r} changes within {_which_episode(tensordict, row)}; give one score per "
+                             f"episode, repeated at every step.")
         score = score[:, 0]
         valid = mask.to(value.dtype)
         lengths = valid.sum(-1)
