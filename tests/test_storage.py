@@ -124,12 +124,12 @@ def test_score_files(tmp_path):
     with pytest.raises(ValueError, match="row 2: duplicate episode id 0"):
         read_score_file(csv_file)
     csv_file.write_text("episode_id,score\n0,abc\n")
-    with pytest.raises(ValueError, match="row 1: the score must be a number, got 'abc'"):
+    with pytest.raises(ValueError, match="row 1: the score must be a finite number, got 'abc'"):
         read_score_file(csv_file)
     # Every malformed entry names its row or key; nothing non-finite, boolean, textual or duplicated gets through.
-    for text, message in [("episode_id,score\n0,1\n1,inf\n", "row 2: the score must be finite, got 'inf'"),
-                          ("episode_id,score\n0,nan\n", "row 1: the score must be finite"),
-                          ("episode_id,score\n0,1e400\n", "row 1: the score must be finite"),
+    for text, message in [("episode_id,score\n0,1\n1,inf\n", "row 2: the score must be a finite number, got inf"),
+                          ("episode_id,score\n0,nan\n", "row 1: the score must be a finite number"),
+                          ("episode_id,score\n0,1e400\n", "row 1: the score must be a finite number"),
                           ("episode_id,score\n0,1,7\n", "row 1: expected 2 fields"),
                           ("episode_id,score\n0\n", "row 1: expected 2 fields"),
                           ("episode_id,score\n1.5,1\n", "row 1: the episode id must be an integer, got '1.5'")]:

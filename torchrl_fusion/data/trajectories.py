@@ -3,7 +3,6 @@ from __future__ import annotations
 
 import csv
 import json
-import math
 import os
 import warnings
 from pathlib import Path
@@ -11,6 +10,8 @@ from pathlib import Path
 import torch
 from tensordict import TensorDict, TensorDictBase
 from torchrl.data import LazyMemmapStorage, LazyTensorStorage, ReplayBuffer
+
+from torchrl_fusion._checks import check_finite_float
 
 __all__ = ["TrajectoryStorage", "read_score_file"]
 
@@ -38,15 +39,9 @@ def _episode_id(value, where: str, path: Path) -> int:
 
 def _score(value, where: str, path: Path, *, from_text: bool) -> float:
     # JSON scores must be numbers (not true/false, not "2.5"); CSV fields are text and must parse as one.
-    if isinstance(value, bool) or (not from_text and not isinstance(value, (int, float))) or (from_text and value is None):
+    if isinstance(value, bool) or value is None or (not from_text and not isinstance(value, (int, float))):
         raise ValueError(f"{path}: {where}: the score must be a number, got {value!r}.")
-    try:
-        score = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{path}: {where}: the score must be a number, got {value!r}.") from None
-    if not math.isfinite(score):
-        raise ValueError(f"{path}: {where}: the score must be finite, got {value!r}.")
-    return score
+    return check_finite_float(value, f"{path}: {where}: the score")
 
 
 def read_score_file(path: str | os.PathLike) -> dict[int, float]:
