@@ -177,6 +177,12 @@ def test_nothing_is_unpickled_from_a_run_directory(tmp_path):
     assert len(TrajectoryStorage.load(tmp_path / "run" / "trajectories")) == 1
     assert not marker.exists(), "loading the trajectory storage unpickled prefetch.pkl"
     assert not (tmp_path / "run" / "trajectories" / "buffer_metadata.json").exists()  # only storage/ and writer/ written
+    planted = tmp_path / "run" / "trajectories" / "storage" / "next" / "other.pickle"  # tensordict would unpickle it
+    planted.write_bytes(pickle.dumps(_Payload(marker)))
+    with pytest.raises(ValueError, match="is a pickle inside the trajectory storage, which holds tensors only; refused"):
+        TrajectoryStorage.load(tmp_path / "run" / "trajectories")
+    assert not marker.exists()
+    planted.unlink()
     config = load_config("quickstart", [f"run.dir={tmp_path / 'run'}"])
     run = RunDirectory(config)
     torch.save({"stage": "task", "state": _Payload(marker)}, tmp_path / "run" / "checkpoints" / "task.pt")

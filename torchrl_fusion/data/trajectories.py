@@ -154,6 +154,12 @@ class TrajectoryStorage:
         if (path / "storage" / "storage_metadata.json").exists():  # at least one extend completed
             # The storage (memmaps + JSON metadata) and the writer's cursor (JSON) only: ReplayBuffer.loads would also
             # unpickle prefetch.pkl, and a run directory is no place to run code from.
+            # torchrl's storage loader calls TensorDict.load_memmap, which unpickles non-tensor fields ("other.pickle",
+            # "pickle.pkl") when present. Stored trajectories are tensors only, so any pickle there is refused unread.
+            pickles = sorted(p for p in (path / "storage").rglob("*") if p.suffix in (".pickle", ".pkl"))
+            if pickles:
+                raise ValueError(f"{pickles[0]} is a pickle inside the trajectory storage, which holds tensors only; "
+                                 f"refused (loading it could run code).")
             self.buffer.storage.loads(path / "storage")
             if (path / "writer" / "metadata.json").exists():
                 self.buffer.writer.loads(path / "writer")
