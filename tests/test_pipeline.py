@@ -292,7 +292,7 @@ def test_static_fusion_needs_no_valid_schedule_and_a_zero_static_temperature_is_
     from torchrl_fusion.pipeline.evaluation import static_temperature
 
     assert static_temperature(static_only) == 0.3
-    assert static_temperature(apply_overrides(config, ["fusion.static_temperature=null"])) == config["fusion"]["t_max"] / 2
+    assert static_temperature(apply_overrides(config, ["fusion.static_temperature=null", "fusion.t_max=0.8"])) == 0.4
     with pytest.raises(ValueError, match="fusion.static_temperature must be > 0, got 0"):
         apply_overrides(config, ["fusion.static_temperature=0"])
 
@@ -304,7 +304,9 @@ def test_evaluation_keeps_a_fixed_quota_of_complete_episodes_per_sub_env(grid_ru
     from torchrl_fusion.pipeline.evaluation import _run_method
 
     config, _ = grid_run
-    config = apply_overrides(config, [f"env.num_workers={num_workers}", "evaluate.num_envs=4"])
+    from torchrl_fusion.pipeline.calibration import resolve_fusion
+
+    config, _ = resolve_fusion(apply_overrides(config, [f"env.num_workers={num_workers}", "evaluate.num_envs=4"]))
     task_actor, intent = load_task_actor(config), load_intent_model(config)
     runs = []
     for _ in range(2):

@@ -26,3 +26,4 @@ fusion:
   t_min: 0.3
   t_max: 5.0
   eta: 10.0
+  slope: 1.0

@@ -29,11 +29,6 @@ intent:
   updates: 3000
 morl:
   updates: 3000
-fusion:
-  t_task: 0.05
-  t_min: 0.05
-  t_max: 0.5
-  eta: 0.0
 evaluate:
   methods: [dqn, rudder, morl, static, dynamic]
   seeds: 3

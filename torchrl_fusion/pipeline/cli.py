@@ -32,7 +32,8 @@ def _stage(stage: str, config: dict) -> dict:
         summary = run_pipeline(config)
         print(f"\nResults ({summary['env']}, {config['intent']['mode']} mode) — {config['run']['dir']}/evaluation/results.md:\n")
         print(summary["table"])
-        print(f"\naction-value spreads over legal actions: {json.dumps({k: round(v, 3) for k, v in summary['spreads'].items()})}")
+        print(f"\nfusion: {summary['fusion']}")
+        print(f"action-value spreads over legal actions: {json.dumps({k: round(v, 3) for k, v in summary['spreads'].items()})}")
         print(f"total {time.perf_counter() - start:.0f} s")
         return summary
     from torchrl_fusion.pipeline import evaluation, intent, morl, task
@@ -42,7 +43,10 @@ def _stage(stage: str, config: dict) -> dict:
     start = time.perf_counter()
     result = function(config)
     if stage == "evaluate":
+        from torchrl_fusion.pipeline.evaluation import fusion_line
+
         print(result["table"])
+        print(f"\nfusion: {fusion_line(result['fusion'], result['fusion_sources'])}")
     else:
         print(json.dumps(result, indent=2, default=float))
     print(f"{stage}: {time.perf_counter() - start:.0f} s", file=sys.stderr)

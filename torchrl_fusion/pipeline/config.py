@@ -35,6 +35,8 @@ __all__ = [
     "CONFIG_DIR",
     "CONFIG_SEARCH_PATH",
     "ConfigError",
+    "FUSION_SETTINGS",
+    "PAPER_FUSION",
     "PipelineConfig",
     "apply_overrides",
     "load_config",
@@ -216,24 +218,50 @@ class MorlConfig:
         _positive("morl", updates=self.updates, batch_size=self.batch_size, lr=self.lr)
 
 
+PAPER_FUSION = {"t_task": 0.4, "t_min": 1.0, "t_max": 10.0, "eta": 0.0, "slope": 1.0}
+"""The paper's fusion settings (Table 2's caption; slope 1): what a null setting means with ``fusion.calibrate=false``."""
+
+FUSION_SETTINGS = tuple(PAPER_FUSION)
+
+
+@dataclass
+class CalibrationRules:
+    """The constants of :func:`torchrl_fusion.calibration.calibrate_fusion`'s rules (its docstring gives the reasoning)."""
+
+    task_entropy: float = 0.5
+    intent_decides: float = 0.5
+    task_decides: float = 0.75
+    slope_factor: float = 1.0986122886681098  # ln 3
+
+    def __post_init__(self):
+        for name in ("task_entropy", "intent_decides", "task_decides"):
+            if not 0.0 < getattr(self, name) < 1.0:
+                raise ConfigError(f"fusion.calibration.{name} must lie in (0, 1), got {getattr(self, name)}.")
+        _positive("fusion.calibration", slope_factor=self.slope_factor)
+        _finite("fusion.calibration", slope_factor=self.slope_factor)
+
+
 @dataclass
 class FusionConfig:
-    """Fusion settings (Table 2's caption: T_φ = 0.4, T_min = 1, T_max = 10, η = 0)."""
+    """Fusion settings. A null temperature, ``η`` or slope is chosen from the stored data by
+    :func:`torchrl_fusion.calibration.calibrate_fusion` (``calibrate: true``, the default) or is the paper's
+    (:data:`PAPER_FUSION`, ``calibrate: false``); a number given here always wins."""
 
-    t_task: float = 0.4
-    t_min: float = 1.0
-    t_max: float = 10.0
-    eta: float = 0.0
-    slope: float = 1.0
+    calibrate: bool = True
+    calibration: CalibrationRules = field(default_factory=CalibrationRules)
+    t_task: Optional[float] = None
+    t_min: Optional[float] = None
+    t_max: Optional[float] = None
+    eta: Optional[float] = None
+    slope: Optional[float] = None
     static_temperature: Optional[float] = None  # null: T_max / 2, the paper's best static setting
     operator: Any = "geometric"  # a registered operator name, or a _target_ to a FusionOperator
 
     def __post_init__(self):
-        _positive("fusion", t_task=self.t_task, t_min=self.t_min, t_max=self.t_max)
         _finite("fusion", t_task=self.t_task, t_min=self.t_min, t_max=self.t_max, eta=self.eta, slope=self.slope)
-        _positive("fusion", slope=self.slope)
-        if self.static_temperature is not None:
-            _positive("fusion", static_temperature=self.static_temperature)
+        for name in ("t_task", "t_min", "t_max", "slope", "static_temperature"):
+            if getattr(self, name) is not None:
+                _positive("fusion", **{name: getattr(self, name)})
 
 
 @dataclass
@@ -270,7 +298,8 @@ class PipelineConfig:
     def __post_init__(self):
         # The schedule's range matters only where it is used: dynamic fusion (static fusion has its own T_ψ).
         fusion = self.fusion
-        if "dynamic" in self.evaluate.methods and fusion.t_min > fusion.t_max:
+        both = fusion.t_min is not None and fusion.t_max is not None
+        if "dynamic" in self.evaluate.methods and both and fusion.t_min > fusion.t_max:
             raise ConfigError(f"fusion.t_min = {fusion.t_min} must not exceed fusion.t_max = {fusion.t_max} "
                               f"(dynamic fusion's T_ψ range).")
 

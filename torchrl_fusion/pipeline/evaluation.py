@@ -16,13 +16,14 @@ from tqdm.auto import tqdm  # noqa: E402
 
 from torchrl_fusion.evaluation import collect_episodes  # noqa: E402
 from torchrl_fusion.modules import FUSION_OPERATORS, FusedActor, FusionOperator  # noqa: E402
-from torchrl_fusion.pipeline.config import METHODS, ConfigError  # noqa: E402
+from torchrl_fusion.pipeline.calibration import resolve_fusion  # noqa: E402
+from torchrl_fusion.pipeline.config import FUSION_SETTINGS, METHODS, ConfigError  # noqa: E402
 from torchrl_fusion.pipeline.factories import build, make_collector, registration  # noqa: E402
 from torchrl_fusion.pipeline.intent import load_intent_model  # noqa: E402
 from torchrl_fusion.pipeline.run import RunDirectory, locked_stage, seed_everything  # noqa: E402
 from torchrl_fusion.pipeline.task import load_task_actor  # noqa: E402
 
-__all__ = ["METHODS", "build_actor", "evaluate", "markdown_table", "metric_directions", "shown_in_mode", "table_columns"]
+__all__ = ["METHODS", "build_actor", "evaluate", "fusion_line", "markdown_table", "metric_directions", "shown_in_mode", "table_columns"]
 
 
 def shown_in_mode(config: dict, name: str) -> bool:
@@ -49,11 +50,26 @@ def _fusion_operator(config: dict) -> str | FusionOperator:
 def static_temperature(config: dict) -> float:
     """Static fusion's ``T_ψ``: ``fusion.static_temperature``, or ``T_max / 2`` (the paper's) when it is null."""
     fusion = config["fusion"]
-    return fusion["t_max"] / 2 if fusion["static_temperature"] is None else fusion["static_temperature"]
+    if fusion["static_temperature"] is not None:
+        return fusion["static_temperature"]
+    if fusion["t_max"] is None:
+        raise ValueError("fusion.t_max is null: resolve the fusion settings first (pipeline.calibration.resolve_fusion).")
+    return fusion["t_max"] / 2
+
+
+def fusion_line(fusion: dict, sources: dict | None = None) -> str:
+    """``T_φ = 0.05 (calibrated), T_min = …``: the settings a table was evaluated with, and where each came from."""
+    names = {"t_task": "T_φ", "t_min": "T_min", "t_max": "T_max", "eta": "η", "slope": "m"}
+    sources = sources or {}
+    return ", ".join(f"{symbol} = {fusion[name]:.4g}" + (f" ({sources[name]})" if name in sources else "")
+                     for name, symbol in names.items())
 
 
 def build_actor(config: dict, method: str, task_actor, intent, morl_actor=None) -> FusedActor:
-    """The fused actor configured as ``method`` (one of :data:`METHODS`)."""
+    """The fused actor configured as ``method`` (one of :data:`METHODS`); null fusion settings are resolved first
+    (calibrated or the paper's, see :func:`~torchrl_fusion.pipeline.calibration.resolve_fusion`)."""
+    if any(config["fusion"][name] is None for name in FUSION_SETTINGS):
+        config, _ = resolve_fusion(config)
     fusion = config["fusion"]
     static = static_temperature(config)
     common = dict(task_temperature=fusion["t_task"], action_space=registration(config).action_space)
@@ -142,10 +158,16 @@ def _plots(config: dict, results: dict, traces: dict, out_dir) -> None:
         plt.close(figure)
 
 
+def _calibration_summary(payload: dict | None) -> dict | None:
+    return None if payload is None else {k: payload[k] for k in ("settings", "measured", "rules")}
+
+
 @locked_stage("evaluate")
 def evaluate(config: dict) -> dict:
     """Runs every method of ``evaluate.methods`` over ``evaluate.seeds`` seeds × ``evaluate.episodes`` episodes.
 
+    Null fusion settings are first calibrated from the stored data (``fusion.calibrate``, see
+    :mod:`torchrl_fusion.pipeline.calibration`) or set to the paper's.
     The actors run greedily inside torchrl collectors over batched envs. Writes ``evaluation/results.csv``,
     ``results.json``, ``results.md`` and the plots ``metrics.png`` and ``temperature_trace.png``
     (T_ψ and g over the first episode, dynamic vs static). Returns the results by method and metric.
@@ -157,6 +179,7 @@ def evaluate(config: dict) -> dict:
     started = time.perf_counter()
     run = RunDirectory(config)
     run.save_config("evaluate")
+    config, fusion_sources = resolve_fusion(config)
     task_actor = load_task_actor(config)
     intent = load_intent_model(config)
     morl_actor = load_task_actor(config, "morl") if "morl" in evaluate_cfg["methods"] else None
@@ -192,8 +215,12 @@ def evaluate(config: dict) -> dict:
     out = run.evaluation
     table = markdown_table(config, results)
     scale = f"{evaluate_cfg['seeds']} seeds × {evaluate_cfg['episodes']} episodes"
-    (out / "results.md").write_text(f"{env_name}, {config['intent']['mode']} mode, {config['intent']['feedback']} feedback, {scale}\n\n{table}\n")
+    fusion = fusion_line(config["fusion"], fusion_sources["settings"])
+    (out / "results.md").write_text(f"{env_name}, {config['intent']['mode']} mode, {config['intent']['feedback']} feedback, {scale}\n\n"
+                                    f"{table}\n\nFusion: {fusion}.\n")
     (out / "results.json").write_text(json.dumps({"results": results, "spreads": spreads, "fusion": config["fusion"],
+                                                   "fusion_sources": fusion_sources["settings"],
+                                                   "calibration": _calibration_summary(fusion_sources["calibration"]),
                                                    "scale": scale, "seconds": round(time.perf_counter() - started, 1),
                                                    "per_seed": per_seed, "traces": traces}, indent=2))
     with open(out / "results.csv", "w", newline="") as f:
@@ -203,4 +230,4 @@ def evaluate(config: dict) -> dict:
             for name, stats in values.items():
                 writer.writerow([method, name, stats["mean"], stats["std"]])
     _plots(config, results, traces, out)
-    return {"results": results, "spreads": spreads, "table": table}
+    return {"results": results, "spreads": spreads, "table": table, "fusion": config["fusion"], "fusion_sources": fusion_sources["settings"]}

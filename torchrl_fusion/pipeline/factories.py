@@ -171,6 +171,10 @@ def _fusion_transforms(config: dict, hidden_size: int, state_key, fixed_temperat
 
     fusion = config["fusion"]
     if fixed_temperature is None:
+        unresolved = [name for name in ("t_min", "t_max", "slope", "eta") if fusion[name] is None]
+        if unresolved:
+            raise ValueError(f"fusion.{unresolved[0]} is null: resolve the fusion settings first "
+                             f"(torchrl_fusion.pipeline.calibration.resolve_fusion).")
         temperature = DynamicTemperature(fusion["t_min"], fusion["t_max"], slope=fusion["slope"], eta=fusion["eta"])
     else:
         temperature = DynamicTemperature(schedule=ConstantTemperatureSchedule(fixed_temperature))

@@ -3,7 +3,7 @@ from __future__ import annotations
 
 import time
 
-from torchrl_fusion.pipeline.evaluation import evaluate
+from torchrl_fusion.pipeline.evaluation import evaluate, fusion_line
 from torchrl_fusion.pipeline.factories import uses_vae
 from torchrl_fusion.pipeline.intent import train_intent, train_vae
 from torchrl_fusion.pipeline.morl import train_morl
@@ -33,6 +33,7 @@ def run_pipeline(config: dict, log=print) -> dict:
         if name == "evaluate":
             summary["table"] = result["table"]
             summary["spreads"] = result["spreads"]
+            summary["fusion"] = fusion_line(result["fusion"], result["fusion_sources"])
     return summary
 
 

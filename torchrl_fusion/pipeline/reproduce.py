@@ -22,7 +22,7 @@ from pathlib import Path
 import yaml
 
 from torchrl_fusion.pipeline.config import load_config
-from torchrl_fusion.pipeline.evaluation import evaluate, metric_directions, shown_in_mode, static_temperature, table_columns
+from torchrl_fusion.pipeline.evaluation import evaluate, fusion_line, metric_directions, shown_in_mode, static_temperature, table_columns
 from torchrl_fusion.pipeline.factories import registration
 from torchrl_fusion.pipeline.intent import train_intent, train_vae
 from torchrl_fusion.pipeline.morl import train_morl
@@ -196,10 +196,11 @@ def render_table(table: dict, runs: list[dict]) -> str:
                 cells.append(paper.get(method, {}).get(name, "--"))
             out.append("| " + " | ".join(cells) + " |")
         out.append("")
-        fusion = config["fusion"]
+        fusion = {**config["fusion"], **(run.get("fusion") or {})}  # the values evaluated (calibrated ones included)
+        resolved = {**config, "fusion": fusion}
         out.append(f"Scale: {evaluate_cfg['seeds']} seeds × {evaluate_cfg['episodes']} episodes (seeds {evaluate_cfg['seed']}…"
-                   f"{evaluate_cfg['seed'] + evaluate_cfg['seeds'] - 1}); T_φ = {fusion['t_task']}, T_min = {fusion['t_min']}, "
-                   f"T_max = {fusion['t_max']}, η = {fusion['eta']}, static T_ψ = {static_temperature(config)}; "
+                   f"{evaluate_cfg['seed'] + evaluate_cfg['seeds'] - 1}); {fusion_line(fusion, run.get('fusion_sources'))}"
+                   + (f", static T_ψ = {static_temperature(resolved):.4g}" if "static" in results else "") + "; "
                    f"intent: {config['intent']['mode']}, {config['intent']['feedback']} feedback"
                    + (f", wish {_wish_text(config['intent']['wish'])}" if config["intent"]["wish"] else "")
                    + (f"; MORL α = {config['morl']['alpha']}" if "morl" in results else "") + ".")
@@ -334,8 +335,10 @@ def reproduce(only: list[str] | None = None, train: bool = False, evaluate_runs:
                 results = json.loads(saved.read_text())["results"]
             else:
                 continue
+            evaluated = json.loads(saved.read_text())
             rendered.append({"label": spec.get("label", spec["name"]), "config": config, "results": results,
-                             "paper": spec.get("paper"), "seconds": json.loads(saved.read_text()).get("seconds", float("nan")),
+                             "paper": spec.get("paper"), "seconds": evaluated.get("seconds", float("nan")),
+                             "fusion": evaluated.get("fusion"), "fusion_sources": evaluated.get("fusion_sources"),
                              "config_path": cite,
                              "training": ", ".join(filter(None, (_training_summary(Path(p)) for p in
                                                                  [*config["run"].get("inherit", []), run_dir])))})

@@ -24,11 +24,6 @@ intent:
   episodes: 2000
 morl:
   updates: 6000
-fusion:
-  t_task: 0.6
-  t_min: 0.3
-  t_max: 5.0
-  eta: 0.0
 evaluate:
   methods: [dqn, rudder, morl, dynamic]
   seeds: 10

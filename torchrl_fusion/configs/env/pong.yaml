@@ -29,11 +29,6 @@ intent:
   features: observation
   episodes: 2000
   snippet_length: 50         # the paper trains on 50-step snippets with snippet-level labels
-fusion:
-  t_task: 0.6
-  t_min: 0.3
-  t_max: 5.0
-  eta: 0.0
 evaluate:
   methods: [dqn, rudder, morl, dynamic]
   seeds: 10

@@ -1,0 +1,227 @@
+"""Fusion settings from stored data alone: the stated rules, scale covariance, determinism, bad input, no env step."""
+import json
+import math
+from pathlib import Path
+
+import pytest
+import torch
+from tensordict import TensorDict
+
+from torchrl_fusion.calibration import calibrate_fusion, stored_action_values
+from torchrl_fusion.modules.intent import IntentLSTM
+from torchrl_fusion.pipeline import load_config, train_intent, train_task
+from torchrl_fusion.pipeline.calibration import CALIBRATION_FILE, calibrate_run, resolve_fusion
+from torchrl_fusion.pipeline.config import ConfigError, apply_overrides
+from torchrl_fusion.testing import tabular_q_module
+
+NUM_STATES, NUM_ACTIONS = 400, 3
+
+
+def _episodes(num_episodes=40, horizon=7, seed=0, scores=None):
+    """Stored episodes over one-hot states, a distinct state per step (so quantiles over states are exact), with random
+    actions, ragged lengths and scores."""
+    generator = torch.Generator().manual_seed(seed)
+    states = torch.randperm(NUM_STATES, generator=generator)[: num_episodes * horizon].reshape(num_episodes, horizon)
+    lengths = torch.randint(3, horizon + 1, (num_episodes,), generator=generator)
+    mask = torch.arange(horizon) < lengths.unsqueeze(-1)
+    if scores is None:
+        scores = torch.rand(num_episodes, generator=generator)
+    return TensorDict({
+        "observation": torch.nn.functional.one_hot(states, NUM_STATES).float(),
+        "action": torch.randint(NUM_ACTIONS, (num_episodes, horizon), generator=generator),
+        "mask": mask,
+        "score": scores.reshape(-1, 1).expand(num_episodes, horizon).clone(),
+    }, batch_size=[num_episodes, horizon])
+
+
+def _tables(seed=1):
+    generator = torch.Generator().manual_seed(seed)
+    return torch.randn(NUM_STATES, NUM_ACTIONS, generator=generator), torch.randn(NUM_STATES, NUM_ACTIONS, generator=generator)
+
+
+def _modules(task_table, intent_table):
+    return tabular_q_module(task_table, "action_value"), tabular_q_module(intent_table, "intent_action_value")
+
+
+def _normalized_entropy(values, temperature):
+    log_prob = torch.log_softmax(values.double() / temperature, -1)
+    return float((-(log_prob.exp() * log_prob).sum(-1) / math.log(values.shape[-1])).mean())
+
+
+def test_chosen_values_satisfy_the_stated_rules():
+    episodes = _episodes()
+    task_table, intent_table = _tables()
+    calibration = calibrate_fusion(episodes, *_modules(task_table, intent_table), intent_decides=0.5, task_decides=0.75)
+    valid = episodes["mask"]
+    states = episodes["observation"].argmax(-1)[valid]
+    q, qi = task_table[states].double(), intent_table[states].double()
+    # Rule 1: the task policy's mean normalised entropy on the stored states is the target.
+    assert _normalized_entropy(q, calibration.t_task) == pytest.approx(0.5, abs=1e-6)
+    # Rule 2: at T_min the intent overturns the task's greedy action in half of the conflict states, at T_max in a quarter.
+    greedy = q.argmax(-1)
+    conflict = qi.argmax(-1) != greedy
+
+    def overturned(temperature):
+        fused = (q / calibration.t_task + qi / temperature).argmax(-1)
+        return float((fused[conflict] != greedy[conflict]).double().mean())
+
+    assert overturned(calibration.t_min * 1.0001) == pytest.approx(0.5, abs=0.02)
+    assert overturned(calibration.t_max * 1.0001) == pytest.approx(0.25, abs=0.02)
+    assert overturned(calibration.t_min / 10) > overturned(calibration.t_max * 10)
+    # Rule 3: m · median |r'| = ln 3, with r' = Q'(a_t) − mean_a Q'(a) along the stored actions.
+    actions = episodes["action"][valid]
+    shifted = qi.gather(-1, actions.unsqueeze(-1)).squeeze(-1) - qi.mean(-1)
+    assert calibration.slope * float(shifted.abs().median()) == pytest.approx(math.log(3.0), rel=1e-6)
+    # Rule 4: η is the midpoint of the median final g of the top- and bottom-quartile episodes.
+    per_step = torch.zeros(valid.shape, dtype=torch.float64)
+    per_step[valid] = shifted
+    final_g, scores = per_step.sum(-1), episodes["score"][:, 0].double()
+    high, low = scores >= scores.quantile(0.75), scores <= scores.quantile(0.25)
+    assert calibration.eta == pytest.approx(0.5 * (float(final_g[high].median()) + float(final_g[low].median())), rel=1e-9)
+    assert calibration.measured["episodes"] == 40 and calibration.measured["steps"] == int(valid.sum())
+    assert 0 <= calibration.measured["g_auc"] <= 1
+
+
+def test_scale_covariance():
+    episodes = _episodes()
+    task_table, intent_table = _tables()
+    base = calibrate_fusion(episodes, *_modules(task_table, intent_table))
+    scaled_task = calibrate_fusion(episodes, *_modules(7.0 * task_table, intent_table))
+    scaled_intent = calibrate_fusion(episodes, *_modules(task_table, 0.2 * intent_table))
+    assert scaled_task.t_task == pytest.approx(7.0 * base.t_task, rel=1e-5)
+    for name in ("t_min", "t_max", "eta", "slope"):
+        assert getattr(scaled_task, name) == pytest.approx(getattr(base, name), rel=1e-5), name
+    assert scaled_intent.t_task == pytest.approx(base.t_task, rel=1e-6)
+    for name in ("t_min", "t_max", "eta"):
+        assert getattr(scaled_intent, name) == pytest.approx(0.2 * getattr(base, name), rel=1e-5), name
+    assert scaled_intent.slope == pytest.approx(base.slope / 0.2, rel=1e-5)
+
+
+def test_deterministic():
+    episodes = _episodes()
+    modules = _modules(*_tables())
+    assert calibrate_fusion(episodes, *modules).to_dict() == calibrate_fusion(episodes.clone(), *modules).to_dict()
+
+
+def test_recurrent_intent_values_follow_the_stored_actions():
+    """Q' along a stored episode, replayed step by step, equals the intent model's sequence-mode values."""
+    torch.manual_seed(0)
+    model = IntentLSTM(num_features=NUM_STATES, num_actions=NUM_ACTIONS, hidden_size=8)
+    episodes = _episodes(num_episodes=5)
+    task = tabular_q_module(_tables()[0], "action_value")
+    _, q_intent, legal, valid = stored_action_values(episodes, task, model)
+    from torchrl.modules import set_recurrent_mode
+
+    with set_recurrent_mode(True):
+        values = model(episodes.clone())["intent_value"].squeeze(-1)
+    taken = q_intent.gather(-1, episodes["action"].unsqueeze(-1)).squeeze(-1)
+    torch.testing.assert_close(taken[valid], values[valid], rtol=1e-5, atol=1e-5)
+    assert legal.all()
+
+
+def test_action_mask_restricts_the_rules_to_legal_actions():
+    episodes = _episodes()
+    task_table, intent_table = _tables()
+    intent_table = intent_table.clone()
+    intent_table[:, 2] = 100.0  # the intent's favourite action is never legal
+    mask = torch.ones(*episodes.shape, NUM_ACTIONS, dtype=torch.bool)
+    mask[..., 2] = False
+    episodes.set("action_mask", mask)
+    episodes["action"] = episodes["action"] % 2
+    calibration = calibrate_fusion(episodes, *_modules(task_table, intent_table))
+    assert calibration.measured["intent_spread"]["q90"] < 10  # the illegal 100 never enters a spread
+
+
+@pytest.mark.parametrize("case, match", [
+    ("empty", "no stored episode"),
+    ("unscored", "scored episodes"),
+    ("constant_q", "zero spread"),
+    ("constant_intent", "zero spread"),
+    ("same_scores", "same score"),
+    ("agreeing", "never prefers another action"),
+])
+def test_bad_input_is_a_clear_error(case, match):
+    episodes = _episodes()
+    task_table, intent_table = _tables()
+    if case == "empty":
+        episodes = episodes[:0]
+    elif case == "unscored":
+        episodes = episodes.exclude("score")
+    elif case == "constant_q":
+        task_table = torch.ones_like(task_table)
+    elif case == "constant_intent":
+        intent_table = torch.zeros_like(intent_table)
+    elif case == "same_scores":
+        episodes["score"] = torch.ones_like(episodes["score"])
+    elif case == "agreeing":
+        intent_table = 3.0 * task_table
+    with pytest.raises((ValueError, KeyError), match=match):
+        calibrate_fusion(episodes, *_modules(task_table, intent_table))
+
+
+def test_rule_constants_are_checked():
+    episodes = _episodes()
+    with pytest.raises(ValueError, match="intent_decides"):
+        calibrate_fusion(episodes, *_modules(*_tables()), intent_decides=1.5)
+    with pytest.raises(ConfigError, match="fusion.calibration.task_decides"):
+        load_config("quickstart", ["fusion.calibration.task_decides=0"])
+
+
+TINY = ["task.total_frames=1600", "task.learning_starts=200", "task.eps_anneal_frames=800", "task.eval_every=5",
+        "task.eval_episodes=4", "intent.episodes=60", "intent.updates=40", "evaluate.seeds=1", "evaluate.episodes=4",
+        "evaluate.num_envs=4", "evaluate.methods=[dqn,static,dynamic]"]
+
+
+@pytest.fixture(scope="module")
+def trained_run(tmp_path_factory):
+    config = load_config("quickstart", [f"run.dir={tmp_path_factory.mktemp('calibrated')}", *TINY])
+    train_task(config)
+    train_intent(config)
+    return config
+
+
+def test_pipeline_calibration_steps_no_env_and_is_cached(trained_run, monkeypatch):
+    from torchrl_fusion.envs import GridNavigationEnv
+
+    steps = []
+    original = GridNavigationEnv._step
+    monkeypatch.setattr(GridNavigationEnv, "_step", lambda env, td: steps.append(1) or original(env, td))
+    payload = calibrate_run(trained_run)
+    assert not steps, "calibration stepped an environment"
+    path = Path(trained_run["run"]["dir"], CALIBRATION_FILE)
+    saved = json.loads(path.read_text())
+    assert saved["settings"] == payload["settings"] and set(saved["inputs"]) == {"task_sha256", "intent_sha256", "rules", "intent"}
+    # Reused without the storage while the checkpoints are unchanged; recomputed (and refused without it) otherwise.
+    storage = Path(trained_run["run"]["dir"], "trajectories")
+    hidden = storage.with_name("trajectories_hidden")
+    storage.rename(hidden)
+    try:
+        assert calibrate_run(trained_run)["settings"] == payload["settings"]
+        other_rules = apply_overrides(trained_run, ["fusion.calibration.task_entropy=0.3"])
+        with pytest.raises(FileNotFoundError, match="stored trajectories"):
+            calibrate_run(other_rules)
+    finally:
+        hidden.rename(storage)
+    assert calibrate_run(other_rules)["settings"]["t_task"] < payload["settings"]["t_task"]  # lower entropy: colder
+
+
+def test_explicit_settings_win_and_calibrate_false_means_the_papers(trained_run):
+    config, sources = resolve_fusion(apply_overrides(trained_run, ["fusion.t_max=0.75"]))
+    assert config["fusion"]["t_max"] == 0.75 and sources["settings"]["t_max"] == "explicit"
+    assert sources["settings"]["t_task"] == "calibrated" and sources["calibration"] is not None
+    config, sources = resolve_fusion(apply_overrides(trained_run, ["fusion.calibrate=false"]))
+    assert config["fusion"]["t_task"] == 0.4 and config["fusion"]["t_max"] == 10.0 and sources["calibration"] is None
+    assert set(sources["settings"].values()) == {"paper"}
+    with pytest.raises(ConfigError, match="exceeds fusion.t_max"):
+        resolve_fusion(apply_overrides(trained_run, ["fusion.t_min=50.0"]))
+
+
+def test_evaluation_reports_the_calibrated_settings(trained_run):
+    from torchrl_fusion.pipeline import evaluate
+
+    out = evaluate(trained_run)
+    results = json.loads(Path(trained_run["run"]["dir"], "evaluation/results.json").read_text())
+    assert results["fusion"] == out["fusion"] and all(isinstance(results["fusion"][k], float) for k in ("t_task", "t_min"))
+    assert results["fusion_sources"]["t_min"] == "calibrated"
+    assert results["calibration"]["settings"]["t_min"] == results["fusion"]["t_min"]
+    assert "(calibrated)" in Path(trained_run["run"]["dir"], "evaluation/results.md").read_text()

@@ -1,0 +1,343 @@
+"""Fusion temperatures from stored data alone: ``T_φ``, ``T_min``, ``T_max``, ``η`` and the slope ``m``.
+
+Nothing here steps an environment. The inputs are stored episodes (observations, the actions taken,
+the action masks and one user score per episode) and the two trained modules; every quantity below is
+computed by replaying the intent model along the stored actions, as :class:`~torchrl_fusion.modules.FusedActor`
+would run it, and the task network on the stored observations.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field
+
+import torch
+from tensordict import TensorDictBase
+from tensordict.nn import TensorDictModuleBase
+
+from torchrl_fusion.modules.actions import action_to_index
+from torchrl_fusion.modules.keys import FusionKeys
+
+__all__ = ["FusionCalibration", "calibrate_fusion", "stored_action_values"]
+
+
+@dataclass
+class FusionCalibration:
+    """The fusion settings chosen by :func:`calibrate_fusion`, with what was measured to choose them.
+
+    Attributes:
+        t_task (float): ``T_φ``.
+        t_min (float): ``T_min``, the sharpest intent temperature (the intent decides).
+        t_max (float): ``T_max``, the flattest (the task decides).
+        eta (float): ``η``, the accumulated intent reward at which the sigmoid is half-way.
+        slope (float): the sigmoid's slope ``m``.
+        measured (dict): the statistics behind the choice (see :func:`calibrate_fusion`), all plain floats/ints.
+        rules (dict): the rule's constants (target entropy, quantiles, slope factor).
+    """
+
+    t_task: float
+    t_min: float
+    t_max: float
+    eta: float
+    slope: float
+    measured: dict = field(default_factory=dict)
+    rules: dict = field(default_factory=dict)
+
+    def fusion_settings(self) -> dict[str, float]:
+        """The five settings under the names of the ``fusion`` config section."""
+        return {"t_task": self.t_task, "t_min": self.t_min, "t_max": self.t_max, "eta": self.eta, "slope": self.slope}
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+def _next_key(key):
+    return ("next", key) if isinstance(key, str) else ("next", *key)
+
+
+@torch.no_grad()
+def stored_action_values(
+    episodes: TensorDictBase,
+    task_module: TensorDictModuleBase,
+    intent_module: TensorDictModuleBase,
+    *,
+    keys: FusionKeys | None = None,
+    mask_key: str = "mask",
+    is_init_key: str = "is_init",
+) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
+    """``Q`` and ``Q'`` for every candidate action along stored episodes, replaying the stored actions.
+
+    The intent module runs in step mode, one time step for all episodes at once, with its carried state
+    advanced by the action actually stored (its ``update_module()``, as the fused actor does), so ``Q'_t``
+    sees the same history the intent model saw in training.
+
+    Args:
+        episodes (TensorDictBase): ``[K, T]`` padded episodes (:meth:`TrajectoryStorage.episodes`), each row one
+            episode from its first step, with the observations the two modules read, the action and ``mask_key``.
+        task_module (TensorDictModuleBase): writes ``keys.action_value`` (e.g. a ``QValueActor``'s ``module[0]``).
+        intent_module (TensorDictModuleBase): writes ``keys.intent_action_value``; its ``update_module()``, if
+            any, advances its state.
+
+    Returns:
+        ``(q_task, q_intent, legal, valid)``: ``[K, T, n]``, ``[K, T, n]``, the legal-action mask ``[K, T, n]``
+        (all legal without a stored ``keys.action_mask``) and the valid-step mask ``[K, T]``.
+    """
+    keys = keys if keys is not None else FusionKeys()
+    if episodes.ndim != 2:
+        raise ValueError(f"episodes must be a [K, T] tensordict of padded episodes, got batch size {tuple(episodes.batch_size)}.")
+    valid = episodes.get(mask_key, None)
+    if valid is None:
+        valid = torch.ones(episodes.batch_size, dtype=torch.bool)
+    valid = valid.reshape(episodes.batch_size).bool()
+    update = intent_module.update_module() if hasattr(intent_module, "update_module") else None
+    carried = [key[1:] if len(key) > 2 else key[1] for key in (update.out_keys if update is not None else [])]
+    state = {}
+    q_task, q_intent = [], []
+    horizon = episodes.shape[1]
+    for t in range(horizon):
+        step = episodes[:, t].exclude("next", mask_key).clone(False)
+        step.set(is_init_key, torch.full((episodes.shape[0], 1), t == 0, dtype=torch.bool))
+        for key, value in state.items():
+            step.set(key, value)
+        task_module(step)
+        intent_module(step)
+        if update is not None:
+            update(step)
+            state = {key: step.get(_next_key(key)) for key in carried}
+        q_task.append(step.get(keys.action_value))
+        q_intent.append(step.get(keys.intent_action_value))
+    q_task, q_intent = torch.stack(q_task, 1).float(), torch.stack(q_intent, 1).float()
+    if q_task.shape != q_intent.shape:
+        raise ValueError(f"the task module writes {tuple(q_task.shape[2:])} action values per step but the intent module "
+                         f"{tuple(q_intent.shape[2:])}; both need one value per action.")
+    legal = episodes.get(keys.action_mask, None) if keys.action_mask is not None else None
+    legal = torch.ones_like(q_task, dtype=torch.bool) if legal is None else legal.reshape(q_task.shape).bool()
+    return q_task, q_intent, legal, valid
+
+
+def _normalized_entropy(values: torch.Tensor, legal: torch.Tensor, temperature: float) -> torch.Tensor:
+    log_prob = torch.log_softmax((values / temperature).masked_fill(~legal, -math.inf), -1)
+    entropy = -(log_prob.exp() * log_prob.masked_fill(~legal, 0.0)).sum(-1)
+    return entropy / legal.sum(-1).double().log()
+
+
+def _temperature_for_entropy(values: torch.Tensor, legal: torch.Tensor, target: float, scale: float) -> float:
+    """The ``T`` (bisection in ``log T``) at which the mean normalised entropy of ``softmax(values / T)`` is ``target``.
+
+    The search runs over ``T / scale``, so multiplying ``values`` and ``scale`` by ``c`` multiplies the result by ``c``.
+    """
+    low, high = math.log(1e-6), math.log(1e6)
+    for _ in range(100):
+        middle = 0.5 * (low + high)
+        if float(_normalized_entropy(values, legal, scale * math.exp(middle)).mean()) < target:
+            low = middle
+        else:
+            high = middle
+    return scale * math.exp(0.5 * (low + high))
+
+
+def _quantiles(values: torch.Tensor, qs=(0.1, 0.25, 0.5, 0.75, 0.9)) -> dict[str, float]:
+    values = values.double()
+    return {f"q{int(q * 100):02d}": float(torch.quantile(values, q)) for q in qs}
+
+
+def _split_by_score(scores: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """The high- and low-scored episodes: the top and bottom quartiles (for binary or tied scores: above / at or
+    below the shared quartile value, or at / below the maximum)."""
+    low_q, high_q = float(torch.quantile(scores.double(), 0.25)), float(torch.quantile(scores.double(), 0.75))
+    if high_q > low_q:
+        return scores >= high_q, scores <= low_q
+    if bool((scores > high_q).any()):
+        return scores > high_q, scores <= high_q
+    return scores >= high_q, scores < high_q
+
+
+def _rank_auc(high: torch.Tensor, low: torch.Tensor) -> float:
+    """``P(g_high > g_low) + P(tie) / 2`` over all pairs: how well ``g`` orders liked above disliked episodes."""
+    diff = high.reshape(-1, 1) - low.reshape(1, -1)
+    return float((diff > 0).double().mean() + 0.5 * (diff == 0).double().mean())
+
+
+@torch.no_grad()
+def calibrate_fusion(
+    episodes: TensorDictBase,
+    task_module: TensorDictModuleBase,
+    intent_module: TensorDictModuleBase,
+    *,
+    score_key: str = "score",
+    task_entropy: float = 0.5,
+    intent_decides: float = 0.9,
+    task_decides: float = 0.9,
+    slope_factor: float = math.log(3.0),
+    keys: FusionKeys | None = None,
+    action_space: str = "categorical",
+    mask_key: str = "mask",
+) -> FusionCalibration:
+    """Chooses the dynamic-fusion settings from stored, scored episodes and the two trained modules; no env step.
+
+    Every rule is stated in units of the measured values, so each setting is scale-free: multiplying ``Q`` by ``c``
+    multiplies ``T_φ`` by ``c`` and leaves the intent settings unchanged; multiplying ``Q'`` by ``c`` multiplies
+    ``T_min``, ``T_max`` and ``η`` by ``c``, divides ``m`` by ``c``, and leaves ``T_φ`` unchanged.
+
+    The rules, over the valid steps of ``episodes`` and their legal actions:
+
+    1. ``T_φ``: the temperature at which the task policy's normalised entropy ``H(π_φ) / log |legal|``, averaged
+       over the stored states, equals ``task_entropy`` (0.5: half-way between greedy and uniform). A temperature
+       only means something against the spread of ``Q``; an entropy target fixes it without naming the spread's
+       scale or the number of actions.
+    2. ``T_min`` and ``T_max`` from *who decides*. Greedy geometric fusion picks
+       ``argmax_a Q(a) + λ Q'(a)`` with ``λ = T_φ / T_ψ``. In a state where the intent prefers another action
+       than the task (a *conflict state*), the fused action leaves the task's greedy action ``a₀`` exactly when
+       ``λ > λ* = min_{a: Q'(a) > Q'(a₀)} (Q(a₀) − Q(a)) / (Q'(a) − Q'(a₀))``. So ``λ*``'s distribution over the
+       stored conflict states says, for every ``T_ψ``, in which fraction of them the intent wins.
+       ``T_min = T_φ / quantile(λ*, intent_decides)``: at the sharpest temperature the intent wins in
+       ``intent_decides`` (90 %) of the conflict states; ``T_max = T_φ / quantile(λ*, 1 − task_decides)``: at the
+       flattest, the task keeps its action in ``task_decides`` (90 %) of them. Dynamic fusion then moves between
+       "the user's wish decides" and "the task decides", which is what ``T_ψ``'s range is for.
+    3. ``m``: ``slope_factor / u`` with ``u`` the median ``|r'_t(a_t)|`` along the stored episodes, where
+       ``r'_t(a_t) = Q'_t(a_t) − mean_{a legal} Q'_t(a)`` is the shifted redistributed reward that ``g`` adds up.
+       With ``slope_factor = ln 3``, one typical step against the intent, taken at ``g = η``, moves the sigmoid from
+       1/2 to 1/4 (``T_ψ`` from ``T_max / 2`` to ``T_max / 4``): the schedule reacts within a step or two, neither
+       a switch nor a constant.
+    4. ``η``: ``g`` accumulated over each stored episode (the stored actions under the intent model) separates the
+       high-scored episodes (top quartile of scores) from the low-scored (bottom quartile); ``η`` is the midpoint
+       of their median final ``g``. An episode that has gathered more than ``η`` is, by the intent model's own
+       account, on its way to a liked episode, so the task may take over; below ``η`` the intent sharpens.
+
+    What it measured is in :attr:`FusionCalibration.measured`: ``Q``/``Q'`` spreads over legal actions (mean and
+    quantiles), the conflict fraction, ``λ*`` quantiles, the entropies of both policies at the chosen temperatures,
+    ``|r'|`` quantiles, final-``g`` quantiles of high- and low-scored episodes and ``g_auc`` (the probability that a
+    high-scored episode ends with a larger ``g`` than a low-scored one: 0.5 means ``g`` does not tell them apart,
+    and then ``η`` means little).
+
+    Args:
+        episodes (TensorDictBase): ``[K, T]`` padded stored episodes with ``mask_key`` and ``score_key``
+            (one score per episode, repeated over its steps as :meth:`TrajectoryStorage.episodes` returns it),
+            e.g. the labelled episodes of the intent stage.
+        task_module (TensorDictModuleBase): writes ``Q`` at ``keys.action_value``.
+        intent_module (TensorDictModuleBase): writes ``Q'`` at ``keys.intent_action_value`` (step mode).
+
+    Keyword Args:
+        score_key (str, optional): the episodes' score entry. Defaults to ``"score"``.
+        task_entropy (float, optional): rule 1's target in (0, 1). Defaults to 0.5.
+        intent_decides (float, optional): rule 2's share of conflict states the intent wins at ``T_min``.
+            Defaults to 0.9.
+        task_decides (float, optional): rule 2's share the task keeps at ``T_max``. Defaults to 0.9.
+        slope_factor (float, optional): rule 3's ``m · u``. Defaults to ``ln 3``.
+        keys (FusionKeys, optional): the fusion keys (``action_value``, ``intent_action_value``, ``action_mask``).
+        action_space (str, optional): the stored actions' encoding, ``"categorical"`` or ``"one_hot"``.
+        mask_key (str, optional): the valid-step mask of the padded episodes. Defaults to ``"mask"``.
+
+    Returns:
+        a :class:`FusionCalibration`.
+
+    Examples:
+        >>> from torchrl_fusion.testing import LineWorldEnv
+        >>> from tensordict.nn import TensorDictModule
+        >>> from torchrl_fusion.data import TrajectoryStorage
+        >>> torch.manual_seed(0)  # doctest: +ELLIPSIS
+        <torch._C.Generator object at ...>
+        >>> storage = TrajectoryStorage(1_000)
+        >>> for _ in range(8):
+        ...     _ = storage.extend(LineWorldEnv(length=6).rollout(20, break_when_any_done=True))
+        >>> storage.set_scores(storage.episode_ids, torch.arange(8.0))
+        >>> task = TensorDictModule(torch.nn.Linear(6, 3), ["observation"], ["action_value"])
+        >>> intent = TensorDictModule(torch.nn.Linear(6, 3), ["observation"], ["intent_action_value"])
+        >>> calibration = calibrate_fusion(storage.episodes(storage.episode_ids), task, intent)
+        >>> 0 < calibration.t_min <= calibration.t_max
+        True
+    """
+    for name, value in (("task_entropy", task_entropy), ("intent_decides", intent_decides), ("task_decides", task_decides)):
+        if not 0.0 < float(value) < 1.0:
+            raise ValueError(f"{name} must lie in (0, 1), got {value}.")
+    if not (math.isfinite(slope_factor) and slope_factor > 0):
+        raise ValueError(f"slope_factor must be a positive number, got {slope_factor}.")
+    if episodes.batch_size.numel() == 0:
+        raise ValueError("calibrate_fusion got no stored episode (an empty storage or selection).")
+    if score_key not in episodes.keys():
+        raise KeyError(f"the episodes have no {score_key!r} entry: calibration needs scored episodes (set scores on the "
+                       f"storage, or label them as the intent stage does).")
+    keys = keys if keys is not None else FusionKeys()
+    q_task, q_intent, legal, valid = stored_action_values(episodes, task_module, intent_module, keys=keys, mask_key=mask_key)
+    for name, values in (("task action values Q", q_task), ("intent action values Q'", q_intent)):
+        if not bool(torch.isfinite(values.masked_fill(~legal, 0.0)[valid]).all()):
+            raise ValueError(f"the {name} hold NaN or Inf on stored states; calibration needs finite values.")
+    q_task, q_intent = q_task.double(), q_intent.double()
+
+    # Steps where a choice exists (at least two legal actions).
+    choice = valid & (legal.sum(-1) >= 2)
+    if not bool(choice.any()):
+        raise ValueError("no stored step has two or more legal actions; there is nothing to calibrate.")
+    q, qi, lg = q_task[choice], q_intent[choice], legal[choice]
+    spread = q.masked_fill(~lg, -math.inf).amax(-1) - q.masked_fill(~lg, math.inf).amin(-1)
+    intent_spread = qi.masked_fill(~lg, -math.inf).amax(-1) - qi.masked_fill(~lg, math.inf).amin(-1)
+    if float(spread.max()) <= 0:
+        raise ValueError("the task action values Q are the same for every legal action on every stored state "
+                         "(zero spread): the task policy is uniform at any T_φ and cannot be calibrated.")
+    if float(intent_spread.max()) <= 0:
+        raise ValueError("the intent action values Q' are the same for every legal action on every stored state "
+                         "(zero spread): the intent model learned nothing to fuse (check the scores and its training).")
+
+    # Rule 1: T_φ from the task policy's mean normalised entropy.
+    t_task = _temperature_for_entropy(q, lg, task_entropy, float(spread.mean()))
+
+    # Rule 2: λ* per conflict state.
+    greedy = q.masked_fill(~lg, -math.inf).argmax(-1, keepdim=True)
+    q_greedy, qi_greedy = q.gather(-1, greedy), qi.gather(-1, greedy)
+    better = lg & (qi > qi_greedy)
+    ratio = ((q_greedy - q) / (qi - qi_greedy).clamp_min(1e-300)).masked_fill(~better, math.inf)
+    lam = ratio.amin(-1)
+    conflict = torch.isfinite(lam)
+    if not bool(conflict.any()):
+        raise ValueError("the intent model never prefers another action than the task policy on the stored states: "
+                         "fusion would change nothing, and T_min / T_max cannot be calibrated.")
+    lam = lam[conflict]
+    lam_hi, lam_lo = float(torch.quantile(lam, intent_decides)), float(torch.quantile(lam, 1.0 - task_decides))
+    # λ* = 0 only where the task has tied greedy actions; keep temperatures finite.
+    lam_hi = max(lam_hi, 1e-12 * t_task)
+    lam_lo = min(max(lam_lo, 1e-12 * t_task), lam_hi)
+    t_min, t_max = t_task / lam_hi, t_task / lam_lo
+
+    # Rules 3 and 4: r' and g along the stored actions.
+    num_actions = q_intent.shape[-1]
+    action = action_to_index(episodes.get(keys.action), action_space, episodes.batch_size, num_actions, repr(keys.action))
+    taken = q_intent.gather(-1, action.unsqueeze(-1)).squeeze(-1)
+    baseline = (q_intent * legal).sum(-1) / legal.sum(-1).clamp_min(1)
+    shifted = torch.where(valid, taken - baseline, 0.0)
+    magnitude = shifted.abs()[choice]
+    magnitude = magnitude[magnitude > 0]
+    if magnitude.numel() == 0:
+        raise ValueError("every stored step has r'(a_t) = 0 (the intent values do not depend on the action taken); "
+                         "the slope m cannot be calibrated.")
+    typical = float(magnitude.median())
+    slope = slope_factor / typical
+    final_g = shifted.sum(-1)
+    scores = episodes.get(score_key).reshape(episodes.shape[0], -1)[:, 0].double()
+    if not bool(torch.isfinite(scores).all()):
+        raise ValueError(f"the episodes' {score_key!r} holds NaN or Inf.")
+    high, low = _split_by_score(scores)
+    if not bool(high.any()) or not bool(low.any()):
+        raise ValueError(f"all {len(scores)} scored episodes have the same score ({float(scores[0])}): η cannot be set "
+                         f"from liked against disliked episodes; score more varied episodes.")
+    eta = 0.5 * (float(final_g[high].median()) + float(final_g[low].median()))
+
+    steps = int(choice.sum())
+    measured = {
+        "episodes": int(episodes.shape[0]),
+        "steps": steps,
+        "task_spread": {"mean": float(spread.mean()), **_quantiles(spread)},
+        "intent_spread": {"mean": float(intent_spread.mean()), **_quantiles(intent_spread)},
+        "conflict_fraction": float(conflict.sum()) / steps,
+        "lambda_star": _quantiles(lam),
+        "task_entropy_at_t_task": float(_normalized_entropy(q, lg, t_task).mean()),
+        "intent_entropy_at_t_min": float(_normalized_entropy(qi, lg, t_min).mean()),
+        "intent_entropy_at_t_max": float(_normalized_entropy(qi, lg, t_max).mean()),
+        "abs_shifted_reward": _quantiles(magnitude),
+        "high_scored": int(high.sum()),
+        "low_scored": int(low.sum()),
+        "final_g_high": _quantiles(final_g[high]),
+        "final_g_low": _quantiles(final_g[low]),
+        "g_auc": _rank_auc(final_g[high], final_g[low]),
+    }
+    rules = {"task_entropy": task_entropy, "intent_decides": intent_decides, "task_decides": task_decides,
+             "slope_factor": slope_factor}
+    return FusionCalibration(t_task=t_task, t_min=t_min, t_max=t_max, eta=eta, slope=slope, measured=measured, rules=rules)
