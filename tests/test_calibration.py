@@ -51,7 +51,8 @@ def _normalized_entropy(values, temperature):
 def test_chosen_values_satisfy_the_stated_rules():
     episodes = _episodes()
     task_table, intent_table = _tables()
-    calibration = calibrate_fusion(episodes, *_modules(task_table, intent_table), intent_decides=0.5, task_decides=0.75)
+    modules = _modules(task_table, intent_table)
+    calibration = calibrate_fusion(episodes, *modules, intent_decides=0.5, task_decides=0.75, slope_factor=0.3)
     valid = episodes["mask"]
     states = episodes["observation"].argmax(-1)[valid]
     q, qi = task_table[states].double(), intent_table[states].double()
@@ -68,11 +69,13 @@ def test_chosen_values_satisfy_the_stated_rules():
     assert overturned(calibration.t_min * 1.0001) == pytest.approx(0.5, abs=0.02)
     assert overturned(calibration.t_max * 1.0001) == pytest.approx(0.25, abs=0.02)
     assert overturned(calibration.t_min / 10) > overturned(calibration.t_max * 10)
-    # Rule 3: m · median |r'| = ln 3, with r' = Q'(a_t) − mean_a Q'(a) along the stored actions.
+    # Rule 3: m · median |r'| = 0.3, with r' = Q'(a_t) − mean_a Q'(a) along the stored actions.
     actions = episodes["action"][valid]
     shifted = qi.gather(-1, actions.unsqueeze(-1)).squeeze(-1) - qi.mean(-1)
-    assert calibration.slope * float(shifted.abs().median()) == pytest.approx(math.log(3.0), rel=1e-6)
-    # Rule 4: η is the midpoint of the median final g of the top- and bottom-quartile episodes.
+    assert calibration.slope * float(shifted.abs().median()) == pytest.approx(0.3, rel=1e-6)
+    # Rule 4: η = 0, or (eta_rule="midpoint") the midpoint of the median final g of the top- and bottom-quartile episodes.
+    assert calibration.eta == 0.0
+    calibration = calibrate_fusion(episodes, *modules, eta_rule="midpoint")
     per_step = torch.zeros(valid.shape, dtype=torch.float64)
     per_step[valid] = shifted
     final_g, scores = per_step.sum(-1), episodes["score"][:, 0].double()
@@ -92,8 +95,9 @@ def test_scale_covariance():
     for name in ("t_min", "t_max", "eta", "slope"):
         assert getattr(scaled_task, name) == pytest.approx(getattr(base, name), rel=1e-5), name
     assert scaled_intent.t_task == pytest.approx(base.t_task, rel=1e-6)
-    for name in ("t_min", "t_max", "eta"):
+    for name in ("t_min", "t_max"):
         assert getattr(scaled_intent, name) == pytest.approx(0.2 * getattr(base, name), rel=1e-5), name
+    assert scaled_intent.measured["eta_midpoint"] == pytest.approx(0.2 * base.measured["eta_midpoint"], rel=1e-5)
     assert scaled_intent.slope == pytest.approx(base.slope / 0.2, rel=1e-5)
 
 

@@ -165,9 +165,10 @@ def calibrate_fusion(
     *,
     score_key: str = "score",
     task_entropy: float = 0.5,
-    intent_decides: float = 0.9,
-    task_decides: float = 0.9,
-    slope_factor: float = math.log(3.0),
+    intent_decides: float = 0.5,
+    task_decides: float = 0.75,
+    slope_factor: float = 0.3,
+    eta_rule: str = "zero",
     keys: FusionKeys | None = None,
     action_space: str = "categorical",
     mask_key: str = "mask",
@@ -190,18 +191,23 @@ def calibrate_fusion(
        ``λ > λ* = min_{a: Q'(a) > Q'(a₀)} (Q(a₀) − Q(a)) / (Q'(a) − Q'(a₀))``. So ``λ*``'s distribution over the
        stored conflict states says, for every ``T_ψ``, in which fraction of them the intent wins.
        ``T_min = T_φ / quantile(λ*, intent_decides)``: at the sharpest temperature the intent wins in
-       ``intent_decides`` (90 %) of the conflict states; ``T_max = T_φ / quantile(λ*, 1 − task_decides)``: at the
-       flattest, the task keeps its action in ``task_decides`` (90 %) of them. Dynamic fusion then moves between
-       "the user's wish decides" and "the task decides", which is what ``T_ψ``'s range is for.
+       ``intent_decides`` (half) of the conflict states — those where the task cares least; ``T_max = T_φ /
+       quantile(λ*, 1 − task_decides)``: at the flattest, the task keeps its action in ``task_decides`` (three
+       quarters) of them. Dynamic fusion then moves between "the wish decides where the task hardly cares" and "the
+       task decides almost everywhere", which is what ``T_ψ``'s range is for.
     3. ``m``: ``slope_factor / u`` with ``u`` the median ``|r'_t(a_t)|`` along the stored episodes, where
-       ``r'_t(a_t) = Q'_t(a_t) − mean_{a legal} Q'_t(a)`` is the shifted redistributed reward that ``g`` adds up.
-       With ``slope_factor = ln 3``, one typical step against the intent, taken at ``g = η``, moves the sigmoid from
-       1/2 to 1/4 (``T_ψ`` from ``T_max / 2`` to ``T_max / 4``): the schedule reacts within a step or two, neither
-       a switch nor a constant.
-    4. ``η``: ``g`` accumulated over each stored episode (the stored actions under the intent model) separates the
-       high-scored episodes (top quartile of scores) from the low-scored (bottom quartile); ``η`` is the midpoint
-       of their median final ``g``. An episode that has gathered more than ``η`` is, by the intent model's own
-       account, on its way to a liked episode, so the task may take over; below ``η`` the intent sharpens.
+       ``r'_t(a_t) = Q'_t(a_t) − mean_{a legal} Q'_t(a)`` is the shifted redistributed reward that ``g`` adds up:
+       ``g`` is measured in typical steps, so the schedule's reaction does not depend on the intent model's scale.
+       With ``slope_factor = 0.3``, one typical step against the intent at ``g = η`` lowers the sigmoid from 0.5 to
+       0.43; a run of a few such steps takes ``T_ψ`` most of the way to ``T_min``.
+    4. ``η`` (``eta_rule="zero"``, the default): 0, the neutral point of ``g`` whatever its scale, since ``r'`` is an
+       advantage over the legal actions' mean: below it the episode has so far taken actions the intent model
+       rates below average, and the intent sharpens. ``eta_rule="midpoint"``: the midpoint of the median final
+       ``g`` of the high-scored (top quartile of scores) and low-scored (bottom quartile) stored episodes; it is
+       always measured (``measured["eta_midpoint"]``), with ``g_auc``, which says how well ``g`` separates them.
+
+    The constants were chosen once, on evaluation seeds 900–901 (never the reported seeds), on the grid's three wishes
+    and Pong (``results/calibration.md`` in the repository lists the candidates and their outcomes).
 
     What it measured is in :attr:`FusionCalibration.measured`: ``Q``/``Q'`` spreads over legal actions (mean and
     quantiles), the conflict fraction, ``λ*`` quantiles, the entropies of both policies at the chosen temperatures,
@@ -220,9 +226,10 @@ def calibrate_fusion(
         score_key (str, optional): the episodes' score entry. Defaults to ``"score"``.
         task_entropy (float, optional): rule 1's target in (0, 1). Defaults to 0.5.
         intent_decides (float, optional): rule 2's share of conflict states the intent wins at ``T_min``.
-            Defaults to 0.9.
-        task_decides (float, optional): rule 2's share the task keeps at ``T_max``. Defaults to 0.9.
-        slope_factor (float, optional): rule 3's ``m · u``. Defaults to ``ln 3``.
+            Defaults to 0.5.
+        task_decides (float, optional): rule 2's share the task keeps at ``T_max``. Defaults to 0.75.
+        slope_factor (float, optional): rule 3's ``m · u``. Defaults to 0.3.
+        eta_rule (str, optional): rule 4, ``"zero"`` (default) or ``"midpoint"``.
         keys (FusionKeys, optional): the fusion keys (``action_value``, ``intent_action_value``, ``action_mask``).
         action_space (str, optional): the stored actions' encoding, ``"categorical"`` or ``"one_hot"``.
         mask_key (str, optional): the valid-step mask of the padded episodes. Defaults to ``"mask"``.
@@ -251,6 +258,8 @@ def calibrate_fusion(
             raise ValueError(f"{name} must lie in (0, 1), got {value}.")
     if not (math.isfinite(slope_factor) and slope_factor > 0):
         raise ValueError(f"slope_factor must be a positive number, got {slope_factor}.")
+    if eta_rule not in ("zero", "midpoint"):
+        raise ValueError(f"eta_rule must be 'zero' or 'midpoint', got {eta_rule!r}.")
     if episodes.batch_size.numel() == 0:
         raise ValueError("calibrate_fusion got no stored episode (an empty storage or selection).")
     if score_key not in episodes.keys():
@@ -318,7 +327,8 @@ def calibrate_fusion(
     if not bool(high.any()) or not bool(low.any()):
         raise ValueError(f"all {len(scores)} scored episodes have the same score ({float(scores[0])}): η cannot be set "
                          f"from liked against disliked episodes; score more varied episodes.")
-    eta = 0.5 * (float(final_g[high].median()) + float(final_g[low].median()))
+    midpoint = 0.5 * (float(final_g[high].median()) + float(final_g[low].median()))
+    eta = midpoint if eta_rule == "midpoint" else 0.0
 
     steps = int(choice.sum())
     measured = {
@@ -337,7 +347,8 @@ def calibrate_fusion(
         "final_g_high": _quantiles(final_g[high]),
         "final_g_low": _quantiles(final_g[low]),
         "g_auc": _rank_auc(final_g[high], final_g[low]),
+        "eta_midpoint": midpoint,
     }
     rules = {"task_entropy": task_entropy, "intent_decides": intent_decides, "task_decides": task_decides,
-             "slope_factor": slope_factor}
+             "slope_factor": slope_factor, "eta_rule": eta_rule}
     return FusionCalibration(t_task=t_task, t_min=t_min, t_max=t_max, eta=eta, slope=slope, measured=measured, rules=rules)

@@ -88,7 +88,9 @@ def calibrate_run(config: dict) -> dict:
     started = time.perf_counter()
     storage = run.open_trajectories()
     generator = torch.Generator().manual_seed(config["intent"]["seed"])
-    episodes = label_episodes(config, storage, generator)  # the intent stage's own draw and scores
+    # The intent stage's own draw and scores (capped at the storage's size: a regenerated storage may hold fewer).
+    drawn = min(config["intent"]["episodes"], len(storage))
+    episodes = label_episodes({**config, "intent": {**config["intent"], "episodes": drawn}}, storage, generator)
     task_actor = load_task_actor(config)
     intent = load_intent_model(config)
     calibration: FusionCalibration = calibrate_fusion(

@@ -231,13 +231,16 @@ class CalibrationRules:
     task_entropy: float = 0.5
     intent_decides: float = 0.5
     task_decides: float = 0.75
-    slope_factor: float = 1.0986122886681098  # ln 3
+    slope_factor: float = 0.3
+    eta_rule: str = "zero"  # zero | midpoint
 
     def __post_init__(self):
         for name in ("task_entropy", "intent_decides", "task_decides"):
             if not 0.0 < getattr(self, name) < 1.0:
                 raise ConfigError(f"fusion.calibration.{name} must lie in (0, 1), got {getattr(self, name)}.")
         _positive("fusion.calibration", slope_factor=self.slope_factor)
+        if self.eta_rule not in ("zero", "midpoint"):
+            raise ConfigError(f"fusion.calibration.eta_rule must be 'zero' or 'midpoint', got {self.eta_rule!r}.")
         _finite("fusion.calibration", slope_factor=self.slope_factor)
 
 
