@@ -39,15 +39,18 @@ runs:
   - name: preference_calibrated
     label: Preference (calibrated from stored data)
     base: preference.yaml
+    baselines_from: preference
     overrides: [fusion.t_task=null, fusion.t_min=null, fusion.t_max=null, fusion.eta=null, fusion.slope=null]
     paper: *preference
   - name: mixed_calibrated
     label: Mixed (calibrated from stored data)
     base: mixed.yaml
+    baselines_from: mixed
     overrides: [fusion.t_task=null, fusion.t_min=null, fusion.t_max=null, fusion.eta=null, fusion.slope=null]
     paper: *mixed
   - name: avoidance_calibrated
     label: Avoidance (calibrated from stored data)
     base: avoidance.yaml
+    baselines_from: avoidance
     overrides: [fusion.t_task=null, fusion.t_min=null, fusion.t_max=null, fusion.eta=null, fusion.slope=null]
     paper: *avoidance

@@ -3,10 +3,10 @@ description: Preference for lane 2 plus a speed limit of 25 m/s scored as −1 p
   intent model (graded feedback).
 runs:
 - name: preference
-  label: Preference + speed limit
+  label: Preference + speed limit (hand-tuned temperatures)
   train:
   - intent
-  paper:
+  paper: &preference
     dqn:
       desired_lane_percent: 18.2 ± 4.24
       speed_violations_percent: 15.72 ± 1.07
@@ -17,3 +17,11 @@ runs:
       speed_violations_percent: 0.00 ± 0.00
       hits: 0.02 ± 0.02
       score: 34.92 ± 0.70
+# The same checkpoints with every fusion setting calibrated from the stored episodes (fusion.calibrate, no value
+# chosen by running the env); DQN, RUDDER and MORL do not read the fusion settings and come from the hand-tuned run.
+- name: preference_calibrated
+  label: Preference + speed limit (calibrated from stored data)
+  base: preference.yaml
+  baselines_from: preference
+  overrides: [fusion.t_task=null, fusion.t_min=null, fusion.t_max=null, fusion.eta=null, fusion.slope=null, 'evaluate.methods=[dynamic]']
+  paper: *preference

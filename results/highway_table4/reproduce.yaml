@@ -4,11 +4,11 @@ description: DQN, RUDDER, MORL (α = 0.5) and dynamic fusion on one task policy 
   lane 0; hits = collisions per episode; score = the episode's return.
 runs:
 - name: avoidance
-  label: Avoidance
+  label: Avoidance (hand-tuned temperatures)
   train:
   - intent
   - morl
-  paper:
+  paper: &avoidance
     dqn:
       undesired_lane_visits: 10.59 ± 0.96
       hits: 0.11 ± 0.01
@@ -26,11 +26,11 @@ runs:
       hits: 0.09 ± 0.02
       score: 38.80 ± 0.51
 - name: preference
-  label: Preference
+  label: Preference (hand-tuned temperatures)
   train:
   - intent
   - morl
-  paper:
+  paper: &preference
     dqn:
       desired_lane_visits: 10.9 ± 0.49
       hits: 0.07 ± 0.02
@@ -48,11 +48,11 @@ runs:
       hits: 0.06 ± 0.01
       score: 39.27 ± 0.59
 - name: mixed
-  label: Mixed
+  label: Mixed (hand-tuned temperatures)
   train:
   - intent
   - morl
-  paper:
+  paper: &mixed
     dqn:
       desired_lane_visits: 11.83 ± 0.64
       undesired_lane_visits: 9.59 ± 0.82
@@ -73,3 +73,23 @@ runs:
       undesired_lane_visits: 0.27 ± 0.06
       hits: 0.07 ± 0.04
       score: 39.15 ± 0.49
+# The same checkpoints with every fusion setting calibrated from the stored episodes (fusion.calibrate, no value
+# chosen by running the env); DQN, RUDDER and MORL do not read the fusion settings and come from the hand-tuned run.
+- name: avoidance_calibrated
+  label: Avoidance (calibrated from stored data)
+  base: avoidance.yaml
+  baselines_from: avoidance
+  overrides: [fusion.t_task=null, fusion.t_min=null, fusion.t_max=null, fusion.eta=null, fusion.slope=null, 'evaluate.methods=[dynamic]']
+  paper: *avoidance
+- name: preference_calibrated
+  label: Preference (calibrated from stored data)
+  base: preference.yaml
+  baselines_from: preference
+  overrides: [fusion.t_task=null, fusion.t_min=null, fusion.t_max=null, fusion.eta=null, fusion.slope=null, 'evaluate.methods=[dynamic]']
+  paper: *preference
+- name: mixed_calibrated
+  label: Mixed (calibrated from stored data)
+  base: mixed.yaml
+  baselines_from: mixed
+  overrides: [fusion.t_task=null, fusion.t_min=null, fusion.t_max=null, fusion.eta=null, fusion.slope=null, 'evaluate.methods=[dynamic]']
+  paper: *mixed

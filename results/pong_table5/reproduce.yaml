@@ -4,11 +4,11 @@ description: DQN, RUDDER, MORL (α = 0.5) and dynamic fusion on one task policy 
   steps with the paddle in the centre band; score = the episode's return (1 win, 0 loss, 0.5 when truncated at 1,000 steps).
 runs:
 - name: preference
-  label: Preference
+  label: Preference (hand-tuned temperatures)
   train:
   - intent
   - morl
-  paper:
+  paper: &preference
     dqn:
       desired_percent: 8.00 ± 0.63
       score: 0.57 ± 0.01
@@ -21,3 +21,11 @@ runs:
     dynamic:
       desired_percent: 55.60 ± 4.48
       score: 0.48 ± 0.02
+# The same checkpoints with every fusion setting calibrated from the stored episodes (fusion.calibrate, no value
+# chosen by running the env); DQN, RUDDER and MORL do not read the fusion settings and come from the hand-tuned run.
+- name: preference_calibrated
+  label: Preference (calibrated from stored data)
+  base: preference.yaml
+  baselines_from: preference
+  overrides: [fusion.t_task=null, fusion.t_min=null, fusion.t_max=null, fusion.eta=null, fusion.slope=null, 'evaluate.methods=[dynamic]']
+  paper: *preference

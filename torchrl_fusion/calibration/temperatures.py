@@ -207,7 +207,7 @@ def calibrate_fusion(
        always measured (``measured["eta_midpoint"]``), with ``g_auc``, which says how well ``g`` separates them.
 
     The constants were chosen once, on evaluation seeds 900–901 (never the reported seeds), on the grid's three wishes
-    and Pong (``results/calibration.md`` in the repository lists the candidates and their outcomes).
+    and Pong (``results/calibration_rules.md`` in the repository lists the candidates and their outcomes).
 
     What it measured is in :attr:`FusionCalibration.measured`: ``Q``/``Q'`` spreads over legal actions (mean and
     quantiles), the conflict fraction, ``λ*`` quantiles, the entropies of both policies at the chosen temperatures,

@@ -31,15 +31,9 @@ intent:
   updates: 2000
 morl:
   updates: 3000
-fusion:
-  # Not tuned in the environment: from the action-value spreads over actions on the last 200 *stored* training
-  # episodes (task Q 0.66, intent Q' 0.073; no env step, no evaluation seed): T_φ ≈ 0.45 × the task spread,
-  # T_min ≈ 0.5 × and T_max ≈ 2 × the intent spread, slope ≈ 1 / the intent spread (g is in units of Q').
-  t_task: 0.3
-  t_min: 0.04
-  t_max: 0.15
-  slope: 10.0
-  eta: 0.0
+# fusion: nothing set — every setting is calibrated from the stored, scored episodes at evaluation time (the
+# default, fusion.calibrate=true; see run.dir/calibration.json). The README's CartPole section compares it with the
+# temperatures an earlier version set by hand from the stored action-value spreads.
 evaluate:
   methods: [dqn, rudder, morl, static, dynamic]
   seeds: 5
