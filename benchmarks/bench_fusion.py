@@ -10,6 +10,7 @@ from torchrl.envs import TransformedEnv
 from benchmarks.common import median_seconds
 from torchrl_fusion.envs import make_highway_env
 from torchrl_fusion.pipeline import load_config
+from torchrl_fusion.pipeline.calibration import resolve_fusion
 from torchrl_fusion.pipeline.evaluation import build_actor
 from torchrl_fusion.pipeline.factories import fusion_transforms, make_intent_model, make_qvalue_actor, registration
 from torchrl_fusion.modules import VAE
@@ -30,7 +31,8 @@ def per_step_overhead(batches=(1, 64, 1024), repeats=7) -> list[dict]:
     rows = []
     for setting, overrides in [("grid pixels", ["env.registration.observation=pixels", "intent.features=vae"]),
                                ("highway 26", ["env=highway"])]:
-        config = load_config("config", overrides)
+        # Untrained networks: the paper's fusion settings (nothing to calibrate from).
+        config, _ = resolve_fusion(load_config("config", [*overrides, "fusion.calibrate=false"]))
         torch.manual_seed(0)
         greedy = make_qvalue_actor(config)
         intent = make_intent_model(config, VAE() if setting.startswith("grid") else None)
@@ -58,7 +60,7 @@ def per_step_overhead(batches=(1, 64, 1024), repeats=7) -> list[dict]:
 
 def highway_loop(steps: int = 150) -> dict:
     """A full evaluation loop (env.step + policy) on Highway: fused actor against a random policy."""
-    config = load_config("config", ["env=highway"])
+    config, _ = resolve_fusion(load_config("config", ["env=highway", "fusion.calibrate=false"]))  # untrained: paper's settings
     torch.manual_seed(0)
     intent = make_intent_model(config)
     actor = build_actor(config, "dynamic", make_qvalue_actor(config), intent)

@@ -12,6 +12,7 @@ tables:
   - highway_eta
   - highway_tmax
   - highway_alpha
+  - highway_scale
   - pong
   - pong_table5
   - pong_binary

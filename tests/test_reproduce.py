@@ -108,7 +108,9 @@ def test_reproduce_trains_once_and_regenerates_the_same_tables(tmp_path, monkeyp
     _write(results / "table" / "reproduce.yaml", {
         "title": "A tiny table", "runs": [{"name": "preference", "label": "Preference", "train": ["intent", "morl"],
                                            "paper": {"dqn": {"desired_visits": "0.085 ± 0.005"}}},
-                                          {"name": "tmax", "label": "T_max = 1"}]})
+                                          {"name": "tmax", "label": "T_max = 1"},
+                                          {"name": "twin", "label": "Twin", "base": "preference.yaml", "baselines_from": "preference",
+                                           "overrides": ["evaluate.methods=[dynamic]", "fusion.t_max=0.9"]}]})
     _write(results / "table" / "preference.yaml", {"defaults": ["/task_run/task@_here_", "_self_"],
                                                    "run": {"dir": "res/table/preference", "inherit": ["res/task_run/task"]}})
     _write(results / "table" / "tmax.yaml", {"defaults": ["/table/preference@_here_", "_self_"], "fusion": {"t_max": 1.0},
@@ -129,6 +131,13 @@ def test_reproduce_trains_once_and_regenerates_the_same_tables(tmp_path, monkeyp
     assert "## Preference" in (results / "table" / "README.md").read_text()  # the other run's rows are kept
     with pytest.raises(ValueError, match="has no runs"):
         reproduce(["table/nope"], results_dir=results)
+    # The twin evaluates dynamic only and borrows DQN, RUDDER and MORL (which do not read the fusion settings).
+    twin = (results / "table" / "README.md").read_text().split("## Twin")[1]
+    assert "| dqn ¹ |" in twin and "| morl ¹ |" in twin and "| dynamic |" in twin and "Target for dynamic" in twin
+    assert json.loads((results / "table" / "twin" / "evaluation" / "results.json").read_text())["results"].keys() == {"dynamic"}
+    calibration = (results / "CALIBRATION.md").read_text()
+    assert "| table/preference | calibrated:" in calibration and "| table/preference | partly calibrated:" in calibration
+    assert "Rows per verdict:" in calibration
     summary = (results / "SUMMARY.md").read_text()
     assert "| table | Preference | dynamic |" in summary and "| table | T_max = 1 | dynamic |" in summary
     with pytest.raises(ValueError, match="unknown tables"):

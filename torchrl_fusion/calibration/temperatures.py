@@ -17,7 +17,10 @@ from tensordict.nn import TensorDictModuleBase
 from torchrl_fusion.modules.actions import action_to_index
 from torchrl_fusion.modules.keys import FusionKeys
 
-__all__ = ["FusionCalibration", "calibrate_fusion", "stored_action_values"]
+__all__ = ["RULES_CHOSEN_ON", "FusionCalibration", "calibrate_fusion", "stored_action_values"]
+
+RULES_CHOSEN_ON = "evaluation seeds 900-901 (2 x 100 episodes), grid Table 2 x 3 and Pong Table 5; results/calibration_rules.md"
+"""Where the rules' default constants were chosen: never on a reported seed."""
 
 
 @dataclass

@@ -16,6 +16,7 @@ from tqdm.auto import tqdm  # noqa: E402
 
 from torchrl_fusion.evaluation import collect_episodes  # noqa: E402
 from torchrl_fusion.modules import FUSION_OPERATORS, FusedActor, FusionOperator  # noqa: E402
+from torchrl_fusion.calibration import RULES_CHOSEN_ON  # noqa: E402
 from torchrl_fusion.pipeline.calibration import resolve_fusion  # noqa: E402
 from torchrl_fusion.pipeline.config import FUSION_SETTINGS, METHODS, ConfigError  # noqa: E402
 from torchrl_fusion.pipeline.factories import build, make_collector, registration  # noqa: E402
@@ -159,7 +160,9 @@ def _plots(config: dict, results: dict, traces: dict, out_dir) -> None:
 
 
 def _calibration_summary(payload: dict | None) -> dict | None:
-    return None if payload is None else {k: payload[k] for k in ("settings", "measured", "rules")}
+    if payload is None:
+        return None
+    return {**{k: payload[k] for k in ("settings", "measured", "rules")}, "rules_chosen_on": RULES_CHOSEN_ON}
 
 
 @locked_stage("evaluate")
@@ -214,14 +217,16 @@ def evaluate(config: dict) -> dict:
             results[method][name] = {"mean": float(values.mean()), "std": float(values.std(unbiased=False))}
     out = run.evaluation
     table = markdown_table(config, results)
+    seeds = [evaluate_cfg["seed"] + i for i in range(evaluate_cfg["seeds"])]
     scale = f"{evaluate_cfg['seeds']} seeds × {evaluate_cfg['episodes']} episodes"
     fusion = fusion_line(config["fusion"], fusion_sources["settings"])
-    (out / "results.md").write_text(f"{env_name}, {config['intent']['mode']} mode, {config['intent']['feedback']} feedback, {scale}\n\n"
+    (out / "results.md").write_text(f"{env_name}, {config['intent']['mode']} mode, {config['intent']['feedback']} feedback, {scale} "
+                                    f"(seeds {seeds[0]}…{seeds[-1]})\n\n"
                                     f"{table}\n\nFusion: {fusion}.\n")
     (out / "results.json").write_text(json.dumps({"results": results, "spreads": spreads, "fusion": config["fusion"],
                                                    "fusion_sources": fusion_sources["settings"],
                                                    "calibration": _calibration_summary(fusion_sources["calibration"]),
-                                                   "scale": scale, "seconds": round(time.perf_counter() - started, 1),
+                                                   "scale": scale, "seeds": seeds, "seconds": round(time.perf_counter() - started, 1),
                                                    "per_seed": per_seed, "traces": traces}, indent=2))
     with open(out / "results.csv", "w", newline="") as f:
         writer = csv.writer(f)

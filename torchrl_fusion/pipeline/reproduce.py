@@ -329,6 +329,13 @@ def row_measures(config: dict, evaluated: dict) -> dict:
     return out
 
 
+def _settings_source(sources: dict | None) -> str:
+    """``hand-tuned`` (every setting given), ``calibrated``, ``paper's`` or ``partly calibrated``, from ``fusion_sources``."""
+    kinds = set((sources or {}).values()) or {"explicit"}  # evaluated before calibration existed: all given
+    return {frozenset({"explicit"}): "hand-tuned", frozenset({"calibrated"}): "calibrated",
+            frozenset({"paper"}): "paper's"}.get(frozenset(kinds), "partly calibrated")
+
+
 def render_calibration(results_dir: str | Path = RESULTS_DIR) -> str:
     """``CALIBRATION.md``: every row that has a calibrated twin (a run with ``baselines_from``), hand-tuned against
     calibrated, with retention and gap closed (95 % intervals over seeds) and a verdict only where the sample supports it."""
@@ -349,13 +356,14 @@ def render_calibration(results_dir: str | Path = RESULTS_DIR) -> str:
         for spec in runs:
             if not spec.get("baselines_from"):
                 continue
-            for variant, run_spec in (("hand-tuned", next(r for r in runs if r["name"] == spec["baselines_from"])), ("calibrated", spec)):
+            for run_spec in (next(r for r in runs if r["name"] == spec["baselines_from"]), spec):
                 config, _ = run_config(results_dir, folder, run_spec)
                 path = Path(config["run"]["dir"]) / "evaluation" / "results.json"
                 if not path.exists():
-                    lines.append(f"| {folder}/{run_spec['name']} | {variant} | — | not evaluated yet | | |")
+                    lines.append(f"| {folder}/{run_spec['name']} | — | — | not evaluated yet | | |")
                     continue
                 evaluated = json.loads(path.read_text())
+                variant = _settings_source(evaluated.get("fusion_sources"))
                 evaluated["results"], borrowed = _with_borrowed_baselines(results_dir, folder, table, run_spec, evaluated["results"])
                 if borrowed:
                     other, _ = run_config(results_dir, folder, next(r for r in runs if r["name"] == spec["baselines_from"]))
