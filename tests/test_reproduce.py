@@ -183,6 +183,31 @@ def test_every_committed_checkpoint_loads_into_the_model_its_config_builds(monke
     assert loaded >= 20
 
 
+def test_every_committed_calibration_matches_its_checkpoints(monkeypatch):
+    """A fresh clone has no trajectory storage: each committed calibrated run must evaluate from its calibration.json,
+    which it reuses only while the checkpoints' SHA-256, the intent section and the rules are those it was made from."""
+    from torchrl_fusion.pipeline.calibration import CALIBRATION_FILE, _inputs, resolve_fusion
+    from torchrl_fusion.pipeline.reproduce import expand_sweeps, run_config
+
+    repo = Path(__file__).resolve().parents[1]
+    monkeypatch.chdir(repo)
+    manifest = yaml.safe_load((repo / "results" / "manifest.yaml").read_text())
+    checked = 0
+    for folder in manifest["tables"]:
+        for spec in expand_sweeps(yaml.safe_load((repo / "results" / folder / "reproduce.yaml").read_text())):
+            config, _ = run_config(repo / "results", folder, spec)
+            saved = Path(config["run"]["dir"]) / CALIBRATION_FILE
+            if not saved.exists():
+                continue
+            payload = json.loads(saved.read_text())
+            assert payload["inputs"] == _inputs(config, RunDirectory(config)), f"{saved} is stale"
+            resolved, sources = resolve_fusion(config)
+            assert {k: resolved["fusion"][k] for k in payload["settings"]} == payload["settings"]
+            assert "calibrated" in sources["settings"].values()
+            checked += 1
+    assert checked >= 9
+
+
 def test_a_sweep_expands_into_one_run_per_point_with_its_own_run_dir():
     from torchrl_fusion.pipeline.reproduce import expand_sweeps, run_config
 
