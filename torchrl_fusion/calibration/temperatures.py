@@ -17,7 +17,10 @@ from tensordict.nn import TensorDictModuleBase
 from torchrl_fusion.modules.actions import action_to_index
 from torchrl_fusion.modules.keys import FusionKeys
 
-__all__ = ["RULES_CHOSEN_ON", "FusionCalibration", "calibrate_fusion", "stored_action_values"]
+__all__ = ["DEFAULT_RULES", "RULES_CHOSEN_ON", "FusionCalibration", "calibrate_fusion", "stored_action_values"]
+
+DEFAULT_RULES = {"task_entropy": 0.5, "intent_decides": 0.5, "task_decides": 0.75, "slope_factor": 0.3, "eta_rule": "zero"}
+"""The rules' constants (:func:`calibrate_fusion`'s defaults, and the config's ``fusion.calibration``)."""
 
 RULES_CHOSEN_ON = "evaluation seeds 900-901 (2 x 100 episodes), grid Table 2 x 3 and Pong Table 5; results/calibration_rules.md"
 """Where the rules' default constants were chosen: never on a reported seed."""
@@ -167,11 +170,11 @@ def calibrate_fusion(
     intent_module: TensorDictModuleBase,
     *,
     score_key: str = "score",
-    task_entropy: float = 0.5,
-    intent_decides: float = 0.5,
-    task_decides: float = 0.75,
-    slope_factor: float = 0.3,
-    eta_rule: str = "zero",
+    task_entropy: float = DEFAULT_RULES["task_entropy"],
+    intent_decides: float = DEFAULT_RULES["intent_decides"],
+    task_decides: float = DEFAULT_RULES["task_decides"],
+    slope_factor: float = DEFAULT_RULES["slope_factor"],
+    eta_rule: str = DEFAULT_RULES["eta_rule"],
     keys: FusionKeys | None = None,
     action_space: str = "categorical",
     mask_key: str = "mask",

@@ -31,6 +31,8 @@ from hydra.errors import HydraException
 from omegaconf import MISSING, OmegaConf
 from omegaconf.errors import OmegaConfBaseException
 
+from torchrl_fusion.calibration import DEFAULT_RULES
+
 __all__ = [
     "CONFIG_DIR",
     "CONFIG_SEARCH_PATH",
@@ -228,11 +230,11 @@ FUSION_SETTINGS = tuple(PAPER_FUSION)
 class CalibrationRules:
     """The constants of :func:`torchrl_fusion.calibration.calibrate_fusion`'s rules (its docstring gives the reasoning)."""
 
-    task_entropy: float = 0.5
-    intent_decides: float = 0.5
-    task_decides: float = 0.75
-    slope_factor: float = 0.3
-    eta_rule: str = "zero"  # zero | midpoint
+    task_entropy: float = DEFAULT_RULES["task_entropy"]
+    intent_decides: float = DEFAULT_RULES["intent_decides"]
+    task_decides: float = DEFAULT_RULES["task_decides"]
+    slope_factor: float = DEFAULT_RULES["slope_factor"]
+    eta_rule: str = DEFAULT_RULES["eta_rule"]  # zero | midpoint
 
     def __post_init__(self):
         for name in ("task_entropy", "intent_decides", "task_decides"):
