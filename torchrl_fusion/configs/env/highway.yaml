@@ -24,6 +24,8 @@ intent:
   episodes: 2000
 morl:
   updates: 6000
+# fusion: calibrated from the stored episodes (the default). The paper's Highway values, for fusion.calibrate=false
+# with explicit settings: T_φ 0.6, T_min 0.3, T_max 5, η 0, m 1.
 evaluate:
   methods: [dqn, rudder, morl, dynamic]
   seeds: 10
