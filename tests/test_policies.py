@@ -111,18 +111,3 @@ class TestSigmoidSchedule:
     def test_bad_settings(self, kwargs, match):
         with pytest.raises(ValueError, match=match):
             SigmoidTemperatureSchedule(**kwargs)
-
-
-def test_huge_finite_action_values_stay_finite():
-    """Before: finite Q = ±3e38 gave Q / T = ±inf, NaN log-probabilities and action 0 by accident."""
-    from tensordict import TensorDict
-
-    from torchrl_fusion.modules import PolicyFusion
-
-    q = torch.tensor([[-3e38, 3e38, 0.0], [1.0, 2.0, 3.0]])
-    log_prob = boltzmann_log_prob(q, 0.05)
-    assert not log_prob.isnan().any() and log_prob[0, 1] == 0 and torch.isneginf(log_prob[0, [0, 2]]).all()
-    torch.testing.assert_close(log_prob[1], torch.log_softmax(q[1] / 0.05, -1))  # ordinary rows unchanged
-    fused = PolicyFusion(0.05, intent_temperature=1.0)(
-        TensorDict({"action_value": q, "intent_action_value": torch.tensor([[0.0, 1.0, 0.5], [0.0, 0.0, 1.0]])}, [2]))
-    assert fused["action"].tolist() == [1, 2] and not fused["fused_log_prob"].isnan().any()

@@ -4,12 +4,12 @@ from __future__ import annotations
 import csv
 import json
 import os
-import warnings
+import shutil
 from pathlib import Path
 
 import torch
-from tensordict import TensorDict, TensorDictBase
-from torchrl.data import LazyMemmapStorage, LazyTensorStorage, ReplayBuffer
+from tensordict import MemoryMappedTensor, TensorDict, TensorDictBase
+from torchrl.data import LazyMemmapStorage, LazyTensorStorage, ReplayBuffer, TensorStorage
 
 from torchrl_fusion._checks import check_finite_float
 
@@ -21,13 +21,104 @@ _SCORES_FILE = "scores.json"
 _INFO_FILE = "trajectories.json"
 
 
+_FORMAT = 2  # 1: torchrl's storage metadata (before the index); read and upgraded on load
+
+
 def _atomic_write_json(path: Path, payload) -> None:
-    tmp = path.with_suffix(path.suffix + ".tmp")
+    """Writes ``payload`` to a per-process temporary beside ``path``, syncs it, then renames it over ``path``: a reader
+    (or the next run after a kill) sees the old file or the new one, never a torn one."""
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     with open(tmp, "w") as f:
         json.dump(payload, f)
         f.flush()
         os.fsync(f.fileno())
     os.replace(tmp, path)
+
+
+def _read_json(path: Path):
+    try:
+        return json.loads(path.read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError) as err:
+        raise ValueError(f"{path} is not valid JSON ({err}); the storage writes it atomically, so it was damaged or "
+                         f"edited outside torchrl_fusion.") from None
+
+
+def _count(index: dict, key: str, where: Path, minimum: int = 0) -> int:
+    value = index.get(key)
+    if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
+        raise ValueError(f"{where}: {key!r} must be an integer >= {minimum}, got {value!r}.")
+    return value
+
+
+def _field_file(root: Path, field: str, where: Path) -> Path:
+    parts = field.split("/")
+    if any(not part or part.startswith(".") for part in parts):
+        raise ValueError(f"{where}: {field!r} is not a storage field name.")
+    return root.joinpath(*parts[:-1], parts[-1] + ".memmap")
+
+
+def _field_dtype(name, where: Path) -> torch.dtype:
+    dtype = getattr(torch, str(name).removeprefix("torch."), None)
+    if not isinstance(dtype, torch.dtype):
+        raise ValueError(f"{where}: {name!r} is not a torch dtype.")
+    return dtype
+
+
+def _open_memmaps(root: Path, fields, max_steps: int, where: Path) -> TensorDict:
+    """The committed fields' memmaps as one ``[max_steps]`` TensorDict, each file's size checked first."""
+    if not isinstance(fields, dict) or not fields:
+        raise ValueError(f"{where}: the index commits steps but lists no fields.")
+    steps = TensorDict(batch_size=[max_steps])
+    for field, spec in fields.items():
+        file = _field_file(root, field, where)
+        dtype = _field_dtype(spec.get("dtype"), where)
+        shape = torch.Size([max_steps, *spec.get("shape", [])])
+        expected = shape.numel() * dtype.itemsize
+        if not file.exists():
+            raise FileNotFoundError(f"the trajectory storage is damaged: {file} is missing (the index {where} lists it).")
+        size = file.stat().st_size
+        if size != expected:
+            raise ValueError(f"the trajectory storage is damaged: {file} has {size} bytes, but {tuple(shape)} {dtype} "
+                             f"(the index {where}) takes {expected}{' — truncated' if size < expected else ''}.")
+        steps.set(tuple(field.split("/")), MemoryMappedTensor.from_filename(file, dtype, shape))
+    return steps
+
+
+def _legacy_index(path: Path, info: dict) -> dict:
+    """The index of a format-1 storage, read from torchrl's JSON metadata (``storage_metadata.json``, ``meta.json``)."""
+    root = path / "storage"
+    if not (root / "storage_metadata.json").exists():
+        return {"format": 1, "max_steps": info.get("max_steps"), "num_steps": 0, "num_episodes": 0, "fields": None}
+    num_steps = _read_json(root / "storage_metadata.json").get("len")
+    fields = {}
+
+    def visit(folder: Path, prefix: str) -> None:
+        for key, entry in _read_json(folder / "meta.json").items():
+            if isinstance(entry, dict) and entry.get("type") == "TensorDict":
+                visit(folder / key, f"{prefix}{key}/")
+            elif isinstance(entry, dict) and "dtype" in entry:
+                fields[prefix + key] = {"dtype": entry["dtype"], "shape": list(entry["shape"][1:])}
+
+    visit(root, "")
+    episode_ids = _open_memmaps(root, {EPISODE_KEY: fields.get(EPISODE_KEY, {})}, info.get("max_steps"),
+                                path / _INFO_FILE).get(EPISODE_KEY)[:num_steps]
+    num_episodes = int(episode_ids[-1]) + 1 if num_steps else 0
+    return {"format": 1, "max_steps": info.get("max_steps"), "num_steps": num_steps, "num_episodes": num_episodes,
+            "fields": fields}
+
+
+def _parse_scores(payload, where: Path, stored_ids: torch.Tensor) -> dict[str, dict[int, float]]:
+    if not isinstance(payload, dict) or not all(isinstance(v, dict) for v in payload.values()):
+        raise ValueError(f"{where}: expected {{name: {{episode id: score}}}}.")
+    scores = {}
+    for name, values in payload.items():
+        table = {_episode_id(k, f"{name!r} key {k!r}", where): _score(v, f"{name!r} key {k!r}", where, from_text=False)
+                 for k, v in values.items()}
+        unknown = sorted(set(table) - set(stored_ids.tolist()))
+        if unknown:
+            raise ValueError(f"{where}: scores {name!r} of episodes {unknown[:5]} that the storage does not hold.")
+        scores[name] = table
+    return scores
 
 
 def _episode_id(value, where: str, path: Path) -> int:
@@ -96,17 +187,23 @@ class TrajectoryStorage:
     """Complete episodes in a torchrl ``ReplayBuffer``: memory-mapped on disk, or in memory.
 
     Steps are stored flat, each tagged with its ``"episode_id"`` and its ``"step"`` within the episode;
-    episodes are only ever written whole. With a ``path``, every :meth:`extend` is followed by a
-    (zero-copy) dump of the storage and the writer's cursor (memmaps and JSON, nothing pickled), so after a crash
-    every completed episode is readable with :meth:`load`, from any process, without unpickling anything.
+    episodes are only ever written whole. With a ``path``, the steps live in one memory-mapped file per field
+    (``storage/<key>.memmap``, as ``LazyMemmapStorage`` lays them out) and ``trajectories.json``, the index, says how
+    many steps and episodes are committed and each field's dtype and shape. Every :meth:`extend` writes the steps
+    first and then replaces the index atomically, so whatever instant a process is killed, :meth:`load` finds every
+    episode completed before the kill and ignores the torn one (the next :meth:`extend` overwrites it). Loading
+    reads the index and the memmaps only — nothing is unpickled — and checks each file's size against the index and
+    the stored episodes against their ids (a truncated or missing file is an error naming it, never zeros).
 
     Scores (from :class:`~torchrl_fusion.feedback.SimulatedHuman` or a user's file) are kept per
-    episode id under a name (``"score"`` by default) in ``scores.json`` beside the steps.
+    episode id under a name (``"score"`` by default) in ``scores.json`` beside the steps (written atomically).
 
     Args:
         max_steps (int): capacity in steps; the storage never overwrites (episode ids stay valid).
-        path (str or Path, optional): a directory for a ``LazyMemmapStorage``; in memory
-            (``LazyTensorStorage``) when omitted.
+        path (str or Path, optional): a directory for the memory-mapped storage; in memory
+            (``LazyTensorStorage``) when omitted. It must not hold a storage with episodes already
+            (open that one with :meth:`load`).
+        writable (bool, optional): ``False`` writes nothing to ``path`` (see :meth:`load`). Defaults to ``True``.
 
     Examples:
         >>> from torchrl_fusion.envs import GridNavigationEnv
@@ -118,57 +215,77 @@ class TrajectoryStorage:
     """
 
     def __init__(self, max_steps: int, path: str | os.PathLike | None = None, *, writable: bool = True) -> None:
-        if int(max_steps) < 1:
+        if isinstance(max_steps, bool) or int(max_steps) < 1:
             raise ValueError(f"max_steps must be >= 1, got {max_steps}.")
         self.max_steps = int(max_steps)
         self.path = Path(path) if path is not None else None
         self.writable = bool(writable)
-        if self.path is not None:
-            if self.writable:
-                self.path.mkdir(parents=True, exist_ok=True)
-                _atomic_write_json(self.path / _INFO_FILE, {"max_steps": self.max_steps, "format": 1})
-            storage = LazyMemmapStorage(self.max_steps, scratch_dir=self.path / "storage")
-        else:
-            storage = LazyTensorStorage(self.max_steps)
-        self.buffer = ReplayBuffer(storage=storage)
-        self._starts = torch.zeros(0, dtype=torch.long)
-        self._lengths = torch.zeros(0, dtype=torch.long)
-        self._ids = torch.zeros(0, dtype=torch.long)
+        self._fields: dict[str, dict] | None = None  # field -> {"dtype", "shape"}, fixed by the first extend
+        self._starts = self._lengths = self._ids = torch.zeros(0, dtype=torch.long)
         self._scores: dict[str, dict[int, float]] = {}
+        if self.path is None:
+            self.buffer = ReplayBuffer(storage=LazyTensorStorage(self.max_steps))
+            return
+        self.buffer = ReplayBuffer(storage=LazyMemmapStorage(self.max_steps, scratch_dir=self.path / "storage"))
+        if self.writable:
+            index = self.path / _INFO_FILE
+            if index.exists():
+                committed = _read_json(index).get("num_episodes", 0)
+                if committed:
+                    raise FileExistsError(f"{self.path} already holds a trajectory storage with {committed} episodes; "
+                                          f"open it with TrajectoryStorage.load (or delete it to start over).")
+            self.path.mkdir(parents=True, exist_ok=True)
+            # Leftovers of a first extend killed before its commit hold nothing committed.
+            shutil.rmtree(self.path / "storage", ignore_errors=True)
+            self._commit()
 
     # -- persistence ----------------------------------------------------------------------------
     @classmethod
     def load(cls, path: str | os.PathLike, max_steps: int | None = None, *, writable: bool = True) -> TrajectoryStorage:
-        """Opens a storage written by another process (or before a crash).
+        """Opens a storage written by another process (or before a crash or a kill).
 
-        ``writable=False`` (another run's storage, read through ``run.inherit``): nothing is ever written to ``path``;
-        scores set on it stay in memory, and :meth:`extend` is an error.
+        Reads ``trajectories.json`` and the memmaps it lists, nothing else (no pickle); a missing or truncated file,
+        an index that does not match the stored episodes, or scores of episodes that are not stored are errors
+        naming the file. ``writable=False`` (another run's storage, read through ``run.inherit``): nothing is ever
+        written to ``path``; scores set on it stay in memory, and :meth:`extend` is an error.
         """
         path = Path(path)
         info = path / _INFO_FILE
         if not info.exists():
             raise FileNotFoundError(f"no trajectory storage at {path} (missing {info}).")
-        if max_steps is None:
-            max_steps = json.loads(info.read_text())["max_steps"]
-        self = cls(max_steps, path, writable=writable)
-        if (path / "storage" / "storage_metadata.json").exists():  # at least one extend completed
-            # The storage (memmaps + JSON metadata) and the writer's cursor (JSON) only: ReplayBuffer.loads would also
-            # unpickle prefetch.pkl, and a run directory is no place to run code from.
-            # torchrl's storage loader calls TensorDict.load_memmap, which unpickles non-tensor fields ("other.pickle",
-            # "pickle.pkl") when present. Stored trajectories are tensors only, so any pickle there is refused unread.
-            pickles = sorted(p for p in (path / "storage").rglob("*") if p.suffix in (".pickle", ".pkl"))
-            if pickles:
-                raise ValueError(f"{pickles[0]} is a pickle inside the trajectory storage, which holds tensors only; "
-                                 f"refused (loading it could run code).")
-            self.buffer.storage.loads(path / "storage")
-            if (path / "writer" / "metadata.json").exists():
-                self.buffer.writer.loads(path / "writer")
-        if len(self.buffer):
-            stored = self.buffer.storage[: len(self.buffer)]
-            self._rebuild_index(stored.get(EPISODE_KEY))
+        index = _read_json(info)
+        if index.get("format") == 1:
+            index = _legacy_index(path, index)
+        elif index.get("format") != _FORMAT:
+            raise ValueError(f"{info}: unknown trajectory storage format {index.get('format')!r} (this version reads {_FORMAT}).")
+        stored_max = _count(index, "max_steps", info, minimum=1)
+        if max_steps is not None and int(max_steps) != stored_max:
+            raise ValueError(f"{path} was created with max_steps={stored_max}, not {max_steps}; its files have that capacity.")
+        num_steps, num_episodes = _count(index, "num_steps", info), _count(index, "num_episodes", info)
+        self = cls.__new__(cls)
+        self.max_steps, self.path, self.writable = stored_max, path, bool(writable)
+        self._starts = self._lengths = self._ids = torch.zeros(0, dtype=torch.long)
+        self._scores = {}
+        self._fields = index.get("fields")
+        if num_steps == 0:
+            if self.writable:  # a first extend killed before its commit left nothing committed
+                shutil.rmtree(path / "storage", ignore_errors=True)
+            self._fields = None
+            self.buffer = ReplayBuffer(storage=LazyMemmapStorage(stored_max, scratch_dir=path / "storage"))
+        else:
+            steps = _open_memmaps(path / "storage", self._fields, stored_max, info)
+            storage = TensorStorage(steps)
+            # Only the committed steps count; what lies beyond them is a torn extend, overwritten by the next one.
+            storage.load_state_dict({"_storage": {}, "initialized": True, "_len": num_steps})
+            self.buffer = ReplayBuffer(storage=storage)
+            self.buffer.writer.load_state_dict({"_cursor": num_steps, "_write_count": num_steps})
+            self._rebuild_index(steps.get(EPISODE_KEY)[:num_steps].clone())
+            self._check_committed(steps, num_steps, num_episodes, path / "storage")
         scores = path / _SCORES_FILE
         if scores.exists():
-            self._scores = {name: {int(k): float(v) for k, v in values.items()} for name, values in json.loads(scores.read_text()).items()}
+            self._scores = _parse_scores(_read_json(scores), scores, self._ids)
+        if self.writable and index.get("format") != _FORMAT:
+            self._commit()  # a format-1 storage gets its index
         return self
 
     def _rebuild_index(self, episode_ids: torch.Tensor) -> None:
@@ -178,16 +295,34 @@ class TrajectoryStorage:
         ends = torch.cat([starts[1:], torch.tensor([episode_ids.numel()])])
         self._starts, self._lengths, self._ids = starts, ends - starts, episode_ids[starts].clone()
 
-    def _persist(self) -> None:
+    def _check_committed(self, steps: TensorDictBase, num_steps: int, num_episodes: int, where: Path) -> None:
+        """The committed steps are whole episodes with ids 0..K-1, as the index says (else a damaged memmap)."""
+        step = steps.get(STEP_KEY)[:num_steps]
+        done = steps.get(("next", "done"))[:num_steps].reshape(-1)
+        ends = self._starts + self._lengths - 1
+        expected_step = torch.arange(num_steps) - self._starts.repeat_interleave(self._lengths)
+        problem = None
+        if len(self) != num_episodes or not torch.equal(self._ids, torch.arange(num_episodes)):
+            problem = (f"{where / (EPISODE_KEY + '.memmap')} holds episode ids {self._ids[:5].tolist()}... "
+                       f"({len(self)} episodes) but the index commits {num_episodes} episodes 0..{num_episodes - 1}")
+        elif not torch.equal(step, expected_step):
+            problem = f"{where / (STEP_KEY + '.memmap')} does not count 0, 1, ... within each stored episode"
+        elif not done[ends].all() or int(done.sum()) != num_episodes:
+            problem = f"{where / 'next' / 'done.memmap'} does not end every stored episode (and only there)"
+        if problem is not None:
+            raise ValueError(f"the trajectory storage is damaged: {problem}. Restore it from a copy or recollect it.")
+
+    def _commit(self) -> None:
+        """Replaces the index atomically: the one write that makes an extend durable."""
         if self.path is None or not self.writable:
             return
-        with warnings.catch_warnings():
-            # After ``loads`` the storage has no "last cursor"; torchrl warns, but only its save hooks
-            # (none here) use it — the stored length is written correctly.
-            warnings.filterwarnings("ignore", message="last_cursor is None")
-            # What load reads, nothing pickled (ReplayBuffer.dumps would add prefetch.pkl).
-            self.buffer.storage.dumps(self.path / "storage")
-            self.buffer.writer.dumps(self.path / "writer")
+        _atomic_write_json(self.path / _INFO_FILE, {"format": _FORMAT, "max_steps": self.max_steps,
+                                                    "num_steps": self.num_steps, "num_episodes": len(self),
+                                                    "fields": self._fields})
+
+    def _persist_scores(self) -> None:
+        if self.path is None or not self.writable:
+            return
         _atomic_write_json(self.path / _SCORES_FILE, {n: {str(k): v for k, v in s.items()} for n, s in self._scores.items()})
 
     # -- writing --------------------------------------------------------------------------------
@@ -242,12 +377,21 @@ class TrajectoryStorage:
         flat.set(EPISODE_KEY, new_ids.repeat_interleave(lengths))
         starts = ends - lengths + 1
         flat.set(STEP_KEY, torch.arange(flat.shape[0]) - starts.repeat_interleave(lengths))
+        fields = {"/".join((key,) if isinstance(key, str) else key): {"dtype": str(value.dtype), "shape": list(value.shape[1:])}
+                  for key, value in flat.items(include_nested=True, leaves_only=True)}
+        if self._fields is not None and fields != self._fields:
+            missing, extra = sorted(set(self._fields) - set(fields)), sorted(set(fields) - set(self._fields))
+            changed = sorted(k for k in set(fields) & set(self._fields) if fields[k] != self._fields[k])
+            raise ValueError(f"these episodes do not have the stored fields: missing {missing}, extra {extra}, another "
+                             f"dtype or shape {[(k, fields[k], self._fields[k]) for k in changed][:3]}.")
+        flat = flat.select(*(tuple(k.split("/")) for k in fields))  # leaves only: no empty sub-tensordicts
         offset = len(self.buffer)
-        self.buffer.extend(flat)
+        self.buffer.extend(flat)  # the steps first (a kill here leaves a torn tail beyond the committed steps) ...
+        self._fields = fields
         self._starts = torch.cat([self._starts, starts + offset])
         self._lengths = torch.cat([self._lengths, lengths])
         self._ids = torch.cat([self._ids, new_ids])
-        self._persist()
+        self._commit()  # ... then the index that commits them
         return new_ids
 
     # -- reading --------------------------------------------------------------------------------
@@ -324,7 +468,7 @@ class TrajectoryStorage:
         table = self._scores.setdefault(name, {})
         for episode, score in zip(episode_ids.tolist(), scores.tolist()):
             table[episode] = score
-        self._persist()
+        self._persist_scores()
 
     def load_score_file(self, path: str | os.PathLike, name: str = "score") -> None:
         """Attaches the scores of a user's file (see :func:`read_score_file`); unknown ids are an error."""

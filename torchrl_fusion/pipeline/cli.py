@@ -8,7 +8,8 @@ Each recipe in ``recipes/`` is a ``@hydra.main`` script over the package's confi
         'run.inherit=[runs/quickstart]'
 
 A config that cannot run (an unknown key, a value of the wrong type or out of range, a target that cannot be
-built) prints one line naming the setting and exits with status 2, without a traceback.
+built) prints one line naming the setting and exits with status 2, without a traceback; so does a stage whose run
+directory another process is writing (:class:`~torchrl_fusion.pipeline.run.RunDirectoryInUse`).
 """
 from __future__ import annotations
 
@@ -17,6 +18,7 @@ import sys
 import time
 
 from torchrl_fusion.pipeline.config import CONFIG_SEARCH_PATH, ConfigError, validate
+from torchrl_fusion.pipeline.run import RunDirectoryInUse
 
 __all__ = ["CONFIG_PATH", "STAGES", "preflight", "run_stage"]
 
@@ -82,6 +84,6 @@ def run_stage(stage: str, cfg) -> dict:
         config = validate(cfg)
         preflight(config)
         return _stage(stage, config)
-    except ConfigError as err:
+    except (ConfigError, RunDirectoryInUse) as err:  # refused before anything is written
         print(f"error: {err}", file=sys.stderr)
         sys.exit(2)

@@ -68,6 +68,16 @@ def _non_negative(section: str, **values) -> None:
             raise ConfigError(f"{section}.{name} must be >= 0, got {value}.")
 
 
+# Seeds feed torch, numpy (< 2**32) and per-iteration offsets (seed + iteration, seed + 1000): room is kept for those.
+MAX_SEED = 2**31 - 1
+
+
+def _seed(section: str, **values) -> None:
+    for name, value in values.items():
+        if not 0 <= value <= MAX_SEED:
+            raise ConfigError(f"{section}.{name} must lie in [0, {MAX_SEED}], got {value}.")
+
+
 def _finite(section: str, **values) -> None:
     for name, value in values.items():
         if value is not None and not math.isfinite(value):
@@ -134,6 +144,7 @@ class TaskConfig:
     storage_steps: int = 1000000
 
     def __post_init__(self):
+        _seed("task", seed=self.seed)
         _positive("task", total_frames=self.total_frames, frames_per_batch=self.frames_per_batch,
                   episodes_per_batch=self.episodes_per_batch, lr=self.lr, batch_size=self.batch_size,
                   updates_per_frame=self.updates_per_frame, buffer_size=self.buffer_size,
@@ -191,6 +202,7 @@ class IntentConfig:
     loss: Any = field(default_factory=lambda: {"_target_": "torchrl_fusion.objectives.RUDDERLoss"})
 
     def __post_init__(self):
+        _seed("intent", seed=self.seed)
         from torchrl_fusion.feedback import FEEDBACK_TYPES
 
         _positive("intent", episodes=self.episodes, hidden_size=self.hidden_size, updates=self.updates,
@@ -215,6 +227,7 @@ class MorlConfig:
     lr: float = 0.001
 
     def __post_init__(self):
+        _seed("morl", seed=self.seed)
         if not 0.0 <= self.alpha <= 1.0:
             raise ConfigError(f"morl.alpha must lie in [0, 1], got {self.alpha}.")
         _positive("morl", updates=self.updates, batch_size=self.batch_size, lr=self.lr)
@@ -281,6 +294,7 @@ class EvaluateConfig:
     seed: int = 100
 
     def __post_init__(self):
+        _seed("evaluate", seed=self.seed)
         unknown = [m for m in self.methods if m not in METHODS]
         if unknown or not self.methods:
             raise ConfigError(f"evaluate.methods names unknown methods {unknown}; choose from {list(METHODS)}.")

@@ -16,7 +16,7 @@ from torchrl.record.loggers.csv import CSVLogger
 import torchrl_fusion
 from torchrl_fusion.pipeline.config import save_config
 
-__all__ = ["RunDirectory", "config_changes", "env_interface", "load_state_dict_checked", "locked_stage", "seed_everything",
+__all__ = ["RunDirectory", "RunDirectoryInUse", "config_changes", "env_interface", "load_state_dict_checked", "locked_stage", "seed_everything",
            "upgrade_legacy_config"]
 
 # Settings that change how a stage is run, checkpointed or logged, not what it learns.
@@ -120,6 +120,10 @@ def _first_non_finite(value, where: str = "state") -> str | None:
     return None
 
 
+class RunDirectoryInUse(RuntimeError):
+    """Another process holds the stage's lock on this run directory (see :meth:`RunDirectory.lock`)."""
+
+
 def locked_stage(stage: str):
     """Decorates a stage function ``f(config, ...)``: it runs holding :meth:`RunDirectory.lock` for ``stage``."""
 
@@ -198,7 +202,7 @@ class RunDirectory:
             handle.seek(0)
             holder = handle.read().strip() or "another process"
             handle.close()
-            raise RuntimeError(f"{self.path} is in use by {holder} (stage {stage!r}); wait for it, or use another run.dir.") from None
+            raise RunDirectoryInUse(f"{self.path} is in use by {holder} (stage {stage!r}); wait for it, or use another run.dir.") from None
         try:
             handle.seek(0)
             handle.truncate()
