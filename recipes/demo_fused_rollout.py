@@ -23,24 +23,14 @@ from torchrl.envs import TransformedEnv
 from torchrl.envs.utils import ExplorationType
 
 from torchrl_fusion.modules import FusedActor
-from torchrl_fusion.testing import LineWorldEnv, tabular_q_module
+from torchrl_fusion.testing import LineWorldEnv, corridor_action_values, tabular_q_module
 from torchrl_fusion.transforms import DynamicTemperature
 
 LENGTH, CHECKPOINT, GAMMA, MAX_STEPS = 8, 3, 0.9, 20
 
 
-def corridor_tables() -> tuple[torch.Tensor, torch.Tensor]:
-    """Exact task Q (γ-discounted +1 at the goal) and the hand-made intent Q' for every (cell, action)."""
-    cells = torch.arange(LENGTH)
-    next_cell = (cells.unsqueeze(-1) + torch.tensor([-1, 0, 1])).clamp(0, LENGTH - 1)
-    distance_after = (LENGTH - 1 - next_cell).float()
-    task = GAMMA**distance_after  # reaching the goal in d more steps after this one is worth γ^d
-    intent = torch.exp(-(next_cell - CHECKPOINT).abs().float())
-    return task, intent
-
-
 def make_actor(method: str, args) -> FusedActor:
-    task, intent = corridor_tables()
+    task, intent = corridor_action_values(LENGTH, CHECKPOINT, GAMMA)
     configs = {
         "dqn": dict(fusion="task", intent_temperature=args.t_min),
         "rudder": dict(fusion="intent", intent_temperature=args.t_min),

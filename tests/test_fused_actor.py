@@ -26,16 +26,37 @@ def random_inputs(batch=64, num_actions=4, seed=0, with_mask=True):
 
 
 class TestPolicyFusion:
-    def test_outputs_match_the_formulas(self):
-        td = random_inputs()
-        PolicyFusion(0.4)(td)
-        mask = td["action_mask"]
-        task = boltzmann_log_prob(td["action_value"], 0.4, mask)
-        intent = boltzmann_log_prob(td["intent_action_value"], td["intent_temperature"], mask)
-        torch.testing.assert_close(td["task_log_prob"], task)
-        torch.testing.assert_close(td["intent_log_prob"], intent)
-        torch.testing.assert_close(td["fused_log_prob"], make_fusion_operator("geometric")(task, intent, mask))
-        torch.testing.assert_close(td["action"], td["fused_log_prob"].argmax(-1))
+    def test_outputs_match_the_paper_worked_by_hand(self):
+        """Eqs. 2, 3 and 5 computed from scratch with Python floats (no library helper) on two states, one with an
+        illegal action: a wrong temperature, fusion rule, mask or normalisation changes these numbers."""
+        import math
+
+        q_task = [[1.0, 2.0, 3.0], [0.5, 0.0, -1.0]]
+        q_intent = [[3.0, 2.0, 1.0], [0.0, 2.0, 1.0]]
+        legal = [[True, True, True], [True, False, True]]
+        t_task, t_intent = 0.5, [2.0, 0.25]
+
+        def softmax(values, temperature, allowed):
+            weights = [math.exp(v / temperature) if ok else 0.0 for v, ok in zip(values, allowed)]
+            return [w / sum(weights) for w in weights]
+
+        expected_task, expected_intent, expected_fused = [], [], []
+        for row in range(2):
+            pi_task = softmax(q_task[row], t_task, legal[row])
+            pi_intent = softmax(q_intent[row], t_intent[row], legal[row])
+            geometric = [math.sqrt(a * b) for a, b in zip(pi_task, pi_intent)]
+            expected_task.append(pi_task)
+            expected_intent.append(pi_intent)
+            expected_fused.append([v / sum(geometric) for v in geometric])
+        td = TensorDict({"action_value": torch.tensor(q_task), "intent_action_value": torch.tensor(q_intent),
+                         "intent_temperature": torch.tensor(t_intent).unsqueeze(-1), "action_mask": torch.tensor(legal)}, [2])
+        PolicyFusion(t_task)(td)
+        torch.testing.assert_close(td["task_log_prob"].exp(), torch.tensor(expected_task))
+        torch.testing.assert_close(td["intent_log_prob"].exp(), torch.tensor(expected_intent))
+        torch.testing.assert_close(td["fused_log_prob"].exp(), torch.tensor(expected_fused))
+        # Row 0: the task prefers action 2, the intent action 0 and the fused policy the compromise, action 2
+        # (π_φ is sharper at T_φ = 0.5 than π_ψ at T_ψ = 2); row 1: action 1 is illegal, so never chosen.
+        assert td["action"].tolist() == [2, 2] and expected_fused[1][1] == 0.0
         # No carried Q'_{t-1}: the redistributed reward is Q'_t itself (Q'_{-1} = 0).
         torch.testing.assert_close(td["redistributed_reward"], td["intent_action_value"])
 

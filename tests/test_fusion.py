@@ -26,8 +26,24 @@ def random_mask(batch, num_actions, generator):
     return mask
 
 
-def test_registry_has_all_operators():
-    assert set(ALL_OPERATORS) <= set(FUSION_OPERATORS)
+def test_each_registered_name_builds_its_own_operator():
+    """Every name builds an operator of its registered class, and no two names fuse alike (a name wired to another
+    operator's class, or an operator that ignores one input, fails here)."""
+    g = torch.Generator().manual_seed(0)
+    mask = random_mask(256, 5, g)
+    task = boltzmann_log_prob(torch.randn(256, 5, generator=g) * 2, 0.5, mask)
+    intent = boltzmann_log_prob(torch.randn(256, 5, generator=g) * 2, 0.5, mask)
+    fused = {}
+    for name in ALL_OPERATORS:
+        operator = make_fusion_operator(name)
+        assert type(operator) is FUSION_OPERATORS[name]
+        fused[name] = operator(task, intent, mask)
+        torch.testing.assert_close(fused[name].exp().sum(-1), torch.ones(256))
+    for i, a in enumerate(ALL_OPERATORS):
+        for b in ALL_OPERATORS[i + 1:]:
+            assert not torch.allclose(fused[a], fused[b]), f"{a} and {b} fuse identically"
+    torch.testing.assert_close(fused["task"], task)
+    torch.testing.assert_close(fused["intent"], intent)
 
 
 @pytest.mark.parametrize("masked", [False, True])

@@ -19,7 +19,14 @@ from torchrl_fusion.modules import (
     repeated_one_hot,
 )
 from torchrl_fusion.modules.intent import rudder_scan
-from torchrl_fusion.objectives import RUDDER_AUTHORS_CODE, RUDDER_PAPER, VAE_PAPER, RUDDERLoss, make_optimizer
+from torchrl_fusion.objectives import (
+    RUDDER_AUTHORS_CODE,
+    RUDDER_PAPER,
+    VAE_PAPER,
+    RUDDERLoss,
+    make_optimizer,
+    optimisation_step,
+)
 from torchrl_fusion.testing import LineWorldEnv, linear_q_module, marker_episodes
 from torchrl_fusion.transforms import DynamicTemperature
 
@@ -350,13 +357,29 @@ def test_credit_assignment_binary():
     assert ((final > 0.5).float() == score).float().mean().item() >= 0.9
 
 
-def test_optimisation_defaults():
-    assert (RUDDER_PAPER.lr, RUDDER_PAPER.weight_decay, RUDDER_PAPER.grad_clip) == (1e-4, 1e-8, 10.0)
-    assert (RUDDER_AUTHORS_CODE.lr, RUDDER_AUTHORS_CODE.grad_clip) == (1e-3, None)
-    assert (VAE_PAPER.lr, VAE_PAPER.weight_decay, VAE_PAPER.grad_clip) == (1e-3, 1e-6, 10.0)
-    optimizer = make_optimizer(IntentLSTM(4, 2).parameters(), RUDDER_PAPER)
-    assert isinstance(optimizer, torch.optim.Adam)
-    assert optimizer.param_groups[0]["lr"] == 1e-4 and optimizer.param_groups[0]["weight_decay"] == 1e-8
+def test_optimisation_presets_shape_the_update():
+    """The presets act in ``optimisation_step``: RUDDER_PAPER clips the gradient norm to 10 and decays the weights by
+    1e-8 at lr 1e-4 (the paper's appendix); RUDDER_AUTHORS_CODE does not clip."""
+    torch.manual_seed(0)
+    episodes = marker_episodes(8)
+    episodes["score"] = episodes["score"] * 1e4  # a huge loss: its gradient norm is far above 10
+    for preset, clipped in [(RUDDER_PAPER, True), (RUDDER_AUTHORS_CODE, False)]:
+        model = IntentLSTM(8, 4)
+        optimizer = make_optimizer(model.parameters(), preset)
+        out = optimisation_step(RUDDERLoss(model), episodes, optimizer, preset)
+        norm = torch.linalg.vector_norm(torch.stack([p.grad.norm() for p in model.parameters() if p.grad is not None]))
+        assert ("grad_norm" in out.keys()) == clipped
+        if clipped:
+            assert out["grad_norm"] > 100 and norm <= 10.0 + 1e-4  # clipped to the preset's 10
+        else:
+            assert norm > 100
+        assert optimizer.param_groups[0]["lr"] == preset.lr and optimizer.param_groups[0]["weight_decay"] == preset.weight_decay
+    # Weight decay is on: Adam's L2 term (weight_decay · w added to the gradient) moves a weight whose loss gradient is 0.
+    weight = torch.nn.Parameter(torch.ones(3))
+    optimizer = make_optimizer([weight], VAE_PAPER)
+    weight.grad = torch.zeros(3)
+    optimizer.step()
+    assert torch.all(weight < 1.0)
 
 
 def test_fused_actor_with_intent_lstm_in_a_collector():

@@ -131,6 +131,29 @@ def test_a_users_loss_gets_only_its_own_arguments(grid_run, tmp_path):
     assert train_intent(config)["labelled_episodes"] > 0
 
 
+def _assert_a_complete_run(run_dir, config, summary, bounds):
+    """Every stage left its product, every method was evaluated on every seed, and every metric lies in its range."""
+    import math
+
+    from torchrl_fusion.data import TrajectoryStorage
+
+    storage = TrajectoryStorage.load(Path(run_dir) / "trajectories", writable=False)
+    assert len(storage) > 0 and summary["train_task"]["stored_episodes"] == len(storage)
+    assert summary["train_intent"]["labelled_episodes"] > 0 and math.isfinite(summary["train_intent"]["intent_loss"])
+    for stage in ("task", "intent", *(["morl"] if "morl" in config["evaluate"]["methods"] else [])):
+        assert torch.load(Path(run_dir) / "checkpoints" / f"{stage}.pt", weights_only=True)["stage"] == stage
+    saved = json.loads(Path(run_dir, "evaluation/results.json").read_text())
+    assert set(saved["results"]) == set(config["evaluate"]["methods"])
+    for method, row in saved["results"].items():
+        assert len(saved["per_seed"][method]) == config["evaluate"]["seeds"]
+        for metric, (low, high) in bounds.items():
+            value = row[metric]["mean"]
+            assert math.isfinite(value) and low <= value <= high, (method, metric, value)
+            assert metric.replace("_", " ") in summary["table"]
+    settings = json.loads(Path(run_dir, "calibration.json").read_text())["settings"]
+    assert all(math.isfinite(settings[k]) for k in ("t_task", "t_min", "t_max", "eta", "slope"))
+
+
 def test_pong_pipeline_smoke(tmp_path):
     config = load_config("config", [
         "env=pong", f"run.dir={tmp_path}", "env.num_envs=4", "env.registration.max_steps=100", "task.total_frames=400", "task.frames_per_batch=100",
@@ -139,9 +162,7 @@ def test_pong_pipeline_smoke(tmp_path):
         "evaluate.seeds=1", "evaluate.episodes=2", "evaluate.num_envs=2",
     ])
     summary = run_pipeline(config, log=lambda *_: None)
-    assert "desired percent" in summary["table"]
-    rows = json.loads(Path(tmp_path, "evaluation/results.json").read_text())["results"]
-    assert 0 <= rows["dynamic"]["desired_percent"]["mean"] <= 100 and 0 <= rows["dqn"]["score"]["mean"] <= 1
+    _assert_a_complete_run(tmp_path, config, summary, {"desired_percent": (0, 100), "score": (0, 1)})
 
 
 def test_highway_pipeline_smoke(tmp_path):
@@ -152,9 +173,7 @@ def test_highway_pipeline_smoke(tmp_path):
         "evaluate.num_envs=2", "evaluate.methods=[dqn,dynamic]",
     ])
     summary = run_pipeline(config, log=lambda *_: None)
-    assert "hits" in summary["table"]
-    rows = json.loads(Path(tmp_path, "evaluation/results.json").read_text())["results"]
-    assert rows["dqn"]["desired_lane_visits"]["mean"] <= 8 and rows["dqn"]["hits"]["mean"] in (0.0, 1.0)
+    _assert_a_complete_run(tmp_path, config, summary, {"desired_lane_visits": (0, 8), "hits": (0, 1)})
 
 
 def test_config_errors(tmp_path):

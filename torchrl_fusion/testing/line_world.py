@@ -10,7 +10,7 @@ from torchrl.envs import EnvBase
 
 from torchrl_fusion.envs._common import done_specs, reset_mask, reset_output, step_output
 
-__all__ = ["LineWorldEnv"]
+__all__ = ["LineWorldEnv", "corridor_action_values"]
 
 LEFT, STAY, RIGHT = 0, 1, 2
 
@@ -100,3 +100,23 @@ class LineWorldEnv(EnvBase):
     def _set_seed(self, seed: int | None) -> None:
         # Deterministic dynamics: nothing to seed.
         return None
+
+
+def corridor_action_values(length: int = 8, checkpoint: int = 3, gamma: float = 0.9) -> tuple[torch.Tensor, torch.Tensor]:
+    """The task's exact action values on :class:`LineWorldEnv` and a hand-made intent for a checkpoint cell.
+
+    Returns ``(task, intent)``, each ``[length, 3]`` (cell × left/stay/right): ``task[s, a] = γ^d`` with ``d`` the
+    distance to the goal left after taking ``a`` (+1 at the goal, discounted), and ``intent[s, a] =
+    exp(−|cell after a − checkpoint|)``, highest for the action that leads to (or keeps the agent in) the checkpoint —
+    the Q' of a user who wants the agent to linger there. Feed them to :func:`tabular_q_module`.
+
+    Examples:
+        >>> task, intent = corridor_action_values(length=4, checkpoint=1)
+        >>> task[:-1].argmax(-1).tolist(), intent.argmax(-1).tolist()  # the task goes right, the intent to cell 1
+        ([2, 2, 2], [2, 1, 0, 0])
+    """
+    cells = torch.arange(length)
+    next_cell = (cells.unsqueeze(-1) + torch.tensor([LEFT - 1, STAY - 1, RIGHT - 1])).clamp(0, length - 1)
+    task = gamma ** (length - 1 - next_cell).float()
+    intent = torch.exp(-(next_cell - checkpoint).abs().float())
+    return task, intent
