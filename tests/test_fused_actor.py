@@ -6,7 +6,7 @@ from torchrl.envs import TransformedEnv
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 from torchrl.modules import QValueActor
 
-from torchrl_fusion.modules import FusedActor, PolicyFusion, boltzmann_log_prob, make_fusion_operator
+from torchrl_fusion.modules import FusedActor, PolicyFusion
 from torchrl_fusion.testing import LineWorldEnv, linear_q_module
 from torchrl_fusion.transforms import DynamicTemperature
 
