@@ -175,6 +175,7 @@ def test_inside_a_collector():
         assert_trace_equal({k: v[index] for k, v in trace(data).items()}, solo_trace(env_fn, steps))
 
 
+@pytest.mark.slow
 def test_inside_a_multisync_collector_over_parallel_envs():
     steps = 10
     collector = MultiSyncCollector(

@@ -92,6 +92,7 @@ def test_a_payload_in_any_file_of_a_run_directory_is_refused_not_executed(tiny_r
     assert len(RunDirectory(config).open_trajectories()) > 0 and RunDirectory(config).load_checkpoint("intent")
 
 
+@pytest.mark.slow
 def test_two_train_task_processes_on_one_run_dir(tmp_path):
     """Before: two ``train_task`` on one run.dir, the second 7 s later, shared ``task.pt.tmp``; one crashed, the storage
     ended with 59 torn episodes and ids in two segments while the survivor exited 0.

@@ -60,6 +60,7 @@ def _assert_whole_episodes(storage: TrajectoryStorage) -> None:
     assert (data["step"][data["mask"]] == torch.arange(data.shape[1]).expand(data.shape)[data["mask"]]).all()
 
 
+@pytest.mark.slow
 def test_train_task_survives_kills_at_random_instants(tmp_path):
     """Before: a SIGKILL during a storage write left ``storage/next/meta.json`` at 0 bytes and every later run failed
     with a bare ``JSONDecodeError``; the only way out, ``task.resume=false``, deleted every stored episode.

@@ -341,6 +341,7 @@ def train_marker_model(binary, continuous_weight, updates, seed=0):
     return corr, final, held_out["score"][:, 0]
 
 
+@pytest.mark.slow
 def test_credit_assignment_graded():
     # w_c = 0: with the paper's w_c = 0.1 the continuous loss makes Q̃_t anticipate the final score
     # while the horizon is unknown (lengths 20–50), which adds a time-dependent baseline to r_t
@@ -350,6 +351,7 @@ def test_credit_assignment_graded():
     assert (final - score).abs().mean().item() < 0.5
 
 
+@pytest.mark.slow
 def test_credit_assignment_binary():
     # Binary labels (1 if ≥ 25 % of the steps are marked) with the paper's loss weights.
     corr, final, score = train_marker_model(binary=True, continuous_weight=0.1, updates=2500)

@@ -150,8 +150,9 @@ def _assert_a_complete_run(run_dir, config, summary, bounds):
             value = row[metric]["mean"]
             assert math.isfinite(value) and low <= value <= high, (method, metric, value)
             assert metric.replace("_", " ") in summary["table"]
-    settings = json.loads(Path(run_dir, "calibration.json").read_text())["settings"]
-    assert all(math.isfinite(settings[k]) for k in ("t_task", "t_min", "t_max", "eta", "slope"))
+    if config["fusion"]["calibrate"]:
+        settings = json.loads(Path(run_dir, "calibration.json").read_text())["settings"]
+        assert all(math.isfinite(settings[k]) for k in ("t_task", "t_min", "t_max", "eta", "slope"))
 
 
 def test_pong_pipeline_smoke(tmp_path):
@@ -165,12 +166,16 @@ def test_pong_pipeline_smoke(tmp_path):
     _assert_a_complete_run(tmp_path, config, summary, {"desired_percent": (0, 100), "score": (0, 1)})
 
 
+@pytest.mark.slow
 def test_highway_pipeline_smoke(tmp_path):
     config = load_config("config", [
         "env=highway", f"run.dir={tmp_path}", "env.num_envs=2", "env.num_workers=2", "env.registration.config={duration: 8}", "task.total_frames=40", "task.frames_per_batch=10",
         "task.episodes_per_batch=1", "task.learning_starts=10", "task.batch_size=8", "task.eval_every=100", "task.eval_episodes=1",
         "intent.episodes=2", "intent.updates=3", "morl.updates=10", "evaluate.seeds=1", "evaluate.episodes=1",
         "evaluate.num_envs=2", "evaluate.methods=[dqn,dynamic]",
+        # Two workers collect in an order that varies between runs, and an intent model trained on 2 episodes for 3
+        # updates may never disagree with the task on the stored states: no conflict state, nothing to calibrate.
+        "fusion.calibrate=false",
     ])
     summary = run_pipeline(config, log=lambda *_: None)
     _assert_a_complete_run(tmp_path, config, summary, {"desired_lane_visits": (0, 8), "hits": (0, 1)})

@@ -92,6 +92,7 @@ def _write(path: Path, data) -> None:
     path.write_text(data if isinstance(data, str) else yaml.safe_dump(data))
 
 
+@pytest.mark.slow
 def test_reproduce_trains_once_and_regenerates_the_same_tables(tmp_path, monkeypatch):
     """A task folder and a table that inherits it: --train, then an evaluation-only run gives identical tables."""
     monkeypatch.chdir(tmp_path)
@@ -224,3 +225,27 @@ def test_a_sweep_expands_into_one_run_per_point_with_its_own_run_dir():
     assert config["run"]["dir"] == "results/grid_sensitivity/tmax0.5_eta0.0"
     assert config["run"]["inherit"] == ["results/grid_table2/preference", "results/grid/task"]
     assert cite.startswith("`results/grid_table2/preference.yaml` with `fusion.t_max=0.5")
+
+
+@pytest.mark.slow
+def test_a_committed_grid_table_regenerates_to_its_results_json(tmp_path, monkeypatch):
+    """The evidence regenerates: ``grid_static_tmin`` (3 runs × 10 seeds × 300 episodes of static fusion at T_min, on
+    the committed checkpoints of ``results/grid`` and ``results/grid_table2``), evaluated again from a copy of
+    ``results/``, gives its committed ``results.json`` tables to the last digit. Evaluation is greedy on fixed weights,
+    so it is deterministic on a given CPU; a CPU whose float reductions break an argmax tie differently would show
+    here first (then this test's message names the run and the metric)."""
+    import shutil
+
+    repo = Path(__file__).resolve().parents[1]
+    copy = tmp_path / "results"
+    copy.mkdir()
+    folders = ["grid", "grid_table2", "grid_static_tmin"]
+    _write(copy / "manifest.yaml", {"tables": folders})
+    for folder in folders:
+        shutil.copytree(repo / "results" / folder, copy / folder, ignore=shutil.ignore_patterns("trajectories", "logs"))
+    monkeypatch.chdir(tmp_path)  # the configs' run.dir and run.inherit are relative to the working directory
+    regenerated = reproduce(["grid_static_tmin"], results_dir=copy, log=lambda *_: None)["grid_static_tmin"]
+    assert sorted(regenerated) == ["avoidance", "mixed", "preference"]
+    for run, table in regenerated.items():
+        committed = json.loads((repo / "results" / "grid_static_tmin" / run / "evaluation" / "results.json").read_text())
+        assert table == committed["results"], f"grid_static_tmin/{run}: {table} != committed {committed['results']}"

@@ -7,6 +7,7 @@ import sys
 import time
 from pathlib import Path
 
+import pytest
 import torch
 
 from torchrl_fusion.data import TrajectoryStorage
@@ -18,27 +19,38 @@ def recipe(stage, run_dir, *overrides):
     return [sys.executable, str(REPO / "recipes" / f"{stage}.py"), "--config-name", "quickstart", f"run.dir={run_dir}", *overrides]
 
 
-def kill_when(path: Path, process: subprocess.Popen, extra_seconds: float, timeout: float = 240) -> None:
+def kill_when(ready, process: subprocess.Popen, what: str, timeout: float = 240) -> None:
+    """SIGKILLs ``process`` as soon as ``ready()`` holds (polled, no fixed sleep)."""
     deadline = time.time() + timeout
-    while not path.exists():
-        assert process.poll() is None, f"the process ended (rc {process.returncode}) before writing {path}"
-        assert time.time() < deadline, f"{path} did not appear within {timeout} s"
-        time.sleep(0.2)
-    time.sleep(extra_seconds)
+    while not ready():
+        assert process.poll() is None, f"the process ended (rc {process.returncode}) before {what}"
+        assert time.time() < deadline, f"{what} did not happen within {timeout} s"
+        time.sleep(0.05)
     os.kill(process.pid, signal.SIGKILL)
     process.wait()
     assert process.returncode == -signal.SIGKILL, "the process finished before it could be killed"
+
+
+def _stored_beyond_checkpoint(run: Path) -> bool:
+    """A task checkpoint exists and the storage already holds episodes collected after it."""
+    checkpoint = run / "checkpoints" / "task.pt"
+    try:
+        frames = torch.load(checkpoint, weights_only=True)["state"]["frames"]
+        return TrajectoryStorage.load(run / "trajectories", writable=False).num_steps > frames
+    except (FileNotFoundError, RuntimeError, EOFError, ValueError):  # not written yet, or being replaced
+        return False
 
 
 def load_state(path: Path) -> dict:
     return torch.load(path, weights_only=True)["state"]
 
 
+@pytest.mark.slow
 def test_train_task_and_train_intent_resume_after_sigkill(tmp_path):
     run = tmp_path / "run"
     task_args = ["task.total_frames=4000", "task.eval_every=5", "task.learning_starts=200", "task.eval_episodes=2"]
     process = subprocess.Popen(recipe("train_task", run, *task_args), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    kill_when(run / "checkpoints" / "task.pt", process, extra_seconds=1.0)
+    kill_when(lambda: _stored_beyond_checkpoint(run), process, "the first checkpoint and episodes after it")
     before = TrajectoryStorage.load(run / "trajectories")
     interrupted = load_state(run / "checkpoints" / "task.pt")
     assert not interrupted["complete"] and interrupted["frames"] < 4000
@@ -63,7 +75,7 @@ def test_train_task_and_train_intent_resume_after_sigkill(tmp_path):
     shutil.copytree(run, reference)
     intent_args = ["intent.episodes=200", "intent.updates=600", "intent.checkpoint_every=100"]
     process = subprocess.Popen(recipe("train_intent", run, *intent_args), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-    kill_when(run / "checkpoints" / "intent_progress.pt", process, extra_seconds=0.5)
+    kill_when((run / "checkpoints" / "intent_progress.pt").exists, process, "the first intent progress checkpoint")
     assert not (run / "checkpoints" / "intent.pt").exists()
     assert load_state(run / "checkpoints" / "intent_progress.pt")["update"] < 600
     for directory in (run, reference):
