@@ -1,15 +1,18 @@
 """Recipe: the paper's tables. Usage: python recipes/reproduce.py [--only TABLE ...] [--train] [--no-evaluate] [--set KEY=VALUE ...]
+                                                              [--regenerate-trajectories]
 
 Without ``--train``: evaluates every run of ``results/manifest.yaml`` from its committed checkpoints and rewrites
 ``results/<table>/README.md``. With ``--train``: first trains what a run has no checkpoint for.
-Runs from the repository root (the configs' ``run.dir`` paths are relative to it).
+With ``--regenerate-trajectories``: collects again the task runs' trajectory storages (not committed), checked against
+the committed task checkpoints bit for bit, and does nothing else. Runs from the repository root (the configs'
+``run.dir`` paths are relative to it).
 """
 import argparse
 import os
 import time
 from pathlib import Path
 
-from torchrl_fusion.pipeline.reproduce import reproduce
+from torchrl_fusion.pipeline.reproduce import regenerate_trajectories, reproduce
 
 if __name__ == "__main__":
     parser = argparse.ArgumentParser(prog="recipes/reproduce.py", description=__doc__.splitlines()[0])
@@ -19,8 +22,13 @@ if __name__ == "__main__":
                         help="overrides for every run, e.g. evaluate.seeds=10 evaluate.episodes=300 env.num_workers=8")
     parser.add_argument("--no-evaluate", action="store_true",
                         help="do not evaluate: with --train, train only; alone, rewrite the tables from the last evaluations")
+    parser.add_argument("--regenerate-trajectories", action="store_true",
+                        help="collect the task runs' trajectory storages again (checked against the committed checkpoints)")
     args = parser.parse_args()
     os.chdir(Path(__file__).resolve().parents[1])
     start = time.perf_counter()
-    reproduce(args.only, train=args.train, evaluate_runs=not args.no_evaluate, overrides=args.set)
+    if args.regenerate_trajectories:
+        regenerate_trajectories(args.only)
+    else:
+        reproduce(args.only, train=args.train, evaluate_runs=not args.no_evaluate, overrides=args.set)
     print(f"reproduce: {time.perf_counter() - start:.0f} s")

@@ -249,3 +249,80 @@ def test_a_committed_grid_table_regenerates_to_its_results_json(tmp_path, monkey
     for run, table in regenerated.items():
         committed = json.loads((repo / "results" / "grid_static_tmin" / run / "evaluation" / "results.json").read_text())
         assert table == committed["results"], f"grid_static_tmin/{run}: {table} != committed {committed['results']}"
+
+
+def test_the_committed_checkpoints_are_those_the_manifest_lists_and_hold_no_resume_state():
+    """``results/checkpoints.sha256`` lists every committed checkpoint with its SHA-256 (a retrained or replaced
+    checkpoint that was not re-listed fails here), and a published task checkpoint holds the actor's weights and
+    bookkeeping only: the target network and the optimiser's moments stay in ``task_progress.pt``, never committed."""
+    from torchrl_fusion.pipeline.reproduce import CHECKPOINT_MANIFEST, checkpoint_digests
+
+    results = Path(__file__).resolve().parents[1] / "results"
+    listed = dict(reversed(line.split("  ", 1)) for line in (results / CHECKPOINT_MANIFEST).read_text().splitlines())
+    assert checkpoint_digests(results) == listed
+    assert len(listed) >= 20
+    for name in listed:
+        if name.endswith("task.pt"):
+            state = torch.load(results / name, weights_only=True)["state"]
+            assert set(state) <= {"actor", "frames", "iteration", "complete", "total_frames", "summary"}, name
+
+
+@pytest.mark.slow
+def test_trajectories_regenerate_by_one_command_checked_against_the_committed_policy(tmp_path, monkeypatch):
+    """A fresh clone has no trajectory storage: ``regenerate_trajectories`` (``recipes/reproduce.py
+    --regenerate-trajectories``) collects it again, the same episodes bit for bit, and refuses — moving nothing — when
+    the retrained policy is not the committed one."""
+    from torchrl_fusion.data import TrajectoryStorage
+    from torchrl_fusion.pipeline.reproduce import regenerate_trajectories
+
+    monkeypatch.chdir(tmp_path)
+    results = tmp_path / "res"
+    overrides = {}
+    for item in TINY_GRID:
+        key, value = item.split("=")
+        section, name = key.split(".")
+        overrides.setdefault(section, {})[name] = yaml.safe_load(value)
+    overrides["task"].update(total_frames=800, learning_starts=100)
+    _write(results / "manifest.yaml", {"tables": ["task_run"]})
+    _write(results / "task_run" / "reproduce.yaml", {"title": "task", "runs": [{"name": "task", "train": ["task"], "evaluate": False}]})
+    _write(results / "task_run" / "task.yaml", {"defaults": ["/quickstart@_here_", "_self_"], "run": {"dir": "res/task_run/task"},
+                                                **overrides})
+    reproduce(train=True, results_dir=results, log=lambda *_: None)
+    run_dir = results / "task_run" / "task"
+    original = TrajectoryStorage.load(run_dir / "trajectories", writable=False)
+    episodes = original.episodes(original.episode_ids)
+    import shutil
+
+    shutil.rmtree(run_dir / "trajectories")
+    assert regenerate_trajectories(results_dir=results, log=lambda *_: None) == {"task_run/task": len(original)}
+    again = TrajectoryStorage.load(run_dir / "trajectories", writable=False)
+    assert (again.episodes(again.episode_ids) == episodes).all()
+    assert regenerate_trajectories(results_dir=results, log=lambda *_: None) == {}  # present: nothing to do
+    # A committed policy that this machine does not reproduce: an error, and nothing moved into the run.
+    shutil.rmtree(run_dir / "trajectories")
+    payload = torch.load(run_dir / "checkpoints" / "task.pt", weights_only=True)
+    first = next(iter(payload["state"]["actor"]))
+    payload["state"]["actor"][first] = payload["state"]["actor"][first] + 1e-3
+    torch.save(payload, run_dir / "checkpoints" / "task.pt")
+    with pytest.raises(RuntimeError, match=r"task_run/task: the retrained task policy differs from the committed one "
+                                           r"\(largest weight difference 0.001"):
+        regenerate_trajectories(results_dir=results, log=lambda *_: None)
+    assert not (run_dir / "trajectories").exists()
+
+
+def test_the_quickstart_judges_its_own_pattern_with_intervals():
+    """The quickstart prints whether dynamic fusion keeps the task and follows the wish on its own seeds, with 95 %
+    intervals: clear gains are ``met``, a loss ``missed``, a mixed sample ``open``."""
+    from torchrl_fusion.pipeline.reproduce import pattern_check
+
+    config = load_config("quickstart")
+    def seeds(reached, scores):  # the grid's preference target reads desired_reached: the share of episodes visiting
+        return [{"desired_visits": 2 * r, "undesired_visits": 0.0, "score": s, "desired_reached": r} for r, s in zip(reached, scores)]
+    clear = {"per_seed": {"dqn": seeds([0.04, 0.05, 0.045], [1, 1, 1]), "dynamic": seeds([0.94, 0.95, 0.945], [1, 1, 1])}}
+    lines = pattern_check(config, clear)
+    assert lines[0].startswith("dynamic keeps the task: retention (score / DQN's) 1.000 [1.000, 1.000]") and lines[0].endswith("— met (3 seeds)")
+    assert lines[1].startswith("dynamic follows the wish: desired reached more than DQN by 0.900") and "— met" in lines[1]
+    worse = {"per_seed": {"dqn": seeds([0.94, 0.95, 0.945], [1, 1, 1]), "dynamic": seeds([0.04, 0.05, 0.045], [0.5, 0.6, 0.55])}}
+    assert all("— missed" in line for line in pattern_check(config, worse))
+    mixed = {"per_seed": {"dqn": seeds([0.4, 0.5, 0.45], [1, 1, 1]), "dynamic": seeds([1.0, 0.1, 0.6], [1, 0.8, 1])}}
+    assert all("— open" in line for line in pattern_check(config, mixed))

@@ -32,8 +32,8 @@ def kill_when(ready, process: subprocess.Popen, what: str, timeout: float = 240)
 
 
 def _stored_beyond_checkpoint(run: Path) -> bool:
-    """A task checkpoint exists and the storage already holds episodes collected after it."""
-    checkpoint = run / "checkpoints" / "task.pt"
+    """A progress checkpoint exists and the storage already holds episodes collected after it."""
+    checkpoint = run / "checkpoints" / "task_progress.pt"
     try:
         frames = torch.load(checkpoint, weights_only=True)["state"]["frames"]
         return TrajectoryStorage.load(run / "trajectories", writable=False).num_steps > frames
@@ -52,8 +52,8 @@ def test_train_task_and_train_intent_resume_after_sigkill(tmp_path):
     process = subprocess.Popen(recipe("train_task", run, *task_args), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     kill_when(lambda: _stored_beyond_checkpoint(run), process, "the first checkpoint and episodes after it")
     before = TrajectoryStorage.load(run / "trajectories")
-    interrupted = load_state(run / "checkpoints" / "task.pt")
-    assert not interrupted["complete"] and interrupted["frames"] < 4000
+    interrupted = load_state(run / "checkpoints" / "task_progress.pt")
+    assert not (run / "checkpoints" / "task.pt").exists() and interrupted["frames"] < 4000  # published only at the end
     old_ids, old_episodes = before.episode_ids, before.episodes(before.episode_ids)
 
     result = subprocess.run(recipe("train_task", run, *task_args), capture_output=True, text=True, timeout=600)
@@ -62,6 +62,8 @@ def test_train_task_and_train_intent_resume_after_sigkill(tmp_path):
     final = load_state(run / "checkpoints" / "task.pt")
     assert final["complete"] and final["frames"] > interrupted["frames"]
     assert final["frames"] == after.num_steps  # every collected step is stored once
+    assert not (run / "checkpoints" / "task_progress.pt").exists() and set(final) == {
+        "actor", "frames", "iteration", "complete", "total_frames", "summary"}  # evaluation's needs, no optimiser state
     assert after.episode_ids.tolist() == list(range(len(after)))  # no episode lost or duplicated
     assert len(after) > len(before)
     assert (after.episodes(old_ids) == old_episodes).all()  # the episodes from before the kill are untouched

@@ -1,4 +1,4 @@
-"""Pong with PLE's dynamics in the authors' configuration, written from the facts in DESIGN.md, batched in torch."""
+"""Pong with PLE's dynamics in the authors' configuration (PLE is not on PyPI), batched in torch."""
 from __future__ import annotations
 
 from typing import Sequence

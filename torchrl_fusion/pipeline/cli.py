@@ -36,6 +36,9 @@ def _stage(stage: str, config: dict) -> dict:
         print(summary["table"])
         print(f"\nfusion: {summary['fusion']}")
         print(f"action-value spreads over legal actions: {json.dumps({k: round(v, 3) for k, v in summary['spreads'].items()})}")
+        if summary["pattern"]:
+            print("\nThe paper's pattern on this run (95 % intervals over seeds):")
+            print("\n".join(f"- {line}" for line in summary["pattern"]))
         print(f"total {time.perf_counter() - start:.0f} s")
         return summary
     from torchrl_fusion.pipeline import evaluation, intent, morl, task

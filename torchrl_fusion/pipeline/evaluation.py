@@ -235,4 +235,5 @@ def evaluate(config: dict) -> dict:
             for name, stats in values.items():
                 writer.writerow([method, name, stats["mean"], stats["std"]])
     _plots(config, results, traces, out)
-    return {"results": results, "spreads": spreads, "table": table, "fusion": config["fusion"], "fusion_sources": fusion_sources["settings"]}
+    return {"results": results, "per_seed": per_seed, "spreads": spreads, "table": table, "fusion": config["fusion"],
+            "fusion_sources": fusion_sources["settings"]}

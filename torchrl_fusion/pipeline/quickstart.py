@@ -34,6 +34,9 @@ def run_pipeline(config: dict, log=print) -> dict:
             summary["table"] = result["table"]
             summary["spreads"] = result["spreads"]
             summary["fusion"] = fusion_line(result["fusion"], result["fusion_sources"])
+            from torchrl_fusion.pipeline.reproduce import pattern_check
+
+            summary["pattern"] = pattern_check(config, result)
     return summary
 
 

@@ -16,8 +16,10 @@ hold yet (``task`` resumes or skips on its own).
 """
 from __future__ import annotations
 
+import copy
 import json
 import os
+import shutil
 import time
 from pathlib import Path
 
@@ -329,6 +331,30 @@ def row_measures(config: dict, evaluated: dict) -> dict:
     return out
 
 
+def pattern_check(config: dict, evaluated: dict) -> list[str]:
+    """The paper's pattern, judged on this run alone so that a reader on any machine can judge its table: dynamic
+    fusion keeps the task (retention ≥ 0.95) and follows the wish more than the DQN (a per-seed gain over DQN > 0 on
+    each of the wish's columns), each with its 95 % interval over seeds and a verdict (``met`` when the interval
+    clears the bar, ``missed`` when it lies below, ``open`` otherwise — three seeds decide little)."""
+    per_seed = evaluated.get("per_seed", {})
+    if "dynamic" not in per_seed or "dqn" not in per_seed:
+        return []
+    target = registration(config).targets.get(config["intent"]["mode"], {})
+    directions = metric_directions(config)
+    lines = []
+    mean, low, high = _interval([d["score"] / q["score"] for d, q in zip(per_seed["dynamic"], per_seed["dqn"]) if q["score"]])
+    lines.append(f"dynamic keeps the task: retention (score / DQN's) {mean:.3f} [{low:.3f}, {high:.3f}], "
+                 f"bar ≥ 0.95 — {_verdict(low, high, 0.95)}")
+    for metric in target.get("adherence", {}):
+        sign = 1 if directions[metric] else -1
+        gains = [sign * (d[metric] - q[metric]) for d, q in zip(per_seed["dynamic"], per_seed["dqn"])]
+        mean, low, high = _interval(gains)
+        better = "more" if sign > 0 else "fewer"
+        lines.append(f"dynamic follows the wish: {metric.replace('_', ' ')} {better} than DQN by {mean:.3f} "
+                     f"[{low:.3f}, {high:.3f}], bar > 0 — {_verdict(low, high, 1e-12)}")
+    return [f"{line} ({len(per_seed['dynamic'])} seeds)" for line in lines]
+
+
 def _settings_source(sources: dict | None) -> str:
     """``hand-tuned`` (every setting given), ``calibrated``, ``paper's`` or ``partly calibrated``, from ``fusion_sources``."""
     kinds = set((sources or {}).values()) or {"explicit"}  # evaluated before calibration existed: all given
@@ -413,6 +439,87 @@ def _training_summary(run_dir: Path) -> str:
         return ""
     timings = json.loads(path.read_text())
     return ", ".join(f"{stage} {seconds:.0f} s" for stage, seconds in timings.items())
+
+
+CHECKPOINT_MANIFEST = "checkpoints.sha256"
+
+
+def checkpoint_digests(results_dir: str | Path = RESULTS_DIR) -> dict[str, str]:
+    """The SHA-256 of every published checkpoint under ``results_dir`` (progress checkpoints excluded), by path
+    relative to ``results_dir``: what ``checkpoints.sha256`` lists (``cd results && sha256sum -c checkpoints.sha256``)."""
+    from torchrl_fusion.pipeline.calibration import _sha256
+
+    results_dir = Path(results_dir)
+    return {str(path.relative_to(results_dir)): _sha256(path)
+            for path in sorted(results_dir.glob("**/checkpoints/*.pt")) if not path.stem.endswith("_progress")}
+
+
+def write_checkpoint_manifest(results_dir: str | Path = RESULTS_DIR) -> Path:
+    path = Path(results_dir) / CHECKPOINT_MANIFEST
+    path.write_text("".join(f"{digest}  {name}\n" for name, digest in checkpoint_digests(results_dir).items()))
+    return path
+
+
+def _selected_runs(results_dir: Path, only) -> list[tuple[str, dict]]:
+    manifest = yaml.safe_load((results_dir / "manifest.yaml").read_text())
+    wanted = {item.partition("/")[0]: item.partition("/")[2] for item in only} if only else None
+    runs = []
+    for folder in manifest["tables"]:
+        if wanted is not None and folder not in wanted:
+            continue
+        for spec in expand_sweeps(yaml.safe_load((results_dir / folder / "reproduce.yaml").read_text())):
+            if wanted is None or not wanted[folder] or wanted[folder] == spec["name"]:
+                runs.append((folder, spec))
+    return runs
+
+
+def regenerate_trajectories(only: list[str] | None = None, results_dir: str | Path = RESULTS_DIR, log=print) -> dict:
+    """Collects again the trajectory storage of every task run (a run that trains ``task``) whose committed task
+    checkpoint is there but whose ``trajectories/`` is not (a fresh clone: storages are not committed).
+
+    ``train_task`` runs again with the run's config and seed in a scratch directory beside it; its storage is moved
+    into the run only when the retrained weights equal the committed ones bit for bit, which shows that the same
+    episodes were collected — those the committed intent models and MORL baselines were trained on. Training is
+    deterministic for a given CPU and thread count; on another, the weights differ and this is an error naming the
+    largest difference (nothing is moved; retrain the tables from scratch with ``--train`` instead).
+
+    Returns ``{"folder/run": stored episodes}``.
+    """
+    import torch
+
+    results_dir = Path(results_dir)
+    regenerated = {}
+    for folder, spec in _selected_runs(results_dir, only):
+        if "task" not in spec.get("train", []):
+            continue
+        config, _ = run_config(results_dir, folder, spec)
+        run_dir, name = Path(config["run"]["dir"]), f"{folder}/{spec['name']}"
+        checkpoint = run_dir / "checkpoints" / "task.pt"
+        if (run_dir / "trajectories" / "trajectories.json").exists():
+            log(f"[{name}] has its trajectories; nothing to do")
+            continue
+        if not checkpoint.exists():
+            raise FileNotFoundError(f"{checkpoint} is missing: train {name} with --train (nothing to regenerate).")
+        scratch = run_dir.parent / f".{run_dir.name}.regenerate"
+        shutil.rmtree(scratch, ignore_errors=True)
+        scratch_config = copy.deepcopy(config)
+        scratch_config["run"] = {**config["run"], "dir": str(scratch), "inherit": []}
+        log(f"[{name}] collecting its trajectories again in {scratch}")
+        train_task(scratch_config)
+        committed = torch.load(checkpoint, weights_only=True)["state"]
+        again = torch.load(scratch / "checkpoints" / "task.pt", weights_only=True)["state"]
+        worst = max(float((committed["actor"][k] - again["actor"][k]).abs().max()) for k in committed["actor"])
+        if worst != 0.0 or committed["frames"] != again["frames"]:
+            raise RuntimeError(
+                f"{name}: the retrained task policy differs from the committed one (largest weight difference {worst:.3g}, "
+                f"frames {again['frames']} vs {committed['frames']}), so its episodes are not those the committed models "
+                f"were trained on; nothing was moved ({scratch} kept for inspection). This CPU or thread count differs "
+                f"from the one that trained it: retrain the tables from scratch (delete their checkpoints, --train).")
+        os.replace(scratch / "trajectories", run_dir / "trajectories")
+        shutil.rmtree(scratch)
+        regenerated[name] = len(RunDirectory(config).open_trajectories())
+        log(f"[{name}] {regenerated[name]} episodes, the same as the committed run's (weights equal bit for bit)")
+    return regenerated
 
 
 def reproduce(only: list[str] | None = None, train: bool = False, evaluate_runs: bool = True,
@@ -507,4 +614,5 @@ def reproduce(only: list[str] | None = None, train: bool = False, evaluate_runs:
             log(f"[{folder}] wrote {results_dir / folder / 'README.md'}")
     (results_dir / "SUMMARY.md").write_text(render_summary(results_dir))
     (results_dir / "CALIBRATION.md").write_text(render_calibration(results_dir))
+    write_checkpoint_manifest(results_dir)
     return everything

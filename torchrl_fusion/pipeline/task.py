@@ -89,18 +89,23 @@ def train_task(config: dict) -> dict:
     (``trajs_per_batch``), which go both to the DQN's replay buffer and to the trajectory storage —
     the data the user later scores. ε decays linearly over ``task.eps_anneal_frames`` frames.
 
-    Resumable (``task.resume``, default true): a checkpoint (weights, target network, optimiser, ε, frames) is
-    written every ``task.eval_every`` iterations; started again with the same command after a crash or a kill,
-    it reloads it, reopens the trajectory storage (every completed episode is on disk, none is written twice),
-    refills the replay buffer from the stored steps and collects the remaining frames. A finished run is not
-    retrained. ``task.resume=false`` deletes the run's task checkpoint and trajectories and starts over.
+    Resumable (``task.resume``, default true): a progress checkpoint, ``task_progress.pt`` (weights, target network,
+    optimiser, iteration), is written every ``task.eval_every`` iterations; started again with the same command after a
+    crash or a kill, the stage reloads it, reopens the trajectory storage (every completed episode is on disk, none is
+    written twice; the stored steps are the frames done), refills the replay buffer from the stored steps and collects
+    the remaining frames. At the end it writes the published checkpoint, ``task.pt`` (the actor's weights, the frames,
+    the config and the env interface: what evaluation and the later stages read, a quarter of the progress
+    checkpoint's size), and deletes the progress one. A finished run is not retrained; asked for more frames, it
+    continues from ``task.pt``'s weights with a fresh optimiser and the target network synced to them.
+    ``task.resume=false`` deletes the run's task checkpoints and trajectories and starts over.
     """
     task = config["task"]
     seed_everything(task["seed"])
     run = RunDirectory(config)
-    checkpoint = run.checkpoint_path("task")
+    checkpoint, progress_checkpoint = run.checkpoint_path("task"), run.checkpoint_path("task_progress")
     if not task["resume"]:
         checkpoint.unlink(missing_ok=True)
+        progress_checkpoint.unlink(missing_ok=True)
         shutil.rmtree(run.own_trajectories, ignore_errors=True)
     run.save_config("task")
     logger = run.logger("task")
@@ -116,20 +121,33 @@ def train_task(config: dict) -> dict:
     replay = ReplayBuffer(storage=LazyTensorStorage(task["buffer_size"]), batch_size=task["batch_size"],
                           generator=torch.Generator().manual_seed(task["seed"]), transform=make_reward_shaping(config))
     frames, iteration, summary = 0, 0, {}
+    ignored = {"env": {"num_workers"}, "task": {"resume", "total_frames", "eval_every"}}
     if (run.own_trajectories / "trajectories.json").exists():  # resuming: the storage on disk is the source of truth
         storage = TrajectoryStorage.load(run.own_trajectories)
         if checkpoint.exists():
             payload = run.load_checkpoint("task", with_config=True)
-            _compatible(payload["config"], config, {"env": {"num_workers"}, "task": {"resume", "total_frames", "eval_every"}})
+            _compatible(payload["config"], config, ignored)
             state = payload["state"]
-            load_state_dict_checked(actor, state["actor"], "task")
-            if "loss" in state:
-                loss.load_state_dict(state["loss"])
-                optimizer.load_state_dict(state["optimizer"])
-                iteration = state["iteration"]
             if state.get("complete") and state.get("total_frames", 0) >= task["total_frames"]:
                 print(f"[train_task] {run.path} is already trained ({state['frames']} frames); nothing to do.")
                 return {"frames": state["frames"], "stored_episodes": len(storage), "resumed": True}
+        if progress_checkpoint.exists():  # interrupted: weights, target network and optimiser as they were
+            payload = run.load_checkpoint("task_progress", with_config=True)
+            _compatible(payload["config"], config, ignored)
+            state = payload["state"]
+            load_state_dict_checked(actor, state["actor"], "task")
+            loss.load_state_dict(state["loss"])
+            optimizer.load_state_dict(state["optimizer"])
+            iteration = state["iteration"]
+        elif checkpoint.exists():  # finished, asked for more frames: the published weights, a fresh optimiser
+            state = run.load_checkpoint("task")
+            load_state_dict_checked(actor, state["actor"], "task")
+            if "loss" in state:  # written before the progress checkpoint existed
+                loss.load_state_dict(state["loss"])
+                optimizer.load_state_dict(state["optimizer"])
+            else:
+                target_updater.init_()
+            iteration = state.get("iteration", 0)
         frames = storage.num_steps
         explore.step(frames)
         if frames:
@@ -139,15 +157,16 @@ def train_task(config: dict) -> dict:
             # Retraining would replace a trained policy and, worse, store other episodes than those it was trained on.
             raise FileNotFoundError(
                 f"{checkpoint} is a complete task checkpoint but its trajectory storage ({run.own_trajectories}) is "
-                f"missing: the stored episodes are what the user scores. Restore them, or retrain from scratch with "
+                f"missing: the stored episodes are what the user scores. Restore them (recipes/reproduce.py "
+                f"--regenerate-trajectories for a committed results/ run), or retrain from scratch with "
                 f"task.resume=false (which deletes the checkpoint)."
             )
+        progress_checkpoint.unlink(missing_ok=True)  # progress without its trajectories cannot be resumed
         storage = TrajectoryStorage(task["storage_steps"], run.own_trajectories)
 
-    def save(complete: bool) -> None:
-        run.save_checkpoint("task", {"actor": actor.state_dict(), "loss": loss.state_dict(), "optimizer": optimizer.state_dict(),
-                                     "frames": frames, "iteration": iteration, "complete": complete,
-                                     "total_frames": task["total_frames"]})
+    def save_progress() -> None:
+        run.save_checkpoint("task_progress", {"actor": actor.state_dict(), "loss": loss.state_dict(),
+                                              "optimizer": optimizer.state_dict(), "frames": frames, "iteration": iteration})
 
     # With trajs_per_batch the collector holds back unfinished episodes, so a run ends a little short of
     # total_frames; a resumed run collects what its predecessor had left.
@@ -173,7 +192,7 @@ def train_task(config: dict) -> dict:
                     collector.update_policy_weights_()  # workers act with the new weights (and ε)
                 if iteration % task["eval_every"] == 0:
                     metrics.update(_greedy_evaluation(config, actor, task["eval_episodes"], seed=task["seed"] + 1000))
-                    save(complete=False)
+                    save_progress()
                 for key, value in metrics.items():
                     logger.log_scalar(key, value, step=frames)
                 progress.set_postfix({k: round(v, 3) for k, v in metrics.items()}, refresh=False)
@@ -182,6 +201,8 @@ def train_task(config: dict) -> dict:
             progress.close()
             collector.shutdown()
     summary.update(_greedy_evaluation(config, actor, task["eval_episodes"], seed=task["seed"] + 1000))
-    save(complete=True)
     summary.update({"frames": frames, "stored_episodes": len(storage)})
+    run.save_checkpoint("task", {"actor": actor.state_dict(), "frames": frames, "iteration": iteration, "complete": True,
+                                 "total_frames": task["total_frames"], "summary": summary})
+    progress_checkpoint.unlink(missing_ok=True)
     return summary

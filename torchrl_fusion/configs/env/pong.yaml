@@ -29,7 +29,7 @@ intent:
   features: observation
   episodes: 2000
   snippet_length: 50         # the paper trains on 50-step snippets with snippet-level labels
-# fusion: calibrated from the stored episodes (the default). The authors' code used (DESIGN.md): T_φ 0.8,
+# fusion: calibrated from the stored episodes (the default). The authors' code used: T_φ 0.8,
 # T_min 0.3, T_max 1, η 0, m 1.
 evaluate:
   methods: [dqn, rudder, morl, dynamic]
