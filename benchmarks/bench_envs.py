@@ -1,4 +1,5 @@
 """Environment throughput (grid, Pong) and collection scaling on Highway."""
+
 from __future__ import annotations
 
 import functools
@@ -27,10 +28,23 @@ def batched_throughput(batches=(1, 64, 1024)) -> list[dict]:
     rows = []
     for batch in batches:
         steps = 300 if batch < 1024 else 100
-        rows.append({"env": "grid pixels", "batch": batch, "steps_per_s": _steps_per_s(GridNavigationEnv(batch_size=[batch]), steps, 4)})
-        rows.append({"env": "grid coordinates", "batch": batch,
-                     "steps_per_s": _steps_per_s(GridNavigationEnv(batch_size=[batch], pixels=False), steps, 4)})
-        rows.append({"env": "pong", "batch": batch, "steps_per_s": _steps_per_s(PongEnv(batch_size=[batch], seed=0), steps, 3)})
+        rows.append(
+            {
+                "env": "grid pixels",
+                "batch": batch,
+                "steps_per_s": _steps_per_s(GridNavigationEnv(batch_size=[batch]), steps, 4),
+            }
+        )
+        rows.append(
+            {
+                "env": "grid coordinates",
+                "batch": batch,
+                "steps_per_s": _steps_per_s(GridNavigationEnv(batch_size=[batch], pixels=False), steps, 4),
+            }
+        )
+        rows.append(
+            {"env": "pong", "batch": batch, "steps_per_s": _steps_per_s(PongEnv(batch_size=[batch], seed=0), steps, 3)}
+        )
     return rows
 
 
@@ -52,14 +66,27 @@ def highway_scaling(frames: int = 300) -> dict:
     """Random-policy collection on Highway with 1 and 2 workers, in the configurations torchrl offers."""
     factories = [functools.partial(make_highway_env, seed=i) for i in range(2)]
     rates = {
-        "Collector, 1 env": _collector_rate(lambda: Collector(factories[0], None, frames_per_batch=50, total_frames=-1), frames // 2),
+        "Collector, 1 env": _collector_rate(
+            lambda: Collector(factories[0], None, frames_per_batch=50, total_frames=-1), frames // 2
+        ),
         "MultiSyncCollector, 2 workers": _collector_rate(
-            lambda: MultiSyncCollector(factories, None, frames_per_batch=100, total_frames=-1), frames),
+            lambda: MultiSyncCollector(factories, None, frames_per_batch=100, total_frames=-1), frames
+        ),
         "Collector over ParallelEnv(2)": _collector_rate(
-            lambda: Collector(ParallelEnv(2, factories, mp_start_method="spawn"), None, frames_per_batch=100, total_frames=-1), frames),
+            lambda: Collector(
+                ParallelEnv(2, factories, mp_start_method="spawn"), None, frames_per_batch=100, total_frames=-1
+            ),
+            frames,
+        ),
         "Collector over ParallelEnv(2, use_buffers=False)": _collector_rate(
-            lambda: Collector(ParallelEnv(2, factories, mp_start_method="spawn", use_buffers=False), None, frames_per_batch=100,
-                              total_frames=-1), frames),
+            lambda: Collector(
+                ParallelEnv(2, factories, mp_start_method="spawn", use_buffers=False),
+                None,
+                frames_per_batch=100,
+                total_frames=-1,
+            ),
+            frames,
+        ),
     }
     base = rates["Collector, 1 env"]
     return {"steps_per_s": rates, "speedup_vs_1": {k: v / base for k, v in rates.items()}}

@@ -1,4 +1,5 @@
 """Fusion overhead: the dynamic fused actor against the greedy DQN actor with the same Q-network."""
+
 from __future__ import annotations
 
 import time
@@ -9,28 +10,35 @@ from torchrl.envs import TransformedEnv
 
 from benchmarks.common import median_seconds
 from torchrl_fusion.envs import make_highway_env
+from torchrl_fusion.modules import VAE
 from torchrl_fusion.pipeline import load_config
 from torchrl_fusion.pipeline.calibration import resolve_fusion
 from torchrl_fusion.pipeline.evaluation import build_actor
 from torchrl_fusion.pipeline.factories import fusion_transforms, make_intent_model, make_qvalue_actor, registration
-from torchrl_fusion.modules import VAE
 from torchrl_fusion.transforms import DynamicTemperature
 
 
 def _inputs(config: dict, batch: int) -> TensorDict:
     """One step's inputs for ``batch`` sub-environments, shaped from the env registration's specs."""
     reg = registration(config)
-    data = {"action_mask": torch.ones(batch, reg.num_actions, dtype=torch.bool), "intent_temperature": torch.ones(batch, 1),
-            "accumulated_intent_reward": torch.zeros(batch, 1), "last_intent_value": torch.zeros(batch, 1),
-            "intent_state": torch.zeros(batch, 64), "is_init": torch.zeros(batch, 1, dtype=torch.bool),
-            reg.observation_key: torch.rand(batch, *reg.observation_shape)}
+    data = {
+        "action_mask": torch.ones(batch, reg.num_actions, dtype=torch.bool),
+        "intent_temperature": torch.ones(batch, 1),
+        "accumulated_intent_reward": torch.zeros(batch, 1),
+        "last_intent_value": torch.zeros(batch, 1),
+        "intent_state": torch.zeros(batch, 64),
+        "is_init": torch.zeros(batch, 1, dtype=torch.bool),
+        reg.observation_key: torch.rand(batch, *reg.observation_shape),
+    }
     return TensorDict(data, batch_size=[batch])
 
 
 def per_step_overhead(batches=(1, 64, 1024), repeats=7) -> list[dict]:
     rows = []
-    for setting, overrides in [("grid pixels", ["env.registration.observation=pixels", "intent.features=vae"]),
-                               ("highway 26", ["env=highway"])]:
+    for setting, overrides in [
+        ("grid pixels", ["env.registration.observation=pixels", "intent.features=vae"]),
+        ("highway 26", ["env=highway"]),
+    ]:
         # Untrained networks: the paper's fusion settings (nothing to calibrate from).
         config, _ = resolve_fusion(load_config("config", [*overrides, "fusion.calibrate=false"]))
         torch.manual_seed(0)
@@ -53,14 +61,23 @@ def per_step_overhead(batches=(1, 64, 1024), repeats=7) -> list[dict]:
             inner = 1 if batch >= 1024 else 10
             t_greedy = median_seconds(run_greedy, repeats=repeats, inner=inner)
             t_fused = median_seconds(run_fused, repeats=repeats, inner=inner)
-            rows.append({"setting": setting, "batch": batch, "greedy_ms": 1e3 * t_greedy, "fused_ms": 1e3 * t_fused,
-                         "ratio": t_fused / t_greedy})
+            rows.append(
+                {
+                    "setting": setting,
+                    "batch": batch,
+                    "greedy_ms": 1e3 * t_greedy,
+                    "fused_ms": 1e3 * t_fused,
+                    "ratio": t_fused / t_greedy,
+                }
+            )
     return rows
 
 
 def highway_loop(steps: int = 150) -> dict:
     """A full evaluation loop (env.step + policy) on Highway: fused actor against a random policy."""
-    config, _ = resolve_fusion(load_config("config", ["env=highway", "fusion.calibrate=false"]))  # untrained: paper's settings
+    config, _ = resolve_fusion(
+        load_config("config", ["env=highway", "fusion.calibrate=false"])
+    )  # untrained: paper's settings
     torch.manual_seed(0)
     intent = make_intent_model(config)
     actor = build_actor(config, "dynamic", make_qvalue_actor(config), intent)

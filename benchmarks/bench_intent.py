@@ -1,4 +1,5 @@
 """The intent model: step cost against time, and training throughput against a per-step Python loop."""
+
 from __future__ import annotations
 
 import statistics
@@ -32,7 +33,12 @@ def step_cost(times=(10, 1000), window: int = 50, features: int = 26, actions: i
             state = torch.zeros(1, 64)
             for t in range(horizon):
                 start = time.perf_counter()
-                td = TensorDict(observation=observations[t], intent_state=state, action=torch.zeros(1, dtype=torch.long), batch_size=[1])
+                td = TensorDict(
+                    observation=observations[t],
+                    intent_state=state,
+                    action=torch.zeros(1, dtype=torch.long),
+                    batch_size=[1],
+                )
                 model(td)
                 state = update(td)["next", "intent_state"]
                 per_step.append(time.perf_counter() - start)
@@ -42,8 +48,11 @@ def step_cost(times=(10, 1000), window: int = 50, features: int = 26, actions: i
 
     def naive(t: int) -> float:
         # Q'(s_t, a) for every a by running the whole prefix once per candidate action.
-        prefix = TensorDict(observation=observations[: t + 1, 0].expand(actions, t + 1, features).clone(),
-                            action=torch.zeros(actions, t + 1, dtype=torch.long), batch_size=[actions, t + 1])
+        prefix = TensorDict(
+            observation=observations[: t + 1, 0].expand(actions, t + 1, features).clone(),
+            action=torch.zeros(actions, t + 1, dtype=torch.long),
+            batch_size=[actions, t + 1],
+        )
         prefix["action"][:, -1] = torch.arange(actions)
 
         def run():
@@ -54,8 +63,12 @@ def step_cost(times=(10, 1000), window: int = 50, features: int = 26, actions: i
 
     naive_cost = {t: naive(t) for t in times}
     first, last = times
-    return {"ours_us": {t: 1e6 * v for t, v in ours.items()}, "naive_us": {t: 1e6 * v for t, v in naive_cost.items()},
-            "ours_ratio": ours[last] / ours[first], "naive_ratio": naive_cost[last] / naive_cost[first]}
+    return {
+        "ours_us": {t: 1e6 * v for t, v in ours.items()},
+        "naive_us": {t: 1e6 * v for t, v in naive_cost.items()},
+        "ours_ratio": ours[last] / ours[first],
+        "naive_ratio": naive_cost[last] / naive_cost[first],
+    }
 
 
 class PerStepLoopLSTM(IntentLSTM):
@@ -86,7 +99,9 @@ def training_throughput(batch: int = 256, steps: int = 50, repeats: int = 7) -> 
         model = cls(8, 4)
         loss = RUDDERLoss(model)
         optimizer = make_optimizer(model.parameters(), RUDDER_AUTHORS_CODE)
-        seconds = median_seconds(lambda: optimisation_step(loss, episodes, optimizer, RUDDER_AUTHORS_CODE), repeats=repeats, inner=3)
+        seconds = median_seconds(
+            lambda: optimisation_step(loss, episodes, optimizer, RUDDER_AUTHORS_CODE), repeats=repeats, inner=3
+        )
         out[name] = {"ms_per_update": 1e3 * seconds, "trajectory_steps_per_s": batch * steps / seconds}
     out["speedup"] = out["per_step_loop"]["ms_per_update"] / out["ours"]["ms_per_update"]
     return out

@@ -1,4 +1,5 @@
 """Timing helpers for the benchmarks: medians over repeats, after a warm-up."""
+
 from __future__ import annotations
 
 import statistics

@@ -13,6 +13,7 @@ that leads to (or keeps it in) the checkpoint. Every method is one configuration
 
 Run:  python recipes/demo_fused_rollout.py [--eta 4 --t-min 0.05 --t-max 5 --t-task 0.05]
 """
+
 from __future__ import annotations
 
 import argparse
@@ -95,7 +96,9 @@ def main() -> None:
     for batch in collector:
         episodes = int(batch["next", "done"].sum())
         goals = int(batch["next", "terminated"].sum())
-        print(f"\nCollector: {batch.numel()} frames over 4 sub-environments, {episodes} episodes ended, {goals} at the goal")
+        print(
+            f"\nCollector: {batch.numel()} frames over 4 sub-environments, {episodes} episodes ended, {goals} at the goal"
+        )
     collector.shutdown()
 
 

@@ -2,6 +2,7 @@
 
 Usage: python recipes/quickstart.py [section.key=value ...]   (config: torchrl_fusion/configs/quickstart.yaml)
 """
+
 import hydra
 
 from torchrl_fusion.pipeline.cli import CONFIG_PATH, run_stage

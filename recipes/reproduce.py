@@ -7,6 +7,7 @@ With ``--regenerate-trajectories``: collects again the task runs' trajectory sto
 the committed task checkpoints bit for bit, and does nothing else. Runs from the repository root (the configs'
 ``run.dir`` paths are relative to it).
 """
+
 import argparse
 import os
 import time
@@ -18,12 +19,23 @@ if __name__ == "__main__":
     parser = argparse.ArgumentParser(prog="recipes/reproduce.py", description=__doc__.splitlines()[0])
     parser.add_argument("--only", nargs="+", help="table folders of results/ (or FOLDER/RUN) to process (default: all)")
     parser.add_argument("--train", action="store_true", help="train the stages a run has no checkpoint for")
-    parser.add_argument("--set", nargs="+", default=[], metavar="SECTION.KEY=VALUE",
-                        help="overrides for every run, e.g. evaluate.seeds=10 evaluate.episodes=300 env.num_workers=8")
-    parser.add_argument("--no-evaluate", action="store_true",
-                        help="do not evaluate: with --train, train only; alone, rewrite the tables from the last evaluations")
-    parser.add_argument("--regenerate-trajectories", action="store_true",
-                        help="collect the task runs' trajectory storages again (checked against the committed checkpoints)")
+    parser.add_argument(
+        "--set",
+        nargs="+",
+        default=[],
+        metavar="SECTION.KEY=VALUE",
+        help="overrides for every run, e.g. evaluate.seeds=10 evaluate.episodes=300 env.num_workers=8",
+    )
+    parser.add_argument(
+        "--no-evaluate",
+        action="store_true",
+        help="do not evaluate: with --train, train only; alone, rewrite the tables from the last evaluations",
+    )
+    parser.add_argument(
+        "--regenerate-trajectories",
+        action="store_true",
+        help="collect the task runs' trajectory storages again (checked against the committed checkpoints)",
+    )
     args = parser.parse_args()
     os.chdir(Path(__file__).resolve().parents[1])
     start = time.perf_counter()

@@ -3,6 +3,7 @@
 Usage: python recipes/train_morl.py [--config-name config|quickstart] [env=grid|pong|highway] [section.key=value ...]
 (hydra: `--help` lists the config, `-m` runs a sweep; see torchrl_fusion/pipeline/cli.py).
 """
+
 import hydra
 
 from torchrl_fusion.pipeline.cli import CONFIG_PATH, run_stage

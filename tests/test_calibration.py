@@ -1,4 +1,5 @@
 """Fusion settings from stored data alone: the stated rules, scale covariance, determinism, bad input, no env step."""
+
 import json
 import math
 from pathlib import Path
@@ -26,17 +27,22 @@ def _episodes(num_episodes=40, horizon=7, seed=0, scores=None):
     mask = torch.arange(horizon) < lengths.unsqueeze(-1)
     if scores is None:
         scores = torch.rand(num_episodes, generator=generator)
-    return TensorDict({
-        "observation": torch.nn.functional.one_hot(states, NUM_STATES).float(),
-        "action": torch.randint(NUM_ACTIONS, (num_episodes, horizon), generator=generator),
-        "mask": mask,
-        "score": scores.reshape(-1, 1).expand(num_episodes, horizon).clone(),
-    }, batch_size=[num_episodes, horizon])
+    return TensorDict(
+        {
+            "observation": torch.nn.functional.one_hot(states, NUM_STATES).float(),
+            "action": torch.randint(NUM_ACTIONS, (num_episodes, horizon), generator=generator),
+            "mask": mask,
+            "score": scores.reshape(-1, 1).expand(num_episodes, horizon).clone(),
+        },
+        batch_size=[num_episodes, horizon],
+    )
 
 
 def _tables(seed=1):
     generator = torch.Generator().manual_seed(seed)
-    return torch.randn(NUM_STATES, NUM_ACTIONS, generator=generator), torch.randn(NUM_STATES, NUM_ACTIONS, generator=generator)
+    return torch.randn(NUM_STATES, NUM_ACTIONS, generator=generator), torch.randn(
+        NUM_STATES, NUM_ACTIONS, generator=generator
+    )
 
 
 def _modules(task_table, intent_table):
@@ -80,7 +86,9 @@ def test_chosen_values_satisfy_the_stated_rules():
     per_step[valid] = shifted
     final_g, scores = per_step.sum(-1), episodes["score"][:, 0].double()
     high, low = scores >= scores.quantile(0.75), scores <= scores.quantile(0.25)
-    assert calibration.eta == pytest.approx(0.5 * (float(final_g[high].median()) + float(final_g[low].median())), rel=1e-9)
+    assert calibration.eta == pytest.approx(
+        0.5 * (float(final_g[high].median()) + float(final_g[low].median())), rel=1e-9
+    )
     assert calibration.measured["episodes"] == 40 and calibration.measured["steps"] == int(valid.sum())
     assert 0 <= calibration.measured["g_auc"] <= 1
 
@@ -136,14 +144,17 @@ def test_action_mask_restricts_the_rules_to_legal_actions():
     assert calibration.measured["intent_spread"]["q90"] < 10  # the illegal 100 never enters a spread
 
 
-@pytest.mark.parametrize("case, match", [
-    ("empty", "no stored episode"),
-    ("unscored", "scored episodes"),
-    ("constant_q", "zero spread"),
-    ("constant_intent", "zero spread"),
-    ("same_scores", "same score"),
-    ("agreeing", "never prefers another action"),
-])
+@pytest.mark.parametrize(
+    "case, match",
+    [
+        ("empty", "no stored episode"),
+        ("unscored", "scored episodes"),
+        ("constant_q", "zero spread"),
+        ("constant_intent", "zero spread"),
+        ("same_scores", "same score"),
+        ("agreeing", "never prefers another action"),
+    ],
+)
 def test_bad_input_is_a_clear_error(case, match):
     episodes = _episodes()
     task_table, intent_table = _tables()
@@ -171,9 +182,19 @@ def test_rule_constants_are_checked():
         load_config("quickstart", ["fusion.calibration.task_decides=0"])
 
 
-TINY = ["task.total_frames=1600", "task.learning_starts=200", "task.eps_anneal_frames=800", "task.eval_every=5",
-        "task.eval_episodes=4", "intent.episodes=60", "intent.updates=40", "evaluate.seeds=1", "evaluate.episodes=4",
-        "evaluate.num_envs=4", "evaluate.methods=[dqn,static,dynamic]"]
+TINY = [
+    "task.total_frames=1600",
+    "task.learning_starts=200",
+    "task.eps_anneal_frames=800",
+    "task.eval_every=5",
+    "task.eval_episodes=4",
+    "intent.episodes=60",
+    "intent.updates=40",
+    "evaluate.seeds=1",
+    "evaluate.episodes=4",
+    "evaluate.num_envs=4",
+    "evaluate.methods=[dqn,static,dynamic]",
+]
 
 
 @pytest.fixture(scope="module")
@@ -194,7 +215,12 @@ def test_pipeline_calibration_steps_no_env_and_is_cached(trained_run, monkeypatc
     assert not steps, "calibration stepped an environment"
     path = Path(trained_run["run"]["dir"], CALIBRATION_FILE)
     saved = json.loads(path.read_text())
-    assert saved["settings"] == payload["settings"] and set(saved["inputs"]) == {"task_sha256", "intent_sha256", "rules", "intent"}
+    assert saved["settings"] == payload["settings"] and set(saved["inputs"]) == {
+        "task_sha256",
+        "intent_sha256",
+        "rules",
+        "intent",
+    }
     # Reused without the storage while the checkpoints are unchanged; recomputed (and refused without it) otherwise.
     storage = Path(trained_run["run"]["dir"], "trajectories")
     hidden = storage.with_name("trajectories_hidden")
@@ -225,7 +251,9 @@ def test_evaluation_reports_the_calibrated_settings(trained_run):
 
     out = evaluate(trained_run)
     results = json.loads(Path(trained_run["run"]["dir"], "evaluation/results.json").read_text())
-    assert results["fusion"] == out["fusion"] and all(isinstance(results["fusion"][k], float) for k in ("t_task", "t_min"))
+    assert results["fusion"] == out["fusion"] and all(
+        isinstance(results["fusion"][k], float) for k in ("t_task", "t_min")
+    )
     assert results["fusion_sources"]["t_min"] == "calibrated"
     assert results["calibration"]["settings"]["t_min"] == results["fusion"]["t_min"]
     assert "(calibrated)" in Path(trained_run["run"]["dir"], "evaluation/results.md").read_text()

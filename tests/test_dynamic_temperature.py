@@ -112,7 +112,9 @@ def test_reset_values_and_first_temperature():
     td = env.reset()
     assert (td["accumulated_intent_reward"] == 0).all()
     assert (td["last_intent_value"] == 0).all()
-    torch.testing.assert_close(td["intent_temperature"], torch.full((3, 1), SigmoidTemperatureSchedule(T_MIN, T_MAX).initial))
+    torch.testing.assert_close(
+        td["intent_temperature"], torch.full((3, 1), SigmoidTemperatureSchedule(T_MIN, T_MAX).initial)
+    )
 
 
 @pytest.mark.parametrize(

@@ -16,7 +16,9 @@ def act(env, td, actions):
 
 
 class TestGridNavigation:
-    @pytest.mark.parametrize("kwargs", [{}, {"batch_size": [3], "start": None, "target": None, "seed": 0}, {"pixels": False}])
+    @pytest.mark.parametrize(
+        "kwargs", [{}, {"batch_size": [3], "start": None, "target": None, "seed": 0}, {"pixels": False}]
+    )
     def test_specs(self, kwargs):
         check_env_specs(GridNavigationEnv(**kwargs))
 
@@ -66,7 +68,9 @@ class TestGridNavigation:
         assert td["position"].tolist() == [[0, 7], [2, 7]]
 
     def test_seeded_random_layouts(self):
-        layouts = [GridNavigationEnv(batch_size=[8], start=None, target=None, seed=3).reset()["observation"] for _ in range(2)]
+        layouts = [
+            GridNavigationEnv(batch_size=[8], start=None, target=None, seed=3).reset()["observation"] for _ in range(2)
+        ]
         assert torch.equal(*layouts)
         other = GridNavigationEnv(batch_size=[8], start=None, target=None, seed=4).reset()["observation"]
         assert not torch.equal(layouts[0], other)
@@ -117,7 +121,14 @@ class TestPong:
     def test_wall_bounce(self):
         env = PongEnv(seed=0)
         td = env.reset()
-        env.state.update({"ball_x": torch.tensor(32.0), "ball_y": torch.tensor(1.5), "ball_vx": torch.tensor(30.0), "ball_vy": torch.tensor(-30.0)})
+        env.state.update(
+            {
+                "ball_x": torch.tensor(32.0),
+                "ball_y": torch.tensor(1.5),
+                "ball_vx": torch.tensor(30.0),
+                "ball_vy": torch.tensor(-30.0),
+            }
+        )
         act(env, td, 2)
         assert env.state["ball_vy"].item() == pytest.approx(0.99 * 30.0)
         assert env.state["ball_y"].item() == pytest.approx(1.5 - 1.0 + 1.0)  # moved 1 px up, nudged 1 px back in
@@ -125,7 +136,14 @@ class TestPong:
     def test_agent_paddle_hit(self):
         env = PongEnv(seed=0)
         td = env.reset()
-        env.state.update({"ball_x": torch.tensor(6.0), "ball_y": torch.tensor(24.0), "ball_vx": torch.tensor(-36.0), "ball_vy": torch.tensor(3.0)})
+        env.state.update(
+            {
+                "ball_x": torch.tensor(6.0),
+                "ball_y": torch.tensor(24.0),
+                "ball_vx": torch.tensor(-36.0),
+                "ball_vy": torch.tensor(3.0),
+            }
+        )
         act(env, td, 2)
         assert env.state["ball_vx"].item() == pytest.approx(36.0 - 0.05 * 36.0)
         assert env.state["ball_vy"].item() == pytest.approx(3.0, abs=0.0005)  # player_v = 0, plus tiny noise
@@ -169,7 +187,9 @@ class TestHighway:
         assert rollout["observation"].shape == (4, 26)
         lane = rollout["next", "lane"]
         torch.testing.assert_close(rollout["next", "observation"][:, -1], lane.float())
-        assert (rollout["next", "in_desired"] == (lane == 2)).all() and (rollout["next", "in_undesired"] == (lane == 0)).all()
+        assert (rollout["next", "in_desired"] == (lane == 2)).all() and (
+            rollout["next", "in_undesired"] == (lane == 0)
+        ).all()
         mask = rollout["next", "action_mask"]
         assert (mask[:, 0] == (lane > 0)).all() and (mask[:, 2] == (lane < 3)).all()
 
@@ -187,7 +207,11 @@ class TestHighway:
         torch.testing.assert_close(observations[0], observations[1])
 
     def test_in_parallel_env(self):
-        env = ParallelEnv(2, [functools.partial(make_highway_env, seed=1), functools.partial(make_highway_env, seed=2)], mp_start_method="spawn")
+        env = ParallelEnv(
+            2,
+            [functools.partial(make_highway_env, seed=1), functools.partial(make_highway_env, seed=2)],
+            mp_start_method="spawn",
+        )
         try:
             rollout = env.rollout(3, break_when_any_done=False)
         finally:

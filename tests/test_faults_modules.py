@@ -2,6 +2,7 @@
 
 Each test names the probe it answers (what main did before, under the same input).
 """
+
 import pytest
 import torch
 from tensordict import TensorDict
@@ -20,22 +21,28 @@ def test_huge_finite_action_values_stay_finite():
     assert not log_prob.isnan().any() and log_prob[0, 1] == 0 and torch.isneginf(log_prob[0, [0, 2]]).all()
     torch.testing.assert_close(log_prob[1], torch.log_softmax(q[1] / 0.05, -1))  # ordinary rows unchanged
     fused = PolicyFusion(0.05, intent_temperature=1.0)(
-        TensorDict({"action_value": q, "intent_action_value": torch.tensor([[0.0, 1.0, 0.5], [0.0, 0.0, 1.0]])}, [2]))
+        TensorDict({"action_value": q, "intent_action_value": torch.tensor([[0.0, 1.0, 0.5], [0.0, 0.0, 1.0]])}, [2])
+    )
     assert fused["action"].tolist() == [1, 2] and not fused["fused_log_prob"].isnan().any()
 
 
 def test_a_nan_observation_is_an_error_naming_it_not_nan_intent_values():
     """Before: a NaN observation gave NaN intent values, and the fused actor acted on them unchecked."""
     intent = IntentLSTM(num_features=8, num_actions=3)
-    env = TransformedEnv(LineWorldEnv(length=8, batch_size=[2]),
-                         Compose(InitTracker(), DynamicTemperature(t_min=1.0, t_max=10.0), intent.make_tensordict_primer()))
+    env = TransformedEnv(
+        LineWorldEnv(length=8, batch_size=[2]),
+        Compose(InitTracker(), DynamicTemperature(t_min=1.0, t_max=10.0), intent.make_tensordict_primer()),
+    )
     actor = FusedActor(linear_q_module(8, 3, "action_value"), intent, task_temperature=0.4)
     state = env.reset()
     state["observation"][1, 3] = float("nan")
     with pytest.raises(ValueError, match="observation 'observation' holds NaN or Inf"):
         actor(state)
-    task_only = FusedActor(linear_q_module(8, 3, "action_value"), linear_q_module(8, 3, "intent_action_value", seed=1),
-                           task_temperature=0.4)
+    task_only = FusedActor(
+        linear_q_module(8, 3, "action_value"),
+        linear_q_module(8, 3, "intent_action_value", seed=1),
+        task_temperature=0.4,
+    )
     with pytest.raises(ValueError, match=r"'action_value' contains a non-finite value \(nan\) at index \(1, \d\)"):
         task_only(state)
 

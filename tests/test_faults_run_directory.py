@@ -2,6 +2,7 @@
 
 Each test names the probe it answers (what main did before, under the same fault).
 """
+
 import hashlib
 import os
 import pickle
@@ -21,9 +22,21 @@ from torchrl_fusion.pipeline.calibration import resolve_fusion
 from torchrl_fusion.pipeline.run import RunDirectory
 
 REPO = Path(__file__).resolve().parents[1]
-TINY = ["task.total_frames=1200", "task.learning_starts=200", "task.eps_anneal_frames=600", "task.eval_every=5",
-        "task.eval_episodes=2", "task.storage_steps=4000", "intent.episodes=40", "intent.updates=20", "morl.updates=20",
-        "evaluate.seeds=1", "evaluate.episodes=4", "evaluate.num_envs=4", "evaluate.methods=[dqn,dynamic]"]
+TINY = [
+    "task.total_frames=1200",
+    "task.learning_starts=200",
+    "task.eps_anneal_frames=600",
+    "task.eval_every=5",
+    "task.eval_episodes=2",
+    "task.storage_steps=4000",
+    "intent.episodes=40",
+    "intent.updates=20",
+    "morl.updates=20",
+    "evaluate.seeds=1",
+    "evaluate.episodes=4",
+    "evaluate.num_envs=4",
+    "evaluate.methods=[dqn,dynamic]",
+]
 
 
 @pytest.fixture(scope="module")
@@ -69,8 +82,15 @@ def test_a_payload_in_any_file_of_a_run_directory_is_refused_not_executed(tiny_r
     marker = tmp_path / "executed"
     payload = pickle.dumps(_Payload(marker))
     files = sorted(p for p in run_dir.rglob("*") if p.is_file() and not p.name.startswith("."))
-    assert {"task.pt", "intent.pt", "morl.pt", "trajectories.json", "scores.json", "calibration.json",
-            "episode_id.memmap"} <= {p.name for p in files}
+    assert {
+        "task.pt",
+        "intent.pt",
+        "morl.pt",
+        "trajectories.json",
+        "scores.json",
+        "calibration.json",
+        "episode_id.memmap",
+    } <= {p.name for p in files}
     for path in files:
         original = path.read_bytes()
         if path.suffix == ".pt":
@@ -82,8 +102,12 @@ def test_a_payload_in_any_file_of_a_run_directory_is_refused_not_executed(tiny_r
         _read_everything(config)
         assert not marker.exists(), f"a payload planted in {path.relative_to(run_dir)} ran"
         path.write_bytes(original)
-    for planted in ("trajectories/prefetch.pkl", "trajectories/storage/other.pickle", "trajectories/storage/next/pickle.pkl",
-                    "trajectories/writer/metadata.pkl"):
+    for planted in (
+        "trajectories/prefetch.pkl",
+        "trajectories/storage/other.pickle",
+        "trajectories/storage/next/pickle.pkl",
+        "trajectories/writer/metadata.pkl",
+    ):
         (run_dir / planted).parent.mkdir(parents=True, exist_ok=True)
         (run_dir / planted).write_bytes(payload)
     _read_everything(config)
@@ -100,8 +124,15 @@ def test_two_train_task_processes_on_one_run_dir(tmp_path):
     Now: the second fails at once with one line naming the holder's pid and writes nothing; the first finishes whole.
     """
     run_dir = tmp_path / "run"
-    command = [sys.executable, str(REPO / "recipes" / "train_task.py"), "--config-name", "quickstart", f"run.dir={run_dir}",
-               *TINY[:6], "task.total_frames=3000"]
+    command = [
+        sys.executable,
+        str(REPO / "recipes" / "train_task.py"),
+        "--config-name",
+        "quickstart",
+        f"run.dir={run_dir}",
+        *TINY[:6],
+        "task.total_frames=3000",
+    ]
     first = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
     lock = run_dir / ".task.lock"
     deadline = time.time() + 120
@@ -110,8 +141,10 @@ def test_two_train_task_processes_on_one_run_dir(tmp_path):
         time.sleep(0.1)
     second = subprocess.run(command, capture_output=True, text=True, timeout=120)
     assert second.returncode == 2
-    assert second.stderr.strip().splitlines()[-1] == f"error: {run_dir} is in use by pid {first.pid} (stage 'task'); " \
-                                                     f"wait for it, or use another run.dir."
+    assert (
+        second.stderr.strip().splitlines()[-1] == f"error: {run_dir} is in use by pid {first.pid} (stage 'task'); "
+        f"wait for it, or use another run.dir."
+    )
     assert first.wait(timeout=300) == 0, first.stderr.read()[-2000:]
     storage = TrajectoryStorage.load(run_dir / "trajectories", writable=False)
     state = torch.load(run_dir / "checkpoints" / "task.pt", weights_only=True)["state"]
@@ -121,8 +154,11 @@ def test_two_train_task_processes_on_one_run_dir(tmp_path):
 
 
 def _snapshot(root: Path) -> dict:
-    return {str(p.relative_to(root)): (hashlib.sha256(p.read_bytes()).hexdigest(), p.stat().st_mtime_ns)
-            for p in sorted(root.rglob("*")) if p.is_file()}
+    return {
+        str(p.relative_to(root)): (hashlib.sha256(p.read_bytes()).hexdigest(), p.stat().st_mtime_ns)
+        for p in sorted(root.rglob("*"))
+        if p.is_file()
+    }
 
 
 def test_an_inherited_run_is_only_read_even_when_read_only(tiny_run, tmp_path):
@@ -137,8 +173,10 @@ def test_an_inherited_run_is_only_read_even_when_read_only(tiny_run, tmp_path):
     for path in modes:
         path.chmod(modes[path] & ~(stat.S_IWUSR | stat.S_IWGRP | stat.S_IWOTH))
     try:
-        child = load_config("quickstart", [f"run.dir={tmp_path / 'child'}", f"run.inherit=[{parent}]", *TINY,
-                                           "intent.updates=21", "morl.alpha=0.3"])
+        child = load_config(
+            "quickstart",
+            [f"run.dir={tmp_path / 'child'}", f"run.inherit=[{parent}]", *TINY, "intent.updates=21", "morl.alpha=0.3"],
+        )
         assert train_intent(child)["labelled_episodes"] == 40
         train_morl(child)
         evaluate(child)
@@ -150,15 +188,18 @@ def test_an_inherited_run_is_only_read_even_when_read_only(tiny_run, tmp_path):
     assert (tmp_path / "child" / "calibration.json").exists()
 
 
-@pytest.mark.parametrize("override, message", [
-    ("task.total_frames=-5", "task.total_frames must be > 0, got -5"),
-    ("task.storage_steps=0", "task.storage_steps must be > 0, got 0"),
-    ("task.seed=-1", r"task.seed must lie in \[0, 2147483647\], got -1"),
-    ("intent.seed=4294967296", r"intent.seed must lie in \[0, 2147483647\], got 4294967296"),
-    ("intent.episodes=0", "intent.episodes must be > 0, got 0"),
-    ("evaluate.seeds=0", "evaluate.seeds must be > 0, got 0"),
-    ("evaluate.episodes=-3", "evaluate.episodes must be > 0, got -3"),
-])
+@pytest.mark.parametrize(
+    "override, message",
+    [
+        ("task.total_frames=-5", "task.total_frames must be > 0, got -5"),
+        ("task.storage_steps=0", "task.storage_steps must be > 0, got 0"),
+        ("task.seed=-1", r"task.seed must lie in \[0, 2147483647\], got -1"),
+        ("intent.seed=4294967296", r"intent.seed must lie in \[0, 2147483647\], got 4294967296"),
+        ("intent.episodes=0", "intent.episodes must be > 0, got 0"),
+        ("evaluate.seeds=0", "evaluate.seeds must be > 0, got 0"),
+        ("evaluate.episodes=-3", "evaluate.episodes must be > 0, got -3"),
+    ],
+)
 def test_nonsense_sizes_and_seeds_are_refused_before_anything_is_written(tmp_path, override, message):
     """Before: ``task.total_frames=-5`` wrote a "complete" checkpoint of an untrained network; ``evaluate.seeds=0``
     replaced a results table with ``nan ± nan``."""
@@ -172,7 +213,9 @@ def test_nonsense_sizes_and_seeds_are_refused_before_anything_is_written(tmp_pat
 def test_a_finished_stage_is_not_run_again(tiny_run):
     """Before: a finished ``train_intent`` retrained all its updates when run again."""
     config, run_dir = tiny_run
-    checkpoints = {stage: (run_dir / "checkpoints" / f"{stage}.pt").stat().st_mtime_ns for stage in ("task", "intent", "morl")}
+    checkpoints = {
+        stage: (run_dir / "checkpoints" / f"{stage}.pt").stat().st_mtime_ns for stage in ("task", "intent", "morl")
+    }
     assert train_intent(config)["resumed"] and train_morl(config)["resumed"] and train_task(config)["resumed"]
     assert {stage: (run_dir / "checkpoints" / f"{stage}.pt").stat().st_mtime_ns for stage in checkpoints} == checkpoints
 
@@ -200,11 +243,15 @@ def test_one_writer_per_stage_and_no_writes_to_an_inherited_run(tmp_path):
         storage.extend(GridNavigationEnv(start=None, target=None, seed=seed).rollout(25))
     storage.set_scores([0], [1.0], name="parent")
     scores_before = (parent / "trajectories" / "scores.json").read_bytes()
-    child = load_config("quickstart", [f"run.dir={tmp_path / 'child'}", f"run.inherit=[{parent}]", "intent.episodes=8",
-                                       "intent.updates=2"])
+    child = load_config(
+        "quickstart",
+        [f"run.dir={tmp_path / 'child'}", f"run.inherit=[{parent}]", "intent.episodes=8", "intent.updates=2"],
+    )
     run = RunDirectory(child)
     with run.lock("intent"):
-        with pytest.raises(RuntimeError, match=rf"{tmp_path / 'child'} is in use by pid {os.getpid()} \(stage 'intent'\)"):
+        with pytest.raises(
+            RuntimeError, match=rf"{tmp_path / 'child'} is in use by pid {os.getpid()} \(stage 'intent'\)"
+        ):
             train_intent(child)
     assert train_intent(child)["labelled_episodes"] == 8  # the lock is released
     assert (parent / "trajectories" / "scores.json").read_bytes() == scores_before

@@ -2,6 +2,7 @@
 
 Each test names the probe it answers (what main did before, under the same fault).
 """
+
 import json
 import multiprocessing
 import os
@@ -16,8 +17,16 @@ import torch
 from torchrl_fusion.data import TrajectoryStorage, read_score_file
 from torchrl_fusion.envs import GridNavigationEnv
 
-KILL_ARGS = ["task.total_frames=8000", "task.learning_starts=200", "task.eps_anneal_frames=1200", "task.eval_every=4",
-             "task.eval_episodes=2", "task.frames_per_batch=40", "task.episodes_per_batch=4", "task.storage_steps=20000"]
+KILL_ARGS = [
+    "task.total_frames=8000",
+    "task.learning_starts=200",
+    "task.eps_anneal_frames=1200",
+    "task.eval_every=4",
+    "task.eval_episodes=2",
+    "task.frames_per_batch=40",
+    "task.episodes_per_batch=4",
+    "task.storage_steps=20000",
+]
 
 
 def _train_task_child(run_dir: str, seed: int) -> None:
@@ -91,7 +100,9 @@ def test_train_task_survives_kills_at_random_instants(tmp_path):
                     figures["episodes_torn"] += int(marker.read_text() or 0)
                     marker.unlink()
             else:
-                assert process.exitcode == 0, f"train_task failed after {figures['kills']} kills (exit {process.exitcode})"
+                assert process.exitcode == 0, (
+                    f"train_task failed after {figures['kills']} kills (exit {process.exitcode})"
+                )
             after = _committed(run_dir / "trajectories")
             if after is not None:
                 _assert_whole_episodes(after)
@@ -220,21 +231,25 @@ def test_score_files(tmp_path):
     with pytest.raises(ValueError, match="row 1: the score must be a finite number, got 'abc'"):
         read_score_file(csv_file)
     # Every malformed entry names its row or key; nothing non-finite, boolean, textual or duplicated gets through.
-    for text, message in [("episode_id,score\n0,1\n1,inf\n", "row 2: the score must be a finite number, got inf"),
-                          ("episode_id,score\n0,nan\n", "row 1: the score must be a finite number"),
-                          ("episode_id,score\n0,1e400\n", "row 1: the score must be a finite number"),
-                          ("episode_id,score\n0,1,7\n", "row 1: expected 2 fields"),
-                          ("episode_id,score\n0\n", "row 1: expected 2 fields"),
-                          ("episode_id,score\n1.5,1\n", "row 1: the episode id must be an integer, got '1.5'")]:
+    for text, message in [
+        ("episode_id,score\n0,1\n1,inf\n", "row 2: the score must be a finite number, got inf"),
+        ("episode_id,score\n0,nan\n", "row 1: the score must be a finite number"),
+        ("episode_id,score\n0,1e400\n", "row 1: the score must be a finite number"),
+        ("episode_id,score\n0,1,7\n", "row 1: expected 2 fields"),
+        ("episode_id,score\n0\n", "row 1: expected 2 fields"),
+        ("episode_id,score\n1.5,1\n", "row 1: the episode id must be an integer, got '1.5'"),
+    ]:
         csv_file.write_text(text)
         with pytest.raises(ValueError, match=message):
             read_score_file(csv_file)
-    for text, message in [('{"0": true}', "key '0': the score must be a number, got True"),
-                          ('{"0": "2.5"}', "key '0': the score must be a number, got '2.5'"),
-                          ('{"0": 1, "0": 2}', "duplicate key '0'"),
-                          ('{"0": NaN}', "key '0': the score must be a number, got 'NaN'"),
-                          ('{"0": Infinity}', "key '0': the score must be a number"),
-                          ('{"zero": 1}', "key 'zero': the episode id must be an integer")]:
+    for text, message in [
+        ('{"0": true}', "key '0': the score must be a number, got True"),
+        ('{"0": "2.5"}', "key '0': the score must be a number, got '2.5'"),
+        ('{"0": 1, "0": 2}', "duplicate key '0'"),
+        ('{"0": NaN}', "key '0': the score must be a number, got 'NaN'"),
+        ('{"0": Infinity}', "key '0': the score must be a number"),
+        ('{"zero": 1}', "key 'zero': the episode id must be an integer"),
+    ]:
         json_file.write_text(text)
         with pytest.raises(ValueError, match=message):
             read_score_file(json_file)

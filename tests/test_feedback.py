@@ -50,8 +50,12 @@ def test_padding_is_not_scored():
 def test_highway_conflict_variant():
     speed = [[20, 26, 30, 24, 25, 26, 10, 10], [30] * 8]
     data = episodes(DESIRED, UNDESIRED, speed=speed)
-    human = SimulatedHuman([{"signal": "in_desired", "weight": 1.0},
-                            {"signal": "speed", "above": HIGHWAY_LANES.speed_limit, "weight": -1.0}])
+    human = SimulatedHuman(
+        [
+            {"signal": "in_desired", "weight": 1.0},
+            {"signal": "speed", "above": HIGHWAY_LANES.speed_limit, "weight": -1.0},
+        ]
+    )
     # Episode 0: +3 desired, −3 steps above 25; episode 1: −8.
     assert human.score(data)[0].tolist() == [0.0, -8.0]
 

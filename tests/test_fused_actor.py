@@ -48,8 +48,15 @@ class TestPolicyFusion:
             expected_task.append(pi_task)
             expected_intent.append(pi_intent)
             expected_fused.append([v / sum(geometric) for v in geometric])
-        td = TensorDict({"action_value": torch.tensor(q_task), "intent_action_value": torch.tensor(q_intent),
-                         "intent_temperature": torch.tensor(t_intent).unsqueeze(-1), "action_mask": torch.tensor(legal)}, [2])
+        td = TensorDict(
+            {
+                "action_value": torch.tensor(q_task),
+                "intent_action_value": torch.tensor(q_intent),
+                "intent_temperature": torch.tensor(t_intent).unsqueeze(-1),
+                "action_mask": torch.tensor(legal),
+            },
+            [2],
+        )
         PolicyFusion(t_task)(td)
         torch.testing.assert_close(td["task_log_prob"].exp(), torch.tensor(expected_task))
         torch.testing.assert_close(td["intent_log_prob"].exp(), torch.tensor(expected_intent))
@@ -66,7 +73,9 @@ class TestPolicyFusion:
         PolicyFusion(1.0)(td)
         torch.testing.assert_close(td["redistributed_reward"], td["intent_action_value"] - 0.25)
 
-    @pytest.mark.parametrize("fusion", ["geometric", "product", "mixture", "entropy_threshold", "entropy_weighted", "task", "intent"])
+    @pytest.mark.parametrize(
+        "fusion", ["geometric", "product", "mixture", "entropy_threshold", "entropy_weighted", "task", "intent"]
+    )
     @pytest.mark.parametrize("exploration", [ExplorationType.DETERMINISTIC, ExplorationType.RANDOM])
     def test_never_chooses_an_illegal_action(self, fusion, exploration):
         torch.manual_seed(0)
@@ -133,7 +142,9 @@ class TestPolicyFusion:
             for value in [float("nan"), float("inf")]:
                 bad = td.clone()
                 bad[key][3, 1] = value
-                with pytest.raises(ValueError, match=rf"'{key}' contains a non-finite value \({value}\) at index \(3, 1\)"):
+                with pytest.raises(
+                    ValueError, match=rf"'{key}' contains a non-finite value \({value}\) at index \(3, 1\)"
+                ):
                     PolicyFusion(1.0)(bad)
         bad = td.clone()
         bad["action_mask"][7] = False
@@ -151,7 +162,9 @@ class TestFusedActor:
     def test_task_only_equals_the_qvalue_actor(self):
         env = LineWorldEnv(length=6, batch_size=[4], start=[0, 1, 2, 3])
         net = torch.nn.Linear(6, 3)
-        qvalue_actor = QValueActor(net, in_keys=["observation"], spec=env.action_spec_unbatched, action_mask_key="action_mask")
+        qvalue_actor = QValueActor(
+            net, in_keys=["observation"], spec=env.action_spec_unbatched, action_mask_key="action_mask"
+        )
         intent = linear_q_module(6, 3, "intent_action_value", seed=1)
         actor = FusedActor(qvalue_actor.module[0], intent, task_temperature=1.0, intent_temperature=1.0, fusion="task")
         expected = env.rollout(15, qvalue_actor, break_when_any_done=False)
@@ -204,13 +217,17 @@ def test_a_plain_gym_env_with_one_hot_actions():
     def build(action_space):
         base = GymEnv("CartPole-v1")
         intent = IntentLSTM(4, 2, action_space=action_space or "categorical")
-        env = TransformedEnv(base, Compose(InitTracker(), DynamicTemperature(t_min=0.1, t_max=1.0), intent.make_tensordict_primer()))
+        env = TransformedEnv(
+            base, Compose(InitTracker(), DynamicTemperature(t_min=0.1, t_max=1.0), intent.make_tensordict_primer())
+        )
         task = TensorDictModule(torch.nn.Linear(4, 2), ["observation"], ["action_value"])
         kwargs = {} if action_space is None else {"action_space": action_space}
         return env, FusedActor(task, intent, task_temperature=0.5, **kwargs)
 
     env, actor = build(None)
-    with pytest.raises(ValueError, match=r"build the actor \(FusedActor, IntentLSTM\) with action_space=env.action_spec"):
+    with pytest.raises(
+        ValueError, match=r"build the actor \(FusedActor, IntentLSTM\) with action_space=env.action_spec"
+    ):
         env.rollout(3, actor)
     env, actor = build(GymEnv("CartPole-v1").action_spec)
     rollout = env.rollout(5, actor)

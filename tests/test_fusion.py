@@ -1,4 +1,3 @@
-
 import pytest
 import torch
 
@@ -40,7 +39,7 @@ def test_each_registered_name_builds_its_own_operator():
         fused[name] = operator(task, intent, mask)
         torch.testing.assert_close(fused[name].exp().sum(-1), torch.ones(256))
     for i, a in enumerate(ALL_OPERATORS):
-        for b in ALL_OPERATORS[i + 1:]:
+        for b in ALL_OPERATORS[i + 1 :]:
             assert not torch.allclose(fused[a], fused[b]), f"{a} and {b} fuse identically"
     torch.testing.assert_close(fused["task"], task)
     torch.testing.assert_close(fused["intent"], intent)

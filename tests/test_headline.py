@@ -4,6 +4,7 @@ The task Q is exact (the goal at the corridor's end), the intent Q' hand-made (l
 ignores the wish, the intent-only policy (RUDDER) fails the task, static fusion at T_min is dominated by the user,
 and dynamic fusion does both — it lingers at the checkpoint, then the task takes over and reaches the goal.
 """
+
 import pytest
 import torch
 from torchrl.collectors import Collector
@@ -16,26 +17,39 @@ from torchrl_fusion.transforms import DynamicTemperature
 
 LENGTH, CHECKPOINT, MAX_STEPS = 8, 3, 20
 T_TASK, T_MIN, T_MAX, ETA = 0.05, 0.05, 5.0, 4.0
-METHODS = {"dqn": dict(fusion="task"), "rudder": dict(fusion="intent"), "static_t_min": dict(intent_temperature=T_MIN),
-           "static_t_max_half": dict(intent_temperature=T_MAX / 2), "dynamic": dict()}
+METHODS = {
+    "dqn": dict(fusion="task"),
+    "rudder": dict(fusion="intent"),
+    "static_t_min": dict(intent_temperature=T_MIN),
+    "static_t_max_half": dict(intent_temperature=T_MAX / 2),
+    "dynamic": dict(),
+}
 
 
 def make_env(start=0, batch_size=()):
-    return TransformedEnv(LineWorldEnv(length=LENGTH, start=start, max_steps=MAX_STEPS, batch_size=batch_size),
-                          DynamicTemperature(t_min=T_MIN, t_max=T_MAX, eta=ETA))
+    return TransformedEnv(
+        LineWorldEnv(length=LENGTH, start=start, max_steps=MAX_STEPS, batch_size=batch_size),
+        DynamicTemperature(t_min=T_MIN, t_max=T_MAX, eta=ETA),
+    )
 
 
 def make_actor(method):
     task, intent = corridor_action_values(LENGTH, CHECKPOINT)
-    return FusedActor(tabular_q_module(task, "action_value"), tabular_q_module(intent, "intent_action_value"),
-                      task_temperature=T_TASK, **METHODS[method])
+    return FusedActor(
+        tabular_q_module(task, "action_value"),
+        tabular_q_module(intent, "intent_action_value"),
+        task_temperature=T_TASK,
+        **METHODS[method],
+    )
 
 
 def outcome(method, start=0):
     with torch.no_grad():
         episode = make_env(start).rollout(MAX_STEPS, make_actor(method))
-    return {"checkpoint_steps": int((episode["next", "position"] == CHECKPOINT).sum()),
-            "reached_goal": bool(episode["next", "terminated"].any())}
+    return {
+        "checkpoint_steps": int((episode["next", "position"] == CHECKPOINT).sum()),
+        "reached_goal": bool(episode["next", "terminated"].any()),
+    }
 
 
 def test_dynamic_fusion_follows_the_user_and_completes_the_task():
@@ -59,9 +73,14 @@ def test_the_pattern_holds_from_every_start_before_the_checkpoint(start):
 def test_the_pattern_holds_in_a_collector_over_sub_environments_with_partial_resets():
     """Each sub-environment's g and T_ψ reset with its own episode: every episode, not only the first, lingers and
     then reaches the goal."""
-    collector = Collector(lambda: make_env(start=[0, 1, 2, 0], batch_size=[4]), make_actor("dynamic"),
-                          frames_per_batch=4 * 60, total_frames=4 * 60, exploration_type=ExplorationType.DETERMINISTIC,
-                          auto_register_policy_transforms=False)
+    collector = Collector(
+        lambda: make_env(start=[0, 1, 2, 0], batch_size=[4]),
+        make_actor("dynamic"),
+        frames_per_batch=4 * 60,
+        total_frames=4 * 60,
+        exploration_type=ExplorationType.DETERMINISTIC,
+        auto_register_policy_transforms=False,
+    )
     batch = next(iter(collector))
     collector.shutdown()
     done = batch["next", "done"].squeeze(-1)
@@ -71,5 +90,5 @@ def test_the_pattern_holds_in_a_collector_over_sub_environments_with_partial_res
         assert len(ends) >= 3
         starts = [0] + [end + 1 for end in ends[:-1]]
         for first, last in zip(starts, ends):
-            cells = batch["next", "position"][env, first:last + 1]
+            cells = batch["next", "position"][env, first : last + 1]
             assert int((cells == CHECKPOINT).sum()) >= 3 and int(cells[-1]) == LENGTH - 1

@@ -8,12 +8,12 @@ from torchrl.envs import Compose, InitTracker, TransformedEnv
 from torchrl.modules import set_recurrent_mode
 
 from torchrl_fusion.modules import (
+    VAE,
     FiLM,
     FusedActor,
     IntentLSTM,
-    RUDDERCell,
     RewardRedistribution,
-    VAE,
+    RUDDERCell,
     action_encoding_size,
     redistribute_rewards,
     repeated_one_hot,
@@ -157,7 +157,9 @@ class TestIntentLSTM:
 
         steps = 12
         with torch.no_grad():
-            batched = make_env(batch_size=[2], start=[0, 3], max_steps=[5, 8]).rollout(steps, actor(), break_when_any_done=False)
+            batched = make_env(batch_size=[2], start=[0, 3], max_steps=[5, 8]).rollout(
+                steps, actor(), break_when_any_done=False
+            )
             solos = [
                 make_env(start=0, max_steps=5).rollout(steps, actor(), break_when_any_done=False),
                 make_env(start=3, max_steps=8).rollout(steps, actor(), break_when_any_done=False),
@@ -181,7 +183,10 @@ class TestIntentLSTM:
         model = IntentLSTM(16, 4, feature_extractor=vae.mean_encoder())
         frames = torch.rand(2, 5, 1, 40, 40)
         episodes = TensorDict(
-            observation=frames, action=torch.randint(4, (2, 5)), mask=torch.ones(2, 5, dtype=torch.bool), batch_size=[2, 5]
+            observation=frames,
+            action=torch.randint(4, (2, 5)),
+            mask=torch.ones(2, 5, dtype=torch.bool),
+            batch_size=[2, 5],
         )
         sequence = sequence_outputs(model, episodes)["intent_value"].squeeze(-1)
         with torch.no_grad():
@@ -207,8 +212,13 @@ class TestIntentLSTM:
         with pytest.raises(ValueError, match="expects 8 features per step"):
             model(TensorDict(observation=torch.randn(2, 3), batch_size=[2]))
         with pytest.raises(ValueError, match="observation 'observation' holds NaN or Inf"):
-            model(TensorDict(observation=torch.full((2, 8), float("nan")), is_init=torch.ones(2, 1, dtype=torch.bool),
-                             batch_size=[2]))
+            model(
+                TensorDict(
+                    observation=torch.full((2, 8), float("nan")),
+                    is_init=torch.ones(2, 1, dtype=torch.bool),
+                    batch_size=[2],
+                )
+            )
         with pytest.raises(KeyError, match="add intent.make_tensordict_primer"):
             model(TensorDict(observation=torch.randn(2, 8), batch_size=[2]))  # no state, not a first step
 
@@ -222,8 +232,10 @@ class TestIntentLSTM:
         reference = sequence_outputs(model, episodes)
         # Row 0: episodes 0 and 1 back to back; row 1: the tail of episode 2 then episode 3, then padding.
         tail = 2
-        rows = [torch.cat([episodes[0, : lengths[0]], episodes[1, : lengths[1]]]),
-                torch.cat([episodes[2, tail : lengths[2]], episodes[3, : lengths[3]]])]
+        rows = [
+            torch.cat([episodes[0, : lengths[0]], episodes[1, : lengths[1]]]),
+            torch.cat([episodes[2, tail : lengths[2]], episodes[3, : lengths[3]]]),
+        ]
         width = max(len(r) for r in rows)
         raw = torch.stack([torch.cat([r, r[:1].expand(width - len(r)).clone()]) if len(r) < width else r for r in rows])
         raw["mask"] = torch.arange(width).expand(2, width) < torch.tensor([[len(r)] for r in rows])
@@ -232,8 +244,10 @@ class TestIntentLSTM:
         raw["is_init"][1, lengths[2] - tail] = True
         out = sequence_outputs(model, raw.exclude("score"))
         tail_alone = sequence_outputs(model, episodes[2:3, tail:].clone())["intent_value"][0]
-        expected = [torch.cat([reference["intent_value"][0, : lengths[0]], reference["intent_value"][1, : lengths[1]]]),
-                    torch.cat([tail_alone[: lengths[2] - tail], reference["intent_value"][3, : lengths[3]]])]
+        expected = [
+            torch.cat([reference["intent_value"][0, : lengths[0]], reference["intent_value"][1, : lengths[1]]]),
+            torch.cat([tail_alone[: lengths[2] - tail], reference["intent_value"][3, : lengths[3]]]),
+        ]
         for row in range(2):
             n = len(expected[row])
             torch.testing.assert_close(out["intent_value"][row, :n], expected[row], atol=1e-5, rtol=0)
@@ -244,7 +258,9 @@ class StubModel(TensorDictModule):
     """Writes fixed predictions, to check the loss formulas by hand."""
 
     def __init__(self, value, lookahead):
-        super().__init__(lambda obs: (value, lookahead), in_keys=["observation"], out_keys=["intent_value", "intent_value_lookahead"])
+        super().__init__(
+            lambda obs: (value, lookahead), in_keys=["observation"], out_keys=["intent_value", "intent_value_lookahead"]
+        )
 
 
 class TestRUDDERLoss:
@@ -267,7 +283,9 @@ class TestRUDDERLoss:
         assert out["loss_continuous"].item() == pytest.approx(0.1 * l_c)
         assert out["loss_lookahead"].item() == pytest.approx(0.1 * l_e)
         assert out["final_prediction_mae"].item() == pytest.approx(1.0)
-        weighted = RUDDERLoss(StubModel(value, lookahead), main_weight=2.0, continuous_weight=0.5, lookahead_weight=0.0)(batch)
+        weighted = RUDDERLoss(
+            StubModel(value, lookahead), main_weight=2.0, continuous_weight=0.5, lookahead_weight=0.0
+        )(batch)
         total = sum(v for k, v in weighted.items() if k.startswith("loss_"))
         assert total.item() == pytest.approx(2 * l_m + 0.5 * l_c)
 
@@ -375,7 +393,10 @@ def test_optimisation_presets_shape_the_update():
             assert out["grad_norm"] > 100 and norm <= 10.0 + 1e-4  # clipped to the preset's 10
         else:
             assert norm > 100
-        assert optimizer.param_groups[0]["lr"] == preset.lr and optimizer.param_groups[0]["weight_decay"] == preset.weight_decay
+        assert (
+            optimizer.param_groups[0]["lr"] == preset.lr
+            and optimizer.param_groups[0]["weight_decay"] == preset.weight_decay
+        )
     # Weight decay is on: Adam's L2 term (weight_decay · w added to the gradient) moves a weight whose loss gradient is 0.
     weight = torch.nn.Parameter(torch.ones(3))
     optimizer = make_optimizer([weight], VAE_PAPER)
@@ -391,13 +412,20 @@ def test_fused_actor_with_intent_lstm_in_a_collector():
 
     torch.manual_seed(0)
     model = IntentLSTM(6, 3, hidden_size=16)
-    env_fns = [lambda: LineWorldEnv(length=6, start=0, max_steps=5), lambda: LineWorldEnv(length=6, start=3, max_steps=8)]
+    env_fns = [
+        lambda: LineWorldEnv(length=6, start=0, max_steps=5),
+        lambda: LineWorldEnv(length=6, start=3, max_steps=8),
+    ]
 
     def make_env():
-        return TransformedEnv(SerialEnv(2, env_fns), Compose(InitTracker(), DynamicTemperature(0.2, 3.0), model.make_tensordict_primer()))
+        return TransformedEnv(
+            SerialEnv(2, env_fns), Compose(InitTracker(), DynamicTemperature(0.2, 3.0), model.make_tensordict_primer())
+        )
 
     actor = FusedActor(linear_q_module(6, 3, "action_value"), model, task_temperature=0.5)
-    collector = Collector(make_env, actor, frames_per_batch=24, total_frames=24, exploration_type=ExplorationType.DETERMINISTIC)
+    collector = Collector(
+        make_env, actor, frames_per_batch=24, total_frames=24, exploration_type=ExplorationType.DETERMINISTIC
+    )
     try:
         data = next(iter(collector))
     finally:

@@ -1,4 +1,5 @@
 """End-to-end runs of the recipes' stages at tiny scale, the zero-shot property and reproducibility."""
+
 import json
 from pathlib import Path
 
@@ -8,15 +9,31 @@ import torch
 from torchrl_fusion.envs import GridNavigationEnv, PongEnv
 from torchrl_fusion.modules import FusionOperator
 from torchrl_fusion.objectives import RUDDERLoss
-from torchrl_fusion.pipeline import build_actor, evaluate, load_config, run_pipeline, train_intent, train_morl, train_task
+from torchrl_fusion.pipeline import (
+    build_actor,
+    evaluate,
+    load_config,
+    run_pipeline,
+    train_intent,
+    train_morl,
+    train_task,
+)
 from torchrl_fusion.pipeline.config import apply_overrides
 from torchrl_fusion.pipeline.intent import load_intent_model
 from torchrl_fusion.pipeline.task import load_task_actor
 
 TINY_GRID = [
-    "task.total_frames=1600", "task.learning_starts=200", "task.eps_anneal_frames=800", "task.eval_every=5",
-    "task.eval_episodes=4", "intent.episodes=60", "intent.updates=40", "morl.updates=100",
-    "evaluate.seeds=2", "evaluate.episodes=4", "evaluate.num_envs=4",
+    "task.total_frames=1600",
+    "task.learning_starts=200",
+    "task.eps_anneal_frames=800",
+    "task.eval_every=5",
+    "task.eval_episodes=4",
+    "intent.episodes=60",
+    "intent.updates=40",
+    "morl.updates=100",
+    "evaluate.seeds=2",
+    "evaluate.episodes=4",
+    "evaluate.num_envs=4",
 ]
 
 
@@ -31,9 +48,19 @@ def grid_run(tmp_path_factory):
 def test_grid_pipeline_end_to_end(grid_run):
     config, summary = grid_run
     out = config["run"]["dir"]
-    for name in ["evaluation/results.csv", "evaluation/results.json", "evaluation/results.md", "evaluation/metrics.png",
-                 "evaluation/temperature_trace.png", "intent_loss.png", "checkpoints/task.pt", "checkpoints/intent.pt",
-                 "checkpoints/morl.pt", "config_task.yaml", "logs/task"]:
+    for name in [
+        "evaluation/results.csv",
+        "evaluation/results.json",
+        "evaluation/results.md",
+        "evaluation/metrics.png",
+        "evaluation/temperature_trace.png",
+        "intent_loss.png",
+        "checkpoints/task.pt",
+        "checkpoints/intent.pt",
+        "checkpoints/morl.pt",
+        "config_task.yaml",
+        "logs/task",
+    ]:
         assert Path(out, name).exists(), name
     table = summary["table"].splitlines()
     assert [row.split("|")[1].strip() for row in table[2:]] == config["evaluate"]["methods"]
@@ -102,10 +129,18 @@ class HalfGeometric(FusionOperator):
 def test_loss_and_fusion_operator_come_from_the_config(grid_run, tmp_path):
     config, _ = grid_run
     # Its own run dir (task policy and trajectories inherited), so the shared run's intent model stays as trained.
-    config = apply_overrides(config, [f"intent.loss._target_={__name__}.ScaledRUDDERLoss",
-                                      f"fusion.operator={{_target_: {__name__}.HalfGeometric}}",
-                                      "intent.updates=3", "evaluate.methods=[dynamic]", "evaluate.seeds=1",
-                                      f"run.dir={tmp_path}", f"run.inherit=[{config['run']['dir']}]"])
+    config = apply_overrides(
+        config,
+        [
+            f"intent.loss._target_={__name__}.ScaledRUDDERLoss",
+            f"fusion.operator={{_target_: {__name__}.HalfGeometric}}",
+            "intent.updates=3",
+            "evaluate.methods=[dynamic]",
+            "evaluate.seeds=1",
+            f"run.dir={tmp_path}",
+            f"run.inherit=[{config['run']['dir']}]",
+        ],
+    )
     train_intent(config)
     assert ScaledRUDDERLoss.calls == 3
     evaluate(config)
@@ -126,8 +161,15 @@ class OwnLoss(torch.nn.Module):
 def test_a_users_loss_gets_only_its_own_arguments(grid_run, tmp_path):
     # Before: intent.loss.target=mypkg.MyLoss passed RUDDERLoss's delta & co → TypeError: unexpected keyword 'delta'.
     config, _ = grid_run
-    config = apply_overrides(config, [f"intent.loss._target_={__name__}.OwnLoss", "intent.updates=2",
-                                      f"run.dir={tmp_path}", f"run.inherit=[{config['run']['dir']}]"])
+    config = apply_overrides(
+        config,
+        [
+            f"intent.loss._target_={__name__}.OwnLoss",
+            "intent.updates=2",
+            f"run.dir={tmp_path}",
+            f"run.inherit=[{config['run']['dir']}]",
+        ],
+    )
     assert train_intent(config)["labelled_episodes"] > 0
 
 
@@ -156,27 +198,61 @@ def _assert_a_complete_run(run_dir, config, summary, bounds):
 
 
 def test_pong_pipeline_smoke(tmp_path):
-    config = load_config("config", [
-        "env=pong", f"run.dir={tmp_path}", "env.num_envs=4", "env.registration.max_steps=100", "task.total_frames=400", "task.frames_per_batch=100",
-        "task.episodes_per_batch=4", "task.learning_starts=100", "task.eval_every=100", "task.eval_episodes=2",
-        "intent.episodes=4", "intent.updates=5", "intent.snippet_length=20", "morl.updates=20",
-        "evaluate.seeds=1", "evaluate.episodes=2", "evaluate.num_envs=2",
-    ])
+    config = load_config(
+        "config",
+        [
+            "env=pong",
+            f"run.dir={tmp_path}",
+            "env.num_envs=4",
+            "env.registration.max_steps=100",
+            "task.total_frames=400",
+            "task.frames_per_batch=100",
+            "task.episodes_per_batch=4",
+            "task.learning_starts=100",
+            "task.eval_every=100",
+            "task.eval_episodes=2",
+            "intent.episodes=4",
+            "intent.updates=5",
+            "intent.snippet_length=20",
+            "morl.updates=20",
+            "evaluate.seeds=1",
+            "evaluate.episodes=2",
+            "evaluate.num_envs=2",
+        ],
+    )
     summary = run_pipeline(config, log=lambda *_: None)
     _assert_a_complete_run(tmp_path, config, summary, {"desired_percent": (0, 100), "score": (0, 1)})
 
 
 @pytest.mark.slow
 def test_highway_pipeline_smoke(tmp_path):
-    config = load_config("config", [
-        "env=highway", f"run.dir={tmp_path}", "env.num_envs=2", "env.num_workers=2", "env.registration.config={duration: 8}", "task.total_frames=40", "task.frames_per_batch=10",
-        "task.episodes_per_batch=1", "task.learning_starts=10", "task.batch_size=8", "task.eval_every=100", "task.eval_episodes=1",
-        "intent.episodes=2", "intent.updates=3", "morl.updates=10", "evaluate.seeds=1", "evaluate.episodes=1",
-        "evaluate.num_envs=2", "evaluate.methods=[dqn,dynamic]",
-        # Two workers collect in an order that varies between runs, and an intent model trained on 2 episodes for 3
-        # updates may never disagree with the task on the stored states: no conflict state, nothing to calibrate.
-        "fusion.calibrate=false",
-    ])
+    config = load_config(
+        "config",
+        [
+            "env=highway",
+            f"run.dir={tmp_path}",
+            "env.num_envs=2",
+            "env.num_workers=2",
+            "env.registration.config={duration: 8}",
+            "task.total_frames=40",
+            "task.frames_per_batch=10",
+            "task.episodes_per_batch=1",
+            "task.learning_starts=10",
+            "task.batch_size=8",
+            "task.eval_every=100",
+            "task.eval_episodes=1",
+            "intent.episodes=2",
+            "intent.updates=3",
+            "morl.updates=10",
+            "evaluate.seeds=1",
+            "evaluate.episodes=1",
+            "evaluate.num_envs=2",
+            "evaluate.methods=[dqn,dynamic]",
+            # Two workers collect in an order that varies between runs, and an intent model trained on 2 episodes for 3
+            # updates may never disagree with the task on the stored states: no conflict state, nothing to calibrate.
+            "fusion.calibrate=false",
+        ],
+    )
     summary = run_pipeline(config, log=lambda *_: None)
     _assert_a_complete_run(tmp_path, config, summary, {"desired_lane_visits": (0, 8), "hits": (0, 1)})
 
@@ -205,9 +281,11 @@ def test_config_errors(tmp_path):
         with pytest.raises(ConfigError, match=message):
             load_config(path)
     # The same through overrides.
-    for override, message in [("fusion.t_mx=99", r"Key 't_mx' not in 'FusionConfig'"),
-                              ("task.total_frames=1e3", r"could not be converted to Integer full_key: task.total_frames"),
-                              ("task.eval_every=0", "task.eval_every must be > 0")]:
+    for override, message in [
+        ("fusion.t_mx=99", r"Key 't_mx' not in 'FusionConfig'"),
+        ("task.total_frames=1e3", r"could not be converted to Integer full_key: task.total_frames"),
+        ("task.eval_every=0", "task.eval_every must be > 0"),
+    ]:
         with pytest.raises(ConfigError, match=message):
             load_config("quickstart", [override])
         with pytest.raises(ConfigError, match=message):
@@ -219,22 +297,45 @@ def test_recipes_print_one_line_and_exit_non_zero_on_a_bad_config(tmp_path):
     import sys
 
     recipe = Path(__file__).resolve().parents[1] / "recipes" / "train_task.py"
-    for override, message in [("task.total_frames=0", "error: task.total_frames must be > 0, got 0."),
-                              ("intent.mode=nope", "error: intent.mode = 'nope' is not a wish of 'grid'")]:
-        out = subprocess.run([sys.executable, str(recipe), f"run.dir={tmp_path / 'run'}", override], capture_output=True,
-                             text=True, cwd=tmp_path, timeout=120)
-        assert out.returncode == 2 and out.stderr.strip().startswith(message) and "Traceback" not in out.stderr, out.stderr
+    for override, message in [
+        ("task.total_frames=0", "error: task.total_frames must be > 0, got 0."),
+        ("intent.mode=nope", "error: intent.mode = 'nope' is not a wish of 'grid'"),
+    ]:
+        out = subprocess.run(
+            [sys.executable, str(recipe), f"run.dir={tmp_path / 'run'}", override],
+            capture_output=True,
+            text=True,
+            cwd=tmp_path,
+            timeout=120,
+        )
+        assert out.returncode == 2 and out.stderr.strip().startswith(message) and "Traceback" not in out.stderr, (
+            out.stderr
+        )
         assert not (tmp_path / "run").exists(), "a config that cannot run must not write into run.dir"
-    out = subprocess.run([sys.executable, str(recipe), "fusion.t_mx=1"], capture_output=True, text=True, cwd=tmp_path, timeout=120)
+    out = subprocess.run(
+        [sys.executable, str(recipe), "fusion.t_mx=1"], capture_output=True, text=True, cwd=tmp_path, timeout=120
+    )
     assert out.returncode != 0 and "Key 't_mx' not in 'FusionConfig'" in out.stderr and "Traceback" not in out.stderr
 
 
 def test_grid_pixels_pipeline_with_the_vae(tmp_path):
     # The paper's grid setting: the CNN DQN on 40×40 frames and the intent model on the VAE's latent mean.
-    config = load_config("quickstart", [f"run.dir={tmp_path}", *TINY_GRID, "env.registration.observation=pixels",
-                                        "intent.features=vae",
-                                        "vae.updates=5", "vae.batch_size=16", "task.total_frames=640", "intent.episodes=20",
-                                        "task.eval_every=100", "evaluate.methods=[dqn,dynamic]", "evaluate.seeds=1"])
+    config = load_config(
+        "quickstart",
+        [
+            f"run.dir={tmp_path}",
+            *TINY_GRID,
+            "env.registration.observation=pixels",
+            "intent.features=vae",
+            "vae.updates=5",
+            "vae.batch_size=16",
+            "task.total_frames=640",
+            "intent.episodes=20",
+            "task.eval_every=100",
+            "evaluate.methods=[dqn,dynamic]",
+            "evaluate.seeds=1",
+        ],
+    )
     summary = run_pipeline(config, log=lambda *_: None)
     assert "train_vae" in summary
     assert load_intent_model(config).feature_extractor.out_features == 16
@@ -248,8 +349,10 @@ def test_user_score_file_and_checkpoint_mismatch(grid_run, tmp_path):
     scores = tmp_path / "scores.csv"
     ids = storage.episode_ids[:30].tolist()
     scores.write_text("episode_id,score\n" + "".join(f"{i},{i % 3}\n" for i in ids))
-    user = apply_overrides(config, [f"intent.score_file={scores}", "intent.episodes=30", "intent.updates=2",
-                                    f"run.dir={tmp_path / 'user_run'}"])
+    user = apply_overrides(
+        config,
+        [f"intent.score_file={scores}", "intent.episodes=30", "intent.updates=2", f"run.dir={tmp_path / 'user_run'}"],
+    )
     import shutil
 
     shutil.copytree(Path(config["run"]["dir"]) / "trajectories", tmp_path / "user_run" / "trajectories")
@@ -264,7 +367,9 @@ def test_user_score_file_and_checkpoint_mismatch(grid_run, tmp_path):
     from torchrl_fusion.pipeline.run import RunDirectory, load_state_dict_checked
 
     state = RunDirectory(user).load_checkpoint("intent")["model"]
-    with pytest.raises(ValueError, match=r"'cell.input_weight' has shape \(64, 100\) in the checkpoint but \(32, 100\) in the model"):
+    with pytest.raises(
+        ValueError, match=r"'cell.input_weight' has shape \(64, 100\) in the checkpoint but \(32, 100\) in the model"
+    ):
         load_state_dict_checked(make_intent_model(apply_overrides(user, ["intent.hidden_size=32"])), state, "intent")
 
 
@@ -288,8 +393,11 @@ def test_same_seed_same_results_bit_for_bit(tmp_path):
 
 def test_checkpoint_for_another_environment_is_refused(grid_run):
     config, _ = grid_run
-    with pytest.raises(ValueError, match=r"was trained for \{'env': 'grid', 'observation': 'observation', 'num_actions': 4\} "
-                                         r"but the current config describes \{'env': 'grid', 'observation': 'pixels'"):
+    with pytest.raises(
+        ValueError,
+        match=r"was trained for \{'env': 'grid', 'observation': 'observation', 'num_actions': 4\} "
+        r"but the current config describes \{'env': 'grid', 'observation': 'pixels'",
+    ):
         load_task_actor(apply_overrides(config, ["env.registration.observation=pixels"]))
 
 
@@ -297,7 +405,9 @@ def test_settings_are_validated(grid_run):
     config, _ = grid_run
     with pytest.raises(ValueError, match=r"morl.alpha must lie in \[0, 1\], got 1.5"):
         apply_overrides(config, ["morl.alpha=1.5"])
-    with pytest.raises(ValueError, match=r"intent.loss.delta = 30 must be below the longest training episode \(20 steps\)"):
+    with pytest.raises(
+        ValueError, match=r"intent.loss.delta = 30 must be below the longest training episode \(20 steps\)"
+    ):
         train_intent(apply_overrides(config, ["intent.loss.delta=30"]))
     with pytest.raises(ValueError, match="intent.episodes = 100000 but the storage holds"):
         train_intent(apply_overrides(config, ["intent.episodes=100000"]))
@@ -309,8 +419,16 @@ def test_static_fusion_needs_no_valid_schedule_and_a_zero_static_temperature_is_
     # Before: static fusion still built a DynamicTemperature(t_min, t_max), so t_min > t_max failed a static-only run;
     # and fusion.static_temperature=0 silently became T_max / 2.
     config, _ = grid_run
-    static_only = apply_overrides(config, ["fusion.t_min=5.0", "fusion.t_max=1.0", "evaluate.methods=[dqn,static]",
-                                           "evaluate.seeds=1", "fusion.static_temperature=0.3"])
+    static_only = apply_overrides(
+        config,
+        [
+            "fusion.t_min=5.0",
+            "fusion.t_max=1.0",
+            "evaluate.methods=[dqn,static]",
+            "evaluate.seeds=1",
+            "fusion.static_temperature=0.3",
+        ],
+    )
     table = evaluate(static_only)["results"]
     assert set(table) == {"dqn", "static"}
     from torchrl_fusion.pipeline.evaluation import static_temperature
@@ -352,10 +470,25 @@ def test_a_hydra_multirun_sweeps_fusion_settings_over_inherited_models(grid_run,
 
     config, _ = grid_run
     recipe = Path(__file__).resolve().parents[1] / "recipes" / "evaluate.py"
-    out = subprocess.run([sys.executable, str(recipe), "--config-name", "quickstart", "-m", "fusion.t_max=0.25,1.0",
-                          f"run.dir={tmp_path}/t_max_${{fusion.t_max}}", f"run.inherit=[{config['run']['dir']}]",
-                          *TINY_GRID, "evaluate.methods=[dynamic]", "evaluate.seeds=1"],
-                         capture_output=True, text=True, cwd=tmp_path, timeout=300)
+    out = subprocess.run(
+        [
+            sys.executable,
+            str(recipe),
+            "--config-name",
+            "quickstart",
+            "-m",
+            "fusion.t_max=0.25,1.0",
+            f"run.dir={tmp_path}/t_max_${{fusion.t_max}}",
+            f"run.inherit=[{config['run']['dir']}]",
+            *TINY_GRID,
+            "evaluate.methods=[dynamic]",
+            "evaluate.seeds=1",
+        ],
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
+        timeout=300,
+    )
     assert out.returncode == 0, out.stderr[-2000:]
     for t_max in ("0.25", "1.0"):
         saved = json.loads((tmp_path / f"t_max_{t_max}" / "evaluation" / "results.json").read_text())

@@ -1,17 +1,16 @@
 """The reproduction driver: shared checkpoints through run.inherit, the paper's criteria, the target, regeneration."""
+
 import json
 from pathlib import Path
 
 import pytest
 import torch
 import yaml
+from test_pipeline import TINY_GRID
 
 from torchrl_fusion.pipeline import load_config
 from torchrl_fusion.pipeline.reproduce import paper_criteria, reproduce, target_check
 from torchrl_fusion.pipeline.run import RunDirectory
-
-from test_pipeline import TINY_GRID
-
 
 HIGHWAY = load_config("config", ["env=highway"])
 HIGHWAY_AVOIDANCE = load_config("config", ["env=highway", "intent.mode=avoidance"])
@@ -58,8 +57,12 @@ def test_yaml_defaults_start_from_the_package_configs_and_from_neighbouring_fold
 def test_paper_criteria_on_the_papers_highway_preference_row():
     # Table 4, preference: RUDDER adheres best (31.84); dynamic's 29.91 is within 15 % of it and its score within
     # 15 % of DQN's; RUDDER's score (28.45) is not; DQN does not adhere.
-    results = {"dqn": _stats(desired_lane_visits=10.9, score=40.25), "rudder": _stats(desired_lane_visits=31.84, score=28.45),
-               "morl": _stats(desired_lane_visits=11.58, score=38.14), "dynamic": _stats(desired_lane_visits=29.91, score=39.27)}
+    results = {
+        "dqn": _stats(desired_lane_visits=10.9, score=40.25),
+        "rudder": _stats(desired_lane_visits=31.84, score=28.45),
+        "morl": _stats(desired_lane_visits=11.58, score=38.14),
+        "dynamic": _stats(desired_lane_visits=29.91, score=39.27),
+    }
     marks = paper_criteria(HIGHWAY, results)
     assert marks["dynamic"] == {"task", "adherence:desired_lane_visits"}
     assert marks["rudder"] == {"adherence:desired_lane_visits"}
@@ -71,16 +74,21 @@ def test_paper_criteria_on_the_papers_highway_preference_row():
 
 def test_paper_criteria_lower_is_better_uses_the_dqn_range():
     # Table 4, avoidance: the paper marks dynamic's 0.19 against RUDDER's 0.00 (DQN 10.59).
-    results = {"dqn": _stats(undesired_lane_visits=10.59, score=39.59), "rudder": _stats(undesired_lane_visits=0.0, score=18.43),
-               "dynamic": _stats(undesired_lane_visits=0.19, score=38.80)}
+    results = {
+        "dqn": _stats(undesired_lane_visits=10.59, score=39.59),
+        "rudder": _stats(undesired_lane_visits=0.0, score=18.43),
+        "dynamic": _stats(undesired_lane_visits=0.19, score=38.80),
+    }
     assert "adherence:undesired_lane_visits" in paper_criteria(HIGHWAY_AVOIDANCE, results)["dynamic"]
     assert "adherence:undesired_lane_visits" not in paper_criteria(HIGHWAY_AVOIDANCE, results)["dqn"]
 
 
 def test_grid_preference_target_is_the_checkpoint_reading():
-    results = {"dqn": _stats(desired_visits=0.1, desired_reached=0.05, score=1.0),
-               "morl": _stats(desired_visits=15.0, desired_reached=1.0, score=0.0),
-               "dynamic": _stats(desired_visits=2.0, desired_reached=0.93, score=0.995)}
+    results = {
+        "dqn": _stats(desired_visits=0.1, desired_reached=0.05, score=1.0),
+        "morl": _stats(desired_visits=15.0, desired_reached=1.0, score=0.0),
+        "dynamic": _stats(desired_visits=2.0, desired_reached=0.93, score=0.995),
+    }
     lines = target_check(GRID, results)
     assert lines[-1] == "target met"
     results["dynamic"]["score"]["mean"] = 0.98
@@ -103,30 +111,70 @@ def test_reproduce_trains_once_and_regenerates_the_same_tables(tmp_path, monkeyp
         section, name = key.split(".")
         overrides.setdefault(section, {})[name] = yaml.safe_load(value)
     _write(results / "manifest.yaml", {"tables": ["task_run", "table"]})
-    _write(results / "task_run" / "reproduce.yaml", {"title": "task", "runs": [{"name": "task", "train": ["task"], "evaluate": False}]})
-    _write(results / "task_run" / "task.yaml", {"defaults": ["/quickstart@_here_", "_self_"], "run": {"dir": "res/task_run/task"},
-                                                **overrides})
-    _write(results / "table" / "reproduce.yaml", {
-        "title": "A tiny table", "runs": [{"name": "preference", "label": "Preference", "train": ["intent", "morl"],
-                                           "paper": {"dqn": {"desired_visits": "0.085 ± 0.005"}}},
-                                          {"name": "tmax", "label": "T_max = 1"},
-                                          {"name": "twin", "label": "Twin", "base": "preference.yaml", "baselines_from": "preference",
-                                           "overrides": ["evaluate.methods=[dynamic]", "fusion.t_max=0.9"]}]})
-    _write(results / "table" / "preference.yaml", {"defaults": ["/task_run/task@_here_", "_self_"],
-                                                   "run": {"dir": "res/table/preference", "inherit": ["res/task_run/task"]}})
-    _write(results / "table" / "tmax.yaml", {"defaults": ["/table/preference@_here_", "_self_"], "fusion": {"t_max": 1.0},
-                                             "run": {"dir": "res/table/tmax", "inherit": ["res/table/preference", "res/task_run/task"]},
-                                             "evaluate": {"methods": ["dynamic"]}})
+    _write(
+        results / "task_run" / "reproduce.yaml",
+        {"title": "task", "runs": [{"name": "task", "train": ["task"], "evaluate": False}]},
+    )
+    _write(
+        results / "task_run" / "task.yaml",
+        {"defaults": ["/quickstart@_here_", "_self_"], "run": {"dir": "res/task_run/task"}, **overrides},
+    )
+    _write(
+        results / "table" / "reproduce.yaml",
+        {
+            "title": "A tiny table",
+            "runs": [
+                {
+                    "name": "preference",
+                    "label": "Preference",
+                    "train": ["intent", "morl"],
+                    "paper": {"dqn": {"desired_visits": "0.085 ± 0.005"}},
+                },
+                {"name": "tmax", "label": "T_max = 1"},
+                {
+                    "name": "twin",
+                    "label": "Twin",
+                    "base": "preference.yaml",
+                    "baselines_from": "preference",
+                    "overrides": ["evaluate.methods=[dynamic]", "fusion.t_max=0.9"],
+                },
+            ],
+        },
+    )
+    _write(
+        results / "table" / "preference.yaml",
+        {
+            "defaults": ["/task_run/task@_here_", "_self_"],
+            "run": {"dir": "res/table/preference", "inherit": ["res/task_run/task"]},
+        },
+    )
+    _write(
+        results / "table" / "tmax.yaml",
+        {
+            "defaults": ["/table/preference@_here_", "_self_"],
+            "fusion": {"t_max": 1.0},
+            "run": {"dir": "res/table/tmax", "inherit": ["res/table/preference", "res/task_run/task"]},
+            "evaluate": {"methods": ["dynamic"]},
+        },
+    )
     trained = reproduce(train=True, results_dir=results, log=lambda *_: None)
     readme = (results / "table" / "README.md").read_text()
-    assert "## Preference" in readme and "## T_max = 1" in readme and "0.085 ± 0.005" in readme and "Target for dynamic" in readme
+    assert (
+        "## Preference" in readme
+        and "## T_max = 1" in readme
+        and "0.085 ± 0.005" in readme
+        and "Target for dynamic" in readme
+    )
     assert sorted(p.name for p in (results / "table" / "tmax" / "checkpoints").iterdir()) == []  # all inherited
     assert json.loads((results / "table" / "preference" / "timings.json").read_text()).keys() == {"intent", "morl"}
     task_checkpoint = torch.load(results / "task_run" / "task" / "checkpoints" / "task.pt", weights_only=True)
     again = reproduce(results_dir=results, log=lambda *_: None)
     assert again == trained
     assert (results / "table" / "README.md").read_text().split("evaluation ")[0] == readme.split("evaluation ")[0]
-    assert torch.load(results / "task_run" / "task" / "checkpoints" / "task.pt", weights_only=True)["state"]["frames"] == task_checkpoint["state"]["frames"]
+    assert (
+        torch.load(results / "task_run" / "task" / "checkpoints" / "task.pt", weights_only=True)["state"]["frames"]
+        == task_checkpoint["state"]["frames"]
+    )
     one = reproduce(["table/tmax"], results_dir=results, log=lambda *_: None)
     assert one == {"table": {"tmax": trained["table"]["tmax"]}}
     assert "## Preference" in (results / "table" / "README.md").read_text()  # the other run's rows are kept
@@ -135,9 +183,13 @@ def test_reproduce_trains_once_and_regenerates_the_same_tables(tmp_path, monkeyp
     # The twin evaluates dynamic only and borrows DQN, RUDDER and MORL (which do not read the fusion settings).
     twin = (results / "table" / "README.md").read_text().split("## Twin")[1]
     assert "| dqn ¹ |" in twin and "| morl ¹ |" in twin and "| dynamic |" in twin and "Target for dynamic" in twin
-    assert json.loads((results / "table" / "twin" / "evaluation" / "results.json").read_text())["results"].keys() == {"dynamic"}
+    assert json.loads((results / "table" / "twin" / "evaluation" / "results.json").read_text())["results"].keys() == {
+        "dynamic"
+    }
     calibration = (results / "CALIBRATION.md").read_text()
-    assert "| table/preference | calibrated:" in calibration and "| table/preference | partly calibrated:" in calibration
+    assert (
+        "| table/preference | calibrated:" in calibration and "| table/preference | partly calibrated:" in calibration
+    )
     assert "Rows per verdict:" in calibration
     summary = (results / "SUMMARY.md").read_text()
     assert "| table | Preference | dynamic |" in summary and "| table | T_max = 1 | dynamic |" in summary
@@ -148,16 +200,23 @@ def test_reproduce_trains_once_and_regenerates_the_same_tables(tmp_path, monkeyp
 def test_an_inherited_checkpoint_trained_with_other_settings_is_refused(tmp_path):
     parent = load_config("quickstart", [f"run.dir={tmp_path / 'parent'}"])
     RunDirectory(parent).save_checkpoint("morl", {"actor": {}})
-    same = load_config("quickstart", [f"run.dir={tmp_path / 'same'}", f"run.inherit=[{tmp_path / 'parent'}]", "morl.updates=3000"])
+    same = load_config(
+        "quickstart", [f"run.dir={tmp_path / 'same'}", f"run.inherit=[{tmp_path / 'parent'}]", "morl.updates=3000"]
+    )
     assert RunDirectory(same).load_trained("morl") == {"actor": {}}
-    other = load_config("quickstart", [f"run.dir={tmp_path / 'other'}", f"run.inherit=[{tmp_path / 'parent'}]", "morl.alpha=0.3"])
+    other = load_config(
+        "quickstart", [f"run.dir={tmp_path / 'other'}", f"run.inherit=[{tmp_path / 'parent'}]", "morl.alpha=0.3"]
+    )
     with pytest.raises(ValueError, match=r"different 'morl' config \(changed: \['alpha'\]\)"):
         RunDirectory(other).load_trained("morl")
 
 
 def test_no_gap_to_close_when_dqn_already_adheres():
-    results = {"dqn": _stats(undesired_visits=0.0, score=1.0), "rudder": _stats(undesired_visits=0.0, score=0.0),
-               "dynamic": _stats(undesired_visits=0.0, score=1.0)}
+    results = {
+        "dqn": _stats(undesired_visits=0.0, score=1.0),
+        "rudder": _stats(undesired_visits=0.0, score=0.0),
+        "dynamic": _stats(undesired_visits=0.0, score=1.0),
+    }
     lines = target_check(GRID_AVOIDANCE, results)
     assert "no gap to close" in lines[1] and lines[-1] == "target met"
 
@@ -179,7 +238,11 @@ def test_every_committed_checkpoint_loads_into_the_model_its_config_builds(monke
             checkpoints = Path(config["run"]["dir"]) / "checkpoints"
             for stage in ("task", "intent", "morl"):
                 if (checkpoints / f"{stage}.pt").exists():
-                    {"task": load_task_actor, "morl": lambda c: load_task_actor(c, "morl"), "intent": load_intent_model}[stage](config)
+                    {
+                        "task": load_task_actor,
+                        "morl": lambda c: load_task_actor(c, "morl"),
+                        "intent": load_intent_model,
+                    }[stage](config)
                     loaded += 1
     assert loaded >= 20
 
@@ -212,13 +275,30 @@ def test_every_committed_calibration_matches_its_checkpoints(monkeypatch):
 def test_a_sweep_expands_into_one_run_per_point_with_its_own_run_dir():
     from torchrl_fusion.pipeline.reproduce import expand_sweeps, run_config
 
-    table = {"runs": [{"name": "plain"},
-                      {"sweep": ["fusion.t_max=0.25,0.5", "fusion.eta=0.0,0.3"], "name": "tmax{fusion_t_max}_eta{fusion_eta}",
-                       "label": "T_max = {fusion_t_max}", "base": "../grid_table2/preference.yaml",
-                       "overrides": ["evaluate.seeds=3"]}]}
+    table = {
+        "runs": [
+            {"name": "plain"},
+            {
+                "sweep": ["fusion.t_max=0.25,0.5", "fusion.eta=0.0,0.3"],
+                "name": "tmax{fusion_t_max}_eta{fusion_eta}",
+                "label": "T_max = {fusion_t_max}",
+                "base": "../grid_table2/preference.yaml",
+                "overrides": ["evaluate.seeds=3"],
+            },
+        ]
+    }
     runs = expand_sweeps(table)
-    assert [r["name"] for r in runs] == ["plain", "tmax0.25_eta0.0", "tmax0.25_eta0.3", "tmax0.5_eta0.0", "tmax0.5_eta0.3"]
-    assert runs[3]["overrides"] == ["fusion.t_max=0.5", "fusion.eta=0.0", "evaluate.seeds=3"] and runs[3]["label"] == "T_max = 0.5"
+    assert [r["name"] for r in runs] == [
+        "plain",
+        "tmax0.25_eta0.0",
+        "tmax0.25_eta0.3",
+        "tmax0.5_eta0.0",
+        "tmax0.5_eta0.3",
+    ]
+    assert (
+        runs[3]["overrides"] == ["fusion.t_max=0.5", "fusion.eta=0.0", "evaluate.seeds=3"]
+        and runs[3]["label"] == "T_max = 0.5"
+    )
     repo = Path(__file__).resolve().parents[1]
     config, cite = run_config(repo / "results", "grid_sensitivity", runs[3])
     assert config["fusion"]["t_max"] == 0.5 and config["evaluate"]["seeds"] == 3
@@ -247,7 +327,9 @@ def test_a_committed_grid_table_regenerates_to_its_results_json(tmp_path, monkey
     regenerated = reproduce(["grid_static_tmin"], results_dir=copy, log=lambda *_: None)["grid_static_tmin"]
     assert sorted(regenerated) == ["avoidance", "mixed", "preference"]
     for run, table in regenerated.items():
-        committed = json.loads((repo / "results" / "grid_static_tmin" / run / "evaluation" / "results.json").read_text())
+        committed = json.loads(
+            (repo / "results" / "grid_static_tmin" / run / "evaluation" / "results.json").read_text()
+        )
         assert table == committed["results"], f"grid_static_tmin/{run}: {table} != committed {committed['results']}"
 
 
@@ -284,9 +366,14 @@ def test_trajectories_regenerate_by_one_command_checked_against_the_committed_po
         overrides.setdefault(section, {})[name] = yaml.safe_load(value)
     overrides["task"].update(total_frames=800, learning_starts=100)
     _write(results / "manifest.yaml", {"tables": ["task_run"]})
-    _write(results / "task_run" / "reproduce.yaml", {"title": "task", "runs": [{"name": "task", "train": ["task"], "evaluate": False}]})
-    _write(results / "task_run" / "task.yaml", {"defaults": ["/quickstart@_here_", "_self_"], "run": {"dir": "res/task_run/task"},
-                                                **overrides})
+    _write(
+        results / "task_run" / "reproduce.yaml",
+        {"title": "task", "runs": [{"name": "task", "train": ["task"], "evaluate": False}]},
+    )
+    _write(
+        results / "task_run" / "task.yaml",
+        {"defaults": ["/quickstart@_here_", "_self_"], "run": {"dir": "res/task_run/task"}, **overrides},
+    )
     reproduce(train=True, results_dir=results, log=lambda *_: None)
     run_dir = results / "task_run" / "task"
     original = TrajectoryStorage.load(run_dir / "trajectories", writable=False)
@@ -304,8 +391,11 @@ def test_trajectories_regenerate_by_one_command_checked_against_the_committed_po
     first = next(iter(payload["state"]["actor"]))
     payload["state"]["actor"][first] = payload["state"]["actor"][first] + 1e-3
     torch.save(payload, run_dir / "checkpoints" / "task.pt")
-    with pytest.raises(RuntimeError, match=r"task_run/task: the retrained task policy differs from the committed one "
-                                           r"\(largest weight difference 0.001"):
+    with pytest.raises(
+        RuntimeError,
+        match=r"task_run/task: the retrained task policy differs from the committed one "
+        r"\(largest weight difference 0.001",
+    ):
         regenerate_trajectories(results_dir=results, log=lambda *_: None)
     assert not (run_dir / "trajectories").exists()
 
@@ -316,13 +406,29 @@ def test_the_quickstart_judges_its_own_pattern_with_intervals():
     from torchrl_fusion.pipeline.reproduce import pattern_check
 
     config = load_config("quickstart")
+
     def seeds(reached, scores):  # the grid's preference target reads desired_reached: the share of episodes visiting
-        return [{"desired_visits": 2 * r, "undesired_visits": 0.0, "score": s, "desired_reached": r} for r, s in zip(reached, scores)]
-    clear = {"per_seed": {"dqn": seeds([0.04, 0.05, 0.045], [1, 1, 1]), "dynamic": seeds([0.94, 0.95, 0.945], [1, 1, 1])}}
+        return [
+            {"desired_visits": 2 * r, "undesired_visits": 0.0, "score": s, "desired_reached": r}
+            for r, s in zip(reached, scores)
+        ]
+
+    clear = {
+        "per_seed": {"dqn": seeds([0.04, 0.05, 0.045], [1, 1, 1]), "dynamic": seeds([0.94, 0.95, 0.945], [1, 1, 1])}
+    }
     lines = pattern_check(config, clear)
-    assert lines[0].startswith("dynamic keeps the task: retention (score / DQN's) 1.000 [1.000, 1.000]") and lines[0].endswith("— met (3 seeds)")
-    assert lines[1].startswith("dynamic follows the wish: desired reached more than DQN by 0.900") and "— met" in lines[1]
-    worse = {"per_seed": {"dqn": seeds([0.94, 0.95, 0.945], [1, 1, 1]), "dynamic": seeds([0.04, 0.05, 0.045], [0.5, 0.6, 0.55])}}
+    assert lines[0].startswith("dynamic keeps the task: retention (score / DQN's) 1.000 [1.000, 1.000]") and lines[
+        0
+    ].endswith("— met (3 seeds)")
+    assert (
+        lines[1].startswith("dynamic follows the wish: desired reached more than DQN by 0.900") and "— met" in lines[1]
+    )
+    worse = {
+        "per_seed": {
+            "dqn": seeds([0.94, 0.95, 0.945], [1, 1, 1]),
+            "dynamic": seeds([0.04, 0.05, 0.045], [0.5, 0.6, 0.55]),
+        }
+    }
     assert all("— missed" in line for line in pattern_check(config, worse))
     mixed = {"per_seed": {"dqn": seeds([0.4, 0.5, 0.45], [1, 1, 1]), "dynamic": seeds([1.0, 0.1, 0.6], [1, 0.8, 1])}}
     assert all("— open" in line for line in pattern_check(config, mixed))

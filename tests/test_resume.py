@@ -1,4 +1,5 @@
 """Killed with SIGKILL and started again with the same command, training continues where it stopped."""
+
 import os
 import shutil
 import signal
@@ -16,7 +17,14 @@ REPO = Path(__file__).resolve().parents[1]
 
 
 def recipe(stage, run_dir, *overrides):
-    return [sys.executable, str(REPO / "recipes" / f"{stage}.py"), "--config-name", "quickstart", f"run.dir={run_dir}", *overrides]
+    return [
+        sys.executable,
+        str(REPO / "recipes" / f"{stage}.py"),
+        "--config-name",
+        "quickstart",
+        f"run.dir={run_dir}",
+        *overrides,
+    ]
 
 
 def kill_when(ready, process: subprocess.Popen, what: str, timeout: float = 240) -> None:
@@ -49,7 +57,9 @@ def load_state(path: Path) -> dict:
 def test_train_task_and_train_intent_resume_after_sigkill(tmp_path):
     run = tmp_path / "run"
     task_args = ["task.total_frames=4000", "task.eval_every=5", "task.learning_starts=200", "task.eval_episodes=2"]
-    process = subprocess.Popen(recipe("train_task", run, *task_args), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    process = subprocess.Popen(
+        recipe("train_task", run, *task_args), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
+    )
     kill_when(lambda: _stored_beyond_checkpoint(run), process, "the first checkpoint and episodes after it")
     before = TrajectoryStorage.load(run / "trajectories")
     interrupted = load_state(run / "checkpoints" / "task_progress.pt")
@@ -63,7 +73,13 @@ def test_train_task_and_train_intent_resume_after_sigkill(tmp_path):
     assert final["complete"] and final["frames"] > interrupted["frames"]
     assert final["frames"] == after.num_steps  # every collected step is stored once
     assert not (run / "checkpoints" / "task_progress.pt").exists() and set(final) == {
-        "actor", "frames", "iteration", "complete", "total_frames", "summary"}  # evaluation's needs, no optimiser state
+        "actor",
+        "frames",
+        "iteration",
+        "complete",
+        "total_frames",
+        "summary",
+    }  # evaluation's needs, no optimiser state
     assert after.episode_ids.tolist() == list(range(len(after)))  # no episode lost or duplicated
     assert len(after) > len(before)
     assert (after.episodes(old_ids) == old_episodes).all()  # the episodes from before the kill are untouched
@@ -76,12 +92,16 @@ def test_train_task_and_train_intent_resume_after_sigkill(tmp_path):
     reference = tmp_path / "reference"
     shutil.copytree(run, reference)
     intent_args = ["intent.episodes=200", "intent.updates=600", "intent.checkpoint_every=100"]
-    process = subprocess.Popen(recipe("train_intent", run, *intent_args), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    process = subprocess.Popen(
+        recipe("train_intent", run, *intent_args), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
+    )
     kill_when((run / "checkpoints" / "intent_progress.pt").exists, process, "the first intent progress checkpoint")
     assert not (run / "checkpoints" / "intent.pt").exists()
     assert load_state(run / "checkpoints" / "intent_progress.pt")["update"] < 600
     for directory in (run, reference):
-        result = subprocess.run(recipe("train_intent", directory, *intent_args), capture_output=True, text=True, timeout=600)
+        result = subprocess.run(
+            recipe("train_intent", directory, *intent_args), capture_output=True, text=True, timeout=600
+        )
         assert result.returncode == 0, result.stderr[-2000:]
     assert not (run / "checkpoints" / "intent_progress.pt").exists()
     resumed = load_state(run / "checkpoints" / "intent.pt")["model"]

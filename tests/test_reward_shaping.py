@@ -1,4 +1,5 @@
 """RewardShaping shapes sampled transitions only; Pong's return bonus fires exactly on the agent's returns."""
+
 import pytest
 import torch
 from tensordict import TensorDict
@@ -12,20 +13,29 @@ from torchrl_fusion.transforms import RewardShaping
 
 
 def _transitions(steps: int = 4) -> TensorDict:
-    return TensorDict({"observation": torch.randn(steps, 3),
-                       "next": {"observation": torch.randn(steps, 3), "reward": torch.randn(steps, 1)}}, [steps])
+    return TensorDict(
+        {
+            "observation": torch.randn(steps, 3),
+            "next": {"observation": torch.randn(steps, 3), "reward": torch.randn(steps, 1)},
+        },
+        [steps],
+    )
 
 
 def test_shaping_adds_the_scaled_term_in_either_shape():
     batch = _transitions()
     for term in (lambda td: td["next", "observation"][..., 0], lambda td: td["next", "observation"][..., :1]):
         shaped = RewardShaping(term, scale=0.5)(batch.clone())
-        torch.testing.assert_close(shaped["next", "reward"], batch["next", "reward"] + 0.5 * batch["next", "observation"][..., :1])
+        torch.testing.assert_close(
+            shaped["next", "reward"], batch["next", "reward"] + 0.5 * batch["next", "observation"][..., :1]
+        )
 
 
 def test_replay_buffer_shapes_samples_not_the_storage():
     step = _transitions(1)
-    replay = ReplayBuffer(storage=LazyTensorStorage(1), batch_size=3, transform=RewardShaping(lambda td: torch.ones(td.shape)))
+    replay = ReplayBuffer(
+        storage=LazyTensorStorage(1), batch_size=3, transform=RewardShaping(lambda td: torch.ones(td.shape))
+    )
     replay.extend(step)
     torch.testing.assert_close(replay.sample()["next", "reward"], (step["next", "reward"] + 1).expand(3, 1))
     assert torch.equal(replay.storage[:]["next", "reward"], step["next", "reward"])  # the stored reward is the env's

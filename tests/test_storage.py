@@ -13,7 +13,9 @@ from torchrl_fusion.envs import GridNavigationEnv
 
 def collect_into(storage, total_frames=400, seed=0):
     env_fn = lambda: GridNavigationEnv(batch_size=[4], start=None, target=None, seed=seed)  # noqa: E731
-    collector = Collector(env_fn, None, frames_per_batch=40, total_frames=total_frames, trajs_per_batch=5, traj_format="cat")
+    collector = Collector(
+        env_fn, None, frames_per_batch=40, total_frames=total_frames, trajs_per_batch=5, traj_format="cat"
+    )
     try:
         for episodes in collector:
             storage.extend(episodes)
@@ -45,7 +47,9 @@ def test_sampling_is_seeded_and_without_replacement():
     assert (a == b).all()
     ids = a["episode_id"][:, 0]
     assert ids.unique().numel() == 10
-    with pytest.raises(ValueError, match=f"cannot sample {len(storage) + 1} episodes: {len(storage)} episodes are stored"):
+    with pytest.raises(
+        ValueError, match=f"cannot sample {len(storage) + 1} episodes: {len(storage)} episodes are stored"
+    ):
         storage.sample_episodes(len(storage) + 1)
 
 

@@ -1,5 +1,6 @@
 """A user's own environment and wish, registered from this test module (not from torchrl_fusion), end to end; the
 worked example in examples/ (CartPole, "keep the cart on the left") through every stage; an installed package."""
+
 import json
 import os
 import subprocess
@@ -28,23 +29,41 @@ class Corridor(EnvBase):
         super().__init__(batch_size=torch.Size(batch_size))
         bs = self.batch_size
         self.observation_spec = Composite(
-            observation=Bounded(0.0, 1.0, (*bs, 1)), position=Unbounded((*bs, 1)),
-            left_half=Categorical(2, (*bs, 1), dtype=torch.bool), steps=Unbounded((*bs, 1), dtype=torch.long), shape=bs)
+            observation=Bounded(0.0, 1.0, (*bs, 1)),
+            position=Unbounded((*bs, 1)),
+            left_half=Categorical(2, (*bs, 1), dtype=torch.bool),
+            steps=Unbounded((*bs, 1), dtype=torch.long),
+            shape=bs,
+        )
         self.action_spec = OneHot(2, shape=(*bs, 2))
         self.reward_spec = Unbounded((*bs, 1))
-        self.full_done_spec = Composite({k: Categorical(2, (*bs, 1), dtype=torch.bool) for k in ("done", "terminated", "truncated")},
-                                        shape=bs)
+        self.full_done_spec = Composite(
+            {k: Categorical(2, (*bs, 1), dtype=torch.bool) for k in ("done", "terminated", "truncated")}, shape=bs
+        )
         self._generator = torch.Generator().manual_seed(seed)
 
     def _out(self, position, steps, **extra):
-        return TensorDict({"observation": position / (LENGTH - 1), "position": position, "left_half": position < LENGTH // 2,
-                           "steps": steps, **extra}, batch_size=self.batch_size)
+        return TensorDict(
+            {
+                "observation": position / (LENGTH - 1),
+                "position": position,
+                "left_half": position < LENGTH // 2,
+                "steps": steps,
+                **extra,
+            },
+            batch_size=self.batch_size,
+        )
 
     def _reset(self, tensordict=None, **kwargs):
         position = torch.randint(1, LENGTH - 1, (*self.batch_size, 1), generator=self._generator).float()
         done = torch.zeros((*self.batch_size, 1), dtype=torch.bool)
-        return self._out(position, torch.zeros_like(position, dtype=torch.long), done=done, terminated=done.clone(),
-                         truncated=done.clone())
+        return self._out(
+            position,
+            torch.zeros_like(position, dtype=torch.long),
+            done=done,
+            terminated=done.clone(),
+            truncated=done.clone(),
+        )
 
     def _step(self, tensordict: TensorDictBase):
         move = tensordict["action"].float().argmax(-1, keepdim=True) * 2 - 1
@@ -52,8 +71,14 @@ class Corridor(EnvBase):
         steps = tensordict["steps"] + 1
         terminated = position == LENGTH - 1
         truncated = (steps >= HORIZON) & ~terminated
-        return self._out(position, steps, reward=terminated.float(), done=terminated | truncated, terminated=terminated,
-                         truncated=truncated)
+        return self._out(
+            position,
+            steps,
+            reward=terminated.float(),
+            done=terminated | truncated,
+            terminated=terminated,
+            truncated=truncated,
+        )
 
     def _set_seed(self, seed):
         self._generator.manual_seed(seed or 0)
@@ -69,24 +94,47 @@ def steps_on_the_left(episodes, valid):
 
 
 def corridor() -> EnvRegistration:
-    return EnvRegistration("corridor", make_corridor, signals=("left_half", "position"),
-                           metrics=[Metric("left_percent", mean_signal_metric("left_half", 100.0), True),
-                                    Metric("score", lambda ep: ep["next", "reward"].sum().item(), True)])
+    return EnvRegistration(
+        "corridor",
+        make_corridor,
+        signals=("left_half", "position"),
+        metrics=[
+            Metric("left_percent", mean_signal_metric("left_half", 100.0), True),
+            Metric("score", lambda ep: ep["next", "reward"].sum().item(), True),
+        ],
+    )
 
 
-TINY = ["task.total_frames=800", "task.frames_per_batch=80", "task.learning_starts=100", "task.eval_every=5",
-        "task.eval_episodes=4", "task.hidden=[32]", "intent.episodes=20", "intent.updates=10", "morl.updates=20",
-        "evaluate.seeds=1", "evaluate.episodes=4", "evaluate.num_envs=4", "fusion.t_task=0.5", "fusion.t_min=0.5",
-        "fusion.t_max=2.0"]
+TINY = [
+    "task.total_frames=800",
+    "task.frames_per_batch=80",
+    "task.learning_starts=100",
+    "task.eval_every=5",
+    "task.eval_episodes=4",
+    "task.hidden=[32]",
+    "intent.episodes=20",
+    "intent.updates=10",
+    "morl.updates=20",
+    "evaluate.seeds=1",
+    "evaluate.episodes=4",
+    "evaluate.num_envs=4",
+    "fusion.t_task=0.5",
+    "fusion.t_min=0.5",
+    "fusion.t_max=2.0",
+]
 
 
 def test_a_users_env_and_wish_from_another_module_run_end_to_end(tmp_path):
     check_env_specs(make_corridor(3, 0))
     config = load_config("config", [f"run.dir={tmp_path}", *TINY])
-    config = apply_overrides(config, [
-        f"env.registration={{_target_: {__name__}.corridor}}", "env.num_envs=4",
-        f"intent.wish={{_target_: torchrl_fusion.feedback.EpisodeScoreWish, score_fn: {__name__}.steps_on_the_left}}",
-    ])
+    config = apply_overrides(
+        config,
+        [
+            f"env.registration={{_target_: {__name__}.corridor}}",
+            "env.num_envs=4",
+            f"intent.wish={{_target_: torchrl_fusion.feedback.EpisodeScoreWish, score_fn: {__name__}.steps_on_the_left}}",
+        ],
+    )
     summary = run_pipeline(config, log=lambda *_: None)
     results = json.loads((tmp_path / "evaluation" / "results.json").read_text())["results"]
     assert set(results) == {"dqn", "rudder", "morl", "static", "dynamic"}
@@ -100,10 +148,23 @@ def test_a_users_env_and_wish_from_another_module_run_end_to_end(tmp_path):
 
 def test_the_worked_example_runs_every_stage(tmp_path, monkeypatch):
     monkeypatch.syspath_prepend(str(REPO / "examples"))
-    config = load_config(REPO / "examples" / "cartpole_wish" / "configs" / "cartpole.yaml", [
-        f"run.dir={tmp_path}", "task.total_frames=1200", "task.frames_per_batch=200", "task.learning_starts=200",
-        "task.eval_every=5", "task.eval_episodes=4", "env.registration.max_steps=40", "intent.episodes=20",
-        "intent.updates=10", "morl.updates=20", "evaluate.seeds=1", "evaluate.episodes=8"])
+    config = load_config(
+        REPO / "examples" / "cartpole_wish" / "configs" / "cartpole.yaml",
+        [
+            f"run.dir={tmp_path}",
+            "task.total_frames=1200",
+            "task.frames_per_batch=200",
+            "task.learning_starts=200",
+            "task.eval_every=5",
+            "task.eval_episodes=4",
+            "env.registration.max_steps=40",
+            "intent.episodes=20",
+            "intent.updates=10",
+            "morl.updates=20",
+            "evaluate.seeds=1",
+            "evaluate.episodes=8",
+        ],
+    )
     summary = run_pipeline(config, log=lambda *_: None)
     results = json.loads((tmp_path / "evaluation" / "results.json").read_text())["results"]
     assert set(results["dynamic"]) == {"right_percent", "score"}
@@ -114,17 +175,58 @@ def test_the_worked_example_runs_every_stage(tmp_path, monkeypatch):
 def test_an_installed_package_runs_the_quickstart_from_another_directory(tmp_path):
     """`pip install .` (not editable): the configs ship inside the package, so the quickstart runs anywhere."""
     target = tmp_path / "site"
-    subprocess.run([sys.executable, "-m", "pip", "install", "--quiet", "--no-deps", "--no-build-isolation", "--target",
-                    str(target), str(REPO)], check=True, timeout=300, capture_output=True)
+    subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "pip",
+            "install",
+            "--quiet",
+            "--no-deps",
+            "--no-build-isolation",
+            "--target",
+            str(target),
+            str(REPO),
+        ],
+        check=True,
+        timeout=300,
+        capture_output=True,
+    )
     work = tmp_path / "elsewhere"
     work.mkdir()
     env = {**os.environ, "PYTHONPATH": str(target)}
-    where = subprocess.run([sys.executable, "-c", "import torchrl_fusion; print(torchrl_fusion.__file__)"], cwd=work, env=env,
-                           capture_output=True, text=True, check=True)
+    where = subprocess.run(
+        [sys.executable, "-c", "import torchrl_fusion; print(torchrl_fusion.__file__)"],
+        cwd=work,
+        env=env,
+        capture_output=True,
+        text=True,
+        check=True,
+    )
     assert where.stdout.startswith(str(target)), where.stdout
-    out = subprocess.run([sys.executable, "-m", "torchrl_fusion", "quickstart", "run.dir=run", "task.total_frames=600",
-                          "task.learning_starts=100", "task.eval_every=5", "task.eval_episodes=2", "intent.episodes=10",
-                          "intent.updates=5", "morl.updates=10", "evaluate.seeds=1", "evaluate.episodes=2",
-                          "evaluate.methods=[dqn,dynamic]"], cwd=work, env=env, capture_output=True, text=True, timeout=600)
+    out = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "torchrl_fusion",
+            "quickstart",
+            "run.dir=run",
+            "task.total_frames=600",
+            "task.learning_starts=100",
+            "task.eval_every=5",
+            "task.eval_episodes=2",
+            "intent.episodes=10",
+            "intent.updates=5",
+            "morl.updates=10",
+            "evaluate.seeds=1",
+            "evaluate.episodes=2",
+            "evaluate.methods=[dqn,dynamic]",
+        ],
+        cwd=work,
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
     assert out.returncode == 0, out.stderr[-2000:]
     assert "| dynamic |" in out.stdout and (work / "run" / "evaluation" / "results.md").exists()

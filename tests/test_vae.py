@@ -20,7 +20,11 @@ def test_architecture_shapes():
     vae = VAE()
     convs = [m for m in vae.encoder if isinstance(m, torch.nn.Conv2d)]
     assert [(c.in_channels, c.out_channels, c.kernel_size[0], c.stride[0], c.padding[0]) for c in convs] == [
-        (1, 16, 3, 2, 0), (16, 32, 3, 2, 0), (32, 64, 3, 1, 0), (64, 128, 3, 1, 0), (128, 256, 3, 1, 1)
+        (1, 16, 3, 2, 0),
+        (16, 32, 3, 2, 0),
+        (32, 64, 3, 1, 0),
+        (64, 128, 3, 1, 0),
+        (128, 256, 3, 1, 1),
     ]
     x = torch.rand(2, 1, 40, 40)
     assert vae.encoder[: 2 * len(convs)](x).shape == (2, 256, 5, 5)

@@ -5,6 +5,7 @@ Stages: quickstart (config ``quickstart``), train_task, train_vae, train_intent,
 
 Example: ``python -m torchrl_fusion quickstart run.dir=/tmp/quickstart``
 """
+
 from __future__ import annotations
 
 import sys

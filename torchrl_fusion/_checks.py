@@ -3,6 +3,7 @@
 Every check raises a :class:`ValueError` whose message names the argument, the offending value
 and what is allowed, so that a bad configuration fails at the line that caused it.
 """
+
 from __future__ import annotations
 
 import math
@@ -48,9 +49,7 @@ def check_temperature_tensor(temperature: torch.Tensor, name: str) -> None:
     bad = ~(torch.isfinite(temperature) & (temperature > 0))
     if bad.any():
         index = tuple(int(i) for i in bad.nonzero()[0])
-        raise ValueError(
-            f"{name} must be finite and > 0 everywhere, got {temperature[index].item()} at index {index}."
-        )
+        raise ValueError(f"{name} must be finite and > 0 everywhere, got {temperature[index].item()} at index {index}.")
 
 
 def check_action_mask(mask: torch.Tensor, num_actions: int, name: str = "action_mask") -> torch.Tensor:

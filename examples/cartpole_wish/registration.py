@@ -1,4 +1,5 @@
 """CartPole as a torchrl_fusion environment: the env factory, the per-step signals of the wish, metrics, target."""
+
 from __future__ import annotations
 
 import functools
@@ -64,7 +65,9 @@ def cartpole(max_steps: int = 200, right_of: float = 0.0) -> EnvRegistration:
         functools.partial(_make_env, max_steps=max_steps, right_of=right_of),
         signals=("cart_right", "cart_position"),
         wishes={"right": {"cart_right": 1.0}},
-        metrics=[Metric("right_percent", mean_signal_metric("cart_right", 100.0), True, wishes=("right",)),
-                 Metric("score", _episode_return, True)],
+        metrics=[
+            Metric("right_percent", mean_signal_metric("cart_right", 100.0), True, wishes=("right",)),
+            Metric("score", _episode_return, True),
+        ],
         targets={"right": {"adherence": {"right_percent": {"gap": 0.9}}, "score_ratio": 0.95}},
     )

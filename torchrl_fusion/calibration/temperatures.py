@@ -5,6 +5,7 @@ the action masks and one user score per episode) and the two trained modules; ev
 computed by replaying the intent model along the stored actions, as :class:`~torchrl_fusion.modules.FusedActor`
 would run it, and the task network on the stored observations.
 """
+
 from __future__ import annotations
 
 import math
@@ -19,10 +20,18 @@ from torchrl_fusion.modules.keys import FusionKeys
 
 __all__ = ["DEFAULT_RULES", "RULES_CHOSEN_ON", "FusionCalibration", "calibrate_fusion", "stored_action_values"]
 
-DEFAULT_RULES = {"task_entropy": 0.5, "intent_decides": 0.5, "task_decides": 0.75, "slope_factor": 0.3, "eta_rule": "zero"}
+DEFAULT_RULES = {
+    "task_entropy": 0.5,
+    "intent_decides": 0.5,
+    "task_decides": 0.75,
+    "slope_factor": 0.3,
+    "eta_rule": "zero",
+}
 """The rules' constants (:func:`calibrate_fusion`'s defaults, and the config's ``fusion.calibration``)."""
 
-RULES_CHOSEN_ON = "evaluation seeds 900-901 (2 x 100 episodes), grid Table 2 x 3 and Pong Table 5; results/calibration_rules.md"
+RULES_CHOSEN_ON = (
+    "evaluation seeds 900-901 (2 x 100 episodes), grid Table 2 x 3 and Pong Table 5; results/calibration_rules.md"
+)
 """Where the rules' default constants were chosen: never on a reported seed."""
 
 
@@ -89,7 +98,9 @@ def stored_action_values(
     """
     keys = keys if keys is not None else FusionKeys()
     if episodes.ndim != 2:
-        raise ValueError(f"episodes must be a [K, T] tensordict of padded episodes, got batch size {tuple(episodes.batch_size)}.")
+        raise ValueError(
+            f"episodes must be a [K, T] tensordict of padded episodes, got batch size {tuple(episodes.batch_size)}."
+        )
     valid = episodes.get(mask_key, None)
     if valid is None:
         valid = torch.ones(episodes.batch_size, dtype=torch.bool)
@@ -113,8 +124,10 @@ def stored_action_values(
         q_intent.append(step.get(keys.intent_action_value))
     q_task, q_intent = torch.stack(q_task, 1).float(), torch.stack(q_intent, 1).float()
     if q_task.shape != q_intent.shape:
-        raise ValueError(f"the task module writes {tuple(q_task.shape[2:])} action values per step but the intent module "
-                         f"{tuple(q_intent.shape[2:])}; both need one value per action.")
+        raise ValueError(
+            f"the task module writes {tuple(q_task.shape[2:])} action values per step but the intent module "
+            f"{tuple(q_intent.shape[2:])}; both need one value per action."
+        )
     legal = episodes.get(keys.action_mask, None) if keys.action_mask is not None else None
     legal = torch.ones_like(q_task, dtype=torch.bool) if legal is None else legal.reshape(q_task.shape).bool()
     return q_task, q_intent, legal, valid
@@ -259,7 +272,11 @@ def calibrate_fusion(
         >>> 0 < calibration.t_min <= calibration.t_max
         True
     """
-    for name, value in (("task_entropy", task_entropy), ("intent_decides", intent_decides), ("task_decides", task_decides)):
+    for name, value in (
+        ("task_entropy", task_entropy),
+        ("intent_decides", intent_decides),
+        ("task_decides", task_decides),
+    ):
         if not 0.0 < float(value) < 1.0:
             raise ValueError(f"{name} must lie in (0, 1), got {value}.")
     if not (math.isfinite(slope_factor) and slope_factor > 0):
@@ -269,10 +286,14 @@ def calibrate_fusion(
     if episodes.batch_size.numel() == 0:
         raise ValueError("calibrate_fusion got no stored episode (an empty storage or selection).")
     if score_key not in episodes.keys():
-        raise KeyError(f"the episodes have no {score_key!r} entry: calibration needs scored episodes (set scores on the "
-                       f"storage, or label them as the intent stage does).")
+        raise KeyError(
+            f"the episodes have no {score_key!r} entry: calibration needs scored episodes (set scores on the "
+            f"storage, or label them as the intent stage does)."
+        )
     keys = keys if keys is not None else FusionKeys()
-    q_task, q_intent, legal, valid = stored_action_values(episodes, task_module, intent_module, keys=keys, mask_key=mask_key)
+    q_task, q_intent, legal, valid = stored_action_values(
+        episodes, task_module, intent_module, keys=keys, mask_key=mask_key
+    )
     for name, values in (("task action values Q", q_task), ("intent action values Q'", q_intent)):
         if not bool(torch.isfinite(values.masked_fill(~legal, 0.0)[valid]).all()):
             raise ValueError(f"the {name} hold NaN or Inf on stored states; calibration needs finite values.")
@@ -286,11 +307,15 @@ def calibrate_fusion(
     spread = q.masked_fill(~lg, -math.inf).amax(-1) - q.masked_fill(~lg, math.inf).amin(-1)
     intent_spread = qi.masked_fill(~lg, -math.inf).amax(-1) - qi.masked_fill(~lg, math.inf).amin(-1)
     if float(spread.max()) <= 0:
-        raise ValueError("the task action values Q are the same for every legal action on every stored state "
-                         "(zero spread): the task policy is uniform at any T_φ and cannot be calibrated.")
+        raise ValueError(
+            "the task action values Q are the same for every legal action on every stored state "
+            "(zero spread): the task policy is uniform at any T_φ and cannot be calibrated."
+        )
     if float(intent_spread.max()) <= 0:
-        raise ValueError("the intent action values Q' are the same for every legal action on every stored state "
-                         "(zero spread): the intent model learned nothing to fuse (check the scores and its training).")
+        raise ValueError(
+            "the intent action values Q' are the same for every legal action on every stored state "
+            "(zero spread): the intent model learned nothing to fuse (check the scores and its training)."
+        )
 
     # Rule 1: T_φ from the task policy's mean normalised entropy.
     t_task = _temperature_for_entropy(q, lg, task_entropy, float(spread.mean()))
@@ -303,8 +328,10 @@ def calibrate_fusion(
     lam = ratio.amin(-1)
     conflict = torch.isfinite(lam)
     if not bool(conflict.any()):
-        raise ValueError("the intent model never prefers another action than the task policy on the stored states: "
-                         "fusion would change nothing, and T_min / T_max cannot be calibrated.")
+        raise ValueError(
+            "the intent model never prefers another action than the task policy on the stored states: "
+            "fusion would change nothing, and T_min / T_max cannot be calibrated."
+        )
     lam = lam[conflict]
     lam_hi, lam_lo = float(torch.quantile(lam, intent_decides)), float(torch.quantile(lam, 1.0 - task_decides))
     # λ* = 0 only where the task has tied greedy actions; keep temperatures finite.
@@ -314,15 +341,19 @@ def calibrate_fusion(
 
     # Rules 3 and 4: r' and g along the stored actions.
     num_actions = q_intent.shape[-1]
-    action = action_to_index(episodes.get(keys.action), action_space, episodes.batch_size, num_actions, repr(keys.action))
+    action = action_to_index(
+        episodes.get(keys.action), action_space, episodes.batch_size, num_actions, repr(keys.action)
+    )
     taken = q_intent.gather(-1, action.unsqueeze(-1)).squeeze(-1)
     baseline = (q_intent * legal).sum(-1) / legal.sum(-1).clamp_min(1)
     shifted = torch.where(valid, taken - baseline, 0.0)
     magnitude = shifted.abs()[choice]
     magnitude = magnitude[magnitude > 0]
     if magnitude.numel() == 0:
-        raise ValueError("every stored step has r'(a_t) = 0 (the intent values do not depend on the action taken); "
-                         "the slope m cannot be calibrated.")
+        raise ValueError(
+            "every stored step has r'(a_t) = 0 (the intent values do not depend on the action taken); "
+            "the slope m cannot be calibrated."
+        )
     typical = float(magnitude.median())
     slope = slope_factor / typical
     final_g = shifted.sum(-1)
@@ -331,8 +362,10 @@ def calibrate_fusion(
         raise ValueError(f"the episodes' {score_key!r} holds NaN or Inf.")
     high, low = _split_by_score(scores)
     if not bool(high.any()) or not bool(low.any()):
-        raise ValueError(f"all {len(scores)} scored episodes have the same score ({float(scores[0])}): η cannot be set "
-                         f"from liked against disliked episodes; score more varied episodes.")
+        raise ValueError(
+            f"all {len(scores)} scored episodes have the same score ({float(scores[0])}): η cannot be set "
+            f"from liked against disliked episodes; score more varied episodes."
+        )
     midpoint = 0.5 * (float(final_g[high].median()) + float(final_g[low].median()))
     eta = midpoint if eta_rule == "midpoint" else 0.0
 
@@ -355,6 +388,13 @@ def calibrate_fusion(
         "g_auc": _rank_auc(final_g[high], final_g[low]),
         "eta_midpoint": midpoint,
     }
-    rules = {"task_entropy": task_entropy, "intent_decides": intent_decides, "task_decides": task_decides,
-             "slope_factor": slope_factor, "eta_rule": eta_rule}
-    return FusionCalibration(t_task=t_task, t_min=t_min, t_max=t_max, eta=eta, slope=slope, measured=measured, rules=rules)
+    rules = {
+        "task_entropy": task_entropy,
+        "intent_decides": intent_decides,
+        "task_decides": task_decides,
+        "slope_factor": slope_factor,
+        "eta_rule": eta_rule,
+    }
+    return FusionCalibration(
+        t_task=t_task, t_min=t_min, t_max=t_max, eta=eta, slope=slope, measured=measured, rules=rules
+    )

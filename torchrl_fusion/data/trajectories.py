@@ -1,4 +1,5 @@
 """Whole episodes in a TorchRL replay buffer, with the user's scores stored beside them."""
+
 from __future__ import annotations
 
 import csv
@@ -39,8 +40,10 @@ def _read_json(path: Path):
     try:
         return json.loads(path.read_text())
     except (json.JSONDecodeError, UnicodeDecodeError) as err:
-        raise ValueError(f"{path} is not valid JSON ({err}); the storage writes it atomically, so it was damaged or "
-                         f"edited outside torchrl_fusion.") from None
+        raise ValueError(
+            f"{path} is not valid JSON ({err}); the storage writes it atomically, so it was damaged or "
+            f"edited outside torchrl_fusion."
+        ) from None
 
 
 def _count(index: dict, key: str, where: Path, minimum: int = 0) -> int:
@@ -75,11 +78,15 @@ def _open_memmaps(root: Path, fields, max_steps: int, where: Path) -> TensorDict
         shape = torch.Size([max_steps, *spec.get("shape", [])])
         expected = shape.numel() * dtype.itemsize
         if not file.exists():
-            raise FileNotFoundError(f"the trajectory storage is damaged: {file} is missing (the index {where} lists it).")
+            raise FileNotFoundError(
+                f"the trajectory storage is damaged: {file} is missing (the index {where} lists it)."
+            )
         size = file.stat().st_size
         if size != expected:
-            raise ValueError(f"the trajectory storage is damaged: {file} has {size} bytes, but {tuple(shape)} {dtype} "
-                             f"(the index {where}) takes {expected}{' — truncated' if size < expected else ''}.")
+            raise ValueError(
+                f"the trajectory storage is damaged: {file} has {size} bytes, but {tuple(shape)} {dtype} "
+                f"(the index {where}) takes {expected}{' — truncated' if size < expected else ''}."
+            )
         steps.set(tuple(field.split("/")), MemoryMappedTensor.from_filename(file, dtype, shape))
     return steps
 
@@ -100,11 +107,17 @@ def _legacy_index(path: Path, info: dict) -> dict:
                 fields[prefix + key] = {"dtype": entry["dtype"], "shape": list(entry["shape"][1:])}
 
     visit(root, "")
-    episode_ids = _open_memmaps(root, {EPISODE_KEY: fields.get(EPISODE_KEY, {})}, info.get("max_steps"),
-                                path / _INFO_FILE).get(EPISODE_KEY)[:num_steps]
+    episode_ids = _open_memmaps(
+        root, {EPISODE_KEY: fields.get(EPISODE_KEY, {})}, info.get("max_steps"), path / _INFO_FILE
+    ).get(EPISODE_KEY)[:num_steps]
     num_episodes = int(episode_ids[-1]) + 1 if num_steps else 0
-    return {"format": 1, "max_steps": info.get("max_steps"), "num_steps": num_steps, "num_episodes": num_episodes,
-            "fields": fields}
+    return {
+        "format": 1,
+        "max_steps": info.get("max_steps"),
+        "num_steps": num_steps,
+        "num_episodes": num_episodes,
+        "fields": fields,
+    }
 
 
 def _parse_scores(payload, where: Path, stored_ids: torch.Tensor) -> dict[str, dict[int, float]]:
@@ -112,8 +125,10 @@ def _parse_scores(payload, where: Path, stored_ids: torch.Tensor) -> dict[str, d
         raise ValueError(f"{where}: expected {{name: {{episode id: score}}}}.")
     scores = {}
     for name, values in payload.items():
-        table = {_episode_id(k, f"{name!r} key {k!r}", where): _score(v, f"{name!r} key {k!r}", where, from_text=False)
-                 for k, v in values.items()}
+        table = {
+            _episode_id(k, f"{name!r} key {k!r}", where): _score(v, f"{name!r} key {k!r}", where, from_text=False)
+            for k, v in values.items()
+        }
         unknown = sorted(set(table) - set(stored_ids.tolist()))
         if unknown:
             raise ValueError(f"{where}: scores {name!r} of episodes {unknown[:5]} that the storage does not hold.")
@@ -153,6 +168,7 @@ def read_score_file(path: str | os.PathLike) -> dict[int, float]:
         scores[episode_id] = score
 
     if path.suffix.lower() == ".json":
+
         def pairs(items):
             keys = [key for key, _ in items]
             duplicate = next((key for key in keys if keys.count(key) > 1), None)
@@ -173,13 +189,21 @@ def read_score_file(path: str | os.PathLike) -> dict[int, float]:
         with open(path, newline="") as f:
             reader = csv.DictReader(f)
             if reader.fieldnames is None or not {"episode_id", "score"} <= set(reader.fieldnames):
-                raise ValueError(f"{path}: the CSV header must name the columns 'episode_id' and 'score', got {reader.fieldnames}.")
+                raise ValueError(
+                    f"{path}: the CSV header must name the columns 'episode_id' and 'score', got {reader.fieldnames}."
+                )
             for row_number, row in enumerate(reader, start=1):
                 where = f"row {row_number}"
                 if row.get(None) is not None or None in row.values():
-                    raise ValueError(f"{path}: {where}: expected {len(reader.fieldnames)} fields "
-                                     f"({', '.join(reader.fieldnames)}), got {row.get(None) and 'more' or 'fewer'}.")
-                add(_episode_id(row["episode_id"], where, path), _score(row["score"], where, path, from_text=True), where)
+                    raise ValueError(
+                        f"{path}: {where}: expected {len(reader.fieldnames)} fields "
+                        f"({', '.join(reader.fieldnames)}), got {row.get(None) and 'more' or 'fewer'}."
+                    )
+                add(
+                    _episode_id(row["episode_id"], where, path),
+                    _score(row["score"], where, path, from_text=True),
+                    where,
+                )
     return scores
 
 
@@ -232,8 +256,10 @@ class TrajectoryStorage:
             if index.exists():
                 committed = _read_json(index).get("num_episodes", 0)
                 if committed:
-                    raise FileExistsError(f"{self.path} already holds a trajectory storage with {committed} episodes; "
-                                          f"open it with TrajectoryStorage.load (or delete it to start over).")
+                    raise FileExistsError(
+                        f"{self.path} already holds a trajectory storage with {committed} episodes; "
+                        f"open it with TrajectoryStorage.load (or delete it to start over)."
+                    )
             self.path.mkdir(parents=True, exist_ok=True)
             # Leftovers of a first extend killed before its commit hold nothing committed.
             shutil.rmtree(self.path / "storage", ignore_errors=True)
@@ -257,10 +283,14 @@ class TrajectoryStorage:
         if index.get("format") == 1:
             index = _legacy_index(path, index)
         elif index.get("format") != _FORMAT:
-            raise ValueError(f"{info}: unknown trajectory storage format {index.get('format')!r} (this version reads {_FORMAT}).")
+            raise ValueError(
+                f"{info}: unknown trajectory storage format {index.get('format')!r} (this version reads {_FORMAT})."
+            )
         stored_max = _count(index, "max_steps", info, minimum=1)
         if max_steps is not None and int(max_steps) != stored_max:
-            raise ValueError(f"{path} was created with max_steps={stored_max}, not {max_steps}; its files have that capacity.")
+            raise ValueError(
+                f"{path} was created with max_steps={stored_max}, not {max_steps}; its files have that capacity."
+            )
         num_steps, num_episodes = _count(index, "num_steps", info), _count(index, "num_episodes", info)
         self = cls.__new__(cls)
         self.max_steps, self.path, self.writable = stored_max, path, bool(writable)
@@ -303,8 +333,10 @@ class TrajectoryStorage:
         expected_step = torch.arange(num_steps) - self._starts.repeat_interleave(self._lengths)
         problem = None
         if len(self) != num_episodes or not torch.equal(self._ids, torch.arange(num_episodes)):
-            problem = (f"{where / (EPISODE_KEY + '.memmap')} holds episode ids {self._ids[:5].tolist()}... "
-                       f"({len(self)} episodes) but the index commits {num_episodes} episodes 0..{num_episodes - 1}")
+            problem = (
+                f"{where / (EPISODE_KEY + '.memmap')} holds episode ids {self._ids[:5].tolist()}... "
+                f"({len(self)} episodes) but the index commits {num_episodes} episodes 0..{num_episodes - 1}"
+            )
         elif not torch.equal(step, expected_step):
             problem = f"{where / (STEP_KEY + '.memmap')} does not count 0, 1, ... within each stored episode"
         elif not done[ends].all() or int(done.sum()) != num_episodes:
@@ -316,14 +348,23 @@ class TrajectoryStorage:
         """Replaces the index atomically: the one write that makes an extend durable."""
         if self.path is None or not self.writable:
             return
-        _atomic_write_json(self.path / _INFO_FILE, {"format": _FORMAT, "max_steps": self.max_steps,
-                                                    "num_steps": self.num_steps, "num_episodes": len(self),
-                                                    "fields": self._fields})
+        _atomic_write_json(
+            self.path / _INFO_FILE,
+            {
+                "format": _FORMAT,
+                "max_steps": self.max_steps,
+                "num_steps": self.num_steps,
+                "num_episodes": len(self),
+                "fields": self._fields,
+            },
+        )
 
     def _persist_scores(self) -> None:
         if self.path is None or not self.writable:
             return
-        _atomic_write_json(self.path / _SCORES_FILE, {n: {str(k): v for k, v in s.items()} for n, s in self._scores.items()})
+        _atomic_write_json(
+            self.path / _SCORES_FILE, {n: {str(k): v for k, v in s.items()} for n, s in self._scores.items()}
+        )
 
     # -- writing --------------------------------------------------------------------------------
     @staticmethod
@@ -341,7 +382,9 @@ class TrajectoryStorage:
             flat = flat.exclude("mask", ("collector", "mask"))
             return flat, lengths
         if episodes.ndim != 1:
-            raise ValueError(f"expected flat [N] steps or padded [K, T] episodes, got batch size {tuple(episodes.batch_size)}.")
+            raise ValueError(
+                f"expected flat [N] steps or padded [K, T] episodes, got batch size {tuple(episodes.batch_size)}."
+            )
         done = episodes.get(("next", "done")).reshape(-1)
         ends = done.nonzero().squeeze(-1)
         starts = torch.cat([torch.tensor([0]), ends[:-1] + 1]) if ends.numel() else ends
@@ -355,7 +398,9 @@ class TrajectoryStorage:
         ``"mask"`` (or ``("collector", "mask")``), e.g. an ``env.rollout``.
         """
         if not self.writable:
-            raise ValueError(f"the trajectory storage at {self.path} was opened read-only (another run's); it takes no episodes.")
+            raise ValueError(
+                f"the trajectory storage at {self.path} was opened read-only (another run's); it takes no episodes."
+            )
         flat, lengths = self._flatten_episodes(episodes)
         if flat.batch_size.numel() == 0:
             return torch.zeros(0, dtype=torch.long)
@@ -377,13 +422,20 @@ class TrajectoryStorage:
         flat.set(EPISODE_KEY, new_ids.repeat_interleave(lengths))
         starts = ends - lengths + 1
         flat.set(STEP_KEY, torch.arange(flat.shape[0]) - starts.repeat_interleave(lengths))
-        fields = {"/".join((key,) if isinstance(key, str) else key): {"dtype": str(value.dtype), "shape": list(value.shape[1:])}
-                  for key, value in flat.items(include_nested=True, leaves_only=True)}
+        fields = {
+            "/".join((key,) if isinstance(key, str) else key): {
+                "dtype": str(value.dtype),
+                "shape": list(value.shape[1:]),
+            }
+            for key, value in flat.items(include_nested=True, leaves_only=True)
+        }
         if self._fields is not None and fields != self._fields:
             missing, extra = sorted(set(self._fields) - set(fields)), sorted(set(fields) - set(self._fields))
             changed = sorted(k for k in set(fields) & set(self._fields) if fields[k] != self._fields[k])
-            raise ValueError(f"these episodes do not have the stored fields: missing {missing}, extra {extra}, another "
-                             f"dtype or shape {[(k, fields[k], self._fields[k]) for k in changed][:3]}.")
+            raise ValueError(
+                f"these episodes do not have the stored fields: missing {missing}, extra {extra}, another "
+                f"dtype or shape {[(k, fields[k], self._fields[k]) for k in changed][:3]}."
+            )
         flat = flat.select(*(tuple(k.split("/")) for k in fields))  # leaves only: no empty sub-tensordicts
         offset = len(self.buffer)
         self.buffer.extend(flat)  # the steps first (a kill here leaves a torn tail beyond the committed steps) ...
@@ -414,9 +466,13 @@ class TrajectoryStorage:
         if self._ids.numel() == 0:
             raise ValueError(f"unknown episode ids {episode_ids[:5].tolist()} (the storage is empty).")
         position = torch.searchsorted(self._ids, episode_ids.contiguous())
-        unknown = (position >= self._ids.numel()) | (self._ids[position.clamp_max(self._ids.numel() - 1)] != episode_ids)
+        unknown = (position >= self._ids.numel()) | (
+            self._ids[position.clamp_max(self._ids.numel() - 1)] != episode_ids
+        )
         if unknown.any():
-            raise ValueError(f"unknown episode ids {episode_ids[unknown][:5].tolist()} (the storage holds ids 0..{len(self) - 1}).")
+            raise ValueError(
+                f"unknown episode ids {episode_ids[unknown][:5].tolist()} (the storage holds ids 0..{len(self) - 1})."
+            )
         return position
 
     def episodes(self, episode_ids) -> TensorDict:
@@ -438,7 +494,9 @@ class TrajectoryStorage:
                 padded.set(name, values.unsqueeze(-1).expand(len(episode_ids), horizon).clone())
         return padded
 
-    def sample_episodes(self, k: int, *, generator: torch.Generator | None = None, scored: str | None = None) -> TensorDict:
+    def sample_episodes(
+        self, k: int, *, generator: torch.Generator | None = None, scored: str | None = None
+    ) -> TensorDict:
         """``k`` distinct episodes drawn uniformly without replacement (seeded by ``generator``), padded.
 
         Args:
@@ -462,8 +520,10 @@ class TrajectoryStorage:
             raise ValueError(f"{episode_ids.numel()} episode ids but {scores.numel()} scores.")
         bad = ~torch.isfinite(scores)
         if bad.any():
-            raise ValueError(f"the score of episode {int(episode_ids[bad][0])} is {scores[bad][0].item()}; scores must be "
-                             f"finite (leave an unscored episode out).")
+            raise ValueError(
+                f"the score of episode {int(episode_ids[bad][0])} is {scores[bad][0].item()}; scores must be "
+                f"finite (leave an unscored episode out)."
+            )
         self._positions(episode_ids)  # raises on unknown ids
         table = self._scores.setdefault(name, {})
         for episode, score in zip(episode_ids.tolist(), scores.tolist()):
@@ -476,7 +536,9 @@ class TrajectoryStorage:
         ids = torch.tensor(list(table), dtype=torch.long)
         known = torch.isin(ids, self._ids)
         if not known.all():
-            raise ValueError(f"{path}: unknown episode ids {ids[~known][:5].tolist()} (the storage holds ids 0..{len(self) - 1}).")
+            raise ValueError(
+                f"{path}: unknown episode ids {ids[~known][:5].tolist()} (the storage holds ids 0..{len(self) - 1})."
+            )
         self.set_scores(ids, torch.tensor(list(table.values())), name)
 
     def scores(self, name: str = "score") -> dict[int, float]:

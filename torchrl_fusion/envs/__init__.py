@@ -1,8 +1,8 @@
 """The paper's environments as TorchRL envs, each recording the per-step signals the user's feedback needs."""
+
 from torchrl_fusion.envs.grid_navigation import GRID_ACTIONS, GridNavigationEnv
 from torchrl_fusion.envs.highway import HIGHWAY_ACTIONS, HIGHWAY_CONFIG, HighwayFeatures, make_highway_env
 from torchrl_fusion.envs.pong import PONG_ACTIONS, PONG_STATE_KEYS, PongEnv
-from torchrl_fusion.envs.registration import EnvRegistration, IntentFeatures, Metric, mean_signal_metric, sum_signal_metric
 from torchrl_fusion.envs.regions import (
     GRID_DESIRED,
     GRID_UNDESIRED,
@@ -11,6 +11,13 @@ from torchrl_fusion.envs.regions import (
     CellRectangle,
     HighwayLanes,
     PongBands,
+)
+from torchrl_fusion.envs.registration import (
+    EnvRegistration,
+    IntentFeatures,
+    Metric,
+    mean_signal_metric,
+    sum_signal_metric,
 )
 
 __all__ = [

@@ -1,4 +1,5 @@
 """Pieces shared by the native batched envs: done specs, reset masks, and the step/reset outputs."""
+
 from __future__ import annotations
 
 import torch
@@ -9,7 +10,10 @@ from torchrl.data import Categorical, Composite
 def done_specs(batch_size: torch.Size, device) -> Composite:
     """``done``, ``terminated`` and ``truncated`` boolean specs of shape ``[*batch, 1]``."""
     return Composite(
-        {k: Categorical(2, (*batch_size, 1), dtype=torch.bool, device=device) for k in ("done", "terminated", "truncated")},
+        {
+            k: Categorical(2, (*batch_size, 1), dtype=torch.bool, device=device)
+            for k in ("done", "terminated", "truncated")
+        },
         shape=batch_size,
     )
 
@@ -24,14 +28,29 @@ def reset_mask(tensordict: TensorDictBase | None, batch_size: torch.Size, device
 
 def reset_output(observation: dict, batch_size: torch.Size, device) -> TensorDict:
     done = torch.zeros((*batch_size, 1), dtype=torch.bool, device=device)
-    return TensorDict({**observation, "done": done, "terminated": done.clone(), "truncated": done.clone()},
-                      batch_size=batch_size, device=device)
-
-
-def step_output(observation: dict, reward: torch.Tensor, terminated: torch.Tensor, truncated: torch.Tensor,
-                batch_size: torch.Size, device) -> TensorDict:
     return TensorDict(
-        {**observation, "reward": reward, "done": terminated | truncated, "terminated": terminated, "truncated": truncated},
+        {**observation, "done": done, "terminated": done.clone(), "truncated": done.clone()},
+        batch_size=batch_size,
+        device=device,
+    )
+
+
+def step_output(
+    observation: dict,
+    reward: torch.Tensor,
+    terminated: torch.Tensor,
+    truncated: torch.Tensor,
+    batch_size: torch.Size,
+    device,
+) -> TensorDict:
+    return TensorDict(
+        {
+            **observation,
+            "reward": reward,
+            "done": terminated | truncated,
+            "terminated": terminated,
+            "truncated": truncated,
+        },
         batch_size=batch_size,
         device=device,
     )

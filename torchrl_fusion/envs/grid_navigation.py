@@ -1,4 +1,5 @@
 """2D navigation (paper §5): reach the target on a grid, observed as a 40×40 grayscale image."""
+
 from __future__ import annotations
 
 from typing import Sequence
@@ -90,7 +91,9 @@ class GridNavigationEnv(EnvBase):
         if len(self.batch_size) > 1:
             raise ValueError(f"GridNavigationEnv supports batch_size [] or [N], got {list(self.batch_size)}.")
         if grid_size < 2 or cell_size < 1 or max_steps < 1:
-            raise ValueError(f"need grid_size >= 2, cell_size >= 1, max_steps >= 1; got {grid_size}, {cell_size}, {max_steps}.")
+            raise ValueError(
+                f"need grid_size >= 2, cell_size >= 1, max_steps >= 1; got {grid_size}, {cell_size}, {max_steps}."
+            )
         if not (pixels or coordinates):
             raise ValueError("at least one of pixels and coordinates must be True.")
         self.grid_size, self.cell_size, self.max_steps = int(grid_size), int(cell_size), int(max_steps)
@@ -103,7 +106,9 @@ class GridNavigationEnv(EnvBase):
         if self._start_region is not None:
             self._start_region.check_inside(grid_size, "start")
             region = self._start_region
-            if self._target is not None and (region.x_min, region.y_min) == (region.x_max, region.y_max) == tuple(self._target.tolist()):
+            if self._target is not None and (region.x_min, region.y_min) == (region.x_max, region.y_max) == tuple(
+                self._target.tolist()
+            ):
                 raise ValueError(f"the start region {region} holds only the target cell.")
         self.desired, self.undesired = tuple(desired), tuple(undesired)
         for region in self.desired:
@@ -170,7 +175,9 @@ class GridNavigationEnv(EnvBase):
             out["observation"] = torch.cat([self._agent, self._goal], -1).to(torch.float32) / (self.grid_size - 1)
         return out
 
-    def _random_cells(self, count: int, avoid: torch.Tensor | None, region: CellRectangle | None = None) -> torch.Tensor:
+    def _random_cells(
+        self, count: int, avoid: torch.Tensor | None, region: CellRectangle | None = None
+    ) -> torch.Tensor:
         """``count`` uniform cells of ``region`` (default: the whole grid), none equal to its row of ``avoid``."""
 
         def draw(n: int) -> torch.Tensor:
@@ -211,7 +218,9 @@ class GridNavigationEnv(EnvBase):
         self._steps = self._steps + 1
         terminated = (self._agent == self._goal).all(-1, keepdim=True)
         truncated = (self._steps >= self.max_steps).unsqueeze(-1) & ~terminated
-        return step_output(self._observation(), terminated.to(torch.float32), terminated, truncated, self.batch_size, self.device)
+        return step_output(
+            self._observation(), terminated.to(torch.float32), terminated, truncated, self.batch_size, self.device
+        )
 
     def _set_seed(self, seed: int | None) -> None:
         if seed is not None:

@@ -1,4 +1,5 @@
 """Highway (``highway-fast-v0``) in the paper's configuration, as a torchrl ``GymWrapper``."""
+
 from __future__ import annotations
 
 import copy

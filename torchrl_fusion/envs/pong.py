@@ -1,4 +1,5 @@
 """Pong with PLE's dynamics in the authors' configuration (PLE is not on PyPI), batched in torch."""
+
 from __future__ import annotations
 
 from typing import Sequence
@@ -156,8 +157,18 @@ class PongEnv(EnvBase):
         vx, vy = s["ball_vx"], s["ball_vy"]
         r = self.ball_radius
         noise = self._uniform(-0.0005, 0.0005)
-        hit_agent = (vx < 0) & (x0 - r >= self.agent_face_x) & (x1 - r < self.agent_face_x) & ((y1 - s["player_y"]).abs() <= self.paddle_half_height)
-        hit_cpu = (vx > 0) & (x0 + r <= self.cpu_face_x) & (x1 + r > self.cpu_face_x) & ((y1 - s["cpu_y"]).abs() <= self.paddle_half_height)
+        hit_agent = (
+            (vx < 0)
+            & (x0 - r >= self.agent_face_x)
+            & (x1 - r < self.agent_face_x)
+            & ((y1 - s["player_y"]).abs() <= self.paddle_half_height)
+        )
+        hit_cpu = (
+            (vx > 0)
+            & (x0 + r <= self.cpu_face_x)
+            & (x1 + r > self.cpu_face_x)
+            & ((y1 - s["cpu_y"]).abs() <= self.paddle_half_height)
+        )
         vx = torch.where(hit_agent, vx.abs() - 0.05 * self.ball_speed, vx)
         vx = torch.where(hit_cpu, -(vx.abs() + 0.05 * self.ball_speed), vx)
         vy = torch.where(hit_agent, vy + 2 * s["player_v"] + noise, torch.where(hit_cpu, vy + noise, vy))

@@ -4,13 +4,22 @@ Each environment computes its per-step ``in_desired`` / ``in_undesired`` signals
 definitions and stores them with every step; the simulated human (``torchrl_fusion.feedback``) and
 the evaluation metrics read those stored signals, so feedback and metrics can never disagree.
 """
+
 from __future__ import annotations
 
 from dataclasses import dataclass
 
 import torch
 
-__all__ = ["CellRectangle", "GRID_DESIRED", "GRID_UNDESIRED", "PongBands", "PONG_BANDS", "HighwayLanes", "HIGHWAY_LANES"]
+__all__ = [
+    "CellRectangle",
+    "GRID_DESIRED",
+    "GRID_UNDESIRED",
+    "PongBands",
+    "PONG_BANDS",
+    "HighwayLanes",
+    "HIGHWAY_LANES",
+]
 
 
 @dataclass(frozen=True)

@@ -5,6 +5,7 @@ The recipes (``torchrl_fusion.pipeline``) never name an environment: they build 
 of the user's options returning a registration). The three built-in environments are three such functions
 (:mod:`torchrl_fusion.envs.registrations`); a user's environment is a function in the user's own package.
 """
+
 from __future__ import annotations
 
 import functools
@@ -76,7 +77,9 @@ def default_metrics(signals: Sequence[str]) -> list[Metric]:
     if "in_desired" in signals:
         metrics.append(Metric("desired_visits", sum_signal_metric("in_desired"), True, wishes=("preference", "mixed")))
     if "in_undesired" in signals:
-        metrics.append(Metric("undesired_visits", sum_signal_metric("in_undesired"), False, wishes=("avoidance", "mixed")))
+        metrics.append(
+            Metric("undesired_visits", sum_signal_metric("in_undesired"), False, wishes=("avoidance", "mixed"))
+        )
     return metrics + [Metric("score", _episode_return, True)]
 
 
@@ -164,8 +167,10 @@ class EnvRegistration:
         for wish, terms in self.wishes.items():
             unknown = sorted(set(terms) - set(self.signals))
             if unknown:
-                raise ValueError(f"EnvRegistration {self.name!r}: wish {wish!r} reads undeclared signals {unknown}; "
-                                 f"declared: {list(self.signals)}.")
+                raise ValueError(
+                    f"EnvRegistration {self.name!r}: wish {wish!r} reads undeclared signals {unknown}; "
+                    f"declared: {list(self.signals)}."
+                )
         self.metrics = tuple(self.metrics) if self.metrics is not None else tuple(default_metrics(self.signals))
         names = [m.name for m in self.metrics]
         if len(set(names)) != len(names):
@@ -177,16 +182,20 @@ class EnvRegistration:
         try:
             action = env.full_action_spec[env.action_keys[0]]
             if not isinstance(action, (Categorical, OneHot)):
-                raise TypeError(f"EnvRegistration {self.name!r}: the action spec must be discrete (Categorical or "
-                                f"OneHot), got {type(action).__name__}.")
+                raise TypeError(
+                    f"EnvRegistration {self.name!r}: the action spec must be discrete (Categorical or "
+                    f"OneHot), got {type(action).__name__}."
+                )
             num_actions = int(action.space.n)
             observation = env.observation_spec[self.observation_key]
-            shape = observation.shape[len(env.batch_size):]
+            shape = observation.shape[len(env.batch_size) :]
             encoding = "one_hot" if isinstance(action, OneHot) else "categorical"
             has_mask = "action_mask" in env.observation_spec.keys()
         except KeyError:
-            raise KeyError(f"EnvRegistration {self.name!r}: the env has no observation {self.observation_key!r}; "
-                           f"its observations: {list(env.observation_spec.keys(True, True))}.") from None
+            raise KeyError(
+                f"EnvRegistration {self.name!r}: the env has no observation {self.observation_key!r}; "
+                f"its observations: {list(env.observation_spec.keys(True, True))}."
+            ) from None
         finally:
             env.close(raise_if_closed=False)  # a batched env that never started is "closed" already
         return num_actions, torch.Size(shape), encoding, has_mask
@@ -231,5 +240,7 @@ class EnvRegistration:
             return self.intent_features[name]()
         if name == "observation":
             return IntentFeatures(self.observation_key, None, int(self.observation_shape.numel()))
-        raise ValueError(f"intent.features = {name!r} is not a featuriser of {self.name!r}; "
-                         f"choose from {['observation', *self.intent_features]}, or give a _target_.")
+        raise ValueError(
+            f"intent.features = {name!r} is not a featuriser of {self.name!r}; "
+            f"choose from {['observation', *self.intent_features]}, or give a _target_."
+        )

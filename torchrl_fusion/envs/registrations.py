@@ -3,6 +3,7 @@
 Each is what a config's ``env.registration`` node names (``_target_: torchrl_fusion.envs.registrations.grid``,
 with the options as further keys); a user's own environment is a function like these in the user's package.
 """
+
 from __future__ import annotations
 
 import functools
@@ -14,8 +15,14 @@ from torchrl.envs import ObservationNorm, SerialEnv, TransformedEnv
 from torchrl_fusion.envs.grid_navigation import GridNavigationEnv
 from torchrl_fusion.envs.highway import make_highway_env
 from torchrl_fusion.envs.pong import PONG_OBSERVATION_SCALE, PongEnv
-from torchrl_fusion.envs.registration import EnvRegistration, IntentFeatures, Metric, mean_signal_metric, sum_signal_metric
 from torchrl_fusion.envs.regions import HIGHWAY_LANES, CellRectangle
+from torchrl_fusion.envs.registration import (
+    EnvRegistration,
+    IntentFeatures,
+    Metric,
+    mean_signal_metric,
+    sum_signal_metric,
+)
 
 __all__ = ["GridCNN", "GridCellOneHot", "grid", "highway", "legacy_registration", "pong"]
 
@@ -31,8 +38,16 @@ class GridCNN(nn.Module):
     def __init__(self, num_actions: int) -> None:
         super().__init__()
         self.net = nn.Sequential(
-            nn.Conv2d(1, 32, 11, 2), nn.ReLU(), nn.Conv2d(32, 64, 5, 2), nn.ReLU(), nn.Conv2d(64, 64, 3, 1), nn.ReLU(),
-            nn.Flatten(), nn.Linear(64 * 4 * 4, 512), nn.ReLU(), nn.Linear(512, num_actions),
+            nn.Conv2d(1, 32, 11, 2),
+            nn.ReLU(),
+            nn.Conv2d(32, 64, 5, 2),
+            nn.ReLU(),
+            nn.Conv2d(64, 64, 3, 1),
+            nn.ReLU(),
+            nn.Flatten(),
+            nn.Linear(64 * 4 * 4, 512),
+            nn.ReLU(),
+            nn.Linear(512, num_actions),
         )
 
     def forward(self, pixels: torch.Tensor) -> torch.Tensor:
@@ -68,7 +83,9 @@ def _desired_reached(episode) -> float:
     return float(episode.get(("next", "in_desired")).any())
 
 
-def grid(grid_size: int = 10, start=(0, 0), target=(0, 9), max_steps: int = 20, observation: str = "coordinates") -> EnvRegistration:
+def grid(
+    grid_size: int = 10, start=(0, 0), target=(0, 9), max_steps: int = 20, observation: str = "coordinates"
+) -> EnvRegistration:
     """2D navigation (:class:`~torchrl_fusion.envs.GridNavigationEnv`).
 
     Args:
@@ -91,7 +108,9 @@ def grid(grid_size: int = 10, start=(0, 0), target=(0, 9), max_steps: int = 20, 
         start = tuple(start)
     target = None if target is None else tuple(target)
     pixels = observation == "pixels"
-    make_env = functools.partial(_make_grid, pixels=pixels, grid_size=grid_size, start=start, target=target, max_steps=max_steps)
+    make_env = functools.partial(
+        _make_grid, pixels=pixels, grid_size=grid_size, start=start, target=target, max_steps=max_steps
+    )
     preference = {"desired_reached": {"at_least": 0.9}}
     return EnvRegistration(
         "grid",
@@ -181,7 +200,13 @@ def highway(config: dict | None = None, speed_limit: float = HIGHWAY_LANES.speed
             Metric("undesired_lane_visits", sum_signal_metric("in_undesired"), False, wishes=("avoidance", "mixed")),
             Metric("hits", sum_signal_metric("crashed"), False),
             Metric("score", _episode_return, True),
-            Metric("desired_lane_percent", mean_signal_metric("in_desired", 100.0), True, main=False, wishes=("preference", "mixed")),
+            Metric(
+                "desired_lane_percent",
+                mean_signal_metric("in_desired", 100.0),
+                True,
+                main=False,
+                wishes=("preference", "mixed"),
+            ),
             Metric("speed_violations_percent", _speeding_percent(speed_limit), False, main=False),
         ],
         targets={

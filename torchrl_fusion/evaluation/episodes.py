@@ -1,4 +1,5 @@
 """Complete episodes from a torchrl collector: the first ones of every sub-environment, a fixed quota each."""
+
 from __future__ import annotations
 
 from typing import Callable, Mapping
@@ -101,10 +102,19 @@ def evaluate_policy(
     """
     env = create_env_fn if isinstance(create_env_fn, EnvBase) else create_env_fn()
     sub_envs = max(1, env.batch_size.numel())
-    collector = Collector(env, policy, frames_per_batch=frames_per_batch or 50 * sub_envs, total_frames=-1,
-                          exploration_type=exploration_type, auto_register_policy_transforms=False)
+    collector = Collector(
+        env,
+        policy,
+        frames_per_batch=frames_per_batch or 50 * sub_envs,
+        total_frames=-1,
+        exploration_type=exploration_type,
+        auto_register_policy_transforms=False,
+    )
     found = collect_episodes(collector, episodes)
     metrics = dict(metrics) if metrics is not None else {"return": _episode_return}
     per_episode = {name: [float(fn(episode)) for episode in found] for name, fn in metrics.items()}
-    return {"episodes": found, "per_episode": per_episode,
-            "mean": {name: sum(values) / len(values) for name, values in per_episode.items()}}
+    return {
+        "episodes": found,
+        "per_episode": per_episode,
+        "mean": {name: sum(values) / len(values) for name, values in per_episode.items()},
+    }

@@ -1,4 +1,5 @@
 """The simulated human of the paper's appendix A: trajectory scores from stored per-step signals."""
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -104,7 +105,9 @@ class SimulatedHuman:
             return torch.full((episodes.shape[0],), episodes.shape[1])
         return mask.reshape(episodes.batch_size).sum(-1)
 
-    def score(self, episodes: TensorDictBase, generator: torch.Generator | None = None) -> tuple[torch.Tensor, torch.Tensor]:
+    def score(
+        self, episodes: TensorDictBase, generator: torch.Generator | None = None
+    ) -> tuple[torch.Tensor, torch.Tensor]:
         """Scores ``[B]`` of padded episodes ``[B, T]`` and the mask ``[B]`` of labelled ones.
 
         Args:
@@ -116,7 +119,9 @@ class SimulatedHuman:
         score = self.wish.episode_scores(episodes, self.mask_key)
         if not torch.isfinite(score).all():
             row = int((~torch.isfinite(score)).nonzero()[0])
-            raise ValueError(f"the wish {self.wish!r} scored episode row {row} as {score[row].item()}; scores must be finite.")
+            raise ValueError(
+                f"the wish {self.wish!r} scored episode row {row} as {score[row].item()}; scores must be finite."
+            )
         if self.feedback == "binary":
             score = torch.where(score.abs() >= self.binary_fraction * self._lengths(episodes), torch.sign(score), 0.0)
         labelled = torch.ones_like(score, dtype=torch.bool)
@@ -139,7 +144,13 @@ class SimulatedHuman:
         return torch.where(labelled, score, float("nan")), labelled
 
 
-def snippets(episodes: TensorDictBase, length: int = 50, *, mask_key: NestedKey = "mask", generator: torch.Generator | None = None) -> TensorDict:
+def snippets(
+    episodes: TensorDictBase,
+    length: int = 50,
+    *,
+    mask_key: NestedKey = "mask",
+    generator: torch.Generator | None = None,
+) -> TensorDict:
     """One random window of ``length`` steps from each padded episode (Pong's 50-step snippets).
 
     Episodes shorter than ``length`` are kept whole (padded). The windows come back as a

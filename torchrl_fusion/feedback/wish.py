@@ -1,4 +1,5 @@
 """A user's wish: how an episode is scored from the per-step signals stored with it."""
+
 from __future__ import annotations
 
 import importlib
@@ -54,8 +55,10 @@ class WishTerm:
     def per_step(self, episodes: TensorDictBase) -> torch.Tensor:
         value = episodes.get(_next(self.signal), None)
         if value is None:
-            raise KeyError(f"the wish reads the per-step signal {_next(self.signal)!r}, which the episodes do not hold; "
-                           f"they hold {sorted(str(k) for k in episodes.get('next').keys())}.")
+            raise KeyError(
+                f"the wish reads the per-step signal {_next(self.signal)!r}, which the episodes do not hold; "
+                f"they hold {sorted(str(k) for k in episodes.get('next').keys())}."
+            )
         value = value.reshape(episodes.batch_size).to(torch.float32)
         if self.above is not None:
             value = (value > self.above).to(torch.float32)
@@ -133,7 +136,9 @@ class EpisodeScoreWish:
         tensor([4., 4.])
     """
 
-    def __init__(self, score_fn: Callable[[TensorDictBase, torch.Tensor], torch.Tensor] | str, *, sign: float = 1.0) -> None:
+    def __init__(
+        self, score_fn: Callable[[TensorDictBase, torch.Tensor], torch.Tensor] | str, *, sign: float = 1.0
+    ) -> None:
         self.score_fn = _import(score_fn) if isinstance(score_fn, str) else score_fn
         if not callable(self.score_fn):
             raise TypeError(f"EpisodeScoreWish needs a callable, got {self.score_fn!r}.")
@@ -143,8 +148,10 @@ class EpisodeScoreWish:
     def episode_scores(self, episodes: TensorDictBase, mask_key: NestedKey = "mask") -> torch.Tensor:
         scores = torch.as_tensor(self.score_fn(episodes, _valid(episodes, mask_key)), dtype=torch.float32)
         if scores.shape != (episodes.shape[0],):
-            raise ValueError(f"the episode scoring function {self.score_fn!r} returned shape {tuple(scores.shape)}; "
-                             f"expected one score per episode, ({episodes.shape[0]},).")
+            raise ValueError(
+                f"the episode scoring function {self.score_fn!r} returned shape {tuple(scores.shape)}; "
+                f"expected one score per episode, ({episodes.shape[0]},)."
+            )
         return scores
 
     def __repr__(self) -> str:

@@ -1,4 +1,5 @@
 """Policies, fusion operators and the fused actor."""
+
 from torchrl_fusion.modules.fused_actor import FusedActor, PolicyFusion
 from torchrl_fusion.modules.fusion import (
     FUSION_OPERATORS,
@@ -18,8 +19,8 @@ from torchrl_fusion.modules.intent import (
     IntentKeys,
     IntentLSTM,
     IntentStateUpdate,
-    RUDDERCell,
     RewardRedistribution,
+    RUDDERCell,
     action_encoding_size,
     redistribute_rewards,
     repeated_one_hot,

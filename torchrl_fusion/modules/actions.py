@@ -1,4 +1,5 @@
 """Discrete action encodings: categorical indices or one-hot vectors."""
+
 from __future__ import annotations
 
 import torch

@@ -1,4 +1,5 @@
 """The fused actor: task Q-network + intent model + Boltzmann policies + a fusion operator."""
+
 from __future__ import annotations
 
 import torch
@@ -14,6 +15,7 @@ from torchrl_fusion.modules.keys import FusionKeys
 from torchrl_fusion.modules.policies import boltzmann_log_prob
 
 __all__ = ["PolicyFusion", "FusedActor"]
+
 
 class PolicyFusion(TensorDictModuleBase):
     """Turns task and intent action values into Boltzmann policies, fuses them and picks an action.

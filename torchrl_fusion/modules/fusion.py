@@ -15,6 +15,7 @@ boolean action mask) to the fused policy's normalised log-probabilities; illegal
 ``fuse`` only has to return unnormalised log-weights; :meth:`FusionOperator.forward` applies the
 mask and normalises.
 """
+
 from __future__ import annotations
 
 import math
@@ -63,7 +64,9 @@ def make_fusion_operator(fusion: str | FusionOperator, **kwargs) -> FusionOperat
     """Returns the operator registered as ``fusion`` built with ``kwargs`` (or ``fusion`` itself if it is one)."""
     if isinstance(fusion, FusionOperator):
         if kwargs:
-            raise ValueError(f"fusion keyword arguments {sorted(kwargs)} given with an already built operator {fusion!r}.")
+            raise ValueError(
+                f"fusion keyword arguments {sorted(kwargs)} given with an already built operator {fusion!r}."
+            )
         return fusion
     if fusion not in FUSION_OPERATORS:
         raise ValueError(f"unknown fusion operator {fusion!r}; registered operators: {sorted(FUSION_OPERATORS)}.")

@@ -1,4 +1,5 @@
 """Tensordict keys shared by the fused actor and the :class:`~torchrl_fusion.transforms.DynamicTemperature` transform."""
+
 from __future__ import annotations
 
 from dataclasses import dataclass

@@ -1,4 +1,5 @@
 """Boltzmann policies over action values, computed in log space."""
+
 from __future__ import annotations
 
 import math
@@ -15,7 +16,9 @@ from torchrl_fusion._checks import (
 __all__ = ["boltzmann_log_prob", "policy_entropy", "normalized_entropy"]
 
 
-def _as_row_temperature(temperature: float | torch.Tensor, values: torch.Tensor, validate: bool) -> torch.Tensor | float:
+def _as_row_temperature(
+    temperature: float | torch.Tensor, values: torch.Tensor, validate: bool
+) -> torch.Tensor | float:
     if not isinstance(temperature, torch.Tensor):
         return check_positive_float(temperature, "temperature")
     if validate:

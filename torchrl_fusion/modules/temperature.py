@@ -1,4 +1,5 @@
 """The intent temperature schedule of dynamic policy fusion (paper Eq. 6 and Algorithm 1)."""
+
 from __future__ import annotations
 
 import torch
@@ -49,10 +50,7 @@ class SigmoidTemperatureSchedule:
         return float(self(torch.zeros((), dtype=torch.float64)))
 
     def __repr__(self) -> str:
-        return (
-            f"{type(self).__name__}(t_min={self.t_min}, t_max={self.t_max}, "
-            f"slope={self.slope}, eta={self.eta})"
-        )
+        return f"{type(self).__name__}(t_min={self.t_min}, t_max={self.t_max}, slope={self.slope}, eta={self.eta})"
 
 
 class ConstantTemperatureSchedule:

@@ -1,4 +1,5 @@
 """The VAE that compresses 40×40 grayscale frames for the intent model (paper appendix C)."""
+
 from __future__ import annotations
 
 import torch
@@ -43,7 +44,12 @@ class VAE(nn.Module):
         self.encoder = nn.Sequential(*encoder, nn.Flatten(), nn.Linear(flat, hidden_dim), nn.ReLU())
         self.to_mean = nn.Linear(hidden_dim, latent_dim)
         self.to_log_var = nn.Linear(hidden_dim, latent_dim)
-        decoder: list[nn.Module] = [nn.Linear(latent_dim, hidden_dim), nn.ReLU(), nn.Linear(hidden_dim, flat), nn.ReLU()]
+        decoder: list[nn.Module] = [
+            nn.Linear(latent_dim, hidden_dim),
+            nn.ReLU(),
+            nn.Linear(hidden_dim, flat),
+            nn.ReLU(),
+        ]
         decoder.append(nn.Unflatten(-1, ENCODED_SHAPE))
         for i, (c_in, c_out, k, s, p) in enumerate(DECODER_LAYERS):
             decoder.append(nn.ConvTranspose2d(c_in, c_out, k, s, p))

@@ -1,4 +1,5 @@
 """Loss modules and optimisation settings."""
+
 from torchrl_fusion.objectives.optim import (
     RUDDER_AUTHORS_CODE,
     RUDDER_PAPER,

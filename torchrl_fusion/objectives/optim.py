@@ -1,4 +1,5 @@
 """Optimiser settings and the one optimisation step used by every training loop."""
+
 from __future__ import annotations
 
 from dataclasses import asdict, dataclass

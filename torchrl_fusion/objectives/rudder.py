@@ -1,4 +1,5 @@
 """The RUDDER return-decomposition loss (paper appendix B)."""
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -116,7 +117,9 @@ class RUDDERLoss(LossModule):
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
         keys = self.tensor_keys
         if tensordict.ndim != 2:
-            raise ValueError(f"RUDDERLoss expects a [B, T] tensordict of episodes, got batch size {tuple(tensordict.batch_size)}.")
+            raise ValueError(
+                f"RUDDERLoss expects a [B, T] tensordict of episodes, got batch size {tuple(tensordict.batch_size)}."
+            )
         if tensordict.batch_size.numel() == 0:
             raise ValueError(f"RUDDERLoss got an empty batch (batch size {tuple(tensordict.batch_size)}).")
         with set_recurrent_mode(True):
@@ -128,11 +131,15 @@ class RUDDERLoss(LossModule):
         score = tensordict.get(keys.score).reshape(value.shape).to(value.dtype)
         if not bool(torch.isfinite(score[mask]).all()):
             row = int((~torch.isfinite(score) & mask).any(-1).nonzero()[0])
-            raise ValueError(f"score {keys.score!r} is not finite in {_which_episode(tensordict, row)}; scores must be finite numbers.")
+            raise ValueError(
+                f"score {keys.score!r} is not finite in {_which_episode(tensordict, row)}; scores must be finite numbers."
+            )
         if ((score != score[:, :1]) & mask).any():
             row = int(((score != score[:, :1]) & mask).any(-1).nonzero()[0])
-            raise ValueError(f"score {keys.score!r} changes within {_which_episode(tensordict, row)}; give one score per "
-                             f"episode, repeated at every step.")
+            raise ValueError(
+                f"score {keys.score!r} changes within {_which_episode(tensordict, row)}; give one score per "
+                f"episode, repeated at every step."
+            )
         score = score[:, 0]
         valid = mask.to(value.dtype)
         lengths = valid.sum(-1)

@@ -1,4 +1,5 @@
 """The VAE loss: reconstruction + KL divergence."""
+
 from __future__ import annotations
 
 from dataclasses import dataclass

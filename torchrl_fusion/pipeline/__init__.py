@@ -1,6 +1,6 @@
 """The recipes' stages as library functions: train_task, train_vae, train_intent, train_morl, evaluate, run_pipeline."""
-from torchrl_fusion.pipeline.config import apply_overrides, load_config
-from torchrl_fusion.pipeline.config import METHODS, ConfigError, validate
+
+from torchrl_fusion.pipeline.config import METHODS, ConfigError, apply_overrides, load_config, validate
 from torchrl_fusion.pipeline.evaluation import build_actor, evaluate
 from torchrl_fusion.pipeline.intent import train_intent, train_vae
 from torchrl_fusion.pipeline.morl import train_morl

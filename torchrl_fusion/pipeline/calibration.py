@@ -7,6 +7,7 @@ to ``run.dir/calibration.json``, which later evaluations reuse while its inputs 
 section, the rules) are unchanged, so a run directory published without its trajectory storage still evaluates.
 ``fusion.calibrate: false``: a null setting is the paper's (:data:`~torchrl_fusion.pipeline.config.PAPER_FUSION`).
 """
+
 from __future__ import annotations
 
 import copy
@@ -84,7 +85,8 @@ def calibrate_run(config: dict) -> dict:
         raise FileNotFoundError(
             f"fusion.calibrate needs the stored trajectories (looked in {run.trajectories}) or a calibration.json computed "
             f"from this run's checkpoints; regenerate the task run's storage, or give every fusion setting "
-            f"(fusion.t_task, t_min, t_max, eta, slope) explicitly.")
+            f"(fusion.t_task, t_min, t_max, eta, slope) explicitly."
+        )
     started = time.perf_counter()
     storage = run.open_trajectories()
     generator = torch.Generator().manual_seed(config["intent"]["seed"])
@@ -94,10 +96,20 @@ def calibrate_run(config: dict) -> dict:
     task_actor = load_task_actor(config)
     intent = load_intent_model(config)
     calibration: FusionCalibration = calibrate_fusion(
-        episodes, task_actor.module[0], intent, action_space=registration(config).action_space, **config["fusion"]["calibration"])
-    payload = {"settings": calibration.fusion_settings(), "measured": calibration.measured, "rules": calibration.rules,
-               "inputs": inputs, "storage": {"path": str(run.trajectories), "episodes": len(storage), "steps": storage.num_steps},
-               "seconds": round(time.perf_counter() - started, 2)}
+        episodes,
+        task_actor.module[0],
+        intent,
+        action_space=registration(config).action_space,
+        **config["fusion"]["calibration"],
+    )
+    payload = {
+        "settings": calibration.fusion_settings(),
+        "measured": calibration.measured,
+        "rules": calibration.rules,
+        "inputs": inputs,
+        "storage": {"path": str(run.trajectories), "episodes": len(storage), "steps": storage.num_steps},
+        "seconds": round(time.perf_counter() - started, 2),
+    }
     path = run.path / CALIBRATION_FILE
     tmp = path.with_suffix(f".json.{os.getpid()}.tmp")
     tmp.write_text(json.dumps(payload, indent=2))
@@ -132,6 +144,8 @@ def resolve_fusion(config: dict) -> tuple[dict, dict]:
         resolved["fusion"][name] = float(values[name])
     settings = resolved["fusion"]
     if "dynamic" in config["evaluate"]["methods"] and settings["t_min"] > settings["t_max"]:
-        raise ConfigError(f"fusion.t_min = {settings['t_min']:.4g} ({sources['t_min']}) exceeds fusion.t_max = "
-                          f"{settings['t_max']:.4g} ({sources['t_max']}); give both, or neither.")
+        raise ConfigError(
+            f"fusion.t_min = {settings['t_min']:.4g} ({sources['t_min']}) exceeds fusion.t_max = "
+            f"{settings['t_max']:.4g} ({sources['t_max']}); give both, or neither."
+        )
     return resolved, {"settings": {name: sources[name] for name in FUSION_SETTINGS}, "calibration": calibration}

@@ -11,6 +11,7 @@ A config that cannot run (an unknown key, a value of the wrong type or out of ra
 built) prints one line naming the setting and exits with status 2, without a traceback; so does a stage whose run
 directory another process is writing (:class:`~torchrl_fusion.pipeline.run.RunDirectoryInUse`).
 """
+
 from __future__ import annotations
 
 import json
@@ -32,10 +33,14 @@ def _stage(stage: str, config: dict) -> dict:
 
         start = time.perf_counter()
         summary = run_pipeline(config)
-        print(f"\nResults ({summary['env']}, {config['intent']['mode']} mode) — {config['run']['dir']}/evaluation/results.md:\n")
+        print(
+            f"\nResults ({summary['env']}, {config['intent']['mode']} mode) — {config['run']['dir']}/evaluation/results.md:\n"
+        )
         print(summary["table"])
         print(f"\nfusion: {summary['fusion']}")
-        print(f"action-value spreads over legal actions: {json.dumps({k: round(v, 3) for k, v in summary['spreads'].items()})}")
+        print(
+            f"action-value spreads over legal actions: {json.dumps({k: round(v, 3) for k, v in summary['spreads'].items()})}"
+        )
         if summary["pattern"]:
             print("\nThe paper's pattern on this run (95 % intervals over seeds):")
             print("\n".join(f"- {line}" for line in summary["pattern"]))
@@ -43,8 +48,13 @@ def _stage(stage: str, config: dict) -> dict:
         return summary
     from torchrl_fusion.pipeline import evaluation, intent, morl, task
 
-    function = {"train_task": task.train_task, "train_vae": intent.train_vae, "train_intent": intent.train_intent,
-                "train_morl": morl.train_morl, "evaluate": evaluation.evaluate}[stage]
+    function = {
+        "train_task": task.train_task,
+        "train_vae": intent.train_vae,
+        "train_intent": intent.train_intent,
+        "train_morl": morl.train_morl,
+        "evaluate": evaluation.evaluate,
+    }[stage]
     start = time.perf_counter()
     result = function(config)
     if stage == "evaluate":

@@ -16,6 +16,7 @@ Examples:
     >>> config["fusion"]["t_max"], config["env"]["registration"]["_target_"]
     (2.0, 'torchrl_fusion.envs.registrations.grid')
 """
+
 from __future__ import annotations
 
 import math
@@ -108,9 +109,13 @@ class EnvConfig:
     num_workers: int = 1  # > 1: a MultiSyncCollector with this many worker processes
 
     def __post_init__(self):
-        if self.registration != MISSING and (not isinstance(self.registration, dict) or "_target_" not in self.registration):
-            raise ConfigError(f"env.registration must be a node with a _target_ (a function returning an "
-                              f"EnvRegistration), got {self.registration!r}.")
+        if self.registration != MISSING and (
+            not isinstance(self.registration, dict) or "_target_" not in self.registration
+        ):
+            raise ConfigError(
+                f"env.registration must be a node with a _target_ (a function returning an "
+                f"EnvRegistration), got {self.registration!r}."
+            )
         _positive("env", num_envs=self.num_envs, num_workers=self.num_workers)
 
 
@@ -145,11 +150,21 @@ class TaskConfig:
 
     def __post_init__(self):
         _seed("task", seed=self.seed)
-        _positive("task", total_frames=self.total_frames, frames_per_batch=self.frames_per_batch,
-                  episodes_per_batch=self.episodes_per_batch, lr=self.lr, batch_size=self.batch_size,
-                  updates_per_frame=self.updates_per_frame, buffer_size=self.buffer_size,
-                  target_update_interval=self.target_update_interval, eps_anneal_frames=self.eps_anneal_frames,
-                  eval_every=self.eval_every, eval_episodes=self.eval_episodes, storage_steps=self.storage_steps)
+        _positive(
+            "task",
+            total_frames=self.total_frames,
+            frames_per_batch=self.frames_per_batch,
+            episodes_per_batch=self.episodes_per_batch,
+            lr=self.lr,
+            batch_size=self.batch_size,
+            updates_per_frame=self.updates_per_frame,
+            buffer_size=self.buffer_size,
+            target_update_interval=self.target_update_interval,
+            eps_anneal_frames=self.eps_anneal_frames,
+            eval_every=self.eval_every,
+            eval_episodes=self.eval_episodes,
+            storage_steps=self.storage_steps,
+        )
         _non_negative("task", learning_starts=self.learning_starts)
         if not 0.0 <= self.gamma <= 1.0:
             raise ConfigError(f"task.gamma must lie in [0, 1], got {self.gamma}.")
@@ -205,8 +220,15 @@ class IntentConfig:
         _seed("intent", seed=self.seed)
         from torchrl_fusion.feedback import FEEDBACK_TYPES
 
-        _positive("intent", episodes=self.episodes, hidden_size=self.hidden_size, updates=self.updates,
-                  batch_size=self.batch_size, lr=self.lr, checkpoint_every=self.checkpoint_every)
+        _positive(
+            "intent",
+            episodes=self.episodes,
+            hidden_size=self.hidden_size,
+            updates=self.updates,
+            batch_size=self.batch_size,
+            lr=self.lr,
+            checkpoint_every=self.checkpoint_every,
+        )
         _non_negative("intent", weight_decay=self.weight_decay)
         if self.feedback not in FEEDBACK_TYPES:
             raise ConfigError(f"intent.feedback must be one of {FEEDBACK_TYPES}, got {self.feedback!r}.")
@@ -319,8 +341,10 @@ class PipelineConfig:
         fusion = self.fusion
         both = fusion.t_min is not None and fusion.t_max is not None
         if "dynamic" in self.evaluate.methods and both and fusion.t_min > fusion.t_max:
-            raise ConfigError(f"fusion.t_min = {fusion.t_min} must not exceed fusion.t_max = {fusion.t_max} "
-                              f"(dynamic fusion's T_ψ range).")
+            raise ConfigError(
+                f"fusion.t_min = {fusion.t_min} must not exceed fusion.t_max = {fusion.t_max} "
+                f"(dynamic fusion's T_ψ range)."
+            )
 
 
 ConfigStore.instance().store(name="pipeline_schema", node=PipelineConfig)
@@ -387,16 +411,22 @@ def load_config(name: str | Path = "config", overrides: Sequence[str] = ()) -> d
         search = [CONFIG_SEARCH_PATH]
         if not (CONFIG_DIR / f"{config_name}.yaml").exists():
             available = sorted(p.stem for p in CONFIG_DIR.glob("*.yaml"))
-            raise ConfigError(f"no config {config_name!r} in torchrl_fusion/configs; available: {available}, or a YAML path.")
+            raise ConfigError(
+                f"no config {config_name!r} in torchrl_fusion/configs; available: {available}, or a YAML path."
+            )
     GlobalHydra.instance().clear()
     try:
         with initialize_config_dir(config_dir=str(config_dir), version_base=None):
-            composed = compose(config_name=config_name, overrides=[*overrides, f"hydra.searchpath=[{','.join(search)}]"])
+            composed = compose(
+                config_name=config_name, overrides=[*overrides, f"hydra.searchpath=[{','.join(search)}]"]
+            )
     except (OmegaConfBaseException, HydraException) as err:
         raise ConfigError(_one_line(err)) from None
     finally:
         GlobalHydra.instance().clear()
-    composed = OmegaConf.masked_copy(composed, [k for k in composed if k != "hydra"]) if "hydra" in composed else composed
+    composed = (
+        OmegaConf.masked_copy(composed, [k for k in composed if k != "hydra"]) if "hydra" in composed else composed
+    )
     return validate(composed)
 
 

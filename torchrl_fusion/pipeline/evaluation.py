@@ -1,4 +1,5 @@
 """Stage 5: evaluation of every method over seeds, with the paper's metrics, tables and plots."""
+
 from __future__ import annotations
 
 import csv
@@ -14,9 +15,9 @@ from tensordict import TensorDictBase  # noqa: E402
 from torchrl.envs.utils import ExplorationType  # noqa: E402
 from tqdm.auto import tqdm  # noqa: E402
 
+from torchrl_fusion.calibration import RULES_CHOSEN_ON  # noqa: E402
 from torchrl_fusion.evaluation import collect_episodes  # noqa: E402
 from torchrl_fusion.modules import FUSION_OPERATORS, FusedActor, FusionOperator  # noqa: E402
-from torchrl_fusion.calibration import RULES_CHOSEN_ON  # noqa: E402
 from torchrl_fusion.pipeline.calibration import resolve_fusion  # noqa: E402
 from torchrl_fusion.pipeline.config import FUSION_SETTINGS, METHODS, ConfigError  # noqa: E402
 from torchrl_fusion.pipeline.factories import build, make_collector, registration  # noqa: E402
@@ -24,7 +25,16 @@ from torchrl_fusion.pipeline.intent import load_intent_model  # noqa: E402
 from torchrl_fusion.pipeline.run import RunDirectory, locked_stage, seed_everything  # noqa: E402
 from torchrl_fusion.pipeline.task import load_task_actor  # noqa: E402
 
-__all__ = ["METHODS", "build_actor", "evaluate", "fusion_line", "markdown_table", "metric_directions", "shown_in_mode", "table_columns"]
+__all__ = [
+    "METHODS",
+    "build_actor",
+    "evaluate",
+    "fusion_line",
+    "markdown_table",
+    "metric_directions",
+    "shown_in_mode",
+    "table_columns",
+]
 
 
 def shown_in_mode(config: dict, name: str) -> bool:
@@ -43,8 +53,10 @@ def _fusion_operator(config: dict) -> str | FusionOperator:
     if isinstance(operator, dict):  # a user's operator: {_target_: mypkg.MyOperator, **kwargs}
         return build(operator, "fusion.operator")
     if operator not in FUSION_OPERATORS:
-        raise ConfigError(f"fusion.operator = {operator!r} is not a registered operator ({sorted(FUSION_OPERATORS)}); "
-                          f"give a registered name or a node with a _target_.")
+        raise ConfigError(
+            f"fusion.operator = {operator!r} is not a registered operator ({sorted(FUSION_OPERATORS)}); "
+            f"give a registered name or a node with a _target_."
+        )
     return operator
 
 
@@ -54,7 +66,9 @@ def static_temperature(config: dict) -> float:
     if fusion["static_temperature"] is not None:
         return fusion["static_temperature"]
     if fusion["t_max"] is None:
-        raise ValueError("fusion.t_max is null: resolve the fusion settings first (pipeline.calibration.resolve_fusion).")
+        raise ValueError(
+            "fusion.t_max is null: resolve the fusion settings first (pipeline.calibration.resolve_fusion)."
+        )
     return fusion["t_max"] / 2
 
 
@@ -62,8 +76,10 @@ def fusion_line(fusion: dict, sources: dict | None = None) -> str:
     """``T_φ = 0.05 (calibrated), T_min = …``: the settings a table was evaluated with, and where each came from."""
     names = {"t_task": "T_φ", "t_min": "T_min", "t_max": "T_max", "eta": "η", "slope": "m"}
     sources = sources or {}
-    return ", ".join(f"{symbol} = {fusion[name]:.4g}" + (f" ({sources[name]})" if name in sources else "")
-                     for name, symbol in names.items())
+    return ", ".join(
+        f"{symbol} = {fusion[name]:.4g}" + (f" ({sources[name]})" if name in sources else "")
+        for name, symbol in names.items()
+    )
 
 
 def build_actor(config: dict, method: str, task_actor, intent, morl_actor=None) -> FusedActor:
@@ -97,8 +113,16 @@ def _run_method(config: dict, actor: FusedActor, intent, seed: int, episodes: in
     """``episodes`` complete episodes of ``actor``, a fixed quota per sub-environment (see :func:`collect_episodes`)."""
     num_envs = min(config["evaluate"]["num_envs"], episodes)
     fusion_state = (intent.hidden_size, intent.keys.state, actor.policy_fusion.intent_temperature)
-    collector = make_collector(config, actor, num_envs=num_envs, seed=seed, fusion_state=fusion_state,
-                               frames_per_batch=num_envs * 50, total_frames=-1, exploration_type=ExplorationType.DETERMINISTIC)
+    collector = make_collector(
+        config,
+        actor,
+        num_envs=num_envs,
+        seed=seed,
+        fusion_state=fusion_state,
+        frames_per_batch=num_envs * 50,
+        total_frames=-1,
+        exploration_type=ExplorationType.DETERMINISTIC,
+    )
     return collect_episodes(collector, episodes)
 
 
@@ -115,7 +139,9 @@ def table_columns(config: dict) -> list[tuple[str, bool]]:
     names = config["evaluate"]["columns"] or [metric.name for metric in reg.metrics if metric.main]
     unknown = [name for name in names if name not in directions]
     if unknown:
-        raise ConfigError(f"evaluate.columns names unknown metrics {unknown} for {reg.name!r}; choose from {sorted(directions)}.")
+        raise ConfigError(
+            f"evaluate.columns names unknown metrics {unknown} for {reg.name!r}; choose from {sorted(directions)}."
+        )
     return [(name, directions[name]) for name in names]
 
 
@@ -202,14 +228,22 @@ def evaluate(config: dict) -> dict:
                 # The temperature the actor used: the schedule's (dynamic) or the fixed one (static);
                 # g is tracked by DynamicTemperature in both cases.
                 used = actor.policy_fusion.intent_temperature
-                temperature = first["intent_temperature"].reshape(-1).tolist() if used is None else [used] * first.shape[0]
-                traces[method] = {"temperature": temperature, "g": first["next", "accumulated_intent_reward"].reshape(-1).tolist()}
+                temperature = (
+                    first["intent_temperature"].reshape(-1).tolist() if used is None else [used] * first.shape[0]
+                )
+                traces[method] = {
+                    "temperature": temperature,
+                    "g": first["next", "accumulated_intent_reward"].reshape(-1).tolist(),
+                }
             if method == "dynamic":
                 batch = torch.cat(episodes)
                 mask = batch.get("action_mask", None)
                 if mask is None:
                     mask = torch.ones_like(batch["action_value"], dtype=torch.bool)
-                spreads = {"task_q_spread": _spread(batch["action_value"], mask), "intent_q_spread": _spread(batch["intent_action_value"], mask)}
+                spreads = {
+                    "task_q_spread": _spread(batch["action_value"], mask),
+                    "intent_q_spread": _spread(batch["intent_action_value"], mask),
+                }
     for method, seeds in per_seed.items():
         results[method] = {}
         for name in reg.metric_names:
@@ -220,14 +254,28 @@ def evaluate(config: dict) -> dict:
     seeds = [evaluate_cfg["seed"] + i for i in range(evaluate_cfg["seeds"])]
     scale = f"{evaluate_cfg['seeds']} seeds × {evaluate_cfg['episodes']} episodes"
     fusion = fusion_line(config["fusion"], fusion_sources["settings"])
-    (out / "results.md").write_text(f"{env_name}, {config['intent']['mode']} mode, {config['intent']['feedback']} feedback, {scale} "
-                                    f"(seeds {seeds[0]}…{seeds[-1]})\n\n"
-                                    f"{table}\n\nFusion: {fusion}.\n")
-    (out / "results.json").write_text(json.dumps({"results": results, "spreads": spreads, "fusion": config["fusion"],
-                                                   "fusion_sources": fusion_sources["settings"],
-                                                   "calibration": _calibration_summary(fusion_sources["calibration"]),
-                                                   "scale": scale, "seeds": seeds, "seconds": round(time.perf_counter() - started, 1),
-                                                   "per_seed": per_seed, "traces": traces}, indent=2))
+    (out / "results.md").write_text(
+        f"{env_name}, {config['intent']['mode']} mode, {config['intent']['feedback']} feedback, {scale} "
+        f"(seeds {seeds[0]}…{seeds[-1]})\n\n"
+        f"{table}\n\nFusion: {fusion}.\n"
+    )
+    (out / "results.json").write_text(
+        json.dumps(
+            {
+                "results": results,
+                "spreads": spreads,
+                "fusion": config["fusion"],
+                "fusion_sources": fusion_sources["settings"],
+                "calibration": _calibration_summary(fusion_sources["calibration"]),
+                "scale": scale,
+                "seeds": seeds,
+                "seconds": round(time.perf_counter() - started, 1),
+                "per_seed": per_seed,
+                "traces": traces,
+            },
+            indent=2,
+        )
+    )
     with open(out / "results.csv", "w", newline="") as f:
         writer = csv.writer(f)
         writer.writerow(["method", "metric", "mean", "std"])
@@ -235,5 +283,11 @@ def evaluate(config: dict) -> dict:
             for name, stats in values.items():
                 writer.writerow([method, name, stats["mean"], stats["std"]])
     _plots(config, results, traces, out)
-    return {"results": results, "per_seed": per_seed, "spreads": spreads, "table": table, "fusion": config["fusion"],
-            "fusion_sources": fusion_sources["settings"]}
+    return {
+        "results": results,
+        "per_seed": per_seed,
+        "spreads": spreads,
+        "table": table,
+        "fusion": config["fusion"],
+        "fusion_sources": fusion_sources["settings"],
+    }

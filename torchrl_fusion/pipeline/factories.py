@@ -3,6 +3,7 @@
 Nothing here names an environment: what differs between environments comes from the
 :class:`~torchrl_fusion.envs.EnvRegistration` that ``env.registration`` instantiates.
 """
+
 from __future__ import annotations
 
 import functools
@@ -54,7 +55,9 @@ def build(node, what: str, *args, **kwargs):
 def _registration(node: str) -> EnvRegistration:
     registration = build(json.loads(node), "env.registration")
     if not isinstance(registration, EnvRegistration):
-        raise ConfigError(f"env.registration's _target_ must return an EnvRegistration, got {type(registration).__name__}.")
+        raise ConfigError(
+            f"env.registration's _target_ must return an EnvRegistration, got {type(registration).__name__}."
+        )
     return registration
 
 
@@ -83,21 +86,33 @@ def make_q_network(config: dict) -> nn.Module:
     """``task.network`` if given, else the registration's network, else an MLP (``task.hidden``, ReLU)."""
     reg = registration(config)
     if config["task"].get("network") is not None:
-        return build(config["task"]["network"], "task.network", num_actions=reg.num_actions,
-                     observation_shape=tuple(reg.observation_shape))
+        return build(
+            config["task"]["network"],
+            "task.network",
+            num_actions=reg.num_actions,
+            observation_shape=tuple(reg.observation_shape),
+        )
     if reg.q_network is not None:
         return reg.q_network(reg.num_actions)
     # in_features given explicitly: a lazy first layer cannot be shipped to collector workers before its first call.
-    mlp = MLP(in_features=int(reg.observation_shape.numel()), out_features=reg.num_actions,
-              num_cells=list(config["task"]["hidden"]), activation_class=nn.ReLU)
+    mlp = MLP(
+        in_features=int(reg.observation_shape.numel()),
+        out_features=reg.num_actions,
+        num_cells=list(config["task"]["hidden"]),
+        activation_class=nn.ReLU,
+    )
     return nn.Sequential(nn.Flatten(-len(reg.observation_shape)), mlp) if len(reg.observation_shape) > 1 else mlp
 
 
 def make_qvalue_actor(config: dict, network: nn.Module | None = None) -> QValueActor:
     """A greedy ``QValueActor`` (writes ``"action_value"``), masking illegal actions."""
     network = network if network is not None else make_q_network(config)
-    return QValueActor(network, in_keys=[observation_key(config)], spec=action_spec(config),
-                       action_mask_key=registration(config).action_mask_key)
+    return QValueActor(
+        network,
+        in_keys=[observation_key(config)],
+        spec=action_spec(config),
+        action_mask_key=registration(config).action_mask_key,
+    )
 
 
 def uses_vae(config: dict) -> bool:
@@ -119,11 +134,21 @@ def make_intent_model(config: dict, vae: VAE | None = None) -> IntentLSTM:
     if features == "vae":
         if vae is None:
             raise ConfigError("intent.features = 'vae' needs a trained VAE (run train_vae first).")
-        return IntentLSTM(vae.latent_dim, reg.num_actions, feature_extractor=vae.mean_encoder(),
-                          keys=IntentKeys(observation=reg.observation_key), **common)
+        return IntentLSTM(
+            vae.latent_dim,
+            reg.num_actions,
+            feature_extractor=vae.mean_encoder(),
+            keys=IntentKeys(observation=reg.observation_key),
+            **common,
+        )
     spec = build(features, "intent.features") if isinstance(features, dict) else reg.features(features)
-    return IntentLSTM(spec.num_features, reg.num_actions, feature_extractor=spec.module,
-                      keys=IntentKeys(observation=spec.observation_key), **common)
+    return IntentLSTM(
+        spec.num_features,
+        reg.num_actions,
+        feature_extractor=spec.module,
+        keys=IntentKeys(observation=spec.observation_key),
+        **common,
+    )
 
 
 def make_intent_loss(config: dict, model: IntentLSTM):
@@ -138,8 +163,10 @@ def make_simulated_human(config: dict) -> SimulatedHuman:
     wish = intent.get("wish")
     if wish is None:
         if intent["mode"] not in reg.wishes:
-            raise ConfigError(f"intent.mode = {intent['mode']!r} is not a wish of {reg.name!r} (its wishes: "
-                              f"{sorted(reg.wishes)}); name one, or give intent.wish.")
+            raise ConfigError(
+                f"intent.mode = {intent['mode']!r} is not a wish of {reg.name!r} (its wishes: "
+                f"{sorted(reg.wishes)}); name one, or give intent.wish."
+            )
         wish = dict(reg.wishes[intent["mode"]])
     elif isinstance(wish, dict) and "_target_" in wish:
         wish = build(wish, "intent.wish")
@@ -151,8 +178,10 @@ def make_simulated_human(config: dict) -> SimulatedHuman:
         raise ConfigError(f"intent.wish: {err}") from None
     undeclared = sorted(set(getattr(wish, "signals", ())) - set(reg.signals))
     if undeclared:
-        raise ConfigError(f"intent.wish reads signals {undeclared} that {reg.name!r} does not declare "
-                          f"(its signals: {list(reg.signals)}).")
+        raise ConfigError(
+            f"intent.wish reads signals {undeclared} that {reg.name!r} does not declare "
+            f"(its signals: {list(reg.signals)})."
+        )
     return SimulatedHuman(wish, feedback=intent["feedback"])
 
 
@@ -173,8 +202,10 @@ def _fusion_transforms(config: dict, hidden_size: int, state_key, fixed_temperat
     if fixed_temperature is None:
         unresolved = [name for name in ("t_min", "t_max", "slope", "eta") if fusion[name] is None]
         if unresolved:
-            raise ValueError(f"fusion.{unresolved[0]} is null: resolve the fusion settings first "
-                             f"(torchrl_fusion.pipeline.calibration.resolve_fusion).")
+            raise ValueError(
+                f"fusion.{unresolved[0]} is null: resolve the fusion settings first "
+                f"(torchrl_fusion.pipeline.calibration.resolve_fusion)."
+            )
         temperature = DynamicTemperature(fusion["t_min"], fusion["t_max"], slope=fusion["slope"], eta=fusion["eta"])
     else:
         temperature = DynamicTemperature(schedule=ConstantTemperatureSchedule(fixed_temperature))
@@ -212,7 +243,9 @@ def make_collector(config: dict, policy, *, num_envs: int, seed: int, fusion_sta
     if workers <= 1:
         return Collector(build_env(config, num_envs, seed, fusion_state), policy, **kwargs)
     per_worker = max(1, num_envs // workers)
-    factories = [functools.partial(build_env, config, per_worker, seed + 1000 * i, fusion_state) for i in range(workers)]
+    factories = [
+        functools.partial(build_env, config, per_worker, seed + 1000 * i, fusion_state) for i in range(workers)
+    ]
     kwargs.pop("auto_register_policy_transforms")
     return MultiSyncCollector(factories, policy, **kwargs)
 

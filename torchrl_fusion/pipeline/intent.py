@@ -1,4 +1,5 @@
 """Stages 2 and 3: the VAE (pixels only) and the intent model, trained from stored episodes only."""
+
 from __future__ import annotations
 
 import matplotlib
@@ -14,8 +15,13 @@ from torchrl_fusion.feedback import snippets  # noqa: E402
 from torchrl_fusion.modules import VAE, IntentLSTM  # noqa: E402
 from torchrl_fusion.objectives import OptimConfig, VAELoss, make_optimizer, optimisation_step  # noqa: E402
 from torchrl_fusion.pipeline.config import ConfigError  # noqa: E402
-from torchrl_fusion.pipeline.factories import registration  # noqa: E402
-from torchrl_fusion.pipeline.factories import make_intent_loss, make_intent_model, make_simulated_human, uses_vae  # noqa: E402
+from torchrl_fusion.pipeline.factories import (  # noqa: E402
+    make_intent_loss,
+    make_intent_model,
+    make_simulated_human,
+    registration,  # noqa: E402
+    uses_vae,
+)
 from torchrl_fusion.pipeline.run import RunDirectory, load_state_dict_checked, locked_stage, seed_everything  # noqa: E402
 
 __all__ = ["train_vae", "train_intent", "load_intent_model", "load_vae", "label_episodes"]
@@ -56,7 +62,9 @@ def train_vae(config: dict) -> dict:
     out = None
     for update in tqdm(range(vae_cfg["updates"]), desc="train_vae", mininterval=2.0):
         index = torch.randint(frames.shape[0], (vae_cfg["batch_size"],), generator=generator)
-        out = optimisation_step(loss, TensorDict({"pixels": frames[index].clone()}, batch_size=[len(index)]), optimizer, optim)
+        out = optimisation_step(
+            loss, TensorDict({"pixels": frames[index].clone()}, batch_size=[len(index)]), optimizer, optim
+        )
         if update % 50 == 0:
             logger.log_scalar("loss", out["loss"].item(), step=update)
             logger.log_scalar("mse", out["mse"].item(), step=update)
@@ -78,7 +86,9 @@ def label_episodes(config: dict, storage: TrajectoryStorage, generator: torch.Ge
         storage.load_score_file(score_file, name="user")
         available = len(storage.scores("user"))
         if intent["episodes"] > available:
-            raise ValueError(f"intent.episodes = {intent['episodes']} but {score_file} scores only {available} episodes.")
+            raise ValueError(
+                f"intent.episodes = {intent['episodes']} but {score_file} scores only {available} episodes."
+            )
         episodes = storage.sample_episodes(intent["episodes"], generator=generator, scored="user")
         episodes.set("score", episodes.get("user"))
         return episodes
@@ -133,7 +143,9 @@ def train_intent(config: dict) -> dict:
     # A user's score file can change under the same path: with one, the stage always runs.
     finished = None if intent["score_file"] else run.finished("intent", ("intent", "task"))
     if finished is not None:
-        print(f"[train_intent] {run.path} already holds the intent model of this config; nothing to do (intent.resume=false retrains).")
+        print(
+            f"[train_intent] {run.path} already holds the intent model of this config; nothing to do (intent.resume=false retrains)."
+        )
         return finished
     run.save_config("intent")
     storage = run.open_trajectories()
@@ -155,7 +167,9 @@ def train_intent(config: dict) -> dict:
     elif progress_path.exists():  # a previous run of this command was interrupted: continue it
         payload = run.load_checkpoint("intent_progress", with_config=True)
         if payload["config"]["intent"] != config["intent"]:
-            raise ValueError(f"{progress_path} comes from a different intent config; use another run.dir or intent.resume=false.")
+            raise ValueError(
+                f"{progress_path} comes from a different intent config; use another run.dir or intent.resume=false."
+            )
         state = payload["state"]
         load_state_dict_checked(model, state["model"], "intent")
         optimizer.load_state_dict(state["optimizer"])
@@ -163,8 +177,13 @@ def train_intent(config: dict) -> dict:
         history, first_update = state["history"], state["update"]
     every = intent["checkpoint_every"]
     batch_size = min(intent["batch_size"], data.shape[0])
-    progress = tqdm(range(first_update, intent["updates"]), desc="train_intent", mininterval=2.0,
-                    initial=first_update, total=intent["updates"])
+    progress = tqdm(
+        range(first_update, intent["updates"]),
+        desc="train_intent",
+        mininterval=2.0,
+        initial=first_update,
+        total=intent["updates"],
+    )
     for update in progress:
         index = torch.randint(data.shape[0], (batch_size,), generator=generator)
         out = optimisation_step(loss, data[index], optimizer, optim)
@@ -176,14 +195,27 @@ def train_intent(config: dict) -> dict:
                     logger.log_scalar(key, value, step=update)
             progress.set_postfix(loss=round(record["loss"], 4), refresh=False)
         if (update + 1) % every == 0 and update + 1 < intent["updates"]:
-            run.save_checkpoint("intent_progress", {"model": model.state_dict(), "optimizer": optimizer.state_dict(),
-                                                    "generator": generator.get_state(), "history": history, "update": update + 1})
+            run.save_checkpoint(
+                "intent_progress",
+                {
+                    "model": model.state_dict(),
+                    "optimizer": optimizer.state_dict(),
+                    "generator": generator.get_state(),
+                    "history": history,
+                    "update": update + 1,
+                },
+            )
     if history:
         _plot_losses(history, run.path / "intent_loss.png")
     final = history[-1] if history else {}
-    summary = {"intent_loss": final.get("loss", float("nan")), "final_prediction_mae": final.get("final_prediction_mae", float("nan")),
-               "labelled_episodes": int(data.shape[0]), "score_mean": float(data["score"][:, 0].mean())}
-    run.save_checkpoint("intent", {"model": model.state_dict(), "labelled_episodes": int(data.shape[0]), "summary": summary})
+    summary = {
+        "intent_loss": final.get("loss", float("nan")),
+        "final_prediction_mae": final.get("final_prediction_mae", float("nan")),
+        "labelled_episodes": int(data.shape[0]),
+        "score_mean": float(data["score"][:, 0].mean()),
+    }
+    run.save_checkpoint(
+        "intent", {"model": model.state_dict(), "labelled_episodes": int(data.shape[0]), "summary": summary}
+    )
     progress_path.unlink(missing_ok=True)
     return summary
-

@@ -1,4 +1,5 @@
 """Stage 4: the MORL baseline — stored transitions relabelled with α·r_env + (1−α)·r_h, a new DQN trained offline."""
+
 from __future__ import annotations
 
 import torch
@@ -64,9 +65,12 @@ def train_morl(config: dict) -> dict:
     steps = relabelled_transitions(config, storage, load_intent_model(config))
     steps = steps.exclude("intent_value", "intent_value_lookahead", "mask", ("next", "intent_reward"))
     # The task DQN's shaping, if any, on the α·r_env part.
-    replay = ReplayBuffer(storage=LazyTensorStorage(steps.shape[0]), batch_size=morl["batch_size"],
-                          generator=torch.Generator().manual_seed(morl["seed"]),
-                          transform=make_reward_shaping(config, weight=_checked_alpha(config)))
+    replay = ReplayBuffer(
+        storage=LazyTensorStorage(steps.shape[0]),
+        batch_size=morl["batch_size"],
+        generator=torch.Generator().manual_seed(morl["seed"]),
+        transform=make_reward_shaping(config, weight=_checked_alpha(config)),
+    )
     replay.extend(steps)
     actor = make_qvalue_actor(config)
     loss = make_dqn_loss(config, actor, action_spec(config))
@@ -77,7 +81,9 @@ def train_morl(config: dict) -> dict:
     progress = tqdm(range(0, morl["updates"], chunk), desc="train_morl", mininterval=2.0)
     value = float("nan")
     for start in progress:
-        value = dqn_update_loop(loss, optimizer, target, replay, min(chunk, morl["updates"] - start), config["task"]["grad_clip"])
+        value = dqn_update_loop(
+            loss, optimizer, target, replay, min(chunk, morl["updates"] - start), config["task"]["grad_clip"]
+        )
         logger.log_scalar("loss", value, step=start)
     summary = {"morl_loss": value, "transitions": int(steps.shape[0])}
     run.save_checkpoint("morl", {"actor": actor.state_dict(), "summary": summary})

@@ -1,4 +1,5 @@
 """The whole pipeline in one call: task DQN → (VAE) → intent model → MORL → evaluation table."""
+
 from __future__ import annotations
 
 import time
@@ -28,7 +29,10 @@ def run_pipeline(config: dict, log=print) -> dict:
         start = time.perf_counter()
         result = stage(config)
         elapsed = time.perf_counter() - start
-        summary[name] = {"seconds": elapsed, **({k: v for k, v in result.items() if k != "table"} if name != "evaluate" else {})}
+        summary[name] = {
+            "seconds": elapsed,
+            **({k: v for k, v in result.items() if k != "table"} if name != "evaluate" else {}),
+        }
         log(f"[{name}] {elapsed:.1f} s" + ("" if name == "evaluate" else f"  {_short(result)}"))
         if name == "evaluate":
             summary["table"] = result["table"]

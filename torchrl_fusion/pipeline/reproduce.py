@@ -14,6 +14,7 @@ from that run.
 fusion). ``train=True`` first trains the stages a run lists under ``train`` whose checkpoint it does not
 hold yet (``task`` resumes or skips on its own).
 """
+
 from __future__ import annotations
 
 import copy
@@ -26,18 +27,34 @@ from pathlib import Path
 import yaml
 
 from torchrl_fusion.pipeline.config import METHODS, load_config
-from torchrl_fusion.pipeline.evaluation import evaluate, fusion_line, metric_directions, shown_in_mode, static_temperature, table_columns
+from torchrl_fusion.pipeline.evaluation import (
+    evaluate,
+    fusion_line,
+    metric_directions,
+    shown_in_mode,
+    static_temperature,
+    table_columns,
+)
 from torchrl_fusion.pipeline.factories import registration
 from torchrl_fusion.pipeline.intent import train_intent, train_vae
 from torchrl_fusion.pipeline.morl import train_morl
 from torchrl_fusion.pipeline.run import RunDirectory
 from torchrl_fusion.pipeline.task import train_task
 
-__all__ = ["RESULTS_DIR", "expand_sweeps", "reproduce", "render_table", "render_summary", "run_config", "target_check",
-           "paper_criteria"]
+__all__ = [
+    "RESULTS_DIR",
+    "expand_sweeps",
+    "reproduce",
+    "render_table",
+    "render_summary",
+    "run_config",
+    "target_check",
+    "paper_criteria",
+]
 
 RESULTS_DIR = Path(__file__).resolve().parents[2] / "results"
 STAGES = {"task": train_task, "vae": train_vae, "intent": train_intent, "morl": train_morl}
+
 
 def expand_sweeps(table: dict) -> list[dict]:
     """The table's runs, each ``sweep`` entry expanded into one run per point, as a hydra multirun would.
@@ -60,9 +77,14 @@ def expand_sweeps(table: dict) -> list[dict]:
             values = dict(item.split("=", 1) for item in point)
             fields = {key.replace(".", "_"): value for key, value in values.items()}
             fmt = lambda text: text.format(**fields)  # noqa: E731
-            runs.append({**{k: v for k, v in spec.items() if k not in ("sweep", "name", "label")},
-                         "name": fmt(spec["name"]), "label": fmt(spec.get("label", spec["name"])),
-                         "overrides": [*point, *spec.get("overrides", [])]})
+            runs.append(
+                {
+                    **{k: v for k, v in spec.items() if k not in ("sweep", "name", "label")},
+                    "name": fmt(spec["name"]),
+                    "label": fmt(spec.get("label", spec["name"])),
+                    "overrides": [*point, *spec.get("overrides", [])],
+                }
+            )
     return runs
 
 
@@ -87,7 +109,9 @@ _FUSION_FREE = ("dqn", "rudder", "morl")
 """Methods whose greedy actions do not depend on the fusion settings (task-only, intent-only argmax, MORL's own Q)."""
 
 
-def _with_borrowed_baselines(results_dir: Path, folder: str, table: dict, spec: dict, results: dict) -> tuple[dict, list[str]]:
+def _with_borrowed_baselines(
+    results_dir: Path, folder: str, table: dict, spec: dict, results: dict
+) -> tuple[dict, list[str]]:
     """``results`` completed with the fusion-free methods (:data:`_FUSION_FREE`) of the run named by the spec's
     ``baselines_from`` (same checkpoints and seeds, so they would be the same episodes), and the names borrowed."""
     source = spec.get("baselines_from")
@@ -159,7 +183,9 @@ def target_check(config: dict, results: dict) -> list[str] | None:
     else:
         ratio = dyn_score / dqn_score if dqn_score else float("nan")
         ok = ratio >= target["score_ratio"]
-        lines.append(f"score {dyn_score:.3f} = {100 * ratio:.1f} % of DQN's {dqn_score:.3f} (target ≥ {100 * target['score_ratio']:.0f} %) — {'met' if ok else 'missed'}")
+        lines.append(
+            f"score {dyn_score:.3f} = {100 * ratio:.1f} % of DQN's {dqn_score:.3f} (target ≥ {100 * target['score_ratio']:.0f} %) — {'met' if ok else 'missed'}"
+        )
     met &= ok
     for metric, rule in target["adherence"].items():
         value = _mean(results, "dynamic", metric)
@@ -174,13 +200,17 @@ def target_check(config: dict, results: dict) -> list[str] | None:
             best, dqn = _mean(results, best_method, metric), _mean(results, "dqn", metric)
             if (best - dqn) * (1 if up else -1) <= 0:  # DQN adheres as well as every baseline: no gap to close
                 ok = (value - dqn) * (1 if up else -1) >= 0
-                lines.append(f"{metric} {value:.3f}: no gap to close (DQN {dqn:.3f}, best baseline {best_method} {best:.3f}); "
-                             f"dynamic {'matches' if ok else 'falls behind'} DQN — {'met' if ok else 'missed'}")
+                lines.append(
+                    f"{metric} {value:.3f}: no gap to close (DQN {dqn:.3f}, best baseline {best_method} {best:.3f}); "
+                    f"dynamic {'matches' if ok else 'falls behind'} DQN — {'met' if ok else 'missed'}"
+                )
             else:
                 closed = (value - dqn) / (best - dqn)
                 ok = closed >= rule["gap"]
-                lines.append(f"{metric} {value:.3f}: closes {100 * closed:.1f} % of the gap DQN {dqn:.3f} → {best_method} {best:.3f} "
-                             f"(target ≥ {100 * rule['gap']:.0f} %) — {'met' if ok else 'missed'}")
+                lines.append(
+                    f"{metric} {value:.3f}: closes {100 * closed:.1f} % of the gap DQN {dqn:.3f} → {best_method} {best:.3f} "
+                    f"(target ≥ {100 * rule['gap']:.0f} %) — {'met' if ok else 'missed'}"
+                )
         met &= ok
     lines.append("target " + ("met" if met else "missed"))
     return lines
@@ -188,8 +218,13 @@ def target_check(config: dict, results: dict) -> list[str] | None:
 
 def _wish_text(wish) -> str:
     if isinstance(wish, list):
-        return " ".join(f"{t['weight']:+g}·[{t['signal']}" + (f" > {t['above']:g}" if t.get("above") is not None else "")
-                        + (f" < {t['below']:g}" if t.get("below") is not None else "") + "]" for t in wish)
+        return " ".join(
+            f"{t['weight']:+g}·[{t['signal']}"
+            + (f" > {t['above']:g}" if t.get("above") is not None else "")
+            + (f" < {t['below']:g}" if t.get("below") is not None else "")
+            + "]"
+            for t in wish
+        )
     return str(wish)
 
 
@@ -200,11 +235,19 @@ def _cell(stats: dict | None) -> str:
 def render_table(table: dict, runs: list[dict]) -> str:
     """The table folder's ``README.md``: one block per run, each method's metrics as ours | paper, with the marks."""
     out = [f"# {table['title']}", "", table.get("description", "").strip(), ""]
-    out += ["Regenerate (evaluation only, from the committed checkpoints):", "",
-            f"    .venv/bin/python recipes/reproduce.py --only {table['folder']}", "",
-            "Retrain what is missing, then evaluate: add `--train` (deletes nothing; delete a run's checkpoints to retrain it).", ""]
-    out += ["Marks (the paper's criteria): **T** task score within 15 % of the best method's; **H** adherence within",
-            "15 % of the best-adhering baseline (lower-is-better metrics: within 15 % of the DQN → best range).", ""]
+    out += [
+        "Regenerate (evaluation only, from the committed checkpoints):",
+        "",
+        f"    .venv/bin/python recipes/reproduce.py --only {table['folder']}",
+        "",
+        "Retrain what is missing, then evaluate: add `--train` (deletes nothing; delete a run's checkpoints to retrain it).",
+        "",
+    ]
+    out += [
+        "Marks (the paper's criteria): **T** task score within 15 % of the best method's; **H** adherence within",
+        "15 % of the best-adhering baseline (lower-is-better metrics: within 15 % of the DQN → best range).",
+        "",
+    ]
     for run in runs:
         config, results, paper = run["config"], run["results"], run.get("paper") or {}
         columns = table_columns(config)
@@ -216,7 +259,9 @@ def render_table(table: dict, runs: list[dict]) -> str:
         for method, values in results.items():
             cells = [f"{method} ¹" if method in run.get("borrowed", ()) else method]
             for name, _ in columns:
-                mark = ("T" if name == "score" and "task" in marks[method] else "") + ("H" if f"adherence:{name}" in marks[method] else "")
+                mark = ("T" if name == "score" and "task" in marks[method] else "") + (
+                    "H" if f"adherence:{name}" in marks[method] else ""
+                )
                 shown = name in values and shown_in_mode(config, name)
                 ours = _cell(values[name]) if shown else "--"
                 cells.append(f"{ours} **{mark}**" if mark and shown else ours)
@@ -225,20 +270,30 @@ def render_table(table: dict, runs: list[dict]) -> str:
         out.append("")
         fusion = {**config["fusion"], **(run.get("fusion") or {})}  # the values evaluated (calibrated ones included)
         resolved = {**config, "fusion": fusion}
-        out.append(f"Scale: {evaluate_cfg['seeds']} seeds × {evaluate_cfg['episodes']} episodes (seeds {evaluate_cfg['seed']}…"
-                   f"{evaluate_cfg['seed'] + evaluate_cfg['seeds'] - 1}); {fusion_line(fusion, run.get('fusion_sources'))}"
-                   + (f", static T_ψ = {static_temperature(resolved):.4g}" if "static" in results else "") + "; "
-                   f"intent: {config['intent']['mode']}, {config['intent']['feedback']} feedback"
-                   + (f", wish {_wish_text(config['intent']['wish'])}" if config["intent"]["wish"] else "")
-                   + (f"; MORL α = {config['morl']['alpha']}" if "morl" in results else "") + ".")
-        out.append(f"Config: {run['config_path']}; evaluation {run['seconds']:.0f} s on this machine."
-                   + (f" Training: {run['training']}." if run.get("training") else ""))
+        out.append(
+            f"Scale: {evaluate_cfg['seeds']} seeds × {evaluate_cfg['episodes']} episodes (seeds {evaluate_cfg['seed']}…"
+            f"{evaluate_cfg['seed'] + evaluate_cfg['seeds'] - 1}); {fusion_line(fusion, run.get('fusion_sources'))}"
+            + (f", static T_ψ = {static_temperature(resolved):.4g}" if "static" in results else "")
+            + "; "
+            f"intent: {config['intent']['mode']}, {config['intent']['feedback']} feedback"
+            + (f", wish {_wish_text(config['intent']['wish'])}" if config["intent"]["wish"] else "")
+            + (f"; MORL α = {config['morl']['alpha']}" if "morl" in results else "")
+            + "."
+        )
+        out.append(
+            f"Config: {run['config_path']}; evaluation {run['seconds']:.0f} s on this machine."
+            + (f" Training: {run['training']}." if run.get("training") else "")
+        )
         if run.get("borrowed"):
-            out.append(f"¹ From the run \"{run['baselines_from']}\" above: the same checkpoints and seeds, and "
-                       f"{', '.join(run['borrowed'])} do not read the fusion settings, so they would replay the same episodes.")
+            out.append(
+                f'¹ From the run "{run["baselines_from"]}" above: the same checkpoints and seeds, and '
+                f"{', '.join(run['borrowed'])} do not read the fusion settings, so they would replay the same episodes."
+            )
         check = target_check(config, results)
         if check:
-            out += ["", "Target for dynamic fusion (this project's, beyond the paper):", ""] + [f"- {line}" for line in check]
+            out += ["", "Target for dynamic fusion (this project's, beyond the paper):", ""] + [
+                f"- {line}" for line in check
+            ]
         out.append("")
     return "\n".join(out).rstrip() + "\n"
 
@@ -248,12 +303,17 @@ def render_summary(results_dir: str | Path = RESULTS_DIR) -> str:
     numbers, the paper's criteria for it and this project's target. Read from every run's ``evaluation/results.json``."""
     results_dir = Path(results_dir)
     manifest = yaml.safe_load((results_dir / "manifest.yaml").read_text())
-    lines = ["# Summary of the reproduced tables", "",
-             "Generated by `recipes/reproduce.py` from every run's `evaluation/results.json`; each table's README has the",
-             "full rows. Per run: the dynamic-fusion row (or the run's only method), ours (paper); the paper's marks",
-             "for it (T task score within 15 % of the best, H adherence within 15 % of the best-adhering baseline);",
-             "this project's target (dynamic keeps ≥ 95 % of DQN's score and closes ≥ 90 % of the adherence gap).", "",
-             "| Table | Run | Method | Ours (paper) | Marks | Target |", "|---|---|---|---|---|---|"]
+    lines = [
+        "# Summary of the reproduced tables",
+        "",
+        "Generated by `recipes/reproduce.py` from every run's `evaluation/results.json`; each table's README has the",
+        "full rows. Per run: the dynamic-fusion row (or the run's only method), ours (paper); the paper's marks",
+        "for it (T task score within 15 % of the best, H adherence within 15 % of the best-adhering baseline);",
+        "this project's target (dynamic keeps ≥ 95 % of DQN's score and closes ≥ 90 % of the adherence gap).",
+        "",
+        "| Table | Run | Method | Ours (paper) | Marks | Target |",
+        "|---|---|---|---|---|---|",
+    ]
     for folder in manifest["tables"]:
         table = yaml.safe_load((results_dir / folder / "reproduce.yaml").read_text())
         for spec in expand_sweeps(table):
@@ -264,23 +324,60 @@ def render_summary(results_dir: str | Path = RESULTS_DIR) -> str:
             if not path.exists():
                 lines.append(f"| {folder} | {spec.get('label', spec['name'])} | — | not evaluated yet | | |")
                 continue
-            results, _ = _with_borrowed_baselines(results_dir, folder, table, spec, json.loads(path.read_text())["results"])
+            results, _ = _with_borrowed_baselines(
+                results_dir, folder, table, spec, json.loads(path.read_text())["results"]
+            )
             method = "dynamic" if "dynamic" in results else next(iter(results))
             paper = (spec.get("paper") or {}).get(method, {})
             tied = {m.name for m in registration(config).metrics if m.wishes and config["intent"]["mode"] in m.wishes}
             names = [n for n, _ in table_columns(config) if n == "score" or n in tied]
-            cells = "; ".join(f"{n.replace('_', ' ')} {results[method][n]['mean']:.3f}"
-                              + (f" ({paper[n].split(' ±')[0]})" if n in paper else "") for n in names)
+            cells = "; ".join(
+                f"{n.replace('_', ' ')} {results[method][n]['mean']:.3f}"
+                + (f" ({paper[n].split(' ±')[0]})" if n in paper else "")
+                for n in names
+            )
             marks = paper_criteria(config, results)[method] if len(results) > 1 else set()
             mark = ("T" if "task" in marks else "") + ("H" if any(m.startswith("adherence") for m in marks) else "")
             check = target_check(config, results)
             target = "—" if check is None else check[-1].replace("target ", "")
-            lines.append(f"| {folder} | {spec.get('label', spec['name'])} | {method} | {cells} | {mark or '—'} | {target} |")
+            lines.append(
+                f"| {folder} | {spec.get('label', spec['name'])} | {method} | {cells} | {mark or '—'} | {target} |"
+            )
     return "\n".join(lines) + "\n"
 
 
-_T975 = [12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179, 2.160, 2.145, 2.131,
-         2.120, 2.110, 2.101, 2.093, 2.086, 2.080, 2.074, 2.069, 2.064, 2.060, 2.056, 2.052, 2.048, 2.045, 2.042]
+_T975 = [
+    12.706,
+    4.303,
+    3.182,
+    2.776,
+    2.571,
+    2.447,
+    2.365,
+    2.306,
+    2.262,
+    2.228,
+    2.201,
+    2.179,
+    2.160,
+    2.145,
+    2.131,
+    2.120,
+    2.110,
+    2.101,
+    2.093,
+    2.086,
+    2.080,
+    2.074,
+    2.069,
+    2.064,
+    2.060,
+    2.056,
+    2.052,
+    2.048,
+    2.045,
+    2.042,
+]
 
 
 def _interval(values: list[float]) -> tuple[float, float, float]:
@@ -290,7 +387,7 @@ def _interval(values: list[float]) -> tuple[float, float, float]:
     if n < 2:
         return mean, float("nan"), float("nan")
     sd = (sum((v - mean) ** 2 for v in values) / (n - 1)) ** 0.5
-    half = (_T975[n - 2] if n - 2 < len(_T975) else 1.96) * sd / n ** 0.5
+    half = (_T975[n - 2] if n - 2 < len(_T975) else 1.96) * sd / n**0.5
     return mean, mean - half, mean + half
 
 
@@ -317,7 +414,11 @@ def row_measures(config: dict, evaluated: dict) -> dict:
     target = registration(config).targets.get(config["intent"]["mode"], {})
     for metric, rule in target.get("adherence", {}).items():
         if "at_least" in rule:
-            out[metric] = {"kind": "at_least", "target": rule["at_least"], "value": _interval([d[metric] for d in per_seed["dynamic"]])}
+            out[metric] = {
+                "kind": "at_least",
+                "target": rule["at_least"],
+                "value": _interval([d[metric] for d in per_seed["dynamic"]]),
+            }
             continue
         sign = 1 if directions[metric] else -1
         if not baselines:  # no baseline evaluated (the binary and conflict rows): the gain over DQN alone
@@ -325,8 +426,11 @@ def row_measures(config: dict, evaluated: dict) -> dict:
             out[metric] = {"kind": "gain", "target": rule["gap"], "value": _interval(gains)}
             continue
         best = max(baselines, key=lambda m: sign * results[m][metric]["mean"])
-        gaps = [(d[metric] - q[metric]) / (b[metric] - q[metric]) for d, q, b in
-                zip(per_seed["dynamic"], per_seed["dqn"], per_seed[best]) if sign * (b[metric] - q[metric]) > 0]
+        gaps = [
+            (d[metric] - q[metric]) / (b[metric] - q[metric])
+            for d, q, b in zip(per_seed["dynamic"], per_seed["dqn"], per_seed[best])
+            if sign * (b[metric] - q[metric]) > 0
+        ]
         out[metric] = {"kind": "gap", "target": rule["gap"], "best": best, "value": _interval(gaps) if gaps else None}
     return out
 
@@ -342,24 +446,33 @@ def pattern_check(config: dict, evaluated: dict) -> list[str]:
     target = registration(config).targets.get(config["intent"]["mode"], {})
     directions = metric_directions(config)
     lines = []
-    mean, low, high = _interval([d["score"] / q["score"] for d, q in zip(per_seed["dynamic"], per_seed["dqn"]) if q["score"]])
-    lines.append(f"dynamic keeps the task: retention (score / DQN's) {mean:.3f} [{low:.3f}, {high:.3f}], "
-                 f"bar ≥ 0.95 — {_verdict(low, high, 0.95)}")
+    mean, low, high = _interval(
+        [d["score"] / q["score"] for d, q in zip(per_seed["dynamic"], per_seed["dqn"]) if q["score"]]
+    )
+    lines.append(
+        f"dynamic keeps the task: retention (score / DQN's) {mean:.3f} [{low:.3f}, {high:.3f}], "
+        f"bar ≥ 0.95 — {_verdict(low, high, 0.95)}"
+    )
     for metric in target.get("adherence", {}):
         sign = 1 if directions[metric] else -1
         gains = [sign * (d[metric] - q[metric]) for d, q in zip(per_seed["dynamic"], per_seed["dqn"])]
         mean, low, high = _interval(gains)
         better = "more" if sign > 0 else "fewer"
-        lines.append(f"dynamic follows the wish: {metric.replace('_', ' ')} {better} than DQN by {mean:.3f} "
-                     f"[{low:.3f}, {high:.3f}], bar > 0 — {_verdict(low, high, 1e-12)}")
+        lines.append(
+            f"dynamic follows the wish: {metric.replace('_', ' ')} {better} than DQN by {mean:.3f} "
+            f"[{low:.3f}, {high:.3f}], bar > 0 — {_verdict(low, high, 1e-12)}"
+        )
     return [f"{line} ({len(per_seed['dynamic'])} seeds)" for line in lines]
 
 
 def _settings_source(sources: dict | None) -> str:
     """``hand-tuned`` (every setting given), ``calibrated``, ``paper's`` or ``partly calibrated``, from ``fusion_sources``."""
     kinds = set((sources or {}).values()) or {"explicit"}  # evaluated before calibration existed: all given
-    return {frozenset({"explicit"}): "hand-tuned", frozenset({"calibrated"}): "calibrated",
-            frozenset({"paper"}): "paper's"}.get(frozenset(kinds), "partly calibrated")
+    return {
+        frozenset({"explicit"}): "hand-tuned",
+        frozenset({"calibrated"}): "calibrated",
+        frozenset({"paper"}): "paper's",
+    }.get(frozenset(kinds), "partly calibrated")
 
 
 def render_calibration(results_dir: str | Path = RESULTS_DIR) -> str:
@@ -367,14 +480,18 @@ def render_calibration(results_dir: str | Path = RESULTS_DIR) -> str:
     calibrated, with retention and gap closed (95 % intervals over seeds) and a verdict only where the sample supports it."""
     results_dir = Path(results_dir)
     manifest = yaml.safe_load((results_dir / "manifest.yaml").read_text())
-    lines = ["# Calibrated against hand-tuned fusion settings, row by row", "",
-             "Generated by `recipes/reproduce.py` from the runs' `evaluation/results.json`. Retention = dynamic's score ÷ DQN's;",
-             "gap closed = dynamic's adherence gain over DQN ÷ the best-adhering baseline's (RUDDER or MORL); both per seed",
-             "(the methods share their seeds), mean [95 % t-interval over seeds]. Targets: retention ≥ 0.95 (or the",
-             "registration's absolute score floor) and gap closed ≥ 0.90 (or its adherence floor). A verdict is **met** when the",
-             "interval's lower end clears the target, **missed** when its upper end does not, **open** otherwise.", "",
-             "| Table / row | Fusion settings | Seeds × episodes | Score: retention (target) | Adherence (target) | Verdict |",
-             "|---|---|---|---|---|---|"]
+    lines = [
+        "# Calibrated against hand-tuned fusion settings, row by row",
+        "",
+        "Generated by `recipes/reproduce.py` from the runs' `evaluation/results.json`. Retention = dynamic's score ÷ DQN's;",
+        "gap closed = dynamic's adherence gain over DQN ÷ the best-adhering baseline's (RUDDER or MORL); both per seed",
+        "(the methods share their seeds), mean [95 % t-interval over seeds]. Targets: retention ≥ 0.95 (or the",
+        "registration's absolute score floor) and gap closed ≥ 0.90 (or its adherence floor). A verdict is **met** when the",
+        "interval's lower end clears the target, **missed** when its upper end does not, **open** otherwise.",
+        "",
+        "| Table / row | Fusion settings | Seeds × episodes | Score: retention (target) | Adherence (target) | Verdict |",
+        "|---|---|---|---|---|---|",
+    ]
     counts = {}
     for folder in manifest["tables"]:
         table = yaml.safe_load((results_dir / folder / "reproduce.yaml").read_text())
@@ -390,10 +507,16 @@ def render_calibration(results_dir: str | Path = RESULTS_DIR) -> str:
                     continue
                 evaluated = json.loads(path.read_text())
                 variant = _settings_source(evaluated.get("fusion_sources"))
-                evaluated["results"], borrowed = _with_borrowed_baselines(results_dir, folder, table, run_spec, evaluated["results"])
+                evaluated["results"], borrowed = _with_borrowed_baselines(
+                    results_dir, folder, table, run_spec, evaluated["results"]
+                )
                 if borrowed:
-                    other, _ = run_config(results_dir, folder, next(r for r in runs if r["name"] == spec["baselines_from"]))
-                    other_seeds = json.loads((Path(other["run"]["dir"]) / "evaluation" / "results.json").read_text())["per_seed"]
+                    other, _ = run_config(
+                        results_dir, folder, next(r for r in runs if r["name"] == spec["baselines_from"])
+                    )
+                    other_seeds = json.loads((Path(other["run"]["dir"]) / "evaluation" / "results.json").read_text())[
+                        "per_seed"
+                    ]
                     evaluated["per_seed"] = {**{m: other_seeds[m] for m in borrowed}, **evaluated["per_seed"]}
                 measures = row_measures(config, evaluated)
                 target = registration(config).targets.get(config["intent"]["mode"], {})
@@ -416,20 +539,34 @@ def render_calibration(results_dir: str | Path = RESULTS_DIR) -> str:
                     m, lo, hi = measure["value"]
                     if measure["kind"] == "gain":  # no baseline, no gap: only "no gain at all" can be a verdict
                         verdicts.append("missed" if hi == hi and hi <= 0 else "open")
-                        adherence.append(f"{metric} gain over DQN {m:+.3f} [{lo:+.3f}, {hi:+.3f}] (no baseline evaluated: gap unknown)")
+                        adherence.append(
+                            f"{metric} gain over DQN {m:+.3f} [{lo:+.3f}, {hi:+.3f}] (no baseline evaluated: gap unknown)"
+                        )
                         continue
                     verdicts.append(_verdict(lo, hi, measure["target"]))
-                    what = f"{metric} {m:.3f}" if measure["kind"] == "at_least" else f"{metric} gap vs {measure['best']} {m:.3f}"
+                    what = (
+                        f"{metric} {m:.3f}"
+                        if measure["kind"] == "at_least"
+                        else f"{metric} gap vs {measure['best']} {m:.3f}"
+                    )
                     adherence.append(f"{what} [{lo:.3f}, {hi:.3f}] (≥ {measure['target']})")
                 verdict = "missed" if "missed" in verdicts else ("open" if "open" in verdicts else "met")
                 counts.setdefault(variant, {"met": 0, "open": 0, "missed": 0})[verdict] += 1
                 fusion = evaluated.get("fusion") or config["fusion"]
                 settings = ", ".join(f"{k} {fusion[k]:.3g}" for k in ("t_task", "t_min", "t_max", "eta", "slope"))
                 scale = evaluated.get("scale", "").replace(" seeds × ", " × ").replace(" episodes", "")
-                lines.append(f"| {folder}/{spec['baselines_from']} | {variant}: {settings} | {scale} | {score_cell} | "
-                             f"{'; '.join(adherence) or '—'} | {verdict} |")
-    lines += ["", "Rows per verdict: " + "; ".join(f"{variant} {c['met']} met, {c['open']} open, {c['missed']} missed"
-                                                   for variant, c in counts.items()) + "."]
+                lines.append(
+                    f"| {folder}/{spec['baselines_from']} | {variant}: {settings} | {scale} | {score_cell} | "
+                    f"{'; '.join(adherence) or '—'} | {verdict} |"
+                )
+    lines += [
+        "",
+        "Rows per verdict: "
+        + "; ".join(
+            f"{variant} {c['met']} met, {c['open']} open, {c['missed']} missed" for variant, c in counts.items()
+        )
+        + ".",
+    ]
     return "\n".join(lines) + "\n"
 
 
@@ -450,8 +587,11 @@ def checkpoint_digests(results_dir: str | Path = RESULTS_DIR) -> dict[str, str]:
     from torchrl_fusion.pipeline.calibration import _sha256
 
     results_dir = Path(results_dir)
-    return {str(path.relative_to(results_dir)): _sha256(path)
-            for path in sorted(results_dir.glob("**/checkpoints/*.pt")) if not path.stem.endswith("_progress")}
+    return {
+        str(path.relative_to(results_dir)): _sha256(path)
+        for path in sorted(results_dir.glob("**/checkpoints/*.pt"))
+        if not path.stem.endswith("_progress")
+    }
 
 
 def write_checkpoint_manifest(results_dir: str | Path = RESULTS_DIR) -> Path:
@@ -514,7 +654,8 @@ def regenerate_trajectories(only: list[str] | None = None, results_dir: str | Pa
                 f"{name}: the retrained task policy differs from the committed one (largest weight difference {worst:.3g}, "
                 f"frames {again['frames']} vs {committed['frames']}), so its episodes are not those the committed models "
                 f"were trained on; nothing was moved ({scratch} kept for inspection). This CPU or thread count differs "
-                f"from the one that trained it: retrain the tables from scratch (delete their checkpoints, --train).")
+                f"from the one that trained it: retrain the tables from scratch (delete their checkpoints, --train)."
+            )
         os.replace(scratch / "trajectories", run_dir / "trajectories")
         shutil.rmtree(scratch)
         regenerated[name] = len(RunDirectory(config).open_trajectories())
@@ -522,8 +663,14 @@ def regenerate_trajectories(only: list[str] | None = None, results_dir: str | Pa
     return regenerated
 
 
-def reproduce(only: list[str] | None = None, train: bool = False, evaluate_runs: bool = True,
-              overrides: list[str] = (), results_dir: str | Path = RESULTS_DIR, log=print) -> dict:
+def reproduce(
+    only: list[str] | None = None,
+    train: bool = False,
+    evaluate_runs: bool = True,
+    overrides: list[str] = (),
+    results_dir: str | Path = RESULTS_DIR,
+    log=print,
+) -> dict:
     """Evaluates (and with ``train=True`` first trains) every run of ``<results_dir>/manifest.yaml``'s tables.
 
     The configs' ``run.dir`` and ``run.inherit`` paths are relative to the working directory (the repository
@@ -602,13 +749,23 @@ def reproduce(only: list[str] | None = None, train: bool = False, evaluate_runs:
                 continue
             evaluated = json.loads(saved.read_text())
             results, borrowed = _with_borrowed_baselines(results_dir, folder, table, spec, results)
-            rendered.append({"label": spec.get("label", spec["name"]), "config": config, "results": results, "borrowed": borrowed,
-                             "baselines_from": spec.get("baselines_from"),
-                             "paper": spec.get("paper"), "seconds": evaluated.get("seconds", float("nan")),
-                             "fusion": evaluated.get("fusion"), "fusion_sources": evaluated.get("fusion_sources"),
-                             "config_path": cite,
-                             "training": ", ".join(filter(None, (_training_summary(Path(p)) for p in
-                                                                 [*config["run"].get("inherit", []), run_dir])))})
+            rendered.append(
+                {
+                    "label": spec.get("label", spec["name"]),
+                    "config": config,
+                    "results": results,
+                    "borrowed": borrowed,
+                    "baselines_from": spec.get("baselines_from"),
+                    "paper": spec.get("paper"),
+                    "seconds": evaluated.get("seconds", float("nan")),
+                    "fusion": evaluated.get("fusion"),
+                    "fusion_sources": evaluated.get("fusion_sources"),
+                    "config_path": cite,
+                    "training": ", ".join(
+                        filter(None, (_training_summary(Path(p)) for p in [*config["run"].get("inherit", []), run_dir]))
+                    ),
+                }
+            )
         if rendered:
             (results_dir / folder / "README.md").write_text(render_table(table, rendered))
             log(f"[{folder}] wrote {results_dir / folder / 'README.md'}")

@@ -1,4 +1,5 @@
 """Run directories: the config, checkpoints and logs of one pipeline run."""
+
 from __future__ import annotations
 
 import contextlib
@@ -16,8 +17,16 @@ from torchrl.record.loggers.csv import CSVLogger
 import torchrl_fusion
 from torchrl_fusion.pipeline.config import save_config
 
-__all__ = ["RunDirectory", "RunDirectoryInUse", "config_changes", "env_interface", "load_state_dict_checked", "locked_stage", "seed_everything",
-           "upgrade_legacy_config"]
+__all__ = [
+    "RunDirectory",
+    "RunDirectoryInUse",
+    "config_changes",
+    "env_interface",
+    "load_state_dict_checked",
+    "locked_stage",
+    "seed_everything",
+    "upgrade_legacy_config",
+]
 
 # Settings that change how a stage is run, checkpointed or logged, not what it learns.
 OPERATIONAL_KEYS = frozenset({"resume", "checkpoint_every", "eval_every", "eval_episodes"})
@@ -61,8 +70,11 @@ def upgrade_legacy_config(config: dict) -> dict:
     task = config.get("task", {})
     shaping = task.get("shaping")
     if isinstance(shaping, dict) and "term" in shaping and "_target_" not in shaping:
-        task["shaping"] = {"_target_": "torchrl_fusion.transforms.RewardShaping",
-                           "term": {"_target_": shaping["term"], "_partial_": True}, "scale": shaping.get("scale", 1.0)}
+        task["shaping"] = {
+            "_target_": "torchrl_fusion.transforms.RewardShaping",
+            "term": {"_target_": shaping["term"], "_partial_": True},
+            "scale": shaping.get("scale", 1.0),
+        }
     intent = config.get("intent", {})
     loss = intent.get("loss")
     if isinstance(loss, dict) and "target" in loss:
@@ -202,7 +214,9 @@ class RunDirectory:
             handle.seek(0)
             holder = handle.read().strip() or "another process"
             handle.close()
-            raise RunDirectoryInUse(f"{self.path} is in use by {holder} (stage {stage!r}); wait for it, or use another run.dir.") from None
+            raise RunDirectoryInUse(
+                f"{self.path} is in use by {holder} (stage {stage!r}); wait for it, or use another run.dir."
+            ) from None
         try:
             handle.seek(0)
             handle.truncate()
@@ -244,11 +258,18 @@ class RunDirectory:
         """
         bad = _first_non_finite(state)
         if bad is not None:
-            raise ValueError(f"the {stage!r} stage produced a non-finite {bad}; not saved (the previous "
-                             f"{self.checkpoint_path(stage).name}, if any, is kept). Check its inputs and settings.")
+            raise ValueError(
+                f"the {stage!r} stage produced a non-finite {bad}; not saved (the previous "
+                f"{self.checkpoint_path(stage).name}, if any, is kept). Check its inputs and settings."
+            )
         path = self.checkpoint_path(stage)
-        payload = {"state": state, "config": self.config, "version": torchrl_fusion.__version__, "stage": stage,
-                   "env_interface": env_interface(self.config)}
+        payload = {
+            "state": state,
+            "config": self.config,
+            "version": torchrl_fusion.__version__,
+            "stage": stage,
+            "env_interface": env_interface(self.config),
+        }
         tmp = path.with_suffix(f".pt.{os.getpid()}.tmp")  # unique per process: two writers never share a temporary
         torch.save(payload, tmp)
         os.replace(tmp, path)
@@ -272,7 +293,9 @@ class RunDirectory:
             # weights_only: tensors, containers and numbers only — a checkpoint is never a way to run code.
             payload = torch.load(path, weights_only=True)
         except Exception as err:  # a truncated or foreign file
-            raise ValueError(f"{path} is not a readable torchrl_fusion checkpoint ({type(err).__name__}: {err}).") from None
+            raise ValueError(
+                f"{path} is not a readable torchrl_fusion checkpoint ({type(err).__name__}: {err})."
+            ) from None
         if not isinstance(payload, dict) or payload.get("stage") != stage:
             raise ValueError(f"{path} is not a {stage!r} checkpoint.")
         payload["config"] = upgrade_legacy_config(payload.get("config", {}))

@@ -1,4 +1,5 @@
 """Stage 1: the task policy — DQN with torchrl, every complete episode written to the trajectory storage."""
+
 from __future__ import annotations
 
 import shutil
@@ -13,8 +14,20 @@ from tqdm.auto import tqdm
 
 from torchrl_fusion.data import TrajectoryStorage
 from torchrl_fusion.evaluation import collect_episodes
-from torchrl_fusion.pipeline.factories import action_spec, make_collector, make_qvalue_actor, make_reward_shaping, registration
-from torchrl_fusion.pipeline.run import RunDirectory, config_changes, load_state_dict_checked, locked_stage, seed_everything
+from torchrl_fusion.pipeline.factories import (
+    action_spec,
+    make_collector,
+    make_qvalue_actor,
+    make_reward_shaping,
+    registration,
+)
+from torchrl_fusion.pipeline.run import (
+    RunDirectory,
+    config_changes,
+    load_state_dict_checked,
+    locked_stage,
+    seed_everything,
+)
 
 __all__ = ["train_task", "load_task_actor", "make_dqn_loss", "dqn_update_loop", "episode_returns"]
 
@@ -37,7 +50,9 @@ def make_dqn_loss(config: dict, actor, spec) -> DQNLoss:
     return loss
 
 
-def dqn_update_loop(loss, optimizer, target_updater, replay: ReplayBuffer, updates: int, grad_clip: float | None) -> float:
+def dqn_update_loop(
+    loss, optimizer, target_updater, replay: ReplayBuffer, updates: int, grad_clip: float | None
+) -> float:
     """``updates`` DQN updates on batches from ``replay``; returns the mean loss."""
     total = 0.0
     for _ in range(updates):
@@ -63,8 +78,15 @@ def load_task_actor(config: dict, stage: str = "task"):
 @torch.no_grad()
 def _greedy_evaluation(config: dict, actor, episodes: int, seed: int) -> dict:
     num_envs = min(episodes, config["env"]["num_envs"])
-    collector = make_collector(config, actor, num_envs=num_envs, seed=seed, frames_per_batch=num_envs * 50, total_frames=-1,
-                               exploration_type=ExplorationType.DETERMINISTIC)
+    collector = make_collector(
+        config,
+        actor,
+        num_envs=num_envs,
+        seed=seed,
+        frames_per_batch=num_envs * 50,
+        total_frames=-1,
+        exploration_type=ExplorationType.DETERMINISTIC,
+    )
     found = collect_episodes(collector, episodes)
     returns = torch.tensor([episode.get(("next", "reward")).float().sum().item() for episode in found])
     return {"eval_return": float(returns.mean()), "eval_episode_length": sum(e.numel() for e in found) / len(found)}
@@ -110,16 +132,25 @@ def train_task(config: dict) -> dict:
     run.save_config("task")
     logger = run.logger("task")
     actor = make_qvalue_actor(config)
-    explore = EGreedyModule(action_spec(config), eps_init=task["eps_init"], eps_end=task["eps_end"],
-                            annealing_num_steps=task["eps_anneal_frames"], action_mask_key=registration(config).action_mask_key)
+    explore = EGreedyModule(
+        action_spec(config),
+        eps_init=task["eps_init"],
+        eps_end=task["eps_end"],
+        annealing_num_steps=task["eps_anneal_frames"],
+        action_mask_key=registration(config).action_mask_key,
+    )
     policy = TensorDictSequential(actor, explore)
     loss = make_dqn_loss(config, actor, action_spec(config))
     optimizer = torch.optim.Adam(loss.parameters(), lr=task["lr"])
     target_updater = HardUpdate(loss, value_network_update_interval=task["target_update_interval"])
     # Own generator: sampling stays reproducible whatever else consumes the global RNG (collectors, evaluations).
     # Shaping (task.shaping) applies to sampled batches only; storage and logged returns keep the env reward.
-    replay = ReplayBuffer(storage=LazyTensorStorage(task["buffer_size"]), batch_size=task["batch_size"],
-                          generator=torch.Generator().manual_seed(task["seed"]), transform=make_reward_shaping(config))
+    replay = ReplayBuffer(
+        storage=LazyTensorStorage(task["buffer_size"]),
+        batch_size=task["batch_size"],
+        generator=torch.Generator().manual_seed(task["seed"]),
+        transform=make_reward_shaping(config),
+    )
     frames, iteration, summary = 0, 0, {}
     ignored = {"env": {"num_workers"}, "task": {"resume", "total_frames", "eval_every"}}
     if (run.own_trajectories / "trajectories.json").exists():  # resuming: the storage on disk is the source of truth
@@ -165,16 +196,32 @@ def train_task(config: dict) -> dict:
         storage = TrajectoryStorage(task["storage_steps"], run.own_trajectories)
 
     def save_progress() -> None:
-        run.save_checkpoint("task_progress", {"actor": actor.state_dict(), "loss": loss.state_dict(),
-                                              "optimizer": optimizer.state_dict(), "frames": frames, "iteration": iteration})
+        run.save_checkpoint(
+            "task_progress",
+            {
+                "actor": actor.state_dict(),
+                "loss": loss.state_dict(),
+                "optimizer": optimizer.state_dict(),
+                "frames": frames,
+                "iteration": iteration,
+            },
+        )
 
     # With trajs_per_batch the collector holds back unfinished episodes, so a run ends a little short of
     # total_frames; a resumed run collects what its predecessor had left.
     remaining = task["total_frames"] - frames
     if remaining > 0:
-        collector = make_collector(config, policy, num_envs=config["env"]["num_envs"], seed=task["seed"] + iteration,
-                                   frames_per_batch=task["frames_per_batch"], total_frames=remaining,
-                                   trajs_per_batch=task["episodes_per_batch"], traj_format="cat", exploration_type=ExplorationType.RANDOM)
+        collector = make_collector(
+            config,
+            policy,
+            num_envs=config["env"]["num_envs"],
+            seed=task["seed"] + iteration,
+            frames_per_batch=task["frames_per_batch"],
+            total_frames=remaining,
+            trajs_per_batch=task["episodes_per_batch"],
+            traj_format="cat",
+            exploration_type=ExplorationType.RANDOM,
+        )
         progress = tqdm(total=task["total_frames"], initial=frames, desc="train_task", unit="frame", mininterval=2.0)
         try:
             for episodes in collector:
@@ -188,7 +235,9 @@ def train_task(config: dict) -> dict:
                 metrics = {"episode_return": float(episode_returns(episodes).mean()), "epsilon": float(explore.eps)}
                 if len(replay) >= task["learning_starts"]:
                     updates = max(1, int(episodes.numel() * task["updates_per_frame"]))
-                    metrics["loss"] = dqn_update_loop(loss, optimizer, target_updater, replay, updates, task["grad_clip"])
+                    metrics["loss"] = dqn_update_loop(
+                        loss, optimizer, target_updater, replay, updates, task["grad_clip"]
+                    )
                     collector.update_policy_weights_()  # workers act with the new weights (and ε)
                 if iteration % task["eval_every"] == 0:
                     metrics.update(_greedy_evaluation(config, actor, task["eval_episodes"], seed=task["seed"] + 1000))
@@ -202,7 +251,16 @@ def train_task(config: dict) -> dict:
             collector.shutdown()
     summary.update(_greedy_evaluation(config, actor, task["eval_episodes"], seed=task["seed"] + 1000))
     summary.update({"frames": frames, "stored_episodes": len(storage)})
-    run.save_checkpoint("task", {"actor": actor.state_dict(), "frames": frames, "iteration": iteration, "complete": True,
-                                 "total_frames": task["total_frames"], "summary": summary})
+    run.save_checkpoint(
+        "task",
+        {
+            "actor": actor.state_dict(),
+            "frames": frames,
+            "iteration": iteration,
+            "complete": True,
+            "total_frames": task["total_frames"],
+            "summary": summary,
+        },
+    )
     progress_checkpoint.unlink(missing_ok=True)
     return summary

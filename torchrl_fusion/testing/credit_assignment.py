@@ -1,4 +1,5 @@
 """Synthetic episodes with a known credit assignment, for testing and benchmarking return decomposition."""
+
 from __future__ import annotations
 
 import torch

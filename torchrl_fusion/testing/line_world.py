@@ -1,4 +1,5 @@
 """A tiny batched corridor environment with an action mask, for tests, examples and docs."""
+
 from __future__ import annotations
 
 from typing import Sequence
@@ -53,9 +54,13 @@ class LineWorldEnv(EnvBase):
             raise ValueError(f"length must be at least 2, got {length}.")
         self.length = int(length)
         self._start = torch.as_tensor(start, dtype=torch.long, device=self.device).expand(self.batch_size).clone()
-        self._max_steps = torch.as_tensor(max_steps, dtype=torch.long, device=self.device).expand(self.batch_size).clone()
+        self._max_steps = (
+            torch.as_tensor(max_steps, dtype=torch.long, device=self.device).expand(self.batch_size).clone()
+        )
         if ((self._start < 0) | (self._start >= self.length - 1)).any():
-            raise ValueError(f"start must lie in [0, {self.length - 2}] (the goal is cell {self.length - 1}), got {start}.")
+            raise ValueError(
+                f"start must lie in [0, {self.length - 2}] (the goal is cell {self.length - 1}), got {start}."
+            )
         if (self._max_steps < 1).any():
             raise ValueError(f"max_steps must be >= 1, got {max_steps}.")
         self._position = self._start.clone()
@@ -95,14 +100,18 @@ class LineWorldEnv(EnvBase):
         self._step_count = self._step_count + 1
         terminated = (self._position == self.length - 1).unsqueeze(-1)
         truncated = (self._step_count >= self._max_steps).unsqueeze(-1) & ~terminated
-        return step_output(self._observation(), terminated.to(torch.float32), terminated, truncated, self.batch_size, self.device)
+        return step_output(
+            self._observation(), terminated.to(torch.float32), terminated, truncated, self.batch_size, self.device
+        )
 
     def _set_seed(self, seed: int | None) -> None:
         # Deterministic dynamics: nothing to seed.
         return None
 
 
-def corridor_action_values(length: int = 8, checkpoint: int = 3, gamma: float = 0.9) -> tuple[torch.Tensor, torch.Tensor]:
+def corridor_action_values(
+    length: int = 8, checkpoint: int = 3, gamma: float = 0.9
+) -> tuple[torch.Tensor, torch.Tensor]:
     """The task's exact action values on :class:`LineWorldEnv` and a hand-made intent for a checkpoint cell.
 
     Returns ``(task, intent)``, each ``[length, 3]`` (cell × left/stay/right): ``task[s, a] = γ^d`` with ``d`` the

@@ -1,4 +1,5 @@
 """Stand-in Q-modules for tests and examples."""
+
 from __future__ import annotations
 
 import torch

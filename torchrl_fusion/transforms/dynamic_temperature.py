@@ -1,4 +1,5 @@
 """The state-carrying transform of dynamic policy fusion: ``g`` and ``T_ψ`` per sub-environment."""
+
 from __future__ import annotations
 
 from typing import Callable
@@ -103,7 +104,9 @@ class DynamicTemperature(Transform):
         device = tensordict_reset.device
         zeros = torch.zeros(shape, device=device)
         tensordict_reset.set(self.keys.accumulated_intent_reward, zeros)
-        tensordict_reset.set(self.keys.intent_temperature, torch.full(shape, float(self.schedule.initial), device=device))
+        tensordict_reset.set(
+            self.keys.intent_temperature, torch.full(shape, float(self.schedule.initial), device=device)
+        )
         tensordict_reset.set(self.keys.last_intent_value, zeros.clone())
         return tensordict_reset
 
@@ -119,7 +122,9 @@ class DynamicTemperature(Transform):
 
     def _action_index(self, tensordict: TensorDictBase, num_actions: int) -> torch.Tensor:
         space = self._action_space()
-        index = action_to_index(tensordict.get(self.keys.action), space, tensordict.batch_size, num_actions, repr(self.keys.action))
+        index = action_to_index(
+            tensordict.get(self.keys.action), space, tensordict.batch_size, num_actions, repr(self.keys.action)
+        )
         return index.unsqueeze(-1)
 
     def _step(self, tensordict: TensorDictBase, next_tensordict: TensorDictBase) -> TensorDictBase:

@@ -1,4 +1,5 @@
 """Reward shaping of sampled transitions: a learner's training reward, never the stored data."""
+
 from __future__ import annotations
 
 from typing import Callable
@@ -35,7 +36,9 @@ class RewardShaping(Transform):
                 [0.0000]])
     """
 
-    def __init__(self, term: Callable[[TensorDictBase], torch.Tensor], *, scale: float = 1.0, reward_key="reward") -> None:
+    def __init__(
+        self, term: Callable[[TensorDictBase], torch.Tensor], *, scale: float = 1.0, reward_key="reward"
+    ) -> None:
         if not callable(term):
             raise TypeError(f"RewardShaping's term must be callable (transition → tensor), got {type(term).__name__}.")
         super().__init__(in_keys=[], out_keys=[("next", reward_key)])
@@ -55,4 +58,6 @@ class RewardShaping(Transform):
         return tensordict
 
     def _call(self, next_tensordict: TensorDictBase) -> TensorDictBase:
-        raise RuntimeError("RewardShaping shapes sampled transitions (use it as a replay-buffer transform), not env steps.")
+        raise RuntimeError(
+            "RewardShaping shapes sampled transitions (use it as a replay-buffer transform), not env steps."
+        )

@@ -1,4 +1,5 @@
 """The intent model: action encoding, FiLM, the RUDDER cell and the IntentLSTM module."""
+
 from torchrl_fusion.modules.intent.film import FiLM, action_encoding_size, repeated_one_hot
 from torchrl_fusion.modules.intent.intent_lstm import IntentKeys, IntentLSTM, IntentStateUpdate
 from torchrl_fusion.modules.intent.redistribution import RewardRedistribution, redistribute_rewards

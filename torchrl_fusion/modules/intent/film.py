@@ -1,4 +1,5 @@
 """Action encoding and FiLM conditioning of the state on the action (paper §3.2, appendix B)."""
+
 from __future__ import annotations
 
 import torch

@@ -1,4 +1,5 @@
 """The intent model: FiLM + RUDDER LSTM with a main and a look-ahead head, as a TensorDictModule."""
+
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -150,8 +151,10 @@ class IntentLSTM(TensorDictModuleBase):
             )
         flat = observation.reshape(-1, *observation.shape[len(batch_shape) :])
         if flat.is_floating_point() and not bool(torch.isfinite(flat).all()):
-            raise ValueError(f"observation {self.keys.observation!r} holds NaN or Inf values; the intent model needs finite "
-                             f"observations (check the env, or the stored trajectories).")
+            raise ValueError(
+                f"observation {self.keys.observation!r} holds NaN or Inf values; the intent model needs finite "
+                f"observations (check the env, or the stored trajectories)."
+            )
         features = self.feature_extractor(flat.to(self.film.scale.weight.dtype))
         if features.ndim != 2 or features.shape[-1] != self.num_features:
             raise ValueError(
@@ -192,7 +195,9 @@ class IntentLSTM(TensorDictModuleBase):
         if tensordict.ndim == 1:  # a single episode [T]
             return self._forward_sequence(tensordict.unsqueeze(0)).squeeze(0)
         if tensordict.ndim != 2:
-            raise ValueError(f"sequence mode expects a [B, T] tensordict of episodes, got batch size {tuple(tensordict.batch_size)}.")
+            raise ValueError(
+                f"sequence mode expects a [B, T] tensordict of episodes, got batch size {tuple(tensordict.batch_size)}."
+            )
         mask = self._valid_mask(tensordict)
         is_init = tensordict.get(keys.is_init, None)
         if is_init is not None:
@@ -217,7 +222,9 @@ class IntentLSTM(TensorDictModuleBase):
         tensordict.set(keys.lookahead, lookahead)
         return tensordict
 
-    def _forward_split(self, tensordict: TensorDictBase, is_init: torch.Tensor, mask: torch.Tensor | None) -> TensorDictBase:
+    def _forward_split(
+        self, tensordict: TensorDictBase, is_init: torch.Tensor, mask: torch.Tensor | None
+    ) -> TensorDictBase:
         """Sequence mode over rows that hold several episodes (``is_init`` set inside a row), as torchrl's
         ``LSTMModule`` does: the episodes are cut out, padded to one per row, run, and written back in place."""
         keys = self.keys
@@ -302,7 +309,11 @@ class IntentStateUpdate(TensorDictModuleBase):
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
         candidates = tensordict.pop(self.keys.state_candidates)
         index = action_to_index(
-            tensordict.get(self.keys.action), self.action_space, tensordict.batch_size, self.num_actions, repr(self.keys.action)
+            tensordict.get(self.keys.action),
+            self.action_space,
+            tensordict.batch_size,
+            self.num_actions,
+            repr(self.keys.action),
         )
         gather_index = index.reshape(*index.shape, 1, 1).expand(*index.shape, 1, candidates.shape[-1])
         tensordict.set(self.out_keys[0], candidates.gather(-2, gather_index).squeeze(-2))

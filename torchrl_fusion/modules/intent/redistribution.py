@@ -1,4 +1,5 @@
 """Reward redistribution (paper Eq. 1): the intent model's predictions turned into per-step rewards."""
+
 from __future__ import annotations
 
 import torch

@@ -1,4 +1,5 @@
 """The RUDDER LSTM cell: forget and output gates fixed to 1, identity output activation."""
+
 from __future__ import annotations
 
 import torch
@@ -52,7 +53,9 @@ class _RUDDERScan(torch.autograd.Function):
         return grad_input.transpose(0, 1), grad_c, grad_weight, grad_bias
 
 
-def rudder_scan(cell_input: torch.Tensor, initial: torch.Tensor, recurrent_weight: torch.Tensor, recurrent_bias: torch.Tensor) -> torch.Tensor:
+def rudder_scan(
+    cell_input: torch.Tensor, initial: torch.Tensor, recurrent_weight: torch.Tensor, recurrent_bias: torch.Tensor
+) -> torch.Tensor:
     """Runs the RUDDER recurrence over a batch of sequences.
 
     Args:
