@@ -13,6 +13,7 @@ from tensordict import MemoryMappedTensor, TensorDict, TensorDictBase
 from torchrl.data import LazyMemmapStorage, LazyTensorStorage, ReplayBuffer, TensorStorage
 
 from torchrl_fusion._checks import check_finite_float
+from torchrl_fusion._io import atomic_write_json as _atomic_write_json
 
 __all__ = ["TrajectoryStorage", "read_score_file"]
 
@@ -23,17 +24,6 @@ _INFO_FILE = "trajectories.json"
 
 
 _FORMAT = 2  # 1: torchrl's storage metadata (before the index); read and upgraded on load
-
-
-def _atomic_write_json(path: Path, payload) -> None:
-    """Writes ``payload`` to a per-process temporary beside ``path``, syncs it, then renames it over ``path``: a reader
-    (or the next run after a kill) sees the old file or the new one, never a torn one."""
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    with open(tmp, "w") as f:
-        json.dump(payload, f)
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
 
 
 def _read_json(path: Path):

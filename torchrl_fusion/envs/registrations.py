@@ -13,7 +13,7 @@ from torch import nn
 from torchrl.envs import ObservationNorm, SerialEnv, TransformedEnv
 
 from torchrl_fusion.envs.grid_navigation import GridNavigationEnv
-from torchrl_fusion.envs.highway import make_highway_env
+from torchrl_fusion.envs.highway import HIGHWAY_CONFIG, make_highway_env
 from torchrl_fusion.envs.pong import PONG_OBSERVATION_SCALE, PongEnv
 from torchrl_fusion.envs.regions import HIGHWAY_LANES, CellRectangle
 from torchrl_fusion.envs.registration import (
@@ -23,6 +23,7 @@ from torchrl_fusion.envs.registration import (
     mean_signal_metric,
     sum_signal_metric,
 )
+from torchrl_fusion.envs.render import GridRenderer, HighwayRenderer, PongRenderer
 
 __all__ = ["GridCNN", "GridCellOneHot", "grid", "highway", "legacy_registration", "pong"]
 
@@ -115,6 +116,7 @@ def grid(
     return EnvRegistration(
         "grid",
         make_env,
+        render=GridRenderer(grid_size),
         observation_key="pixels" if pixels else "observation",
         signals=("in_desired", "in_undesired"),
         metrics=[
@@ -155,6 +157,7 @@ def pong(max_steps: int = 1000) -> EnvRegistration:
     return EnvRegistration(
         "pong",
         functools.partial(_make_pong, max_steps=max_steps),
+        render=PongRenderer(),
         signals=("in_desired", "in_undesired"),
         metrics=[
             Metric("desired_percent", mean_signal_metric("in_desired", 100.0), True, wishes=("preference", "mixed")),
@@ -194,6 +197,7 @@ def highway(config: dict | None = None, speed_limit: float = HIGHWAY_LANES.speed
     return EnvRegistration(
         "highway",
         functools.partial(_make_highway, config=dict(config or {})),
+        render=HighwayRenderer(lanes=int({**HIGHWAY_CONFIG, **(config or {})}["lanes_count"])),
         signals=("in_desired", "in_undesired", "lane", "speed", "crashed"),
         metrics=[
             Metric("desired_lane_visits", sum_signal_metric("in_desired"), True, wishes=("preference", "mixed")),

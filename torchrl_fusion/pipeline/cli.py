@@ -24,10 +24,15 @@ from torchrl_fusion.pipeline.run import RunDirectoryInUse
 __all__ = ["CONFIG_PATH", "STAGES", "preflight", "run_stage"]
 
 CONFIG_PATH = CONFIG_SEARCH_PATH
-STAGES = ("train_task", "train_vae", "train_intent", "train_morl", "evaluate", "quickstart")
+STAGES = ("train_task", "train_vae", "train_intent", "train_morl", "evaluate", "quickstart", "label")
 
 
 def _stage(stage: str, config: dict) -> dict:
+    if stage == "label":
+        from torchrl_fusion.labelling import serve_labelling
+
+        serve_labelling(config)
+        return {}
     if stage == "quickstart":
         from torchrl_fusion.pipeline.quickstart import run_pipeline
 

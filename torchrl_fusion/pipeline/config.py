@@ -314,6 +314,9 @@ class EvaluateConfig:
     episodes: int = 300
     num_envs: int = 8
     seed: int = 100
+    replays: bool = (
+        False  # evaluation/replays/<method>_seed<seed>.gif: each seed's first episode, drawn by the env's render
+    )
 
     def __post_init__(self):
         _seed("evaluate", seed=self.seed)
@@ -321,6 +324,28 @@ class EvaluateConfig:
         if unknown or not self.methods:
             raise ConfigError(f"evaluate.methods names unknown methods {unknown}; choose from {list(METHODS)}.")
         _positive("evaluate", seeds=self.seeds, episodes=self.episodes, num_envs=self.num_envs)
+
+
+@dataclass
+class LabelConfig:
+    """The labelling app (``recipes/label.py``): a person scores stored episodes in a browser."""
+
+    host: str = "127.0.0.1"
+    port: int = 8000
+    episodes: Optional[int] = None  # the queue's length; null: intent.episodes (the intent stage's draw, in its order)
+    score_min: float = 0.0  # the graded slider's range (binary feedback scores 0 = bad, 1 = good)
+    score_max: float = 1.0
+    max_frames: int = 300  # longer episodes are shown every k-th step
+
+    def __post_init__(self):
+        _finite("label", score_min=self.score_min, score_max=self.score_max)
+        if not self.score_min < self.score_max:
+            raise ConfigError(f"label.score_min = {self.score_min} must be below label.score_max = {self.score_max}.")
+        if not 0 <= self.port <= 65535:
+            raise ConfigError(f"label.port must lie in [0, 65535], got {self.port}.")
+        _positive("label", max_frames=self.max_frames)
+        if self.episodes is not None:
+            _positive("label", episodes=self.episodes)
 
 
 @dataclass
@@ -335,6 +360,7 @@ class PipelineConfig:
     morl: MorlConfig = field(default_factory=MorlConfig)
     fusion: FusionConfig = field(default_factory=FusionConfig)
     evaluate: EvaluateConfig = field(default_factory=EvaluateConfig)
+    label: LabelConfig = field(default_factory=LabelConfig)
 
     def __post_init__(self):
         # The schedule's range matters only where it is used: dynamic fusion (static fusion has its own T_ψ).

@@ -16,6 +16,7 @@ from torchrl.envs.utils import ExplorationType  # noqa: E402
 from tqdm.auto import tqdm  # noqa: E402
 
 from torchrl_fusion.calibration import RULES_CHOSEN_ON  # noqa: E402
+from torchrl_fusion.envs.render import replay_gif
 from torchrl_fusion.evaluation import collect_episodes  # noqa: E402
 from torchrl_fusion.modules import FUSION_OPERATORS, FusedActor, FusionOperator  # noqa: E402
 from torchrl_fusion.pipeline.calibration import resolve_fusion  # noqa: E402
@@ -222,6 +223,10 @@ def evaluate(config: dict) -> dict:
         episodes = _run_method(config, actor, intent, seed, evaluate_cfg["episodes"])
         rows = [reg.episode_metrics(episode) for episode in episodes]
         per_seed[method].append({k: sum(r[k] for r in rows) / len(rows) for k in rows[0]})
+        if evaluate_cfg["replays"] and reg.render is not None:
+            replays = run.evaluation / "replays"
+            replays.mkdir(exist_ok=True)
+            (replays / f"{method}_seed{seed}.gif").write_bytes(replay_gif(episodes[0], reg.render))
         if seed_index == 0:
             first = episodes[0]
             if method in ("static", "dynamic"):

@@ -1,0 +1,50 @@
+"""The labelling app for a run directory, from the pipeline's config (``recipes/label.py``)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from torchrl_fusion.labelling.app import make_app
+from torchrl_fusion.labelling.labels import SCORES_FILE, LabelStore, labelling_queue
+from torchrl_fusion.pipeline.factories import registration
+from torchrl_fusion.pipeline.run import RunDirectory
+
+__all__ = ["build_labelling", "serve_labelling"]
+
+
+def build_labelling(config: dict):
+    """``(app, store)`` for ``config``'s run: the queue is the intent stage's draw (``intent.seed``, ``label.episodes``
+    or ``intent.episodes`` long) from the run's trajectory storage (its own or an inherited run's, read only); the
+    scores go to ``run.dir/labels/`` — ``scores.json`` there is the file to give ``intent.score_file``."""
+    run = RunDirectory(config)
+    storage = run.open_trajectories()
+    reg = registration(config)
+    if reg.render is None:
+        raise ValueError(
+            f"the {reg.name!r} registration has no render function: the app cannot draw its episodes "
+            f"(give EnvRegistration(render=...) a steps → [T, H, W, 3] uint8 frames function)."
+        )
+    label, intent = config["label"], config["intent"]
+    count = label["episodes"] or intent["episodes"]
+    queue = labelling_queue(storage.episode_ids, min(count, len(storage)), intent["seed"])
+    store = LabelStore(
+        run.path / "labels", queue, (label["score_min"], label["score_max"]), binary=intent["feedback"] == "binary"
+    )
+    title = f"{reg.name}: {intent['mode']} ({intent['feedback']} feedback) — {run.path}"
+    return make_app(storage, store, reg.render, title=title, max_frames=label["max_frames"]), store
+
+
+def serve_labelling(config: dict) -> None:
+    """Serves the app on ``label.host:label.port`` until interrupted (one server per run directory)."""
+    import uvicorn
+
+    app, store = build_labelling(config)
+    run = RunDirectory(config)
+    with run.lock("label"):
+        print(
+            f"[label] {len(store.queue)} episodes queued; scores go to {Path(store.directory) / SCORES_FILE} "
+            f"(train with intent.score_file={Path(store.directory) / SCORES_FILE}); "
+            f"open http://{config['label']['host']}:{config['label']['port']}/",
+            flush=True,
+        )
+        uvicorn.run(app, host=config["label"]["host"], port=config["label"]["port"], log_level="warning")
