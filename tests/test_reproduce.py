@@ -100,17 +100,16 @@ def _write(path: Path, data) -> None:
     path.write_text(data if isinstance(data, str) else yaml.safe_dump(data))
 
 
-@pytest.mark.slow
-def test_reproduce_trains_once_and_regenerates_the_same_tables(tmp_path, monkeypatch):
-    """A task folder and a table that inherits it: --train, then an evaluation-only run gives identical tables."""
-    monkeypatch.chdir(tmp_path)
-    results = tmp_path / "res"
+def _write_task_table(results: Path, tables: list[str], **task) -> None:
+    """``results/manifest.yaml`` listing ``tables`` and a ``task_run`` folder training a tiny grid task run
+    (``TINY_GRID``, ``task`` keys overridden) into ``res/task_run/task``."""
     overrides = {}
     for item in TINY_GRID:
         key, value = item.split("=")
         section, name = key.split(".")
         overrides.setdefault(section, {})[name] = yaml.safe_load(value)
-    _write(results / "manifest.yaml", {"tables": ["task_run", "table"]})
+    overrides["task"].update(task)
+    _write(results / "manifest.yaml", {"tables": tables})
     _write(
         results / "task_run" / "reproduce.yaml",
         {"title": "task", "runs": [{"name": "task", "train": ["task"], "evaluate": False}]},
@@ -119,6 +118,14 @@ def test_reproduce_trains_once_and_regenerates_the_same_tables(tmp_path, monkeyp
         results / "task_run" / "task.yaml",
         {"defaults": ["/quickstart@_here_", "_self_"], "run": {"dir": "res/task_run/task"}, **overrides},
     )
+
+
+@pytest.mark.slow
+def test_reproduce_trains_once_and_regenerates_the_same_tables(tmp_path, monkeypatch):
+    """A task folder and a table that inherits it: --train, then an evaluation-only run gives identical tables."""
+    monkeypatch.chdir(tmp_path)
+    results = tmp_path / "res"
+    _write_task_table(results, ["task_run", "table"])
     _write(
         results / "table" / "reproduce.yaml",
         {
@@ -359,21 +366,7 @@ def test_trajectories_regenerate_by_one_command_checked_against_the_committed_po
 
     monkeypatch.chdir(tmp_path)
     results = tmp_path / "res"
-    overrides = {}
-    for item in TINY_GRID:
-        key, value = item.split("=")
-        section, name = key.split(".")
-        overrides.setdefault(section, {})[name] = yaml.safe_load(value)
-    overrides["task"].update(total_frames=800, learning_starts=100)
-    _write(results / "manifest.yaml", {"tables": ["task_run"]})
-    _write(
-        results / "task_run" / "reproduce.yaml",
-        {"title": "task", "runs": [{"name": "task", "train": ["task"], "evaluate": False}]},
-    )
-    _write(
-        results / "task_run" / "task.yaml",
-        {"defaults": ["/quickstart@_here_", "_self_"], "run": {"dir": "res/task_run/task"}, **overrides},
-    )
+    _write_task_table(results, ["task_run"], total_frames=800, learning_starts=100)
     reproduce(train=True, results_dir=results, log=lambda *_: None)
     run_dir = results / "task_run" / "task"
     original = TrajectoryStorage.load(run_dir / "trajectories", writable=False)
