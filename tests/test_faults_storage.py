@@ -60,6 +60,9 @@ def _committed(path: Path) -> TrajectoryStorage | None:
 
 
 def _assert_whole_episodes(storage: TrajectoryStorage) -> None:
+    if len(storage) == 0:  # killed before the first commit: an empty storage, nothing torn
+        assert storage.num_steps == 0
+        return
     data = storage.episodes(storage.episode_ids)
     lengths = data["mask"].sum(-1)
     assert storage.episode_ids.tolist() == list(range(len(storage)))
