@@ -29,11 +29,16 @@ KILL_ARGS = [
 ]
 
 
-def _train_task_child(run_dir: str, seed: int) -> None:
+def _train_task_child(run_dir: str, seed: int, log: str) -> None:
     """``train_task`` with each storage write stretched and marked, so that kills land inside writes often.
 
-    ``run_dir/.writing`` holds the number of episodes of the extend in progress (from its start to its commit).
+    ``run_dir/.writing`` holds the number of episodes of the extend in progress (from its start to its commit). The
+    child's output goes to ``log`` (shown if it fails).
     """
+    import sys
+    import traceback
+
+    sys.stdout = sys.stderr = open(log, "w", buffering=1)
     from torchrl_fusion.data import trajectories
     from torchrl_fusion.pipeline import load_config, train_task
 
@@ -52,7 +57,17 @@ def _train_task_child(run_dir: str, seed: int) -> None:
         commit(self)
 
     trajectories.TrajectoryStorage.extend, trajectories.TrajectoryStorage._commit = marked_extend, slow_commit
-    train_task(load_config("quickstart", [f"run.dir={run_dir}", *KILL_ARGS]))
+    try:
+        train_task(load_config("quickstart", [f"run.dir={run_dir}", *KILL_ARGS]))
+    except BaseException:
+        traceback.print_exc()
+        raise
+
+
+def _join_until(process, condition, timeout: float) -> None:
+    deadline = time.time() + timeout
+    while process.is_alive() and not condition() and time.time() < deadline:
+        time.sleep(0.002)
 
 
 def _committed(path: Path) -> TrajectoryStorage | None:
@@ -77,7 +92,7 @@ def test_train_task_survives_kills_at_random_instants(tmp_path):
     """Before: a SIGKILL during a storage write left ``storage/next/meta.json`` at 0 bytes and every later run failed
     with a bare ``JSONDecodeError``; the only way out, ``task.resume=false``, deleted every stored episode.
 
-    Now: ``train_task`` is killed (SIGKILL) at 24 random instants, a good share of them inside a storage write,
+    Now: ``train_task`` is killed (SIGKILL) at 24 random instants, every 4th one aimed inside a storage write,
     and started again with the same command each time. After every kill the storage opens, every episode committed
     before is still there unchanged, only the torn extend's episodes are missing; the finished run stores every
     collected step once.
@@ -90,9 +105,16 @@ def test_train_task_survives_kills_at_random_instants(tmp_path):
         run_dir = tmp_path / f"run{figures['runs']}"
         before = None  # the episodes committed at the previous kill
         while True:
-            process = context.Process(target=_train_task_child, args=(str(run_dir), rng.randrange(10**6)))
+            log = tmp_path / f"child{figures['kills']}_{figures['runs']}.log"
+            process = context.Process(target=_train_task_child, args=(str(run_dir), rng.randrange(10**6), str(log)))
             process.start()
-            process.join(timeout=rng.uniform(0.3, 3.0) if figures["kills"] < 24 else 300)
+            if figures["kills"] >= 24:
+                process.join(timeout=300)  # the last start runs to the end
+            elif figures["kills"] % 4 == 3:  # every 4th kill waits for a storage write to begin, then lands inside it
+                _join_until(process, (run_dir / ".writing").exists, timeout=60)
+                time.sleep(rng.uniform(0.0, 0.01))
+            else:
+                process.join(timeout=rng.uniform(0.3, 3.0))
             if process.exitcode is None:
                 os.kill(process.pid, signal.SIGKILL)
                 process.join()
@@ -104,7 +126,8 @@ def test_train_task_survives_kills_at_random_instants(tmp_path):
                     marker.unlink()
             else:
                 assert process.exitcode == 0, (
-                    f"train_task failed after {figures['kills']} kills (exit {process.exitcode})"
+                    f"train_task failed after {figures['kills']} kills (exit {process.exitcode}):\n"
+                    + (log.read_text()[-3000:] if log.exists() else "(no output)")
                 )
             after = _committed(run_dir / "trajectories")
             if after is not None:
@@ -120,7 +143,7 @@ def test_train_task_survives_kills_at_random_instants(tmp_path):
         figures["runs"] += 1
         figures["episodes_final"].append(len(before))
     print("kill test:", json.dumps(figures))
-    assert figures["kills_in_write"] >= 3, figures
+    assert figures["kills_in_write"] >= 6, figures  # 6 aimed at writes, the others where they fall
 
 
 def _stored(tmp_path, episodes=3) -> Path:
