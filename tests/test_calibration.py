@@ -7,6 +7,7 @@ from pathlib import Path
 import pytest
 import torch
 from tensordict import TensorDict
+from test_pipeline import TINY_GRID
 
 from torchrl_fusion.calibration import calibrate_fusion, stored_action_values
 from torchrl_fusion.modules.intent import IntentLSTM
@@ -182,17 +183,10 @@ def test_rule_constants_are_checked():
         load_config("quickstart", ["fusion.calibration.task_decides=0"])
 
 
+# The pipeline tests' tiny grid run, on one seed and the methods the fusion settings change.
 TINY = [
-    "task.total_frames=1600",
-    "task.learning_starts=200",
-    "task.eps_anneal_frames=800",
-    "task.eval_every=5",
-    "task.eval_episodes=4",
-    "intent.episodes=60",
-    "intent.updates=40",
+    *(o for o in TINY_GRID if not o.startswith("evaluate.seeds=")),
     "evaluate.seeds=1",
-    "evaluate.episodes=4",
-    "evaluate.num_envs=4",
     "evaluate.methods=[dqn,static,dynamic]",
 ]
 
