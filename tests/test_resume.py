@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 import torch
 
-from torchrl_fusion.data import TrajectoryStorage
+from torchrl_fusion.data import TrajectoryStorage, resize_trajectories
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -87,6 +87,14 @@ def test_train_task_and_train_intent_resume_after_sigkill(tmp_path):
     rerun = subprocess.run(recipe("train_task", run, *task_args), capture_output=True, text=True, timeout=600)
     assert "nothing to do" in rerun.stdout  # a finished run is not trained again
     assert TrajectoryStorage.load(run / "trajectories").episode_ids.tolist() == after.episode_ids.tolist()
+    # Published compact (as results/ ships it), then asked for more frames: the storage grows and training goes on.
+    assert resize_trajectories(run / "trajectories").max_steps == after.num_steps
+    more = [*task_args[1:], "task.total_frames=4800"]
+    result = subprocess.run(recipe("train_task", run, *more), capture_output=True, text=True, timeout=600)
+    assert result.returncode == 0, result.stderr[-2000:]
+    grown = TrajectoryStorage.load(run / "trajectories")
+    assert grown.num_steps == load_state(run / "checkpoints" / "task.pt")["frames"] > after.num_steps
+    assert (grown.episodes(after.episode_ids) == after.episodes(after.episode_ids)).all()
 
     # train_intent: kill after its first progress checkpoint, resume, and compare with an uninterrupted run.
     reference = tmp_path / "reference"

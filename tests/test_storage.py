@@ -107,3 +107,36 @@ def test_completed_episodes_survive_a_crash(tmp_path):
     storage = TrajectoryStorage.load(path)
     assert len(storage) == 3 and storage.episode_ids.tolist() == [0, 1, 2]
     assert storage.episodes([2])["mask"].any()
+
+
+def test_resize_keeps_every_episode_and_score_and_finishes_a_swap_cut_by_a_kill(tmp_path):
+    """``resize_trajectories``: the compact copy that results/ publishes (files sized to the steps) and a larger one
+    to resume into hold the same ids, steps and scores; a kill between its two renames is finished by the next call."""
+    import os
+
+    from torchrl_fusion.data import resize_trajectories
+
+    path = tmp_path / "trajectories"
+    storage = TrajectoryStorage(10_000, path)
+    collect_into(storage, total_frames=200)
+    storage.set_scores(storage.episode_ids[:3], [0.0, 0.5, 1.0])
+    before = storage.episodes(storage.episode_ids)
+    compact = resize_trajectories(path)
+    assert compact.max_steps == compact.num_steps == storage.num_steps
+    assert (compact.episodes(compact.episode_ids) == before).all() and compact.scores() == storage.scores()
+    assert (path / "storage" / "observation.memmap").stat().st_size == storage.num_steps * 4 * 4
+    with pytest.raises(ValueError, match="more do not fit"):
+        collect_into(compact, total_frames=200)
+    grown = resize_trajectories(path, 5_000)
+    collect_into(grown, total_frames=200, seed=1)  # room again: a finished run asked for more frames
+    assert grown.max_steps == 5_000 and len(grown) > len(compact)
+    assert (grown.episodes(compact.episode_ids) == before).all()
+    # Killed after the first rename (the original moved aside), before the second (the checked copy put in place).
+    staged = tmp_path / ".trajectories.resized"
+    grown.copy(grown.num_steps, staged)
+    os.rename(path, tmp_path / ".trajectories.previous")
+    recovered = resize_trajectories(path)
+    assert recovered.num_steps == grown.num_steps and recovered.max_steps == grown.num_steps
+    assert not staged.exists() and not (tmp_path / ".trajectories.previous").exists()
+    with pytest.raises(ValueError, match="cannot hold the"):
+        recovered.copy(recovered.num_steps - 1)

@@ -15,7 +15,7 @@ from torchrl.data import LazyMemmapStorage, LazyTensorStorage, ReplayBuffer, Ten
 from torchrl_fusion._checks import check_finite_float
 from torchrl_fusion._io import atomic_write_json as _atomic_write_json
 
-__all__ = ["TrajectoryStorage", "read_score_file"]
+__all__ = ["TrajectoryStorage", "read_score_file", "resize_trajectories"]
 
 EPISODE_KEY = "episode_id"
 STEP_KEY = "step"
@@ -535,3 +535,62 @@ class TrajectoryStorage:
         if name not in self._scores:
             raise KeyError(f"no scores named {name!r}; stored score sets: {sorted(self._scores)}.")
         return dict(self._scores[name])
+
+    def copy(self, max_steps: int, path: str | os.PathLike | None = None) -> TrajectoryStorage:
+        """The same episodes (ids, steps and scores) in a new storage of capacity ``max_steps`` at ``path``.
+
+        ``max_steps = storage.num_steps`` gives the compact copy that :func:`resize_trajectories` publishes (files
+        sized to the steps, not to a capacity mostly unused); a larger one makes room for more episodes.
+        """
+        if max_steps < self.num_steps:
+            raise ValueError(f"max_steps={max_steps} cannot hold the {self.num_steps} stored steps.")
+        copy = TrajectoryStorage(max_steps, path)
+        if self.num_steps:
+            copy.extend(self.buffer.storage[: self.num_steps].exclude(EPISODE_KEY, STEP_KEY))
+        for name, scores in self._scores.items():
+            if scores:
+                copy.set_scores(list(scores), list(scores.values()), name)
+        return copy
+
+
+def resize_trajectories(path: str | os.PathLike, max_steps: int | None = None) -> TrajectoryStorage:
+    """Rewrites the storage at ``path`` with capacity ``max_steps`` (default: its stored steps, the compact form in
+    which ``results/`` publishes task runs' storages), and returns it opened.
+
+    The copy is written beside it (``.<name>.resized``), checked step for step against the original, then swapped in
+    by two renames; a process killed between them leaves the checked copy, which the next call puts in place. A
+    storage that already has that capacity is left as it is.
+
+    Examples:
+        >>> import tempfile
+        >>> from torchrl_fusion.envs import GridNavigationEnv
+        >>> path = Path(tempfile.mkdtemp()) / "trajectories"
+        >>> TrajectoryStorage(10_000, path).extend(GridNavigationEnv().rollout(25, break_when_any_done=True))
+        tensor([0])
+        >>> resized = resize_trajectories(path)
+        >>> resized.max_steps == resized.num_steps, len(resized)
+        (True, 1)
+    """
+    path = Path(path)
+    staged, previous = path.with_name(f".{path.name}.resized"), path.with_name(f".{path.name}.previous")
+    if not (path / _INFO_FILE).exists() and (staged / _INFO_FILE).exists():
+        os.rename(staged, path)  # killed between the two renames below: the staged copy was checked already
+        shutil.rmtree(previous, ignore_errors=True)
+    storage = TrajectoryStorage.load(path, writable=False)
+    max_steps = storage.num_steps if max_steps is None else int(max_steps)
+    if max_steps == storage.max_steps:
+        return TrajectoryStorage.load(path)
+    shutil.rmtree(staged, ignore_errors=True)
+    copy = storage.copy(max_steps, staged)
+    n = storage.num_steps
+    original, copied = storage.buffer.storage[:n], copy.buffer.storage[:n]
+    if set(original.keys(True, True)) != set(copied.keys(True, True)) or not all(
+        torch.equal(original.get(key), copied.get(key)) for key in original.keys(True, True)
+    ):
+        raise RuntimeError(f"the copy of {path} in {staged} differs from it; nothing was replaced.")
+    if any(storage.scores(name) != copy.scores(name) for name in storage._scores if storage._scores[name]):
+        raise RuntimeError(f"the scores of the copy of {path} in {staged} differ; nothing was replaced.")
+    os.rename(path, previous)
+    os.rename(staged, path)
+    shutil.rmtree(previous)
+    return TrajectoryStorage.load(path)

@@ -12,7 +12,7 @@ from torchrl.modules import EGreedyModule
 from torchrl.objectives import DQNLoss, HardUpdate, ValueEstimators
 from tqdm.auto import tqdm
 
-from torchrl_fusion.data import TrajectoryStorage
+from torchrl_fusion.data import TrajectoryStorage, resize_trajectories
 from torchrl_fusion.evaluation import collect_episodes
 from torchrl_fusion.pipeline.factories import (
     action_spec,
@@ -179,6 +179,8 @@ def train_task(config: dict) -> dict:
             else:
                 target_updater.init_()
             iteration = state.get("iteration", 0)
+        if storage.max_steps < task["total_frames"]:  # a published (compact) storage, asked for more frames
+            storage = resize_trajectories(run.own_trajectories, max(task["storage_steps"], task["total_frames"]))
         frames = storage.num_steps
         explore.step(frames)
         if frames:
