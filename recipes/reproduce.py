@@ -1,11 +1,13 @@
 """Recipe: the paper's tables. Usage: python recipes/reproduce.py [--only TABLE ...] [--train] [--no-evaluate] [--set KEY=VALUE ...]
+                                                              [--backend local|ray [--address ADDR] [--num-cpus N]]
                                                               [--regenerate-trajectories]
 
 Without ``--train``: evaluates every run of ``results/manifest.yaml`` from its committed checkpoints and rewrites
 ``results/<table>/README.md``. With ``--train``: first trains what a run has no checkpoint for.
 With ``--regenerate-trajectories``: collects again the task runs' trajectory storages (not committed), checked against
 the committed task checkpoints bit for bit, and does nothing else. Runs from the repository root (the configs'
-``run.dir`` paths are relative to it).
+``run.dir`` paths are relative to it). With ``--backend ray``: the training stages and the evaluation units run as Ray
+tasks, on a local Ray instance or on the cluster at ``--address`` (``pip install '.[ray]'``); the tables are the same.
 """
 
 import argparse
@@ -13,6 +15,7 @@ import os
 import time
 from pathlib import Path
 
+from torchrl_fusion.backends import make_backend
 from torchrl_fusion.pipeline.reproduce import regenerate_trajectories, reproduce
 
 if __name__ == "__main__":
@@ -36,11 +39,18 @@ if __name__ == "__main__":
         action="store_true",
         help="collect the task runs' trajectory storages again (checked against the committed checkpoints)",
     )
+    parser.add_argument("--backend", choices=("local", "ray"), default="local", help="where the units run")
+    parser.add_argument("--address", help="ray: a running cluster's address (default: start a local Ray instance)")
+    parser.add_argument("--num-cpus", type=int, help="ray, local instance: CPUs it may use (default: all)")
+    parser.add_argument("--max-retries", type=int, default=3, help="ray: runs again a unit whose worker died")
     args = parser.parse_args()
     os.chdir(Path(__file__).resolve().parents[1])
     start = time.perf_counter()
     if args.regenerate_trajectories:
         regenerate_trajectories(args.only)
     else:
-        reproduce(args.only, train=args.train, evaluate_runs=not args.no_evaluate, overrides=args.set)
+        backend = make_backend(
+            {"name": args.backend, "address": args.address, "num_cpus": args.num_cpus, "max_retries": args.max_retries}
+        )
+        reproduce(args.only, train=args.train, evaluate_runs=not args.no_evaluate, overrides=args.set, backend=backend)
     print(f"reproduce: {time.perf_counter() - start:.0f} s")

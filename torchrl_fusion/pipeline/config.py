@@ -51,6 +51,7 @@ CONFIG_DIR = Path(__file__).resolve().parents[1] / "configs"
 CONFIG_SEARCH_PATH = "pkg://torchrl_fusion.configs"
 METHODS = ("dqn", "rudder", "morl", "static", "dynamic", "product", "mixture", "entropy_threshold", "entropy_weighted")
 LOGGERS = ("csv", "tensorboard", "wandb")
+BACKENDS = ("local", "ray")
 
 
 class ConfigError(ValueError):
@@ -305,6 +306,30 @@ class FusionConfig:
 
 
 @dataclass
+class BackendConfig:
+    """Where the units of work of ``evaluate`` and ``recipes/reproduce.py`` run (:mod:`torchrl_fusion.backends`).
+
+    ``local``: this process, one unit after another. ``ray``: Ray tasks on a local Ray instance (``address: null``) or
+    on a running cluster (``address: auto`` or ``host:port``); ``pip install 'torchrl_fusion[ray]'``.
+    """
+
+    name: str = "local"  # local | ray
+    address: Optional[str] = None  # ray: a cluster's address; null starts a local Ray instance
+    num_cpus: Optional[int] = None  # ray, local instance: CPUs it may use (null: all of the machine's)
+    max_retries: int = 3  # ray: times a unit whose worker died is run again
+    threads: Optional[int] = None  # ray: torch threads per unit (null: the driver's, as a local run uses)
+
+    def __post_init__(self):
+        if self.name not in BACKENDS:
+            raise ConfigError(f"backend.name = {self.name!r} is not a backend; choose from {list(BACKENDS)}.")
+        _non_negative("backend", max_retries=self.max_retries)
+        if self.num_cpus is not None:
+            _positive("backend", num_cpus=self.num_cpus)
+        if self.threads is not None:
+            _positive("backend", threads=self.threads)
+
+
+@dataclass
 class EvaluateConfig:
     """Evaluation: every method over ``seeds`` × ``episodes`` greedy episodes."""
 
@@ -361,6 +386,7 @@ class PipelineConfig:
     fusion: FusionConfig = field(default_factory=FusionConfig)
     evaluate: EvaluateConfig = field(default_factory=EvaluateConfig)
     label: LabelConfig = field(default_factory=LabelConfig)
+    backend: BackendConfig = field(default_factory=BackendConfig)
 
     def __post_init__(self):
         # The schedule's range matters only where it is used: dynamic fusion (static fusion has its own T_ψ).

@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import csv
 import json
+import shutil
 import time
+from pathlib import Path
 
 import matplotlib
 
@@ -13,13 +15,14 @@ import matplotlib.pyplot as plt  # noqa: E402
 import torch  # noqa: E402
 from tensordict import TensorDictBase  # noqa: E402
 from torchrl.envs.utils import ExplorationType  # noqa: E402
-from tqdm.auto import tqdm  # noqa: E402
 
+from torchrl_fusion._io import atomic_write_json  # noqa: E402
+from torchrl_fusion.backends import LocalBackend, WorkUnit, make_backend  # noqa: E402
 from torchrl_fusion.calibration import RULES_CHOSEN_ON  # noqa: E402
 from torchrl_fusion.envs.render import replay_gif
 from torchrl_fusion.evaluation import collect_episodes  # noqa: E402
 from torchrl_fusion.modules import FUSION_OPERATORS, FusedActor, FusionOperator  # noqa: E402
-from torchrl_fusion.pipeline.calibration import resolve_fusion  # noqa: E402
+from torchrl_fusion.pipeline.calibration import _sha256, resolve_fusion  # noqa: E402
 from torchrl_fusion.pipeline.config import FUSION_SETTINGS, METHODS, ConfigError  # noqa: E402
 from torchrl_fusion.pipeline.factories import build, make_collector, registration  # noqa: E402
 from torchrl_fusion.pipeline.intent import load_intent_model  # noqa: E402
@@ -28,11 +31,14 @@ from torchrl_fusion.pipeline.task import load_task_actor  # noqa: E402
 
 __all__ = [
     "METHODS",
+    "EvaluationPlan",
     "build_actor",
     "evaluate",
+    "evaluation_unit",
     "fusion_line",
     "markdown_table",
     "metric_directions",
+    "run_plans",
     "shown_in_mode",
     "table_columns",
 ]
@@ -192,107 +198,218 @@ def _calibration_summary(payload: dict | None) -> dict | None:
     return {**{k: payload[k] for k in ("settings", "measured", "rules")}, "rules_chosen_on": RULES_CHOSEN_ON}
 
 
+def _checkpoint_digests(config: dict) -> dict[str, str]:
+    """The SHA-256 of every checkpoint an evaluation unit reads (a unit's result is reused only while they hold)."""
+    run = RunDirectory(config)
+    stages = ["task", "intent", *(["morl"] if "morl" in config["evaluate"]["methods"] else [])]
+    stages += ["vae"] if run.find_checkpoint("vae") is not None else []
+    return {stage: _sha256(run.find_checkpoint(stage) or run.checkpoint_path(stage)) for stage in stages}
+
+
+def evaluation_unit(config: dict, method: str, seed_index: int) -> dict:
+    """One unit of an evaluation: ``method`` on seed ``evaluate.seed + seed_index``, ``evaluate.episodes`` episodes.
+
+    ``config``'s fusion settings must be resolved (numbers, see :func:`~torchrl_fusion.pipeline.calibration.
+    resolve_fusion`). Reads the run's checkpoints and writes nothing, so that any backend can run it.
+
+    Returns ``{"metrics": {metric: mean over the episodes}}``, plus ``"replay_gif"`` (bytes, with
+    ``evaluate.replays``), and for the first seed ``"trace"`` (static and dynamic: T_ψ and g over the first episode)
+    and ``"spreads"`` (dynamic: the mean action-value spreads over legal actions).
+    """
+    evaluate_cfg, reg = config["evaluate"], registration(config)
+    task_actor = load_task_actor(config)
+    intent = load_intent_model(config)
+    morl_actor = load_task_actor(config, "morl") if method == "morl" else None
+    seed = evaluate_cfg["seed"] + seed_index
+    seed_everything(seed)
+    actor = build_actor(config, method, task_actor, intent, morl_actor)
+    episodes = _run_method(config, actor, intent, seed, evaluate_cfg["episodes"])
+    rows = [reg.episode_metrics(episode) for episode in episodes]
+    out = {"metrics": {k: sum(r[k] for r in rows) / len(rows) for k in rows[0]}}
+    if evaluate_cfg["replays"] and reg.render is not None:
+        out["replay_gif"] = replay_gif(episodes[0], reg.render)
+    if seed_index == 0 and method in ("static", "dynamic"):
+        # The temperature the actor used: the schedule's (dynamic) or the fixed one (static);
+        # g is tracked by DynamicTemperature in both cases.
+        first, used = episodes[0], actor.policy_fusion.intent_temperature
+        temperature = first["intent_temperature"].reshape(-1).tolist() if used is None else [used] * first.shape[0]
+        out["trace"] = {
+            "temperature": temperature,
+            "g": first["next", "accumulated_intent_reward"].reshape(-1).tolist(),
+        }
+    if seed_index == 0 and method == "dynamic":
+        batch = torch.cat(episodes)
+        mask = batch.get("action_mask", None)
+        if mask is None:
+            mask = torch.ones_like(batch["action_value"], dtype=torch.bool)
+        out["spreads"] = {
+            "task_q_spread": _spread(batch["action_value"], mask),
+            "intent_q_spread": _spread(batch["intent_action_value"], mask),
+        }
+    return out
+
+
+class EvaluationPlan:
+    """An evaluation split into units (one per method and seed), run by any backend, then gathered into its files.
+
+    :meth:`units` lists the units still to run: a unit already finished under the same inputs (the resolved config
+    but for ``evaluate.seeds`` and ``evaluate.methods``, and the checkpoints' SHA-256) is read back from
+    ``evaluation/units/`` instead, so an evaluation interrupted by a crash resumes where it stopped and a larger
+    ``evaluate.seeds`` runs only the new seeds. :meth:`record` writes a finished unit there (atomically);
+    :meth:`finish` writes the results (see :func:`evaluate`) and removes ``evaluation/units/``.
+
+    The caller holds the run's ``evaluate`` lock from construction to :meth:`finish`.
+
+    Args:
+        config (dict): a validated config; null fusion settings are resolved here (calibrated or the paper's).
+        name (str): how the units are named (default: the run directory).
+    """
+
+    def __init__(self, config: dict, name: str | None = None) -> None:
+        table_columns(config)  # a bad evaluate.columns fails before any episode runs
+        self.started = time.perf_counter()
+        self.run = RunDirectory(config)
+        self.run.save_config("evaluate")
+        self.config, self.fusion_sources = resolve_fusion(config)
+        self.name = name or config["run"]["dir"]
+        evaluate_cfg = self.config["evaluate"]
+        self.jobs = [(m, i) for m in evaluate_cfg["methods"] for i in range(evaluate_cfg["seeds"])]
+        ignored = {"run", "backend", "label"}
+        inputs = {k: v for k, v in self.config.items() if k not in ignored}
+        inputs["evaluate"] = {k: v for k, v in evaluate_cfg.items() if k not in ("seeds", "methods")}
+        inputs["checkpoints"] = _checkpoint_digests(self.config)
+        self.inputs = json.loads(json.dumps(inputs))  # as it reads back from JSON
+        self.journal = self.run.evaluation / "units"
+        self.done = {}
+        for method, index in self.jobs:
+            path = self._unit_path(method, index)
+            try:
+                saved = json.loads(path.read_text())
+            except (OSError, ValueError):
+                continue  # not run yet, or torn by a crash: run it (again)
+            if saved.get("inputs") == self.inputs:
+                self.done[method, index] = saved["result"]
+
+    def _unit_path(self, method: str, seed_index: int) -> Path:
+        return self.journal / f"{method}_seed{self.config['evaluate']['seed'] + seed_index}.json"
+
+    def units(self) -> list[WorkUnit]:
+        """The units not finished yet, method by method and seed by seed."""
+        seed0, workers = self.config["evaluate"]["seed"], self.config["env"]["num_workers"]
+        return [
+            WorkUnit(
+                f"{self.name}: {method} seed {seed0 + index}",
+                evaluation_unit,
+                (self.config, method, index),
+                num_cpus=max(1, workers),
+            )
+            for method, index in self.jobs
+            if (method, index) not in self.done
+        ]
+
+    def record(self, unit: WorkUnit, result: dict) -> None:
+        """Keeps a finished unit's result: its replay in ``evaluation/replays/``, the rest in the journal."""
+        _, method, index = unit.args
+        gif = result.pop("replay_gif", None)
+        if gif is not None:
+            replays = self.run.evaluation / "replays"
+            replays.mkdir(exist_ok=True)
+            (replays / f"{method}_seed{self.config['evaluate']['seed'] + index}.gif").write_bytes(gif)
+        self.journal.mkdir(exist_ok=True)
+        atomic_write_json(self._unit_path(method, index), {"inputs": self.inputs, "result": result})
+        self.done[method, index] = result
+
+    def finish(self) -> dict:
+        """Writes ``results.{json,csv,md}`` and the plots from the finished units; returns what :func:`evaluate` does."""
+        missing = [job for job in self.jobs if job not in self.done]
+        if missing:
+            raise RuntimeError(f"{self.name}: units {missing} have not finished.")
+        config, evaluate_cfg, reg = self.config, self.config["evaluate"], registration(self.config)
+        per_seed = {m: [] for m in evaluate_cfg["methods"]}
+        traces, spreads = {}, {}
+        for method, index in self.jobs:
+            unit = self.done[method, index]
+            per_seed[method].append(unit["metrics"])
+            traces.update({method: unit["trace"]} if "trace" in unit else {})
+            spreads.update(unit.get("spreads", {}))
+        results = {}
+        for method, seeds in per_seed.items():
+            results[method] = {}
+            for name in reg.metric_names:
+                values = torch.tensor([s[name] for s in seeds])
+                results[method][name] = {"mean": float(values.mean()), "std": float(values.std(unbiased=False))}
+        out = self.run.evaluation
+        table = markdown_table(config, results)
+        seeds = [evaluate_cfg["seed"] + i for i in range(evaluate_cfg["seeds"])]
+        scale = f"{evaluate_cfg['seeds']} seeds × {evaluate_cfg['episodes']} episodes"
+        fusion = fusion_line(config["fusion"], self.fusion_sources["settings"])
+        (out / "results.md").write_text(
+            f"{reg.name}, {config['intent']['mode']} mode, {config['intent']['feedback']} feedback, {scale} "
+            f"(seeds {seeds[0]}…{seeds[-1]})\n\n"
+            f"{table}\n\nFusion: {fusion}.\n"
+        )
+        (out / "results.json").write_text(
+            json.dumps(
+                {
+                    "results": results,
+                    "spreads": spreads,
+                    "fusion": config["fusion"],
+                    "fusion_sources": self.fusion_sources["settings"],
+                    "calibration": _calibration_summary(self.fusion_sources["calibration"]),
+                    "scale": scale,
+                    "seeds": seeds,
+                    "seconds": round(time.perf_counter() - self.started, 1),
+                    "per_seed": per_seed,
+                    "traces": traces,
+                },
+                indent=2,
+            )
+        )
+        with open(out / "results.csv", "w", newline="") as f:
+            writer = csv.writer(f)
+            writer.writerow(["method", "metric", "mean", "std"])
+            for method, values in results.items():
+                for name, stats in values.items():
+                    writer.writerow([method, name, stats["mean"], stats["std"]])
+        _plots(config, results, traces, out)
+        shutil.rmtree(self.journal, ignore_errors=True)  # results.json holds it all now
+        return {
+            "results": results,
+            "per_seed": per_seed,
+            "spreads": spreads,
+            "table": table,
+            "fusion": config["fusion"],
+            "fusion_sources": self.fusion_sources["settings"],
+        }
+
+
+def run_plans(plans: list[EvaluationPlan], backend=None) -> list[dict]:
+    """Runs the units of several evaluations as one batch on ``backend`` (default: local), then finishes each."""
+    backend = backend or LocalBackend()
+    owned = [(unit, plan) for plan in plans for unit in plan.units()]
+    owner = {unit.key: plan for unit, plan in owned}
+    units = [unit for unit, _ in owned]
+    for unit, result in backend.run(units, desc="evaluate"):
+        owner[unit.key].record(unit, result)
+    return [plan.finish() for plan in plans]
+
+
 @locked_stage("evaluate")
-def evaluate(config: dict) -> dict:
+def evaluate(config: dict, backend=None) -> dict:
     """Runs every method of ``evaluate.methods`` over ``evaluate.seeds`` seeds × ``evaluate.episodes`` episodes.
 
     Null fusion settings are first calibrated from the stored data (``fusion.calibrate``, see
     :mod:`torchrl_fusion.pipeline.calibration`) or set to the paper's.
-    The actors run greedily inside torchrl collectors over batched envs. Writes ``evaluation/results.csv``,
+    The actors run greedily inside torchrl collectors over batched envs, one unit per method and seed
+    (:func:`evaluation_unit`) on ``backend`` (default: the config's ``backend`` section; see
+    :mod:`torchrl_fusion.backends`); the results do not depend on the backend. Writes ``evaluation/results.csv``,
     ``results.json``, ``results.md`` and the plots ``metrics.png`` and ``temperature_trace.png``
     (T_ψ and g over the first episode, dynamic vs static). Returns the results by method and metric.
+
+    Examples:
+        >>> from torchrl_fusion.pipeline import load_config
+        >>> evaluate(load_config("quickstart", ["run.dir=runs/quickstart", "backend.name=ray"]))  # doctest: +SKIP
     """
-    evaluate_cfg = config["evaluate"]
-    reg = registration(config)
-    env_name = reg.name
-    table_columns(config)  # a bad evaluate.columns fails before any episode runs
-    started = time.perf_counter()
-    run = RunDirectory(config)
-    run.save_config("evaluate")
-    config, fusion_sources = resolve_fusion(config)
-    task_actor = load_task_actor(config)
-    intent = load_intent_model(config)
-    morl_actor = load_task_actor(config, "morl") if "morl" in evaluate_cfg["methods"] else None
-    results, traces, spreads = {}, {}, {}
-    jobs = [(m, s) for m in evaluate_cfg["methods"] for s in range(evaluate_cfg["seeds"])]
-    per_seed = {m: [] for m in evaluate_cfg["methods"]}
-    for method, seed_index in tqdm(jobs, desc="evaluate", mininterval=2.0):
-        seed = evaluate_cfg["seed"] + seed_index
-        seed_everything(seed)
-        actor = build_actor(config, method, task_actor, intent, morl_actor)
-        episodes = _run_method(config, actor, intent, seed, evaluate_cfg["episodes"])
-        rows = [reg.episode_metrics(episode) for episode in episodes]
-        per_seed[method].append({k: sum(r[k] for r in rows) / len(rows) for k in rows[0]})
-        if evaluate_cfg["replays"] and reg.render is not None:
-            replays = run.evaluation / "replays"
-            replays.mkdir(exist_ok=True)
-            (replays / f"{method}_seed{seed}.gif").write_bytes(replay_gif(episodes[0], reg.render))
-        if seed_index == 0:
-            first = episodes[0]
-            if method in ("static", "dynamic"):
-                # The temperature the actor used: the schedule's (dynamic) or the fixed one (static);
-                # g is tracked by DynamicTemperature in both cases.
-                used = actor.policy_fusion.intent_temperature
-                temperature = (
-                    first["intent_temperature"].reshape(-1).tolist() if used is None else [used] * first.shape[0]
-                )
-                traces[method] = {
-                    "temperature": temperature,
-                    "g": first["next", "accumulated_intent_reward"].reshape(-1).tolist(),
-                }
-            if method == "dynamic":
-                batch = torch.cat(episodes)
-                mask = batch.get("action_mask", None)
-                if mask is None:
-                    mask = torch.ones_like(batch["action_value"], dtype=torch.bool)
-                spreads = {
-                    "task_q_spread": _spread(batch["action_value"], mask),
-                    "intent_q_spread": _spread(batch["intent_action_value"], mask),
-                }
-    for method, seeds in per_seed.items():
-        results[method] = {}
-        for name in reg.metric_names:
-            values = torch.tensor([s[name] for s in seeds])
-            results[method][name] = {"mean": float(values.mean()), "std": float(values.std(unbiased=False))}
-    out = run.evaluation
-    table = markdown_table(config, results)
-    seeds = [evaluate_cfg["seed"] + i for i in range(evaluate_cfg["seeds"])]
-    scale = f"{evaluate_cfg['seeds']} seeds × {evaluate_cfg['episodes']} episodes"
-    fusion = fusion_line(config["fusion"], fusion_sources["settings"])
-    (out / "results.md").write_text(
-        f"{env_name}, {config['intent']['mode']} mode, {config['intent']['feedback']} feedback, {scale} "
-        f"(seeds {seeds[0]}…{seeds[-1]})\n\n"
-        f"{table}\n\nFusion: {fusion}.\n"
-    )
-    (out / "results.json").write_text(
-        json.dumps(
-            {
-                "results": results,
-                "spreads": spreads,
-                "fusion": config["fusion"],
-                "fusion_sources": fusion_sources["settings"],
-                "calibration": _calibration_summary(fusion_sources["calibration"]),
-                "scale": scale,
-                "seeds": seeds,
-                "seconds": round(time.perf_counter() - started, 1),
-                "per_seed": per_seed,
-                "traces": traces,
-            },
-            indent=2,
-        )
-    )
-    with open(out / "results.csv", "w", newline="") as f:
-        writer = csv.writer(f)
-        writer.writerow(["method", "metric", "mean", "std"])
-        for method, values in results.items():
-            for name, stats in values.items():
-                writer.writerow([method, name, stats["mean"], stats["std"]])
-    _plots(config, results, traces, out)
-    return {
-        "results": results,
-        "per_seed": per_seed,
-        "spreads": spreads,
-        "table": table,
-        "fusion": config["fusion"],
-        "fusion_sources": fusion_sources["settings"],
-    }
+    if backend is None:
+        backend = make_backend(config.get("backend"))
+    return run_plans([EvaluationPlan(config)], backend)[0]

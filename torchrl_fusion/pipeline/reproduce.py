@@ -17,6 +17,7 @@ hold yet (``task`` resumes or skips on its own).
 
 from __future__ import annotations
 
+import contextlib
 import copy
 import json
 import os
@@ -26,11 +27,15 @@ from pathlib import Path
 
 import yaml
 
+from torchrl_fusion._io import atomic_write_json
+from torchrl_fusion.backends import LocalBackend, WorkUnit
+from torchrl_fusion.data import resize_trajectories
 from torchrl_fusion.pipeline.config import METHODS, load_config
 from torchrl_fusion.pipeline.evaluation import (
-    evaluate,
+    EvaluationPlan,
     fusion_line,
     metric_directions,
+    run_plans,
     shown_in_mode,
     static_temperature,
     table_columns,
@@ -658,9 +663,46 @@ def regenerate_trajectories(only: list[str] | None = None, results_dir: str | Pa
             )
         os.replace(scratch / "trajectories", run_dir / "trajectories")
         shutil.rmtree(scratch)
+        resize_trajectories(run_dir / "trajectories")
         regenerated[name] = len(RunDirectory(config).open_trajectories())
         log(f"[{name}] {regenerated[name]} episodes, the same as the committed run's (weights equal bit for bit)")
     return regenerated
+
+
+def _train_stage(stage: str, config: dict) -> float:
+    """A training unit: ``stage`` of ``config``'s run (skipped or resumed by the stage itself); returns its seconds."""
+    start = time.perf_counter()
+    STAGES[stage](config)
+    return time.perf_counter() - start
+
+
+def _training_units(items: list[dict]) -> list[WorkUnit]:
+    """The training stages of the chosen runs, as units in dependency order: a run's stages one after another, each
+    after every stage of the runs it inherits from (its task policy, its intent model) that trains in this batch."""
+    units, by_dir = [], {}
+    for item in items:
+        if not item["chosen"]:
+            continue
+        run_dir, after = Path(item["config"]["run"]["dir"]), []
+        for inherited in item["config"]["run"].get("inherit", []):
+            after += by_dir.get(Path(inherited).resolve(), [])
+        own = []
+        for stage in item["spec"].get("train", []):
+            if stage != "task" and (run_dir / "checkpoints" / f"{stage}.pt").exists():
+                continue
+            key = f"{item['name']}: train {stage}"
+            units.append(WorkUnit(key, _train_stage, (stage, item["config"]), after=[*after, *own]))
+            own.append(key)
+        by_dir[run_dir.resolve()] = own
+    return units
+
+
+def _record_timing(run_dir: Path, stage: str, seconds: float, resumed: bool) -> None:
+    """Adds a stage's seconds to ``timings.json``: to the earlier attempts' when it resumed them, else afresh."""
+    path = run_dir / "timings.json"
+    timings = json.loads(path.read_text()) if path.exists() else {}
+    timings[stage] = (timings.get(stage, 0.0) if resumed else 0.0) + seconds
+    atomic_write_json(path, timings)
 
 
 def reproduce(
@@ -669,12 +711,15 @@ def reproduce(
     evaluate_runs: bool = True,
     overrides: list[str] = (),
     results_dir: str | Path = RESULTS_DIR,
+    backend=None,
     log=print,
 ) -> dict:
     """Evaluates (and with ``train=True`` first trains) every run of ``<results_dir>/manifest.yaml``'s tables.
 
     The configs' ``run.dir`` and ``run.inherit`` paths are relative to the working directory (the repository
-    root for the committed ``results/``).
+    root for the committed ``results/``). The work is split into units — each run's training stages (in dependency
+    order: task policies before the intent models and MORL baselines that read them), then one unit per run, method
+    and seed — and run on ``backend``; the driver writes every result, so the tables do not depend on the backend.
 
     Args:
         only (list of str, optional): table folders (``"grid_table2"``) or single runs (``"grid_table2/avoidance"``)
@@ -684,14 +729,17 @@ def reproduce(
         overrides (list of str): ``section.key=value`` applied to every run's config, e.g. a larger scale
             (``evaluate.seeds=10``, ``evaluate.episodes=300``) or more collector workers (``env.num_workers=8``).
         results_dir (path): the folder holding ``manifest.yaml`` and the table folders.
+        backend: a :mod:`torchrl_fusion.backends` backend (default: :class:`~torchrl_fusion.backends.LocalBackend`).
         log (callable): progress messages.
 
     Returns the results by table folder and run name.
 
     Examples:
-        >>> reproduce(["grid_table2"])  # doctest: +SKIP
+        >>> from torchrl_fusion.backends import RayBackend
+        >>> reproduce(["grid_table2"], backend=RayBackend(num_cpus=2))  # doctest: +SKIP
     """
     results_dir = Path(results_dir)
+    backend = backend or LocalBackend()
     manifest_path = results_dir / "manifest.yaml"
     if not manifest_path.exists():
         raise FileNotFoundError(f"no manifest at {manifest_path}.")
@@ -711,7 +759,7 @@ def reproduce(
             else:
                 selected[folder] = None
         selected = {folder: selected[folder] for folder in folders if folder in selected}
-    everything = {}
+    tables, items = {}, []
     for folder, run_names in selected.items():
         table = yaml.safe_load((results_dir / folder / "reproduce.yaml").read_text())
         table["folder"] = folder
@@ -719,36 +767,48 @@ def reproduce(
         known = [spec["name"] for spec in table["runs"]]
         if run_names and not run_names <= set(known):
             raise ValueError(f"{folder} has no runs {sorted(run_names - set(known))}; it has {known}.")
-        rendered = []
+        tables[folder] = table
         for spec in table["runs"]:
             config, cite = run_config(results_dir, folder, spec, overrides)
-            run_dir = Path(config["run"]["dir"])
             chosen = run_names is None or spec["name"] in run_names
-            if train and chosen:
-                timings_path = run_dir / "timings.json"
-                for stage in spec.get("train", []):
-                    if stage != "task" and (run_dir / "checkpoints" / f"{stage}.pt").exists():
-                        continue
-                    log(f"[{folder}/{spec['name']}] training {stage}")
-                    start = time.perf_counter()
-                    STAGES[stage](config)
-                    RunDirectory(config)  # the run dir exists from here on
-                    timings = json.loads(timings_path.read_text()) if timings_path.exists() else {}
-                    timings[stage] = timings.get(stage, 0.0) + time.perf_counter() - start
-                    timings_path.write_text(json.dumps(timings, indent=2))
-            if not spec.get("evaluate", True):
-                continue
+            name = f"{folder}/{spec['name']}"
+            items.append(
+                {"folder": folder, "name": name, "spec": spec, "config": config, "cite": cite, "chosen": chosen}
+            )
+    log(f"[reproduce] {len(items)} runs on {backend.describe()}")
+    if train:
+        units = _training_units(items)
+        resumed = {
+            unit.key: (Path(unit.args[1]["run"]["dir"]) / "checkpoints" / f"{unit.args[0]}_progress.pt").exists()
+            or (Path(unit.args[1]["run"]["dir"]) / "checkpoints" / f"{unit.args[0]}.pt").exists()
+            for unit in units
+        }
+        for unit, seconds in backend.run(units, desc="train"):
+            stage, config = unit.args
+            log(f"[{unit.key}] {seconds:.0f} s")
+            RunDirectory(config)  # the run dir exists from here on
+            _record_timing(Path(config["run"]["dir"]), stage, seconds, resumed[unit.key])
+            if stage == "task":  # published compact: files sized to the stored steps, not to task.storage_steps
+                resize_trajectories(Path(config["run"]["dir"]) / "trajectories")
+    everything = {}
+    to_evaluate = [i for i in items if i["chosen"] and evaluate_runs and i["spec"].get("evaluate", True)]
+    if to_evaluate:
+        with contextlib.ExitStack() as locks:  # each run's evaluate lock, held until its results are written
+            for item in to_evaluate:
+                locks.enter_context(RunDirectory(item["config"]).lock("evaluate"))
+            log(f"[reproduce] evaluating {len(to_evaluate)} runs")
+            plans = [EvaluationPlan(item["config"], name=item["name"]) for item in to_evaluate]
+            for item, evaluated in zip(to_evaluate, run_plans(plans, backend)):
+                everything.setdefault(item["folder"], {})[item["spec"]["name"]] = evaluated["results"]
+    for folder, table in tables.items():
+        rendered = []
+        for item in (i for i in items if i["folder"] == folder):
+            spec, config, run_dir = item["spec"], item["config"], Path(item["config"]["run"]["dir"])
             saved = run_dir / "evaluation" / "results.json"
-            if chosen and evaluate_runs:
-                log(f"[{folder}/{spec['name']}] evaluating {config['evaluate']['methods']}")
-                results = evaluate(config)["results"]
-                everything.setdefault(folder, {})[spec["name"]] = results
-            elif saved.exists():  # not selected: its table rows come from its last evaluation
-                results = json.loads(saved.read_text())["results"]
-            else:
+            if not spec.get("evaluate", True) or not saved.exists():
                 continue
             evaluated = json.loads(saved.read_text())
-            results, borrowed = _with_borrowed_baselines(results_dir, folder, table, spec, results)
+            results, borrowed = _with_borrowed_baselines(results_dir, folder, table, spec, evaluated["results"])
             rendered.append(
                 {
                     "label": spec.get("label", spec["name"]),
@@ -760,7 +820,7 @@ def reproduce(
                     "seconds": evaluated.get("seconds", float("nan")),
                     "fusion": evaluated.get("fusion"),
                     "fusion_sources": evaluated.get("fusion_sources"),
-                    "config_path": cite,
+                    "config_path": item["cite"],
                     "training": ", ".join(
                         filter(None, (_training_summary(Path(p)) for p in [*config["run"].get("inherit", []), run_dir]))
                     ),
