@@ -5,11 +5,9 @@ run:
   - results/grid_table2/preference
   - results/grid/task
 env:
-  name: grid
-  observation: coordinates
-  num_envs: 8
-  num_workers: 1
-  grid:
+  registration:
+    _target_: torchrl_fusion.envs.registrations.grid
+    observation: coordinates
     grid_size: 10
     start:
       x_min: 0
@@ -20,6 +18,8 @@ env:
     - 0
     - 9
     max_steps: 20
+  num_envs: 8
+  num_workers: 1
 task:
   seed: 0
   resume: true
@@ -42,6 +42,7 @@ task:
   - 256
   - 512
   - 512
+  network: null
   eval_every: 50
   eval_episodes: 16
   storage_steps: 1000000
@@ -55,8 +56,8 @@ intent:
   seed: 0
   episodes: 1500
   mode: preference
+  wish: null
   feedback: graded
-  speed_limit: null
   snippet_length: null
   features: cell_onehot
   score_file: null
@@ -69,11 +70,7 @@ intent:
   resume: true
   checkpoint_every: 500
   loss:
-    target: torchrl_fusion.objectives.RUDDERLoss
-    delta: 3
-    main_weight: 1.0
-    continuous_weight: 0.1
-    lookahead_weight: 0.1
+    _target_: torchrl_fusion.objectives.RUDDERLoss
 morl:
   seed: 0
   alpha: 0.5
@@ -81,6 +78,13 @@ morl:
   batch_size: 128
   lr: 0.001
 fusion:
+  calibrate: true
+  calibration:
+    task_entropy: 0.5
+    intent_decides: 0.5
+    task_decides: 0.75
+    slope_factor: 0.3
+    eta_rule: zero
   t_task: 0.05
   t_min: 0.05
   t_max: 0.5
@@ -88,7 +92,6 @@ fusion:
   slope: 20.0
   static_temperature: null
   operator: geometric
-  operator_kwargs: {}
 evaluate:
   methods:
   - dynamic
@@ -102,3 +105,11 @@ evaluate:
   episodes: 100
   num_envs: 8
   seed: 100
+  replays: false
+label:
+  host: 127.0.0.1
+  port: 8000
+  episodes: null
+  score_min: 0.0
+  score_max: 1.0
+  max_frames: 300

@@ -4,17 +4,21 @@ run:
   inherit:
   - results/grid/task
 env:
-  name: grid
-  observation: coordinates
-  num_envs: 8
-  num_workers: 1
-  grid:
+  registration:
+    _target_: torchrl_fusion.envs.registrations.grid
+    observation: coordinates
     grid_size: 10
-    start: null
+    start:
+      x_min: 0
+      x_max: 9
+      y_min: 0
+      y_max: 2
     target:
     - 0
     - 9
     max_steps: 20
+  num_envs: 8
+  num_workers: 1
 task:
   seed: 0
   resume: true
@@ -32,10 +36,12 @@ task:
   eps_end: 0.1
   eps_anneal_frames: 12000
   grad_clip: 10.0
+  shaping: null
   hidden:
   - 256
   - 512
   - 512
+  network: null
   eval_every: 50
   eval_episodes: 16
   storage_steps: 1000000
@@ -49,8 +55,8 @@ intent:
   seed: 0
   episodes: 1500
   mode: preference
+  wish: null
   feedback: graded
-  speed_limit: null
   snippet_length: null
   features: cell_onehot
   score_file: null
@@ -63,11 +69,7 @@ intent:
   resume: true
   checkpoint_every: 500
   loss:
-    target: torchrl_fusion.objectives.RUDDERLoss
-    delta: 3
-    main_weight: 1.0
-    continuous_weight: 0.1
-    lookahead_weight: 0.1
+    _target_: torchrl_fusion.objectives.RUDDERLoss
 morl:
   seed: 0
   alpha: 0.5
@@ -75,14 +77,20 @@ morl:
   batch_size: 128
   lr: 0.001
 fusion:
+  calibrate: true
+  calibration:
+    task_entropy: 0.5
+    intent_decides: 0.5
+    task_decides: 0.75
+    slope_factor: 0.3
+    eta_rule: zero
   t_task: 0.05
   t_min: 0.05
   t_max: 0.5
   eta: 0.0
-  slope: 1.0
+  slope: 10.0
   static_temperature: null
   operator: geometric
-  operator_kwargs: {}
 evaluate:
   methods:
   - dqn
@@ -99,3 +107,11 @@ evaluate:
   episodes: 300
   num_envs: 8
   seed: 100
+  replays: false
+label:
+  host: 127.0.0.1
+  port: 8000
+  episodes: null
+  score_min: 0.0
+  score_max: 1.0
+  max_frames: 300

@@ -108,3 +108,11 @@ evaluate:
   episodes: 300
   num_envs: 8
   seed: 100
+  replays: false
+label:
+  host: 127.0.0.1
+  port: 8000
+  episodes: null
+  score_min: 0.0
+  score_max: 1.0
+  max_frames: 300
