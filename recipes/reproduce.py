@@ -43,6 +43,9 @@ if __name__ == "__main__":
     parser.add_argument("--address", help="ray: a running cluster's address (default: start a local Ray instance)")
     parser.add_argument("--num-cpus", type=int, help="ray, local instance: CPUs it may use (default: all)")
     parser.add_argument("--max-retries", type=int, default=3, help="ray: runs again a unit whose worker died")
+    parser.add_argument(
+        "--threads", type=int, help="ray: torch threads per unit (default: this process's, as a local run uses)"
+    )
     args = parser.parse_args()
     os.chdir(Path(__file__).resolve().parents[1])
     start = time.perf_counter()
@@ -50,7 +53,13 @@ if __name__ == "__main__":
         regenerate_trajectories(args.only)
     else:
         backend = make_backend(
-            {"name": args.backend, "address": args.address, "num_cpus": args.num_cpus, "max_retries": args.max_retries}
+            {
+                "name": args.backend,
+                "address": args.address,
+                "num_cpus": args.num_cpus,
+                "max_retries": args.max_retries,
+                "threads": args.threads,
+            }
         )
         reproduce(args.only, train=args.train, evaluate_runs=not args.no_evaluate, overrides=args.set, backend=backend)
     print(f"reproduce: {time.perf_counter() - start:.0f} s")

@@ -119,6 +119,8 @@ def test_ray_retries_a_unit_whose_worker_died_and_returns_it_once(tmp_path, ray_
     assert len(marker.read_text().split()) == 2  # killed once, then run again
     with pytest.raises(UnitFailed, match="bad failed on Ray: ValueError: no good"):
         list(ray_backend.run([WorkUnit("bad", raise_value_error, ("no good",))]))
+    with pytest.raises(ValueError, match="'wide' needs 3 CPUs but the Ray cluster has 2"):
+        list(ray_backend.run([WorkUnit("wide", pow, (2, 2), num_cpus=3)]))
     no_retries = RayBackend(num_cpus=2, max_retries=0)
     with pytest.raises(UnitFailed, match="dies failed on Ray"):
         list(no_retries.run([WorkUnit("dies", die_once, (str(tmp_path / "other"), 1))]))

@@ -90,6 +90,13 @@ class RayBackend:
         if not units:
             return
         ray = self._init()
+        cpus = ray.cluster_resources().get("CPU", 0)
+        too_big = [unit for unit in units if unit.num_cpus > cpus]
+        if too_big:  # Ray would wait for such a CPU count forever
+            raise ValueError(
+                f"unit {too_big[0].key!r} needs {too_big[0].num_cpus:g} CPUs but the Ray cluster has {cpus:g}: "
+                f"give it more CPUs, or fewer per unit (an evaluation unit takes env.num_workers CPUs)."
+            )
         task = ray.remote(call_unit)
         threads = self.threads if self.threads is not None else torch.get_num_threads()
         cwd = os.getcwd()

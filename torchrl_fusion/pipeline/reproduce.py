@@ -673,6 +673,8 @@ def _train_stage(stage: str, config: dict) -> float:
     """A training unit: ``stage`` of ``config``'s run (skipped or resumed by the stage itself); returns its seconds."""
     start = time.perf_counter()
     STAGES[stage](config)
+    if stage == "task":  # published compact (files sized to the stored steps), before the stages that read it start
+        resize_trajectories(Path(config["run"]["dir"]) / "trajectories")
     return time.perf_counter() - start
 
 
@@ -788,8 +790,6 @@ def reproduce(
             log(f"[{unit.key}] {seconds:.0f} s")
             RunDirectory(config)  # the run dir exists from here on
             _record_timing(Path(config["run"]["dir"]), stage, seconds, resumed[unit.key])
-            if stage == "task":  # published compact: files sized to the stored steps, not to task.storage_steps
-                resize_trajectories(Path(config["run"]["dir"]) / "trajectories")
     everything = {}
     to_evaluate = [i for i in items if i["chosen"] and evaluate_runs and i["spec"].get("evaluate", True)]
     if to_evaluate:
