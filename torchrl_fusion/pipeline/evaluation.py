@@ -212,10 +212,11 @@ def evaluation_unit(config: dict, method: str, seed_index: int) -> dict:
     ``config``'s fusion settings must be resolved (numbers, see :func:`~torchrl_fusion.pipeline.calibration.
     resolve_fusion`). Reads the run's checkpoints and writes nothing, so that any backend can run it.
 
-    Returns ``{"metrics": {metric: mean over the episodes}}``, plus ``"replay_gif"`` (bytes, with
+    Returns ``{"metrics": {metric: mean over the episodes}, "seconds": its wall time}``, plus ``"replay_gif"`` (bytes, with
     ``evaluate.replays``), and for the first seed ``"trace"`` (static and dynamic: T_ψ and g over the first episode)
     and ``"spreads"`` (dynamic: the mean action-value spreads over legal actions).
     """
+    started = time.perf_counter()
     evaluate_cfg, reg = config["evaluate"], registration(config)
     task_actor = load_task_actor(config)
     intent = load_intent_model(config)
@@ -246,6 +247,7 @@ def evaluation_unit(config: dict, method: str, seed_index: int) -> dict:
             "task_q_spread": _spread(batch["action_value"], mask),
             "intent_q_spread": _spread(batch["intent_action_value"], mask),
         }
+    out["seconds"] = time.perf_counter() - started
     return out
 
 
@@ -358,7 +360,9 @@ class EvaluationPlan:
                     "calibration": _calibration_summary(self.fusion_sources["calibration"]),
                     "scale": scale,
                     "seeds": seeds,
-                    "seconds": round(time.perf_counter() - self.started, 1),
+                    # The units' own times summed: the evaluation's cost on one CPU, whichever backend ran it.
+                    "seconds": round(sum(unit.get("seconds", 0.0) for unit in self.done.values()), 1),
+                    "wall_seconds": round(time.perf_counter() - self.started, 1),
                     "per_seed": per_seed,
                     "traces": traces,
                 },
