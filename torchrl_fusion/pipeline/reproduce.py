@@ -699,6 +699,12 @@ def _training_units(items: list[dict]) -> list[WorkUnit]:
     return units
 
 
+def _resumes(stage: str, config: dict) -> bool:
+    """Whether ``stage`` continues (or skips) earlier work in its run: a progress or a published checkpoint exists."""
+    checkpoints = Path(config["run"]["dir"]) / "checkpoints"
+    return (checkpoints / f"{stage}_progress.pt").exists() or (checkpoints / f"{stage}.pt").exists()
+
+
 def _record_timing(run_dir: Path, stage: str, seconds: float, resumed: bool) -> None:
     """Adds a stage's seconds to ``timings.json``: to the earlier attempts' when it resumed them, else afresh."""
     path = run_dir / "timings.json"
@@ -780,11 +786,7 @@ def reproduce(
     log(f"[reproduce] {len(items)} runs on {backend.describe()}")
     if train:
         units = _training_units(items)
-        resumed = {
-            unit.key: (Path(unit.args[1]["run"]["dir"]) / "checkpoints" / f"{unit.args[0]}_progress.pt").exists()
-            or (Path(unit.args[1]["run"]["dir"]) / "checkpoints" / f"{unit.args[0]}.pt").exists()
-            for unit in units
-        }
+        resumed = {unit.key: _resumes(*unit.args) for unit in units}  # before the units change what is on disk
         for unit, seconds in backend.run(units, desc="train"):
             stage, config = unit.args
             log(f"[{unit.key}] {seconds:.0f} s")
