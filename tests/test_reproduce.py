@@ -9,7 +9,7 @@ import yaml
 from test_pipeline import TINY_GRID
 
 from torchrl_fusion.pipeline import load_config
-from torchrl_fusion.pipeline.reproduce import paper_criteria, reproduce, target_check
+from torchrl_fusion.pipeline.reproduce import paper_criteria, reproduce, target_verdict
 from torchrl_fusion.pipeline.run import RunDirectory
 
 HIGHWAY = load_config("config", ["env=highway"])
@@ -20,6 +20,13 @@ GRID_AVOIDANCE = load_config("config", ["intent.mode=avoidance"])
 
 def _stats(**values):
     return {k: {"mean": v, "std": 0.0} for k, v in values.items()}
+
+
+def _sample(**methods):
+    """A ``results.json``-like dict from per-seed values: ``method={metric: [one value per seed]}``."""
+    per_seed = {m: [dict(zip(v, row)) for row in zip(*v.values())] for m, v in methods.items()}
+    results = {m: {k: {"mean": sum(x) / len(x), "std": 0.0} for k, x in v.items()} for m, v in methods.items()}
+    return {"results": results, "per_seed": per_seed}
 
 
 def test_inherit_reads_inherited_checkpoints_and_prefers_its_own(tmp_path):
@@ -67,9 +74,46 @@ def test_paper_criteria_on_the_papers_highway_preference_row():
     assert marks["dynamic"] == {"task", "adherence:desired_lane_visits"}
     assert marks["rudder"] == {"adherence:desired_lane_visits"}
     assert marks["dqn"] == {"task"}
-    # The project's target: 97.6 % of DQN's score (≥ 95 %) but (29.91 − 10.9) / (31.84 − 10.9) = 90.8 % of the gap.
-    lines = target_check(HIGHWAY, results)
-    assert lines[-1] == "target met" and "90.8 %" in lines[1]
+
+
+def test_the_target_verdict_needs_a_sample_that_supports_it():
+    """The paper's Table 4 preference means (retention 0.976, gap closed (29.91 − 10.9) / (31.84 − 10.9) = 0.908):
+    met on 10 seeds that agree, open on 3 seeds that scatter as Highway's do, missed when the interval lies below."""
+
+    def row(noise, dynamic_visits=29.91):
+        return _sample(
+            dqn={"desired_lane_visits": [10.9 + e for e in noise], "score": [40.25 + e for e in noise]},
+            rudder={"desired_lane_visits": [31.84 + e for e in noise], "score": [28.45 + e for e in noise]},
+            dynamic={
+                "desired_lane_visits": [dynamic_visits + 3 * e for e in noise],
+                "score": [39.27 - e for e in noise],
+            },
+        )
+
+    steady = target_verdict(HIGHWAY, row([0.0] * 10))
+    assert steady["verdict"] == "met" and steady["seeds"] == 10
+    assert steady["score"].startswith("retention 0.976 [0.976, 0.976] (target ≥ 0.95) — met")
+    assert steady["adherence"] == ["desired_lane_visits gap closed vs rudder 0.908 [0.908, 0.908] (target ≥ 0.9) — met"]
+    scattered = target_verdict(HIGHWAY, row([-2.0, 0.0, 2.0]))  # 3 seeds, t = 4.30: the interval spans the target
+    assert scattered["verdict"] == "open" and scattered["score"].endswith("— open")
+    behind = target_verdict(HIGHWAY, row([-0.1, 0.0, 0.1], dynamic_visits=15.0))  # gap closed ≈ 0.2: clearly short
+    assert behind["verdict"] == "missed" and behind["adherence"][0].endswith("— missed")
+    assert target_verdict(HIGHWAY, {"results": {}, "per_seed": {"dqn": []}}) is None  # no dynamic row: no target
+
+
+def test_without_a_baseline_only_a_gain_below_zero_is_a_verdict():
+    """The binary and conflict rows evaluate DQN and dynamic only: no gap to close, so a clear gain stays open."""
+    gain = _sample(
+        dqn={"desired_lane_visits": [10.0, 11.0, 12.0], "score": [40.0] * 3},
+        dynamic={"desired_lane_visits": [20.0, 21.0, 22.0], "score": [40.0] * 3},
+    )
+    assert target_verdict(HIGHWAY, gain)["adherence"][0].startswith("desired_lane_visits gain over DQN +10.000")
+    assert target_verdict(HIGHWAY, gain)["verdict"] == "open"
+    loss = _sample(
+        dqn={"desired_lane_visits": [20.0, 21.0, 22.0], "score": [40.0] * 3},
+        dynamic={"desired_lane_visits": [10.0, 11.0, 12.0], "score": [40.0] * 3},
+    )
+    assert target_verdict(HIGHWAY, loss)["verdict"] == "missed"
 
 
 def test_paper_criteria_lower_is_better_uses_the_dqn_range():
@@ -84,15 +128,16 @@ def test_paper_criteria_lower_is_better_uses_the_dqn_range():
 
 
 def test_grid_preference_target_is_the_checkpoint_reading():
-    results = {
-        "dqn": _stats(desired_visits=0.1, desired_reached=0.05, score=1.0),
-        "morl": _stats(desired_visits=15.0, desired_reached=1.0, score=0.0),
-        "dynamic": _stats(desired_visits=2.0, desired_reached=0.93, score=0.995),
-    }
-    lines = target_check(GRID, results)
-    assert lines[-1] == "target met"
-    results["dynamic"]["score"]["mean"] = 0.98
-    assert target_check(GRID, results)[-1] == "target missed"
+    def row(score):
+        return _sample(
+            dqn={"desired_visits": [0.1] * 3, "desired_reached": [0.05] * 3, "score": [1.0] * 3},
+            morl={"desired_visits": [15.0] * 3, "desired_reached": [1.0] * 3, "score": [0.0] * 3},
+            dynamic={"desired_visits": [2.0] * 3, "desired_reached": [0.92, 0.93, 0.94], "score": score},
+        )
+
+    met = target_verdict(GRID, row([0.995, 0.995, 0.995]))
+    assert met["verdict"] == "met" and met["adherence"][0].startswith("desired_reached 0.930 [")
+    assert target_verdict(GRID, row([0.98, 0.98, 0.98]))["verdict"] == "missed"  # below the score floor of 0.99
 
 
 def _write(path: Path, data) -> None:
@@ -219,13 +264,13 @@ def test_an_inherited_checkpoint_trained_with_other_settings_is_refused(tmp_path
 
 
 def test_no_gap_to_close_when_dqn_already_adheres():
-    results = {
-        "dqn": _stats(undesired_visits=0.0, score=1.0),
-        "rudder": _stats(undesired_visits=0.0, score=0.0),
-        "dynamic": _stats(undesired_visits=0.0, score=1.0),
-    }
-    lines = target_check(GRID_AVOIDANCE, results)
-    assert "no gap to close" in lines[1] and lines[-1] == "target met"
+    evaluated = _sample(
+        dqn={"undesired_visits": [0.0] * 3, "score": [1.0] * 3},
+        rudder={"undesired_visits": [0.0] * 3, "score": [0.0] * 3},
+        dynamic={"undesired_visits": [0.0] * 3, "score": [1.0] * 3},
+    )
+    check = target_verdict(GRID_AVOIDANCE, evaluated)
+    assert "no gap to close" in check["adherence"][0] and check["verdict"] == "met"
 
 
 def test_every_committed_checkpoint_loads_into_the_model_its_config_builds(monkeypatch):

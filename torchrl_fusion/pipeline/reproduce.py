@@ -53,7 +53,7 @@ __all__ = [
     "render_table",
     "render_summary",
     "run_config",
-    "target_check",
+    "target_verdict",
     "paper_criteria",
 ]
 
@@ -115,24 +115,32 @@ _FUSION_FREE = ("dqn", "rudder", "morl")
 
 
 def _with_borrowed_baselines(
-    results_dir: Path, folder: str, table: dict, spec: dict, results: dict
+    results_dir: Path, folder: str, table: dict, spec: dict, evaluated: dict
 ) -> tuple[dict, list[str]]:
-    """``results`` completed with the fusion-free methods (:data:`_FUSION_FREE`) of the run named by the spec's
-    ``baselines_from`` (same checkpoints and seeds, so they would be the same episodes), and the names borrowed."""
+    """``evaluated`` (a run's ``results.json``) with its ``results`` and ``per_seed`` completed by the fusion-free
+    methods (:data:`_FUSION_FREE`) of the run named by the spec's ``baselines_from`` (same checkpoints and seeds, so
+    they would be the same episodes), and the names borrowed."""
     source = spec.get("baselines_from")
     if not source:
-        return results, []
-    other_spec = next((r for r in table["runs"] if r["name"] == source), None)
+        return evaluated, []
+    runs = table.get("runs") or expand_sweeps(table)
+    other_spec = next((r for r in runs if r["name"] == source), None)
     if other_spec is None:
         raise ValueError(f"{folder}/{spec['name']}: baselines_from names {source!r}, not a run of this table.")
     other_config, _ = run_config(results_dir, folder, other_spec)
     path = Path(other_config["run"]["dir"]) / "evaluation" / "results.json"
     if not path.exists():
-        return results, []
-    other = json.loads(path.read_text())["results"]
-    borrowed = [m for m in other if m not in results and m in _FUSION_FREE]
-    merged = {**results, **{m: other[m] for m in borrowed}}
-    return {m: merged[m] for m in sorted(merged, key=METHODS.index)}, borrowed
+        return evaluated, []
+    other = json.loads(path.read_text())
+    borrowed = [m for m in other["results"] if m not in evaluated["results"] and m in _FUSION_FREE]
+    merged = {}
+    for part in ("results", "per_seed"):
+        joined = {
+            **evaluated.get(part, {}),
+            **{m: other.get(part, {})[m] for m in borrowed if m in other.get(part, {})},
+        }
+        merged[part] = {m: joined[m] for m in sorted(joined, key=METHODS.index)}
+    return {**evaluated, **merged}, borrowed
 
 
 def _mean(results: dict, method: str, metric: str) -> float:
@@ -171,54 +179,58 @@ def paper_criteria(config: dict, results: dict) -> dict[str, set[str]]:
     return marks
 
 
-def target_check(config: dict, results: dict) -> list[str] | None:
-    """This project's target for the ``dynamic`` row (the registration's ``targets`` for the wish), as readable lines
-    ending in met/missed; None when the run has no DQN and dynamic rows, or no adherence baseline to measure a gap
-    against."""
+def target_verdict(config: dict, evaluated: dict) -> dict | None:
+    """This project's target for the ``dynamic`` row (the registration's ``targets`` for the wish), judged on the
+    run's per-seed sample (:func:`row_measures`: the methods share their seeds, so each measure is paired per seed).
+
+    A part's verdict is ``met`` when its 95 % interval over seeds clears the target, ``missed`` when the interval lies
+    below it, ``open`` otherwise; the row is ``missed`` if a part is, else ``open`` if a part is, else ``met``. A row
+    evaluated without an adherence baseline (DQN and dynamic only) has no gap to measure: its adherence part is
+    ``missed`` when the interval of dynamic's gain over DQN does not reach above 0, else ``open``.
+
+    Returns ``None`` when the wish has no target or the run no DQN and dynamic per-seed values; else a dict with
+    ``"score"`` and ``"adherence"`` (readable parts, each ending in its verdict), ``"verdict"`` and ``"seeds"``.
+    """
     target = registration(config).targets.get(config["intent"]["mode"])
-    if target is None or "dynamic" not in results or "dqn" not in results:
+    per_seed = evaluated.get("per_seed", {})
+    if target is None or "dynamic" not in per_seed or "dqn" not in per_seed:
         return None
-    directions = metric_directions(config)
-    baselines = [m for m in results if m not in ("dqn", "dynamic")]
-    lines, met = [], True
-    dqn_score, dyn_score = _mean(results, "dqn", "score"), _mean(results, "dynamic", "score")
+    measures = row_measures(config, evaluated)
+    verdicts = []
+    mean, low, high = measures["retention"]
     if "score_at_least" in target:
-        ok = dyn_score >= target["score_at_least"]
-        lines.append(f"score {dyn_score:.3f} (target ≥ {target['score_at_least']}) — {'met' if ok else 'missed'}")
-    else:
-        ratio = dyn_score / dqn_score if dqn_score else float("nan")
-        ok = ratio >= target["score_ratio"]
-        lines.append(
-            f"score {dyn_score:.3f} = {100 * ratio:.1f} % of DQN's {dqn_score:.3f} (target ≥ {100 * target['score_ratio']:.0f} %) — {'met' if ok else 'missed'}"
+        score = _interval([d["score"] for d in per_seed["dynamic"]])
+        verdicts.append(_verdict(score[1], score[2], target["score_at_least"]))
+        score_part = (
+            f"score {score[0]:.3f} [{score[1]:.3f}, {score[2]:.3f}] (target ≥ {target['score_at_least']}; "
+            f"retention {mean:.3f}) — {verdicts[-1]}"
         )
-    met &= ok
-    for metric, rule in target["adherence"].items():
-        value = _mean(results, "dynamic", metric)
-        if "at_least" in rule:
-            ok = value >= rule["at_least"]
-            lines.append(f"{metric} {value:.3f} (target ≥ {rule['at_least']}) — {'met' if ok else 'missed'}")
-        else:
-            if not baselines:  # e.g. the conflict and binary tables (DQN and dynamic only): no gap to measure
-                return None
-            up = directions[metric]
-            best_method = (max if up else min)(baselines, key=lambda m: _mean(results, m, metric))
-            best, dqn = _mean(results, best_method, metric), _mean(results, "dqn", metric)
-            if (best - dqn) * (1 if up else -1) <= 0:  # DQN adheres as well as every baseline: no gap to close
-                ok = (value - dqn) * (1 if up else -1) >= 0
-                lines.append(
-                    f"{metric} {value:.3f}: no gap to close (DQN {dqn:.3f}, best baseline {best_method} {best:.3f}); "
-                    f"dynamic {'matches' if ok else 'falls behind'} DQN — {'met' if ok else 'missed'}"
-                )
-            else:
-                closed = (value - dqn) / (best - dqn)
-                ok = closed >= rule["gap"]
-                lines.append(
-                    f"{metric} {value:.3f}: closes {100 * closed:.1f} % of the gap DQN {dqn:.3f} → {best_method} {best:.3f} "
-                    f"(target ≥ {100 * rule['gap']:.0f} %) — {'met' if ok else 'missed'}"
-                )
-        met &= ok
-    lines.append("target " + ("met" if met else "missed"))
-    return lines
+    else:
+        verdicts.append(_verdict(low, high, target["score_ratio"]))
+        score_part = f"retention {mean:.3f} [{low:.3f}, {high:.3f}] (target ≥ {target['score_ratio']}) — {verdicts[-1]}"
+    adherence = []
+    for metric, measure in measures.items():
+        if not isinstance(measure, dict):
+            continue
+        if measure["value"] is None:  # DQN adheres as well as the best baseline on every seed: nothing to close
+            adherence.append(f"{metric}: no gap to close (DQN adheres as well as {measure['best']})")
+            continue
+        m, lo, hi = measure["value"]
+        if measure["kind"] == "gain":
+            verdicts.append("missed" if hi == hi and hi <= 0 else "open")
+            adherence.append(
+                f"{metric} gain over DQN {m:+.3f} [{lo:+.3f}, {hi:+.3f}] (no baseline evaluated: gap unknown) — {verdicts[-1]}"
+            )
+            continue
+        verdicts.append(_verdict(lo, hi, measure["target"]))
+        what = (
+            f"{metric} {m:.3f}"
+            if measure["kind"] == "at_least"
+            else f"{metric} gap closed vs {measure['best']} {m:.3f}"
+        )
+        adherence.append(f"{what} [{lo:.3f}, {hi:.3f}] (target ≥ {measure['target']}) — {verdicts[-1]}")
+    verdict = "missed" if "missed" in verdicts else ("open" if "open" in verdicts else "met")
+    return {"score": score_part, "adherence": adherence, "verdict": verdict, "seeds": measures["seeds"]}
 
 
 def _wish_text(wish) -> str:
@@ -294,11 +306,15 @@ def render_table(table: dict, runs: list[dict]) -> str:
                 f'¹ From the run "{run["baselines_from"]}" above: the same checkpoints and seeds, and '
                 f"{', '.join(run['borrowed'])} do not read the fusion settings, so they would replay the same episodes."
             )
-        check = target_check(config, results)
+        check = target_verdict(config, run.get("evaluated") or {"results": results})
         if check:
-            out += ["", "Target for dynamic fusion (this project's, beyond the paper):", ""] + [
-                f"- {line}" for line in check
+            out += [
+                "",
+                f"Target for dynamic fusion (this project's, beyond the paper), per seed with 95 % intervals over the "
+                f"{check['seeds']} seeds:",
+                "",
             ]
+            out += [f"- {part}" for part in [check["score"], *check["adherence"]]] + [f"- target {check['verdict']}"]
         out.append("")
     return "\n".join(out).rstrip() + "\n"
 
@@ -314,10 +330,13 @@ def render_summary(results_dir: str | Path = RESULTS_DIR) -> str:
         "Generated by `recipes/reproduce.py` from every run's `evaluation/results.json`; each table's README has the",
         "full rows. Per run: the dynamic-fusion row (or the run's only method), ours (paper); the paper's marks",
         "for it (T task score within 15 % of the best, H adherence within 15 % of the best-adhering baseline);",
-        "this project's target (dynamic keeps ≥ 95 % of DQN's score and closes ≥ 90 % of the adherence gap).",
+        "this project's target (dynamic keeps ≥ 95 % of DQN's score and closes ≥ 90 % of the adherence gap), each",
+        "measured per seed (the methods share their seeds) as mean [95 % t-interval over seeds]. The verdict is **met**",
+        "when every interval clears its target, **missed** when one lies below it, **open** otherwise: a small sample",
+        "gives no verdict. Rows without an adherence baseline (DQN and dynamic only) show dynamic's gain over DQN.",
         "",
-        "| Table | Run | Method | Ours (paper) | Marks | Target |",
-        "|---|---|---|---|---|---|",
+        "| Table | Run | Method | Ours (paper) | Marks | Seeds × episodes | Target: verdict and measures |",
+        "|---|---|---|---|---|---|---|",
     ]
     for folder in manifest["tables"]:
         table = yaml.safe_load((results_dir / folder / "reproduce.yaml").read_text())
@@ -327,11 +346,10 @@ def render_summary(results_dir: str | Path = RESULTS_DIR) -> str:
             config, _ = run_config(results_dir, folder, spec)
             path = Path(config["run"]["dir"]) / "evaluation" / "results.json"
             if not path.exists():
-                lines.append(f"| {folder} | {spec.get('label', spec['name'])} | — | not evaluated yet | | |")
+                lines.append(f"| {folder} | {spec.get('label', spec['name'])} | — | not evaluated yet | | | |")
                 continue
-            results, _ = _with_borrowed_baselines(
-                results_dir, folder, table, spec, json.loads(path.read_text())["results"]
-            )
+            evaluated, _ = _with_borrowed_baselines(results_dir, folder, table, spec, json.loads(path.read_text()))
+            results = evaluated["results"]
             method = "dynamic" if "dynamic" in results else next(iter(results))
             paper = (spec.get("paper") or {}).get(method, {})
             tied = {m.name for m in registration(config).metrics if m.wishes and config["intent"]["mode"] in m.wishes}
@@ -343,10 +361,16 @@ def render_summary(results_dir: str | Path = RESULTS_DIR) -> str:
             )
             marks = paper_criteria(config, results)[method] if len(results) > 1 else set()
             mark = ("T" if "task" in marks else "") + ("H" if any(m.startswith("adherence") for m in marks) else "")
-            check = target_check(config, results)
-            target = "—" if check is None else check[-1].replace("target ", "")
+            check = target_verdict(config, evaluated)
+            scale = evaluated.get("scale", "").replace(" seeds × ", " × ").replace(" episodes", "")
+            target = (
+                "—"
+                if check is None
+                else f"**{check['verdict']}**: "
+                + "; ".join(part.rsplit(" — ", 1)[0] for part in [check["score"], *check["adherence"]])
+            )
             lines.append(
-                f"| {folder} | {spec.get('label', spec['name'])} | {method} | {cells} | {mark or '—'} | {target} |"
+                f"| {folder} | {spec.get('label', spec['name'])} | {method} | {cells} | {mark or '—'} | {scale} | {target} |"
             )
     return "\n".join(lines) + "\n"
 
@@ -510,52 +534,16 @@ def render_calibration(results_dir: str | Path = RESULTS_DIR) -> str:
                 if not path.exists():
                     lines.append(f"| {folder}/{run_spec['name']} | — | — | not evaluated yet | | |")
                     continue
-                evaluated = json.loads(path.read_text())
-                variant = _settings_source(evaluated.get("fusion_sources"))
-                evaluated["results"], borrowed = _with_borrowed_baselines(
-                    results_dir, folder, table, run_spec, evaluated["results"]
+                evaluated, _ = _with_borrowed_baselines(
+                    results_dir, folder, table, run_spec, json.loads(path.read_text())
                 )
-                if borrowed:
-                    other, _ = run_config(
-                        results_dir, folder, next(r for r in runs if r["name"] == spec["baselines_from"])
-                    )
-                    other_seeds = json.loads((Path(other["run"]["dir"]) / "evaluation" / "results.json").read_text())[
-                        "per_seed"
-                    ]
-                    evaluated["per_seed"] = {**{m: other_seeds[m] for m in borrowed}, **evaluated["per_seed"]}
-                measures = row_measures(config, evaluated)
-                target = registration(config).targets.get(config["intent"]["mode"], {})
-                verdicts = []
-                mean, low, high = measures["retention"]
-                if "score_at_least" in target:
-                    score = _interval([d["score"] for d in evaluated["per_seed"]["dynamic"]])
-                    verdicts.append(_verdict(score[1], score[2], target["score_at_least"]))
-                    score_cell = f"score {score[0]:.3f} [{score[1]:.3f}, {score[2]:.3f}] (≥ {target['score_at_least']}); retention {mean:.3f}"
-                else:
-                    verdicts.append(_verdict(low, high, target.get("score_ratio", 0.95)))
-                    score_cell = f"{mean:.3f} [{low:.3f}, {high:.3f}] (≥ {target.get('score_ratio', 0.95)})"
-                adherence = []
-                for metric, measure in measures.items():
-                    if not isinstance(measure, dict):
-                        continue
-                    if measure["value"] is None:
-                        adherence.append(f"{metric}: no gap to close")
-                        continue
-                    m, lo, hi = measure["value"]
-                    if measure["kind"] == "gain":  # no baseline, no gap: only "no gain at all" can be a verdict
-                        verdicts.append("missed" if hi == hi and hi <= 0 else "open")
-                        adherence.append(
-                            f"{metric} gain over DQN {m:+.3f} [{lo:+.3f}, {hi:+.3f}] (no baseline evaluated: gap unknown)"
-                        )
-                        continue
-                    verdicts.append(_verdict(lo, hi, measure["target"]))
-                    what = (
-                        f"{metric} {m:.3f}"
-                        if measure["kind"] == "at_least"
-                        else f"{metric} gap vs {measure['best']} {m:.3f}"
-                    )
-                    adherence.append(f"{what} [{lo:.3f}, {hi:.3f}] (≥ {measure['target']})")
-                verdict = "missed" if "missed" in verdicts else ("open" if "open" in verdicts else "met")
+                variant = _settings_source(evaluated.get("fusion_sources"))
+                check = target_verdict(config, evaluated)
+                if check is None:
+                    lines.append(f"| {folder}/{run_spec['name']} | {variant} | — | no DQN and dynamic rows | | |")
+                    continue
+                score_cell, verdict = check["score"].rsplit(" — ", 1)[0], check["verdict"]
+                adherence = [part.rsplit(" — ", 1)[0] for part in check["adherence"]]
                 counts.setdefault(variant, {"met": 0, "open": 0, "missed": 0})[verdict] += 1
                 fusion = evaluated.get("fusion") or config["fusion"]
                 settings = ", ".join(f"{k} {fusion[k]:.3g}" for k in ("t_task", "t_min", "t_max", "eta", "slope"))
@@ -810,12 +798,13 @@ def reproduce(
             if not spec.get("evaluate", True) or not saved.exists():
                 continue
             evaluated = json.loads(saved.read_text())
-            results, borrowed = _with_borrowed_baselines(results_dir, folder, table, spec, evaluated["results"])
+            evaluated, borrowed = _with_borrowed_baselines(results_dir, folder, table, spec, evaluated)
             rendered.append(
                 {
                     "label": spec.get("label", spec["name"]),
                     "config": config,
-                    "results": results,
+                    "results": evaluated["results"],
+                    "evaluated": evaluated,
                     "borrowed": borrowed,
                     "baselines_from": spec.get("baselines_from"),
                     "paper": spec.get("paper"),
