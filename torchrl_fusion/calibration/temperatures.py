@@ -78,6 +78,7 @@ def stored_action_values(
     keys: FusionKeys | None = None,
     mask_key: str = "mask",
     is_init_key: str = "is_init",
+    window: int | None = None,
 ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
     """``Q`` and ``Q'`` for every candidate action along stored episodes, replaying the stored actions.
 
@@ -92,6 +93,10 @@ def stored_action_values(
         intent_module (TensorDictModuleBase): writes ``keys.intent_action_value``; its ``update_module()``, if
             any, advances its state.
 
+    Keyword Args:
+        window (int, optional): restart the intent model's state every ``window`` steps, as
+            :class:`~torchrl_fusion.transforms.IntentWindow` does at run time. Defaults to ``None`` (whole episodes).
+
     Returns:
         ``(q_task, q_intent, legal, valid)``: ``[K, T, n]``, ``[K, T, n]``, the legal-action mask ``[K, T, n]``
         (all legal without a stored ``keys.action_mask``) and the valid-step mask ``[K, T]``.
@@ -105,6 +110,8 @@ def stored_action_values(
     if valid is None:
         valid = torch.ones(episodes.batch_size, dtype=torch.bool)
     valid = valid.reshape(episodes.batch_size).bool()
+    if window is not None and (isinstance(window, bool) or not isinstance(window, int) or window < 1):
+        raise ValueError(f"window must be a whole number of steps >= 1 or None, got {window!r}.")
     update = intent_module.update_module() if hasattr(intent_module, "update_module") else None
     carried = [key[1:] if len(key) > 2 else key[1] for key in (update.out_keys if update is not None else [])]
     state = {}
@@ -112,7 +119,8 @@ def stored_action_values(
     horizon = episodes.shape[1]
     for t in range(horizon):
         step = episodes[:, t].exclude("next", mask_key).clone(False)
-        step.set(is_init_key, torch.full((episodes.shape[0], 1), t == 0, dtype=torch.bool))
+        restart = t == 0 if window is None else t % window == 0
+        step.set(is_init_key, torch.full((episodes.shape[0], 1), restart, dtype=torch.bool))
         for key, value in state.items():
             step.set(key, value)
         task_module(step)
@@ -191,6 +199,7 @@ def calibrate_fusion(
     keys: FusionKeys | None = None,
     action_space: str = "categorical",
     mask_key: str = "mask",
+    intent_window: int | None = None,
 ) -> FusionCalibration:
     """Chooses the dynamic-fusion settings from stored, scored episodes and the two trained modules; no env step.
 
@@ -252,6 +261,8 @@ def calibrate_fusion(
         keys (FusionKeys, optional): the fusion keys (``action_value``, ``intent_action_value``, ``action_mask``).
         action_space (str, optional): the stored actions' encoding, ``"categorical"`` or ``"one_hot"``.
         mask_key (str, optional): the valid-step mask of the padded episodes. Defaults to ``"mask"``.
+        intent_window (int, optional): the intent model restarts every ``intent_window`` steps, as it will at run
+            time under :class:`~torchrl_fusion.transforms.IntentWindow`. Defaults to ``None`` (whole episodes).
 
     Returns:
         a :class:`FusionCalibration`.
@@ -292,7 +303,7 @@ def calibrate_fusion(
         )
     keys = keys if keys is not None else FusionKeys()
     q_task, q_intent, legal, valid = stored_action_values(
-        episodes, task_module, intent_module, keys=keys, mask_key=mask_key
+        episodes, task_module, intent_module, keys=keys, mask_key=mask_key, window=intent_window
     )
     for name, values in (("task action values Q", q_task), ("intent action values Q'", q_intent)):
         if not bool(torch.isfinite(values.masked_fill(~legal, 0.0)[valid]).all()):
@@ -395,6 +406,7 @@ def calibrate_fusion(
         "slope_factor": slope_factor,
         "eta_rule": eta_rule,
     }
+    measured["intent_window"] = intent_window
     return FusionCalibration(
         t_task=t_task, t_min=t_min, t_max=t_max, eta=eta, slope=slope, measured=measured, rules=rules
     )

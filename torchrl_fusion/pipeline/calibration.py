@@ -21,7 +21,7 @@ import torch
 
 from torchrl_fusion.calibration import FusionCalibration, calibrate_fusion
 from torchrl_fusion.pipeline.config import FUSION_SETTINGS, PAPER_FUSION, ConfigError
-from torchrl_fusion.pipeline.factories import registration
+from torchrl_fusion.pipeline.factories import intent_window, registration
 
 __all__ = ["CALIBRATION_FILE", "calibrate_run", "resolve_fusion"]
 
@@ -46,6 +46,9 @@ def _inputs(config: dict, run) -> dict:
         inputs[f"{stage}_sha256"] = _sha256(path)
     inputs["rules"] = config["fusion"]["calibration"]
     inputs["intent"] = {k: v for k, v in config["intent"].items() if k not in ("updates", "resume", "checkpoint_every")}
+    window = intent_window(config)
+    if window is not None:  # only then: calibrations of whole-episode runs keep their inputs
+        inputs["intent_window"] = window
     return json.loads(json.dumps(inputs))  # as it reads back from calibration.json
 
 
@@ -100,6 +103,7 @@ def calibrate_run(config: dict) -> dict:
         task_actor.module[0],
         intent,
         action_space=registration(config).action_space,
+        intent_window=intent_window(config),
         **config["fusion"]["calibration"],
     )
     payload = {

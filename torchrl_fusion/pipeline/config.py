@@ -297,8 +297,18 @@ class FusionConfig:
     slope: Optional[float] = None
     static_temperature: Optional[float] = None  # null: T_max / 2, the paper's best static setting
     operator: Any = "geometric"  # a registered operator name, or a _target_ to a FusionOperator
+    # Restart the intent model every N steps at run time (transforms.IntentWindow): "snippet" (the default) uses
+    # intent.snippet_length, the length it was trained on (none when trained on whole episodes); null: never; or N.
+    intent_window: Any = "snippet"
 
     def __post_init__(self):
+        window = self.intent_window
+        if (
+            window is not None
+            and window != "snippet"
+            and (isinstance(window, bool) or not isinstance(window, int) or window < 1)
+        ):
+            raise ConfigError(f"fusion.intent_window must be 'snippet', null or a whole number >= 1, got {window!r}.")
         _finite("fusion", t_task=self.t_task, t_min=self.t_min, t_max=self.t_max, eta=self.eta, slope=self.slope)
         for name in ("t_task", "t_min", "t_max", "slope", "static_temperature"):
             if getattr(self, name) is not None:

@@ -20,7 +20,7 @@ from torchrl_fusion.envs.registration import EnvRegistration
 from torchrl_fusion.feedback import SimulatedHuman, as_wish
 from torchrl_fusion.modules import VAE, ConstantTemperatureSchedule, IntentKeys, IntentLSTM
 from torchrl_fusion.pipeline.config import ConfigError
-from torchrl_fusion.transforms import DynamicTemperature, RewardShaping
+from torchrl_fusion.transforms import DynamicTemperature, IntentWindow, RewardShaping
 
 __all__ = [
     "registration",
@@ -185,8 +185,16 @@ def make_simulated_human(config: dict) -> SimulatedHuman:
     return SimulatedHuman(wish, feedback=intent["feedback"])
 
 
+def intent_window(config: dict) -> int | None:
+    """The steps between restarts of the intent model at run time (``fusion.intent_window``): ``"snippet"`` resolves
+    to ``intent.snippet_length`` (``None`` when the model was trained on whole episodes)."""
+    window = config["fusion"].get("intent_window", "snippet")
+    return config["intent"].get("snippet_length") if window == "snippet" else window
+
+
 def fusion_transforms(config: dict, intent: IntentLSTM, fixed_temperature: float | None = None) -> Compose:
-    """InitTracker + DynamicTemperature + the intent state's primer: what an env needs under the fused actor.
+    """InitTracker + DynamicTemperature + the intent state's primer (+ :class:`~torchrl_fusion.transforms.IntentWindow`
+    with ``fusion.intent_window``): what an env needs under the fused actor.
 
     ``fixed_temperature`` (the actor's own ``T_ψ`` for static fusion and the baselines): ``g`` is still tracked, but
     ``fusion.t_min`` / ``t_max`` / ``slope`` / ``eta`` are not used, so they need not be valid for such a run.
@@ -209,11 +217,15 @@ def _fusion_transforms(config: dict, hidden_size: int, state_key, fixed_temperat
         temperature = DynamicTemperature(fusion["t_min"], fusion["t_max"], slope=fusion["slope"], eta=fusion["eta"])
     else:
         temperature = DynamicTemperature(schedule=ConstantTemperatureSchedule(fixed_temperature))
-    return Compose(
+    transforms = [
         InitTracker(),
         temperature,
         TensorDictPrimer({state_key: Unbounded(shape=(hidden_size,))}, expand_specs=True),
-    )
+    ]
+    window = intent_window(config)
+    if window is not None:  # after DynamicTemperature: it resets the last intent value that one writes
+        transforms.append(IntentWindow(window, state_key=state_key))
+    return Compose(*transforms)
 
 
 def build_env(config: dict, num_envs: int, seed: int, fusion_state: tuple | None = None) -> EnvBase:
