@@ -1,0 +1,43 @@
+"""recipes/tune_fusion.py: fusion settings over a grid, on tuning seeds only."""
+
+import json
+import runpy
+import sys
+
+import pytest
+
+RECIPE = "recipes/tune_fusion.py"
+GRID_RUN = "results/grid_table2/preference.yaml"  # committed checkpoints; reported seeds 100…109
+
+
+def run_recipe(monkeypatch, *args):
+    monkeypatch.setattr(sys, "argv", [RECIPE, *args])
+    runpy.run_path(RECIPE, run_name="__main__")
+
+
+def test_refuses_tuning_seeds_that_are_reported(monkeypatch):
+    with pytest.raises(
+        SystemExit, match=r"tuning seeds 108…110 overlap the seeds .* reports \(100…109\): \[108, 109\]"
+    ):
+        run_recipe(monkeypatch, GRID_RUN, "--seed", "108", "--seeds", "3")
+
+
+def test_refuses_a_malformed_grid(monkeypatch):
+    with pytest.raises(SystemExit, match="--grid entries are SECTION.KEY=V1,V2"):
+        run_recipe(monkeypatch, GRID_RUN, "--seed", "900", "--grid", "fusion.t_max")
+
+
+def test_a_grid_on_the_committed_grid_run(monkeypatch, tmp_path, capsys):
+    out = tmp_path / "tune.json"
+    run_recipe(
+        monkeypatch, GRID_RUN, "--seed", "900", "--seeds", "2", "--episodes", "4",
+        "--grid", "fusion.t_max=0.5,1.0", "--baselines", "dqn", "--out", str(out),
+    )  # fmt: skip
+    rows = json.loads(out.read_text())
+    assert [r["setting"] for r in rows] == ["dqn", "fusion.t_max=0.5", "fusion.t_max=1.0"]
+    assert [r["fusion"]["t_max"] for r in rows[1:]] == [0.5, 1.0]
+    assert rows[1]["sources"]["t_max"] == "explicit" and rows[1]["sources"]["t_min"] == "explicit"
+    mean, low, high = rows[0]["metrics"]["score"]
+    assert low <= mean <= high
+    printed = capsys.readouterr().out
+    assert "2 seeds × 4 episodes (seeds 900…901)" in printed and "| fusion.t_max=1.0 |" in printed
