@@ -439,31 +439,38 @@ def test_trajectories_regenerate_by_one_command_checked_against_the_committed_po
     assert not (run_dir / "trajectories").exists()
 
 
-def test_the_shipped_grid_storage_holds_the_episodes_the_committed_models_were_trained_on(tmp_path, monkeypatch):
-    """``results/grid/task/trajectories`` is committed (compact: files sized to its steps): it is the committed task
-    policy's storage (as many steps as the checkpoint's frames), each committed grid intent model's draw from it gives
-    the labelled count and mean score its checkpoint recorded, and an intent model trains from it on a fresh clone."""
+SHIPPED_STORAGES = {  # task folder: the runs whose intent models were trained on its committed storage
+    "grid": ["grid_table2/preference", "grid_table2/mixed", "grid_table2/avoidance"],
+    "pong": ["pong_table5/preference", "pong_binary/preference"],
+}
+
+
+@pytest.mark.parametrize("task", sorted(SHIPPED_STORAGES))
+def test_a_shipped_storage_holds_the_episodes_the_committed_models_were_trained_on(task, tmp_path, monkeypatch):
+    """``results/<task>/task/trajectories`` is committed (compact: files sized to its steps): it is the committed task
+    policy's storage (as many steps as the checkpoint's frames), each committed intent model's draw from it gives the
+    labelled count and mean score its checkpoint recorded, and an intent model trains from it on a fresh clone."""
     from torchrl_fusion.data import TrajectoryStorage
     from torchrl_fusion.pipeline.intent import label_episodes, train_intent
 
     repo = Path(__file__).resolve().parents[1]
     monkeypatch.chdir(repo)
-    storage = TrajectoryStorage.load(repo / "results" / "grid" / "task" / "trajectories", writable=False)
-    task = torch.load(repo / "results" / "grid" / "task" / "checkpoints" / "task.pt", weights_only=True)["state"]
-    assert storage.max_steps == storage.num_steps == task["frames"]
-    labelled = {}
-    for mode in ("preference", "mixed", "avoidance"):
-        config = load_config(repo / "results" / "grid_table2" / f"{mode}.yaml")
+    storage = TrajectoryStorage.load(repo / "results" / task / "task" / "trajectories", writable=False)
+    checkpoint = torch.load(repo / "results" / task / "task" / "checkpoints" / "task.pt", weights_only=True)["state"]
+    assert storage.max_steps == storage.num_steps == checkpoint["frames"]
+    for run in SHIPPED_STORAGES[task]:
+        config = load_config(repo / "results" / f"{run}.yaml")
         committed = torch.load(Path(config["run"]["dir"]) / "checkpoints" / "intent.pt", weights_only=True)["state"]
         data = label_episodes(config, storage, torch.Generator().manual_seed(config["intent"]["seed"]))
-        assert data.shape[0] == committed["labelled_episodes"], mode
-        assert float(data["score"][:, 0].mean()) == committed["summary"]["score_mean"], mode
-        labelled[mode] = data.shape[0]
+        assert data.shape[0] == committed["labelled_episodes"], run
+        assert float(data["score"][:, 0].mean()) == committed["summary"]["score_mean"], run
+    first = SHIPPED_STORAGES[task][0]
     config = load_config(
-        repo / "results" / "grid_table2" / "preference.yaml",
+        repo / "results" / f"{first}.yaml",
         [f"run.dir={tmp_path / 'retrained'}", "intent.updates=5", "intent.checkpoint_every=5"],
     )
-    assert train_intent(config)["labelled_episodes"] == labelled["preference"]
+    recorded = torch.load(repo / "results" / first / "checkpoints" / "intent.pt", weights_only=True)["state"]
+    assert train_intent(config)["labelled_episodes"] == recorded["labelled_episodes"]
     assert (tmp_path / "retrained" / "checkpoints" / "intent.pt").exists()
 
 

@@ -9,6 +9,16 @@ run:
 intent:
   feedback: binary
 evaluate:
-  methods:
+  methods:   # RUDDER (the binary intent model alone) is the adherence baseline that gap closed is measured against
   - dqn
+  - rudder
   - dynamic
+fusion:
+  # The binary model's Q' is a probability (spread ≈ 0.02 over actions within a 50-step window, against ≈ 0.5
+  # graded), so it has its own temperatures, chosen as Table 5's were (seeds 500-501, the most desired percent
+  # among the settings that keep ≥ 95 % of DQN's score; REPRODUCTION.md, Pong).
+  t_task: 0.005
+  t_min: 0.005
+  t_max: 0.05
+  eta: 1.0
+  slope: 1.0

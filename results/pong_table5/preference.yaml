@@ -8,7 +8,7 @@ run:
   - results/pong/task
 intent:
   mode: preference
-  episodes: 1600             # one 50-step snippet from each of 1,600 of the 1,624 stored episodes (the paper: 2,000)
+  episodes: 1472             # one 50-step snippet from each of the 1,472 stored episodes (the paper: 2,000)
 evaluate:
   methods:
   - dqn
@@ -19,11 +19,11 @@ evaluate:
   episodes: 300
   num_envs: 100
 fusion:
-  # Tuned on evaluation seeds 500-501 (2 × 100 games), not on the reported seeds 100-109 (REPRODUCTION.md, Pong):
-  # the task Q spread is ≈ 0.013 and the intent Q' spread ≈ 1.5, so T_φ = 0.005 (env/pong.yaml: Highway's 0.6 makes
-  # the task policy uniform); η = 10 keeps the intent sharp until the episode has gathered g = 10.
+  # Chosen on evaluation seeds 500-501 (2 × 100 games), never on the reported seeds 100-109, by the rule "the most
+  # desired percent among the settings that keep ≥ 95 % of DQN's score there" (DQN 0.693): REPRODUCTION.md, Pong,
+  # `recipes/tune_fusion.py` grids. The intent model restarts every 50 steps (fusion.intent_window: snippet).
   t_task: 0.005
-  t_min: 0.3
-  t_max: 5.0
-  eta: 10.0
+  t_min: 0.1
+  t_max: 1.0
+  eta: 30.0
   slope: 1.0

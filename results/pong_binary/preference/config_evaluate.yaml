@@ -48,7 +48,7 @@ vae:
   grad_clip: 10.0
 intent:
   seed: 0
-  episodes: 1600
+  episodes: 1472
   mode: preference
   wish: null
   feedback: binary
@@ -72,19 +72,42 @@ morl:
   batch_size: 128
   lr: 0.001
 fusion:
+  calibrate: true
+  calibration:
+    task_entropy: 0.5
+    intent_decides: 0.5
+    task_decides: 0.75
+    slope_factor: 0.3
+    eta_rule: zero
   t_task: 0.005
-  t_min: 0.3
-  t_max: 5.0
-  eta: 10.0
+  t_min: 0.005
+  t_max: 0.05
+  eta: 1.0
   slope: 1.0
   static_temperature: null
   operator: geometric
+  intent_window: snippet
 evaluate:
   methods:
   - dqn
+  - rudder
   - dynamic
   columns: null
   seeds: 10
   episodes: 300
   num_envs: 100
   seed: 100
+  replays: false
+label:
+  host: 127.0.0.1
+  port: 8000
+  episodes: null
+  score_min: 0.0
+  score_max: 1.0
+  max_frames: 300
+backend:
+  name: local
+  address: null
+  num_cpus: null
+  max_retries: 3
+  threads: null

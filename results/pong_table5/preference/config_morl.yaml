@@ -4,21 +4,11 @@ run:
   inherit:
   - results/pong/task
 env:
-  name: pong
-  observation: observation
+  registration:
+    _target_: torchrl_fusion.envs.registrations.pong
+    max_steps: 1000
   num_envs: 8
   num_workers: 1
-  grid:
-    grid_size: 10
-    start:
-    - 0
-    - 0
-    target:
-    - 0
-    - 9
-    max_steps: 20
-  pong:
-    max_steps: 1000
 task:
   seed: 0
   resume: true
@@ -37,12 +27,16 @@ task:
   eps_anneal_frames: 100000
   grad_clip: 10.0
   shaping:
-    term: torchrl_fusion.envs.pong.paddle_return_bonus
+    _target_: torchrl_fusion.transforms.RewardShaping
+    term:
+      _target_: torchrl_fusion.envs.pong.paddle_return_bonus
+      _partial_: true
     scale: 0.1
   hidden:
   - 256
   - 512
   - 512
+  network: null
   eval_every: 20
   eval_episodes: 8
   storage_steps: 1000000
@@ -54,10 +48,10 @@ vae:
   grad_clip: 10.0
 intent:
   seed: 0
-  episodes: 1600
+  episodes: 1472
   mode: preference
+  wish: null
   feedback: graded
-  speed_limit: null
   snippet_length: 50
   features: observation
   score_file: null
@@ -70,11 +64,7 @@ intent:
   resume: true
   checkpoint_every: 500
   loss:
-    target: torchrl_fusion.objectives.RUDDERLoss
-    delta: 3
-    main_weight: 1.0
-    continuous_weight: 0.1
-    lookahead_weight: 0.1
+    _target_: torchrl_fusion.objectives.RUDDERLoss
 morl:
   seed: 0
   alpha: 0.5
@@ -82,14 +72,21 @@ morl:
   batch_size: 128
   lr: 0.001
 fusion:
-  t_task: 0.6
+  calibrate: true
+  calibration:
+    task_entropy: 0.5
+    intent_decides: 0.5
+    task_decides: 0.75
+    slope_factor: 0.3
+    eta_rule: zero
+  t_task: 0.005
   t_min: 0.3
   t_max: 5.0
-  eta: 0.0
+  eta: 10.0
   slope: 1.0
   static_temperature: null
   operator: geometric
-  operator_kwargs: {}
+  intent_window: snippet
 evaluate:
   methods:
   - dqn
@@ -101,3 +98,17 @@ evaluate:
   episodes: 300
   num_envs: 100
   seed: 100
+  replays: false
+label:
+  host: 127.0.0.1
+  port: 8000
+  episodes: null
+  score_min: 0.0
+  score_max: 1.0
+  max_frames: 300
+backend:
+  name: local
+  address: null
+  num_cpus: null
+  max_retries: 3
+  threads: null

@@ -49,7 +49,7 @@ vae:
   grad_clip: 10.0
 intent:
   seed: 0
-  episodes: 1600
+  episodes: 1472
   mode: preference
   wish: null
   feedback: graded
@@ -87,6 +87,7 @@ fusion:
   slope: null
   static_temperature: null
   operator: geometric
+  intent_window: snippet
 evaluate:
   methods:
   - dynamic
@@ -95,3 +96,17 @@ evaluate:
   episodes: 300
   num_envs: 100
   seed: 100
+  replays: false
+label:
+  host: 127.0.0.1
+  port: 8000
+  episodes: null
+  score_min: 0.0
+  score_max: 1.0
+  max_frames: 300
+backend:
+  name: local
+  address: null
+  num_cpus: null
+  max_retries: 3
+  threads: null
