@@ -60,7 +60,10 @@ def test_the_state_restarts_at_each_window_and_g_runs_on():
     # At a window start the redistributed reward restarts from Q'_{-1} = 0, as at an episode start.
     torch.testing.assert_close(data["redistributed_reward"][starts], data["intent_action_value"][starts])
     # g is not reset: it carries on from the previous step at every window start.
-    g_root, g_next = data["accumulated_intent_reward"].squeeze(-1), data["next", "accumulated_intent_reward"].squeeze(-1)
+    g_root, g_next = (
+        data["accumulated_intent_reward"].squeeze(-1),
+        data["next", "accumulated_intent_reward"].squeeze(-1),
+    )
     torch.testing.assert_close(g_root[1:], g_next[:-1])
     assert (g_root[starts][1:] != 0).all()
 

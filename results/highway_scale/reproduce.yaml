@@ -1,9 +1,9 @@
-title: 'Highway at 300 episodes per method: Table 4 preference and binary feedback, hand-tuned against calibrated'
+title: 'Highway at 300 episodes per method: Table 4 preference, hand-tuned against calibrated'
 description: |
-  The committed Table 4 (preference) and binary-feedback checkpoints, evaluated at 10 seeds × 30 episodes (seeds
-  100…109) instead of 3 × 8: hand-tuned fusion settings (T_max = 1.5 for Table 4 was chosen on seeds 100–102, which
-  this sample contains; binary uses the paper's T_max = 5) against every setting calibrated from the stored episodes.
-  No training of its own.
+  The committed Table 4 (preference) checkpoints, evaluated at 10 seeds × 30 episodes (seeds 100…109) instead of
+  3 × 8: hand-tuned fusion settings (T_max = 1.5 was chosen on seeds 100–102, which this sample contains) against
+  every setting calibrated from the stored episodes. No training of its own. Binary feedback at this scale is
+  `results/highway_binary` itself.
 runs:
 - name: preference
   label: Preference (hand-tuned temperatures)
@@ -21,13 +21,3 @@ runs:
   overrides: [evaluate.seeds=10, evaluate.episodes=30, fusion.t_task=null, fusion.t_min=null, fusion.t_max=null,
               fusion.eta=null, fusion.slope=null, 'evaluate.methods=[dynamic]']
   paper: *preference
-- name: binary
-  label: Preference, binary feedback (hand-tuned temperatures)
-  base: ../highway_binary/preference.yaml
-  overrides: [evaluate.seeds=10, evaluate.episodes=30, 'evaluate.methods=[dqn,dynamic]']
-- name: binary_calibrated
-  label: Preference, binary feedback (calibrated from stored data)
-  base: ../highway_binary/preference.yaml
-  baselines_from: binary
-  overrides: [evaluate.seeds=10, evaluate.episodes=30, fusion.t_task=null, fusion.t_min=null, fusion.t_max=null,
-              fusion.eta=null, fusion.slope=null, 'evaluate.methods=[dynamic]']

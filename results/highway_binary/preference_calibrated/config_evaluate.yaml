@@ -9,7 +9,7 @@ env:
     _target_: torchrl_fusion.envs.registrations.highway
     config: null
   num_envs: 2
-  num_workers: 2
+  num_workers: 1
 task:
   seed: 0
   resume: true
@@ -82,6 +82,7 @@ fusion:
   slope: null
   static_temperature: null
   operator: geometric
+  intent_window: snippet
 evaluate:
   methods:
   - dynamic
@@ -89,7 +90,21 @@ evaluate:
   - desired_lane_percent
   - hits
   - score
-  seeds: 3
-  episodes: 8
+  seeds: 10
+  episodes: 10
   num_envs: 2
   seed: 100
+  replays: false
+label:
+  host: 127.0.0.1
+  port: 8000
+  episodes: null
+  score_min: 0.0
+  score_max: 1.0
+  max_frames: 300
+backend:
+  name: local
+  address: null
+  num_cpus: null
+  max_retries: 3
+  threads: null
