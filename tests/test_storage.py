@@ -2,6 +2,7 @@ import signal
 import subprocess
 import sys
 import textwrap
+from pathlib import Path
 
 import pytest
 import torch
@@ -140,3 +141,15 @@ def test_resize_keeps_every_episode_and_score_and_finishes_a_swap_cut_by_a_kill(
     assert not staged.exists() and not (tmp_path / ".trajectories.previous").exists()
     with pytest.raises(ValueError, match="cannot hold the"):
         recovered.copy(recovered.num_steps - 1)
+
+
+def test_no_episode_ids_give_an_empty_padded_batch():
+    """Selecting no episodes (e.g. a storage opened before its first episode was committed) is a ``[0, 0]`` batch with
+    the stored fields and the mask, not a reduction error."""
+    storage = TrajectoryStorage.load(
+        Path(__file__).resolve().parents[1] / "results/grid/task/trajectories", writable=False
+    )
+    empty = storage.episodes([])
+    assert empty.batch_size == torch.Size([0, 0])
+    assert {"mask", "action", "observation"} <= set(empty.keys())
+    assert storage.episodes(storage.episode_ids[:2]).shape[0] == 2

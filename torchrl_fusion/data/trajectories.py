@@ -466,11 +466,12 @@ class TrajectoryStorage:
         return position
 
     def episodes(self, episode_ids) -> TensorDict:
-        """The given episodes as a zero-padded ``[K, T_max]`` TensorDict with ``"mask"`` and, if scored, ``"score"``."""
+        """The given episodes as a zero-padded ``[K, T_max]`` TensorDict with ``"mask"`` and, if scored, ``"score"``
+        (no ids: a ``[0, 0]`` TensorDict with the stored fields)."""
         episode_ids = torch.as_tensor(episode_ids, dtype=torch.long).reshape(-1).contiguous()
         position = self._positions(episode_ids)
         starts, lengths = self._starts[position], self._lengths[position]
-        horizon = int(lengths.max())
+        horizon = int(lengths.max()) if lengths.numel() else 0
         offsets = torch.arange(horizon)
         mask = offsets < lengths.unsqueeze(-1)
         index = starts.unsqueeze(-1) + offsets.clamp_max(lengths.unsqueeze(-1) - 1)
