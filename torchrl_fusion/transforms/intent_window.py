@@ -18,8 +18,8 @@ class IntentWindow(Transform):
 
     An intent model trained on snippets (the paper's Pong: 50-step snippets, each scored on its own steps) has only
     seen ``window`` steps from a zero state; on a 1,000-step episode its recurrent state drifts out of that range
-    and ``Q'`` with it. Measured on Pong's committed graded intent model along DQN games: the mean ``Q'`` spread over
-    actions is 0.36 on steps 0–49 and 2.5 after step 400 (``REPRODUCTION.md``, Pong). This transform makes the
+    and ``Q'`` with it. Measured on an earlier Pong graded intent model along DQN games: the mean ``Q'`` spread over
+    actions was 0.36 on steps 0–49 and 2.5 after step 400 (``REPRODUCTION.md``, Pong). This transform makes the
     fused actor see the intent model as in training: at the first step of each window it zeroes the carried
     intent state and the last intent value ``Q'_{t−1}(a_{t−1})`` — as :class:`DynamicTemperature` does at an
     episode start — so ``Q'`` and the redistributed rewards restart. ``g(t)`` and ``T_ψ`` run on over the whole
