@@ -153,3 +153,4 @@ def test_no_episode_ids_give_an_empty_padded_batch():
     assert empty.batch_size == torch.Size([0, 0])
     assert {"mask", "action", "observation"} <= set(empty.keys())
     assert storage.episodes(storage.episode_ids[:2]).shape[0] == 2
+    assert TrajectoryStorage(100).episodes([]).batch_size == torch.Size([0, 0])  # an empty storage too

@@ -453,6 +453,8 @@ class TrajectoryStorage:
         return self._lengths.clone()
 
     def _positions(self, episode_ids: torch.Tensor) -> torch.Tensor:
+        if episode_ids.numel() == 0:  # no ids select nothing, in any storage (an empty one included)
+            return torch.zeros(0, dtype=torch.long)
         if self._ids.numel() == 0:
             raise ValueError(f"unknown episode ids {episode_ids[:5].tolist()} (the storage is empty).")
         position = torch.searchsorted(self._ids, episode_ids.contiguous())
@@ -471,6 +473,8 @@ class TrajectoryStorage:
         episode_ids = torch.as_tensor(episode_ids, dtype=torch.long).reshape(-1).contiguous()
         position = self._positions(episode_ids)
         starts, lengths = self._starts[position], self._lengths[position]
+        if not lengths.numel() and not getattr(self.buffer.storage, "initialized", True):  # nothing ever stored
+            return TensorDict({"mask": torch.zeros(0, 0, dtype=torch.bool)}, batch_size=[0, 0])
         horizon = int(lengths.max()) if lengths.numel() else 0
         offsets = torch.arange(horizon)
         mask = offsets < lengths.unsqueeze(-1)
