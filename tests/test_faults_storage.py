@@ -134,6 +134,7 @@ def test_train_task_survives_kills_at_random_instants(tmp_path):
                 _assert_whole_episodes(after)
                 if before is not None:  # nothing committed is lost or changed
                     assert len(after) >= len(before)
+                if before is not None and len(before):  # (a never-written storage has no fields to compare)
                     assert (after.episodes(before.episode_ids) == before.episodes(before.episode_ids)).all()
                 before = after
             if process.exitcode == 0:
