@@ -284,7 +284,9 @@ def test_every_committed_checkpoint_loads_into_the_model_its_config_builds(monke
     monkeypatch.chdir(repo)  # the configs' run.dir and run.inherit are relative to the repository root
     manifest = yaml.safe_load((repo / "results" / "manifest.yaml").read_text())
     loaded = 0
-    for folder in manifest["tables"]:
+    for folder in manifest["tables"] + (
+        manifest.get("pending") or []
+    ):  # pending folders' checkpoints are committed too
         for spec in expand_sweeps(yaml.safe_load((repo / "results" / folder / "reproduce.yaml").read_text())):
             config, _ = run_config(repo / "results", folder, spec)
             checkpoints = Path(config["run"]["dir"]) / "checkpoints"
@@ -442,6 +444,13 @@ def test_trajectories_regenerate_by_one_command_checked_against_the_committed_po
 SHIPPED_STORAGES = {  # task folder: the runs whose intent models were trained on its committed storage
     "grid": ["grid_table2/preference", "grid_table2/mixed", "grid_table2/avoidance"],
     "pong": ["pong_table5/preference", "pong_binary/preference"],
+    "highway": [
+        "highway_table4/preference",
+        "highway_table4/avoidance",
+        "highway_table4/mixed",
+        "highway_binary/preference",
+        "highway_conflict/preference",
+    ],
 }
 
 

@@ -1,5 +1,6 @@
 # Highway task policy shared by every Highway table (Table 4, conflict, binary, η / T_max / α sweeps).
-# configs/env/highway.yaml at a scale that fits 2 cores: 30k frames with 2 collector workers (≈ 12 minutes alone on the machine).
+# configs/env/highway.yaml at a scale that fits 2 cores: 60k frames with 2 collector workers, ε annealed over the first
+# half so that the storage holds the ≥ 2,000 varied episodes the paper's intent models learn from.
 defaults:
   - /pipeline_schema
   - /_hydra
@@ -8,6 +9,6 @@ defaults:
 run:
   dir: results/highway/task
 task:
-  total_frames: 30000
-  eps_anneal_frames: 15000
+  total_frames: 60000
+  eps_anneal_frames: 30000
   learning_starts: 1000

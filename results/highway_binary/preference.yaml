@@ -1,5 +1,5 @@
 # Binary feedback: an episode is labelled 1 when ≥ 25 % of its steps are in the preferred lane, else 0.
-# 10 seeds × 10 episodes: 100 per method (300 per method needs ≈ 40 min on 2 cores). RUDDER (the binary intent
+# 10 seeds × 10 episodes: 100 per method. RUDDER (the binary intent
 # model alone) is the baseline gap closed is measured against.
 defaults:
   - /highway_table4/preference@_here_
@@ -24,10 +24,10 @@ evaluate:
   - score
   episodes: 10
 fusion:
-  # The binary model's Q' is a probability (spread 0.13-0.25 over actions against the graded model's 0.6-1.5), so
-  # Table 4's T_max = 1.5 (and the paper's 5) leave it almost no say. Chosen on evaluation seeds 500-501 (2 × 30
-  # episodes, never a reported seed; REPRODUCTION.md, Highway): T_max 0.3 and 1.0 kept the same score there
-  # (30.0 / 30.3, DQN 34.4: neither kept 95 %), and 0.3 followed the wish far more (44 % / 28 % of steps in lane 2,
-  # DQN 16.5 %). T_min does not matter at η = 0 (0.05 and 0.1 gave the same episodes).
+  # The binary model's Q' is a probability (a smaller spread over actions than the graded model's), so Table 4's
+  # temperatures leave it less say. T_max chosen on tuning seeds 500-501 (2 × 10 episodes, never a reported seed) from
+  # 0.3 / 1 / 1.5 by Table 4's rule, the most adherence among the values that keep ≥ 95 % of DQN's score there: only
+  # 1.5 did (32.2, DQN 33.5; 29.4 % of steps in lane 2 against DQN's 23.1 %; 0.3 and 1: 38.7 % / 38.3 % at 31.4).
+  # T_min does not matter at η = 0.
   t_min: 0.1
-  t_max: 0.3
+  t_max: 1.5

@@ -1,8 +1,8 @@
 title: 'Highway at 300 episodes per method: Table 4 preference, hand-tuned against calibrated'
 description: |
   The committed Table 4 (preference) checkpoints, evaluated at 10 seeds × 30 episodes (seeds 100…109) instead of
-  3 × 8: hand-tuned fusion settings (T_max = 1.5 was chosen on seeds 100–102, which this sample contains) against
-  every setting calibrated from the stored episodes. No training of its own. Binary feedback at this scale is
+  3 × 8: hand-tuned fusion settings (T_max = 1 chosen on tuning seeds 500–501, never reported) against every setting
+  calibrated from the stored episodes. No training of its own. Binary feedback at this scale is
   `results/highway_binary` itself.
 runs:
 - name: preference

@@ -8,7 +8,7 @@ run:
   - results/highway/task
 intent:
   mode: mixed
-  episodes: 600
+  episodes: 2000   # scored episodes, as in the paper (the task run stores 2,000 or more)
 morl:
   updates: 3000
 evaluate:
@@ -21,11 +21,11 @@ evaluate:
   episodes: 8
   num_envs: 2
 fusion:
-  # Tuned: T_max = 1.5 instead of the paper's 5 — the intent Q' spread is ≈ 0.6, so at T_ψ ≈ T_max / 2 = 2.5 the
-  # intent policy is nearly uniform (results/highway_tmax); dynamic at T_max = 1 / 1.5 / 2 in every mode is in
-  # REPRODUCTION.md (1.5 keeps ≥ 94 % of DQN's score in all three). T_φ = 0.6, T_min = 0.3, η = 0, m = 1 as in the paper.
+  # T_max chosen on tuning seeds 500-501 (2 × 10 episodes, never a reported seed) from 1 / 1.5 / 2.5 / 5 by one rule
+  # for every mode: the most adherence among the values that keep ≥ 95 % of DQN's score there (DQN 33.5; here
+  # 25.9 lane-2 and 1.35 lane-0 steps, score 35.2; `recipes/tune_fusion.py`, REPRODUCTION.md, Highway). T_φ = 0.6, T_min = 0.3, η = 0, m = 1 as in the paper.
   t_task: 0.6
   t_min: 0.3
-  t_max: 1.5
+  t_max: 1.0
   eta: 0.0
   slope: 1.0

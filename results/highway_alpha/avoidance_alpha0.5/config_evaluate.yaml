@@ -5,24 +5,15 @@ run:
   - results/highway_table4/avoidance
   - results/highway/task
 env:
-  name: highway
-  observation: observation
+  registration:
+    _target_: torchrl_fusion.envs.registrations.highway
+    config: null
   num_envs: 2
-  num_workers: 2
-  grid:
-    grid_size: 10
-    start:
-    - 0
-    - 0
-    target:
-    - 0
-    - 9
-    max_steps: 20
-  highway: {}
+  num_workers: 1
 task:
   seed: 0
   resume: true
-  total_frames: 30000
+  total_frames: 60000
   frames_per_batch: 100
   episodes_per_batch: 2
   gamma: 0.9
@@ -34,13 +25,14 @@ task:
   target_update_interval: 200
   eps_init: 1.0
   eps_end: 0.1
-  eps_anneal_frames: 15000
+  eps_anneal_frames: 30000
   grad_clip: 10.0
   shaping: null
   hidden:
   - 256
   - 512
   - 512
+  network: null
   eval_every: 20
   eval_episodes: 4
   storage_steps: 1000000
@@ -52,10 +44,10 @@ vae:
   grad_clip: 10.0
 intent:
   seed: 0
-  episodes: 600
+  episodes: 2000
   mode: avoidance
+  wish: null
   feedback: graded
-  speed_limit: null
   snippet_length: null
   features: observation
   score_file: null
@@ -68,11 +60,7 @@ intent:
   resume: true
   checkpoint_every: 500
   loss:
-    target: torchrl_fusion.objectives.RUDDERLoss
-    delta: 3
-    main_weight: 1.0
-    continuous_weight: 0.1
-    lookahead_weight: 0.1
+    _target_: torchrl_fusion.objectives.RUDDERLoss
 morl:
   seed: 0
   alpha: 0.5
@@ -80,14 +68,21 @@ morl:
   batch_size: 128
   lr: 0.001
 fusion:
+  calibrate: true
+  calibration:
+    task_entropy: 0.5
+    intent_decides: 0.5
+    task_decides: 0.75
+    slope_factor: 0.3
+    eta_rule: zero
   t_task: 0.6
   t_min: 0.3
-  t_max: 1.0
+  t_max: 2.5
   eta: 0.0
   slope: 1.0
   static_temperature: null
   operator: geometric
-  operator_kwargs: {}
+  intent_window: snippet
 evaluate:
   methods:
   - morl
@@ -96,3 +91,17 @@ evaluate:
   episodes: 4
   num_envs: 2
   seed: 100
+  replays: false
+label:
+  host: 127.0.0.1
+  port: 8000
+  episodes: null
+  score_min: 0.0
+  score_max: 1.0
+  max_frames: 300
+backend:
+  name: local
+  address: null
+  num_cpus: null
+  max_retries: 3
+  threads: null

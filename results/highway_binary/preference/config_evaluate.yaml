@@ -12,7 +12,7 @@ env:
 task:
   seed: 0
   resume: true
-  total_frames: 30000
+  total_frames: 60000
   frames_per_batch: 100
   episodes_per_batch: 2
   gamma: 0.9
@@ -24,7 +24,7 @@ task:
   target_update_interval: 200
   eps_init: 1.0
   eps_end: 0.1
-  eps_anneal_frames: 15000
+  eps_anneal_frames: 30000
   grad_clip: 10.0
   shaping: null
   hidden:
@@ -43,7 +43,7 @@ vae:
   grad_clip: 10.0
 intent:
   seed: 0
-  episodes: 600
+  episodes: 2000
   mode: preference
   wish: null
   feedback: binary
@@ -76,7 +76,7 @@ fusion:
     eta_rule: zero
   t_task: 0.6
   t_min: 0.1
-  t_max: 0.3
+  t_max: 1.5
   eta: 0.0
   slope: 1.0
   static_temperature: null

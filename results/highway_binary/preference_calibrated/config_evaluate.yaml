@@ -13,7 +13,7 @@ env:
 task:
   seed: 0
   resume: true
-  total_frames: 30000
+  total_frames: 60000
   frames_per_batch: 100
   episodes_per_batch: 2
   gamma: 0.9
@@ -25,7 +25,7 @@ task:
   target_update_interval: 200
   eps_init: 1.0
   eps_end: 0.1
-  eps_anneal_frames: 15000
+  eps_anneal_frames: 30000
   grad_clip: 10.0
   shaping: null
   hidden:
@@ -44,7 +44,7 @@ vae:
   grad_clip: 10.0
 intent:
   seed: 0
-  episodes: 600
+  episodes: 2000
   mode: preference
   wish: null
   feedback: binary

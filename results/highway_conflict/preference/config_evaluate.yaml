@@ -8,11 +8,11 @@ env:
     _target_: torchrl_fusion.envs.registrations.highway
     config: null
   num_envs: 2
-  num_workers: 2
+  num_workers: 1
 task:
   seed: 0
   resume: true
-  total_frames: 30000
+  total_frames: 60000
   frames_per_batch: 100
   episodes_per_batch: 2
   gamma: 0.9
@@ -24,7 +24,7 @@ task:
   target_update_interval: 200
   eps_init: 1.0
   eps_end: 0.1
-  eps_anneal_frames: 15000
+  eps_anneal_frames: 30000
   grad_clip: 10.0
   shaping: null
   hidden:
@@ -43,7 +43,7 @@ vae:
   grad_clip: 10.0
 intent:
   seed: 0
-  episodes: 600
+  episodes: 2000
   mode: preference
   wish:
   - signal: in_desired
@@ -72,6 +72,13 @@ morl:
   batch_size: 128
   lr: 0.001
 fusion:
+  calibrate: true
+  calibration:
+    task_entropy: 0.5
+    intent_decides: 0.5
+    task_decides: 0.75
+    slope_factor: 0.3
+    eta_rule: zero
   t_task: 0.6
   t_min: 0.3
   t_max: 5.0
@@ -79,6 +86,7 @@ fusion:
   slope: 1.0
   static_temperature: null
   operator: geometric
+  intent_window: snippet
 evaluate:
   methods:
   - dqn
@@ -92,3 +100,17 @@ evaluate:
   episodes: 8
   num_envs: 2
   seed: 100
+  replays: false
+label:
+  host: 127.0.0.1
+  port: 8000
+  episodes: null
+  score_min: 0.0
+  score_max: 1.0
+  max_frames: 300
+backend:
+  name: local
+  address: null
+  num_cpus: null
+  max_retries: 3
+  threads: null

@@ -9,11 +9,11 @@ env:
     _target_: torchrl_fusion.envs.registrations.highway
     config: null
   num_envs: 2
-  num_workers: 2
+  num_workers: 1
 task:
   seed: 0
   resume: true
-  total_frames: 30000
+  total_frames: 60000
   frames_per_batch: 100
   episodes_per_batch: 2
   gamma: 0.9
@@ -25,7 +25,7 @@ task:
   target_update_interval: 200
   eps_init: 1.0
   eps_end: 0.1
-  eps_anneal_frames: 15000
+  eps_anneal_frames: 30000
   grad_clip: 10.0
   shaping: null
   hidden:
@@ -44,7 +44,7 @@ vae:
   grad_clip: 10.0
 intent:
   seed: 0
-  episodes: 600
+  episodes: 2000
   mode: preference
   wish: null
   feedback: graded
@@ -82,6 +82,7 @@ fusion:
   slope: null
   static_temperature: null
   operator: geometric
+  intent_window: snippet
 evaluate:
   methods:
   - dynamic
@@ -90,3 +91,17 @@ evaluate:
   episodes: 8
   num_envs: 2
   seed: 100
+  replays: false
+label:
+  host: 127.0.0.1
+  port: 8000
+  episodes: null
+  score_min: 0.0
+  score_max: 1.0
+  max_frames: 300
+backend:
+  name: local
+  address: null
+  num_cpus: null
+  max_retries: 3
+  threads: null
