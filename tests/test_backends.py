@@ -15,6 +15,9 @@ from torchrl_fusion.pipeline.evaluation import EvaluationPlan, run_plans
 from torchrl_fusion.pipeline.reproduce import reproduce
 from torchrl_fusion.testing import die_once, raise_value_error
 
+# Under pytest-xdist: the module-scoped tiny run and Ray instance, built once on one worker.
+pytestmark = pytest.mark.xdist_group("backends")
+
 try:
     import ray
 except ImportError:  # the ray extra is missing: CI installs it (the test extra), so only a partial checkout skips

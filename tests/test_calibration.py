@@ -16,6 +16,9 @@ from torchrl_fusion.pipeline.calibration import CALIBRATION_FILE, calibrate_run,
 from torchrl_fusion.pipeline.config import ConfigError, apply_overrides
 from torchrl_fusion.testing import tabular_q_module
 
+# Under pytest-xdist: the module-scoped trained run, built once on one worker.
+pytestmark = pytest.mark.xdist_group("calibration_trained_run")
+
 NUM_STATES, NUM_ACTIONS = 400, 3
 
 

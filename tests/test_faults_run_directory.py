@@ -21,6 +21,9 @@ from torchrl_fusion.pipeline import evaluate, load_config, train_intent, train_m
 from torchrl_fusion.pipeline.calibration import resolve_fusion
 from torchrl_fusion.pipeline.run import RunDirectory
 
+# Under pytest-xdist: the module-scoped tiny run, built once on one worker.
+pytestmark = pytest.mark.xdist_group("faults_tiny_run")
+
 REPO = Path(__file__).resolve().parents[1]
 TINY = [
     "task.total_frames=1200",

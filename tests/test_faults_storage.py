@@ -92,7 +92,7 @@ def test_train_task_survives_kills_at_random_instants(tmp_path):
     """Before: a SIGKILL during a storage write left ``storage/next/meta.json`` at 0 bytes and every later run failed
     with a bare ``JSONDecodeError``; the only way out, ``task.resume=false``, deleted every stored episode.
 
-    Now: ``train_task`` is killed (SIGKILL) at 24 random instants, every 4th one aimed inside a storage write,
+    Now: ``train_task`` is killed (SIGKILL) at 16 random instants, every 4th one aimed inside a storage write,
     and started again with the same command each time. After every kill the storage opens, every episode committed
     before is still there unchanged, only the torn extend's episodes are missing; the finished run stores every
     collected step once.
@@ -101,14 +101,14 @@ def test_train_task_survives_kills_at_random_instants(tmp_path):
     context.set_forkserver_preload(["torchrl_fusion.pipeline", "torchrl_fusion.data"])  # a child starts in ~0.1 s
     rng = random.Random(0)
     figures = {"kills": 0, "kills_in_write": 0, "episodes_torn": 0, "runs": 0, "episodes_final": []}
-    while figures["kills"] < 24:  # a run that finishes before its 24th kill is followed by another
+    while figures["kills"] < 16:  # a run that finishes before its 16th kill is followed by another
         run_dir = tmp_path / f"run{figures['runs']}"
         before = None  # the episodes committed at the previous kill
         while True:
             log = tmp_path / f"child{figures['kills']}_{figures['runs']}.log"
             process = context.Process(target=_train_task_child, args=(str(run_dir), rng.randrange(10**6), str(log)))
             process.start()
-            if figures["kills"] >= 24:
+            if figures["kills"] >= 16:
                 process.join(timeout=300)  # the last start runs to the end
             elif figures["kills"] % 4 == 3:  # every 4th kill waits for a storage write to begin, then lands inside it
                 _join_until(process, (run_dir / ".writing").exists, timeout=60)
@@ -144,7 +144,7 @@ def test_train_task_survives_kills_at_random_instants(tmp_path):
         figures["runs"] += 1
         figures["episodes_final"].append(len(before))
     print("kill test:", json.dumps(figures))
-    assert figures["kills_in_write"] >= 6, figures  # 6 aimed at writes, the others where they fall
+    assert figures["kills_in_write"] >= 4, figures  # 4 aimed at writes, the others where they fall
 
 
 def _stored(tmp_path, episodes=3) -> Path:

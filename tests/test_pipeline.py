@@ -22,6 +22,9 @@ from torchrl_fusion.pipeline.config import apply_overrides
 from torchrl_fusion.pipeline.intent import load_intent_model
 from torchrl_fusion.pipeline.task import load_task_actor
 
+# Under pytest-xdist the tests that read the module-scoped grid run stay on one worker, which trains it once.
+uses_grid_run = pytest.mark.xdist_group("pipeline_grid_run")
+
 TINY_GRID = [
     "task.total_frames=1600",
     "task.learning_starts=200",
@@ -45,6 +48,7 @@ def grid_run(tmp_path_factory):
     return config, summary
 
 
+@uses_grid_run
 def test_grid_pipeline_end_to_end(grid_run):
     config, summary = grid_run
     out = config["run"]["dir"]
@@ -69,6 +73,7 @@ def test_grid_pipeline_end_to_end(grid_run):
     assert results["spreads"]["task_q_spread"] >= 0
 
 
+@uses_grid_run
 def test_evaluate_is_reproducible(grid_run):
     config, _ = grid_run
     first = evaluate(config)["results"]
@@ -126,6 +131,7 @@ class HalfGeometric(FusionOperator):
         return 0.5 * (task_log_prob + intent_log_prob)
 
 
+@uses_grid_run
 def test_loss_and_fusion_operator_come_from_the_config(grid_run, tmp_path):
     config, _ = grid_run
     # Its own run dir (task policy and trajectories inherited), so the shared run's intent model stays as trained.
@@ -158,6 +164,7 @@ class OwnLoss(torch.nn.Module):
         return self.inner(tensordict)
 
 
+@uses_grid_run
 def test_a_users_loss_gets_only_its_own_arguments(grid_run, tmp_path):
     # Before: intent.loss.target=mypkg.MyLoss passed RUDDERLoss's delta & co → TypeError: unexpected keyword 'delta'.
     config, _ = grid_run
@@ -341,6 +348,7 @@ def test_grid_pixels_pipeline_with_the_vae(tmp_path):
     assert load_intent_model(config).feature_extractor.out_features == 16
 
 
+@uses_grid_run
 def test_user_score_file_and_checkpoint_mismatch(grid_run, tmp_path):
     config, _ = grid_run
     from torchrl_fusion.data import TrajectoryStorage
@@ -391,6 +399,7 @@ def test_same_seed_same_results_bit_for_bit(tmp_path):
     assert tables[0] == tables[1]
 
 
+@uses_grid_run
 def test_checkpoint_for_another_environment_is_refused(grid_run):
     config, _ = grid_run
     with pytest.raises(
@@ -401,6 +410,7 @@ def test_checkpoint_for_another_environment_is_refused(grid_run):
         load_task_actor(apply_overrides(config, ["env.registration.observation=pixels"]))
 
 
+@uses_grid_run
 def test_settings_are_validated(grid_run):
     config, _ = grid_run
     with pytest.raises(ValueError, match=r"morl.alpha must lie in \[0, 1\], got 1.5"):
@@ -415,6 +425,7 @@ def test_settings_are_validated(grid_run):
         apply_overrides(config, ["fusion.t_min=5.0", "fusion.t_max=1.0"])
 
 
+@uses_grid_run
 def test_static_fusion_needs_no_valid_schedule_and_a_zero_static_temperature_is_an_error(grid_run):
     # Before: static fusion still built a DynamicTemperature(t_min, t_max), so t_min > t_max failed a static-only run;
     # and fusion.static_temperature=0 silently became T_max / 2.
@@ -439,6 +450,7 @@ def test_static_fusion_needs_no_valid_schedule_and_a_zero_static_temperature_is_
         apply_overrides(config, ["fusion.static_temperature=0"])
 
 
+@uses_grid_run
 @pytest.mark.parametrize("num_workers", [1, 2])
 def test_evaluation_keeps_a_fixed_quota_of_complete_episodes_per_sub_env(grid_run, num_workers):
     """6 episodes over 4 sub-envs: 2, 2, 1, 1 complete episodes from each, the same on every run — with a
@@ -463,6 +475,7 @@ def test_evaluation_keeps_a_fixed_quota_of_complete_episodes_per_sub_env(grid_ru
         assert (first["observation"] == second["observation"]).all()
 
 
+@uses_grid_run
 def test_a_hydra_multirun_sweeps_fusion_settings_over_inherited_models(grid_run, tmp_path):
     """`-m` with one run.dir per point, the trained models inherited: one evaluation per point, nothing retrained."""
     import subprocess

@@ -363,11 +363,12 @@ def test_a_sweep_expands_into_one_run_per_point_with_its_own_run_dir():
 
 @pytest.mark.slow
 def test_a_committed_grid_table_regenerates_to_its_results_json(tmp_path, monkeypatch):
-    """The evidence regenerates: ``grid_static_tmin`` (3 runs × 10 seeds × 300 episodes of static fusion at T_min, on
+    """The evidence regenerates: ``grid_static_tmin/preference`` (static fusion at T_min, 10 seeds × 300 episodes on
     the committed checkpoints of ``results/grid`` and ``results/grid_table2``), evaluated again from a copy of
-    ``results/``, gives its committed ``results.json`` tables to the last digit. Evaluation is greedy on fixed weights,
-    so it is deterministic on a given CPU; a CPU whose float reductions break an argmax tie differently would show
-    here first (then this test's message names the run and the metric)."""
+    ``results/`` whose evaluation of that run is deleted, gives its committed ``results.json`` table to the last digit.
+    Evaluation is greedy on fixed weights, so it is deterministic on a given CPU; a CPU whose float reductions break
+    an argmax tie differently would show here first (then this test's message names the metric). One run of the
+    table, not its three: each takes about a minute on 2 cores, and the three differ only in the intent model."""
     import shutil
 
     repo = Path(__file__).resolve().parents[1]
@@ -377,14 +378,18 @@ def test_a_committed_grid_table_regenerates_to_its_results_json(tmp_path, monkey
     _write(copy / "manifest.yaml", {"tables": folders})
     for folder in folders:
         shutil.copytree(repo / "results" / folder, copy / folder, ignore=shutil.ignore_patterns("trajectories", "logs"))
+    shutil.rmtree(copy / "grid_static_tmin" / "preference" / "evaluation")
     monkeypatch.chdir(tmp_path)  # the configs' run.dir and run.inherit are relative to the working directory
-    regenerated = reproduce(["grid_static_tmin"], results_dir=copy, log=lambda *_: None)["grid_static_tmin"]
-    assert sorted(regenerated) == ["avoidance", "mixed", "preference"]
-    for run, table in regenerated.items():
-        committed = json.loads(
-            (repo / "results" / "grid_static_tmin" / run / "evaluation" / "results.json").read_text()
-        )
-        assert table == committed["results"], f"grid_static_tmin/{run}: {table} != committed {committed['results']}"
+    reproduce(["grid_static_tmin/preference"], results_dir=copy, log=lambda *_: None)
+    regenerated = json.loads((copy / "grid_static_tmin" / "preference" / "evaluation" / "results.json").read_text())
+    committed = json.loads(
+        (repo / "results" / "grid_static_tmin" / "preference" / "evaluation" / "results.json").read_text()
+    )
+    assert regenerated["scale"] == committed["scale"] == "10 seeds × 300 episodes"
+    assert regenerated["results"] == committed["results"], (
+        f"grid_static_tmin/preference: {regenerated['results']} != committed {committed['results']}"
+    )
+    assert regenerated["per_seed"] == committed["per_seed"]
 
 
 def test_the_committed_checkpoints_are_those_the_manifest_lists_and_hold_no_resume_state():

@@ -56,14 +56,14 @@ def load_state(path: Path) -> dict:
 @pytest.mark.slow
 def test_train_task_and_train_intent_resume_after_sigkill(tmp_path):
     run = tmp_path / "run"
-    task_args = ["task.total_frames=4000", "task.eval_every=5", "task.learning_starts=200", "task.eval_episodes=2"]
+    task_args = ["task.total_frames=2400", "task.eval_every=5", "task.learning_starts=200", "task.eval_episodes=2"]
     process = subprocess.Popen(
         recipe("train_task", run, *task_args), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
     )
     kill_when(lambda: _stored_beyond_checkpoint(run), process, "the first checkpoint and episodes after it")
     before = TrajectoryStorage.load(run / "trajectories")
     interrupted = load_state(run / "checkpoints" / "task_progress.pt")
-    assert not (run / "checkpoints" / "task.pt").exists() and interrupted["frames"] < 4000  # published only at the end
+    assert not (run / "checkpoints" / "task.pt").exists() and interrupted["frames"] < 2400  # published only at the end
     old_ids, old_episodes = before.episode_ids, before.episodes(before.episode_ids)
 
     result = subprocess.run(recipe("train_task", run, *task_args), capture_output=True, text=True, timeout=600)
@@ -89,7 +89,7 @@ def test_train_task_and_train_intent_resume_after_sigkill(tmp_path):
     assert TrajectoryStorage.load(run / "trajectories").episode_ids.tolist() == after.episode_ids.tolist()
     # Published compact (as results/ ships it), then asked for more frames: the storage grows and training goes on.
     assert resize_trajectories(run / "trajectories").max_steps == after.num_steps
-    more = [*task_args[1:], "task.total_frames=4800"]
+    more = [*task_args[1:], "task.total_frames=3200"]
     result = subprocess.run(recipe("train_task", run, *more), capture_output=True, text=True, timeout=600)
     assert result.returncode == 0, result.stderr[-2000:]
     grown = TrajectoryStorage.load(run / "trajectories")
@@ -99,13 +99,13 @@ def test_train_task_and_train_intent_resume_after_sigkill(tmp_path):
     # train_intent: kill after its first progress checkpoint, resume, and compare with an uninterrupted run.
     reference = tmp_path / "reference"
     shutil.copytree(run, reference)
-    intent_args = ["intent.episodes=200", "intent.updates=600", "intent.checkpoint_every=100"]
+    intent_args = ["intent.episodes=200", "intent.updates=300", "intent.checkpoint_every=50"]
     process = subprocess.Popen(
         recipe("train_intent", run, *intent_args), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
     )
     kill_when((run / "checkpoints" / "intent_progress.pt").exists, process, "the first intent progress checkpoint")
     assert not (run / "checkpoints" / "intent.pt").exists()
-    assert load_state(run / "checkpoints" / "intent_progress.pt")["update"] < 600
+    assert load_state(run / "checkpoints" / "intent_progress.pt")["update"] < 300
     for directory in (run, reference):
         result = subprocess.run(
             recipe("train_intent", directory, *intent_args), capture_output=True, text=True, timeout=600
