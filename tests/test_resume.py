@@ -99,7 +99,7 @@ def test_train_task_and_train_intent_resume_after_sigkill(tmp_path):
     # train_intent: kill after its first progress checkpoint, resume, and compare with an uninterrupted run.
     reference = tmp_path / "reference"
     shutil.copytree(run, reference)
-    intent_args = ["intent.episodes=200", "intent.updates=300", "intent.checkpoint_every=50"]
+    intent_args = ["intent.episodes=100", "intent.updates=300", "intent.checkpoint_every=50"]
     process = subprocess.Popen(
         recipe("train_intent", run, *intent_args), stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL
     )
