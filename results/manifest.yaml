@@ -8,18 +8,16 @@ tables:
   - highway
   - highway_table4
   - highway_conflict
+  - highway_binary
+  - highway_eta
+  - highway_tmax
+  - highway_alpha
   - pong
   - pong_table5
   - pong_binary
 # Configured but not trained or not evaluated yet: not part of a plain run; run one with `recipes/reproduce.py --only F [--train]`,
 # then move it up to `tables`.
 pending:
-  # Retrained on the 60k-frame Highway task run, evaluation pending (≈ 25 min together on 2 cores with
-  # `--backend ray --threads 1 --set env.num_workers=1`).
-  - highway_binary
-  - highway_eta
-  - highway_tmax
-  - highway_alpha
   # Table 4 preference at 10 seeds × 30 episodes, hand-tuned against calibrated: its earlier results were on the
   # 30k-frame task run; evaluation only (≈ 25 min on 2 cores with `--backend ray --threads 1 --set env.num_workers=1`).
   - highway_scale
