@@ -102,7 +102,7 @@ def test_the_target_verdict_needs_a_sample_that_supports_it():
 
 
 def test_without_a_baseline_only_a_gain_below_zero_is_a_verdict():
-    """The binary and conflict rows evaluate DQN and dynamic only: no gap to close, so a clear gain stays open."""
+    """The conflict rows evaluate DQN and dynamic only: no gap to measure, so a clear gain stays open."""
     gain = _sample(
         dqn={"desired_lane_visits": [10.0, 11.0, 12.0], "score": [40.0] * 3},
         dynamic={"desired_lane_visits": [20.0, 21.0, 22.0], "score": [40.0] * 3},
@@ -271,6 +271,34 @@ def test_no_gap_to_close_when_dqn_already_adheres():
     )
     check = target_verdict(GRID_AVOIDANCE, evaluated)
     assert "no gap to close" in check["adherence"][0] and check["verdict"] == "met"
+    worse = _sample(
+        dqn={"undesired_visits": [0.0] * 3, "score": [1.0] * 3},
+        rudder={"undesired_visits": [0.0] * 3, "score": [0.0] * 3},
+        dynamic={"undesired_visits": [2.0, 2.1, 1.9], "score": [1.0] * 3},
+    )
+    check = target_verdict(GRID_AVOIDANCE, worse)  # nothing to close, but dynamic gave up what DQN had
+    assert "dynamic adheres less than DQN by 2.000" in check["adherence"][0] and check["verdict"] == "missed"
+
+
+def test_a_baseline_adhering_less_than_dqn_leaves_the_gap_undefined_not_closed():
+    """Highway binary: RUDDER crashes early, so it visits lane 2 less than DQN on every seed. There is no gap for
+    dynamic to close, and that must not read as "met": only the gain over DQN is judged (open at best)."""
+    evaluated = _sample(
+        dqn={"desired_lane_visits": [10.0, 11.0, 12.0], "score": [40.0] * 3},
+        rudder={"desired_lane_visits": [3.0, 4.0, 5.0], "score": [6.0] * 3},
+        dynamic={"desired_lane_visits": [13.0, 14.0, 15.0], "score": [40.0] * 3},
+    )
+    check = target_verdict(HIGHWAY, evaluated)
+    assert check["adherence"] == [
+        "desired_lane_visits gain over DQN +3.000 [+3.000, +3.000] (rudder adheres less than DQN: gap undefined) — open"
+    ]
+    assert check["verdict"] == "open"
+    behind = _sample(
+        dqn={"desired_lane_visits": [10.0, 11.0, 12.0], "score": [40.0] * 3},
+        rudder={"desired_lane_visits": [3.0, 4.0, 5.0], "score": [6.0] * 3},
+        dynamic={"desired_lane_visits": [8.0, 9.0, 10.0], "score": [40.0] * 3},
+    )
+    assert target_verdict(HIGHWAY, behind)["verdict"] == "missed"
 
 
 def test_every_committed_checkpoint_loads_into_the_model_its_config_builds(monkeypatch):

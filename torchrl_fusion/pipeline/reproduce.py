@@ -190,6 +190,9 @@ def target_verdict(config: dict, evaluated: dict) -> dict | None:
 
     Returns ``None`` when the wish has no target or the run no DQN and dynamic per-seed values; else a dict with
     ``"score"`` and ``"adherence"`` (readable parts, each ending in its verdict), ``"verdict"`` and ``"seeds"``.
+    A baseline that adheres *less* than DQN (RUDDER crashing early visits the wished lane less) leaves the gap
+    undefined: that part is judged like a row without a baseline, so it is never ``met``. Only when DQN ties the best
+    baseline on every seed is there no gap to close; the part is then ``missed`` only if dynamic clearly adheres less.
     """
     target = registration(config).targets.get(config["intent"]["mode"])
     per_seed = evaluated.get("per_seed", {})
@@ -212,14 +215,22 @@ def target_verdict(config: dict, evaluated: dict) -> dict | None:
     for metric, measure in measures.items():
         if not isinstance(measure, dict):
             continue
-        if measure["value"] is None:  # DQN adheres as well as the best baseline on every seed: nothing to close
-            adherence.append(f"{metric}: no gap to close (DQN adheres as well as {measure['best']})")
+        if measure["value"] is None:  # DQN ties the best baseline on every seed: nothing to close, nothing to lose
+            m, lo, hi = measure["gain"]
+            if hi < 0:
+                verdicts.append("missed")
+                adherence.append(
+                    f"{metric}: no gap to close (DQN adheres as well as {measure['best']}), but dynamic adheres less "
+                    f"than DQN by {-m:.3f} [{-hi:.3f}, {-lo:.3f}] — missed"
+                )
+            else:
+                adherence.append(f"{metric}: no gap to close (DQN adheres as well as {measure['best']})")
             continue
         m, lo, hi = measure["value"]
         if measure["kind"] == "gain":
             verdicts.append("missed" if hi == hi and hi <= 0 else "open")
             adherence.append(
-                f"{metric} gain over DQN {m:+.3f} [{lo:+.3f}, {hi:+.3f}] (no baseline evaluated: gap unknown) — {verdicts[-1]}"
+                f"{metric} gain over DQN {m:+.3f} [{lo:+.3f}, {hi:+.3f}] ({measure['why']}) — {verdicts[-1]}"
             )
             continue
         verdicts.append(_verdict(lo, hi, measure["target"]))
@@ -450,17 +461,33 @@ def row_measures(config: dict, evaluated: dict) -> dict:
             }
             continue
         sign = 1 if directions[metric] else -1
-        if not baselines:  # no baseline evaluated (the binary and conflict rows): the gain over DQN alone
-            gains = [sign * (d[metric] - q[metric]) for d, q in zip(per_seed["dynamic"], per_seed["dqn"])]
-            out[metric] = {"kind": "gain", "target": rule["gap"], "value": _interval(gains)}
+        gains = [sign * (d[metric] - q[metric]) for d, q in zip(per_seed["dynamic"], per_seed["dqn"])]
+        if not baselines:  # no baseline evaluated (the conflict rows): the gain over DQN alone
+            out[metric] = {
+                "kind": "gain",
+                "target": rule["gap"],
+                "value": _interval(gains),
+                "why": "no baseline evaluated",
+            }
             continue
         best = max(baselines, key=lambda m: sign * results[m][metric]["mean"])
+        pairs = list(zip(per_seed["dynamic"], per_seed["dqn"], per_seed[best]))
         gaps = [
-            (d[metric] - q[metric]) / (b[metric] - q[metric])
-            for d, q, b in zip(per_seed["dynamic"], per_seed["dqn"], per_seed[best])
-            if sign * (b[metric] - q[metric]) > 0
+            (d[metric] - q[metric]) / (b[metric] - q[metric]) for d, q, b in pairs if sign * (b[metric] - q[metric]) > 0
         ]
-        out[metric] = {"kind": "gap", "target": rule["gap"], "best": best, "value": _interval(gaps) if gaps else None}
+        if gaps:
+            out[metric] = {"kind": "gap", "target": rule["gap"], "best": best, "value": _interval(gaps)}
+        elif all(b[metric] == q[metric] for _, q, b in pairs):  # DQN already adheres as well as the best baseline
+            out[metric] = {"kind": "gap", "target": rule["gap"], "best": best, "value": None, "gain": _interval(gains)}
+        else:
+            # Every baseline adheres *less* than DQN (Highway binary: RUDDER crashes early, so it visits lane 2 less):
+            # the gap is undefined, not closed, so only the gain over DQN is measured — never a "met".
+            out[metric] = {
+                "kind": "gain",
+                "target": rule["gap"],
+                "value": _interval(gains),
+                "why": f"{best} adheres less than DQN: gap undefined",
+            }
     return out
 
 
