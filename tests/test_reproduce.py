@@ -548,3 +548,58 @@ def test_the_quickstart_judges_its_own_pattern_with_intervals():
     assert all("— missed" in line for line in pattern_check(config, worse))
     mixed = {"per_seed": {"dqn": seeds([0.4, 0.5, 0.45], [1, 1, 1]), "dynamic": seeds([1.0, 0.1, 0.6], [1, 0.8, 1])}}
     assert all("— open" in line for line in pattern_check(config, mixed))
+
+
+def test_dqn_is_borrowed_across_wishes_only_from_the_same_task_run_and_seeds(tmp_path, monkeypatch):
+    """``dqn_from``: a run with another wish on the same task policy takes DQN's per-seed rows instead of replaying
+    the same episodes; its calibrated twin (``baselines_from``) gets them through it; other seeds are refused."""
+    from torchrl_fusion.pipeline.reproduce import _with_borrowed_baselines
+
+    monkeypatch.chdir(tmp_path)
+    results = tmp_path / "res"
+    _write(results / "manifest.yaml", {"tables": ["table"]})
+    for stage in ("task", "intent"):  # what the DQN check hashes: any bytes will do
+        (tmp_path / "res" / "task" / "checkpoints").mkdir(parents=True, exist_ok=True)
+        (tmp_path / "res" / "task" / "checkpoints" / f"{stage}.pt").write_bytes(stage.encode())
+    _write(
+        results / "table" / "preference.yaml",
+        {"defaults": ["/quickstart@_here_", "_self_"], "run": {"dir": "res/table/preference", "inherit": ["res/task"]}},
+    )
+    avoidance = ["intent.mode=avoidance", "evaluate.methods=[rudder,dynamic]"]
+    table = {
+        "title": "borrowing",
+        "runs": [
+            {"name": "preference", "base": "preference.yaml"},
+            {"name": "avoidance", "base": "preference.yaml", "dqn_from": "preference", "overrides": avoidance},
+            {"name": "twin", "base": "preference.yaml", "baselines_from": "avoidance", "overrides": avoidance[:1]},
+            {
+                "name": "elsewhere",
+                "base": "preference.yaml",
+                "dqn_from": "preference",
+                "overrides": ["evaluate.seed=7"],
+            },
+        ],
+    }
+    _write(results / "table" / "reproduce.yaml", table)
+    dqn = {"undesired_visits": [1.0, 2.0], "score": [1.0, 1.0]}
+    samples = {
+        "preference": _sample(dqn=dqn, dynamic={"undesired_visits": [0.5, 0.5], "score": [1.0, 1.0]}),
+        "avoidance": _sample(
+            rudder={"undesired_visits": [0.0, 0.0], "score": [0.0, 0.0]},
+            dynamic={"undesired_visits": [0.1, 0.2], "score": [1.0, 1.0]},
+        ),
+        "twin": _sample(dynamic={"undesired_visits": [0.3, 0.3], "score": [1.0, 1.0]}),
+        "elsewhere": _sample(dynamic={"undesired_visits": [0.3, 0.3], "score": [1.0, 1.0]}),
+    }
+    for name, sample in samples.items():
+        _write(results / "table" / name / "evaluation" / "results.json", json.dumps(sample))
+    merged, borrowed = _with_borrowed_baselines(results, "table", table, table["runs"][1], samples["avoidance"])
+    assert borrowed == {"dqn": "preference"} and list(merged["per_seed"]) == ["dqn", "rudder", "dynamic"]
+    assert merged["per_seed"]["dqn"] == samples["preference"]["per_seed"]["dqn"]
+    merged, borrowed = _with_borrowed_baselines(results, "table", table, table["runs"][2], samples["twin"])
+    assert borrowed == {"dqn": "avoidance", "rudder": "avoidance"}  # DQN through the run it borrows from
+    assert merged["per_seed"]["dynamic"] == samples["twin"]["per_seed"]["dynamic"]  # its own rows are kept
+    with pytest.raises(
+        ValueError, match=r"dqn_from 'preference' evaluated DQN on other inputs \(changed: \['evaluate'\]\)"
+    ):
+        _with_borrowed_baselines(results, "table", table, table["runs"][3], samples["elsewhere"])

@@ -7,7 +7,8 @@ order they must be trained (task policies first) under ``tables``; folders under
 not trained yet and run only when named with ``only``. Runs share a task policy or an intent model through
 ``run.inherit``, so every checkpoint is trained once. A run with ``baselines_from: <run>`` (e.g. the same checkpoints
 with calibrated fusion settings) evaluates only what reads the fusion settings; its table takes DQN, RUDDER and MORL
-from that run.
+from that run. A run with ``dqn_from: <run>`` (another wish on the same task policy, env and seeds) takes DQN alone
+from it instead of replaying the same episodes.
 
 ``reproduce(train=False)`` evaluates every run from its committed checkpoints and rewrites each table's
 ``README.md`` (ours next to the paper's, the paper's 15 % criteria, and this project's target for dynamic
@@ -114,30 +115,66 @@ _FUSION_FREE = ("dqn", "rudder", "morl")
 """Methods whose greedy actions do not depend on the fusion settings (task-only, intent-only argmax, MORL's own Q)."""
 
 
+def _dqn_inputs(config: dict) -> dict:
+    """What DQN's greedy episodes depend on: the task checkpoint, the env and the evaluation's seeds and lengths."""
+    from torchrl_fusion.pipeline.calibration import _sha256
+
+    task = RunDirectory(config).find_checkpoint("task")
+    evaluate_cfg = {k: config["evaluate"][k] for k in ("seed", "seeds", "episodes", "num_envs")}
+    return {"task": task and _sha256(task), "env": config["env"], "evaluate": evaluate_cfg}
+
+
 def _with_borrowed_baselines(
-    results_dir: Path, folder: str, table: dict, spec: dict, evaluated: dict
-) -> tuple[dict, list[str]]:
-    """``evaluated`` (a run's ``results.json``) with its ``results`` and ``per_seed`` completed by the fusion-free
-    methods (:data:`_FUSION_FREE`) of the run named by the spec's ``baselines_from`` (same checkpoints and seeds, so
-    they would be the same episodes), and the names borrowed."""
-    source = spec.get("baselines_from")
-    if not source:
-        return evaluated, []
+    results_dir: Path, folder: str, table: dict, spec: dict, evaluated: dict, _depth: int = 0
+) -> tuple[dict, dict[str, str]]:
+    """``evaluated`` (a run's ``results.json``) with its ``results`` and ``per_seed`` completed from other runs of the
+    table, and the methods borrowed (method → the run they come from):
+
+    - ``baselines_from: <run>``: the fusion-free methods (:data:`_FUSION_FREE`) of that run (same checkpoints and
+      seeds, so they would be the same episodes): how a calibrated twin shares its hand-tuned run's baselines;
+    - ``dqn_from: <run>``: DQN alone, from a run with another wish on the same task policy (every metric is measured
+      for every method, and DQN reads only the task checkpoint); refused unless the task checkpoint, env and
+      evaluation seeds match (:func:`_dqn_inputs`).
+
+    A borrowed run's own borrowings are followed (a calibrated twin of a run that borrows DQN gets it too).
+    """
+    if _depth > len(table.get("runs") or ()) + 1:
+        raise ValueError(f"{folder}/{spec['name']}: baselines_from / dqn_from form a cycle.")
+    rules = (("dqn_from", ("dqn",)), ("baselines_from", _FUSION_FREE))
+    sources = [(spec[key], methods, key) for key, methods in rules if spec.get(key)]
+    if not sources:
+        return evaluated, {}
     runs = table.get("runs") or expand_sweeps(table)
-    other_spec = next((r for r in runs if r["name"] == source), None)
-    if other_spec is None:
-        raise ValueError(f"{folder}/{spec['name']}: baselines_from names {source!r}, not a run of this table.")
-    other_config, _ = run_config(results_dir, folder, other_spec)
-    path = Path(other_config["run"]["dir"]) / "evaluation" / "results.json"
-    if not path.exists():
-        return evaluated, []
-    other = json.loads(path.read_text())
-    borrowed = [m for m in other["results"] if m not in evaluated["results"] and m in _FUSION_FREE]
+    borrowed, loaded = {}, {}  # method → the run it comes from, and that run's (completed) results
+    for source, methods, key in sources:
+        other_spec = next((r for r in runs if r["name"] == source), None)
+        if other_spec is None:
+            raise ValueError(f"{folder}/{spec['name']}: {key} names {source!r}, not a run of this table.")
+        other_config, _ = run_config(results_dir, folder, other_spec)
+        path = Path(other_config["run"]["dir"]) / "evaluation" / "results.json"
+        if not path.exists():
+            continue
+        other, _ = _with_borrowed_baselines(
+            results_dir, folder, table, other_spec, json.loads(path.read_text()), _depth + 1
+        )
+        if key == "dqn_from":
+            own_config, _ = run_config(results_dir, folder, spec)
+            mine, theirs = _dqn_inputs(own_config), _dqn_inputs(other_config)
+            if mine != theirs:
+                changed = sorted(k for k in mine if mine[k] != theirs[k])
+                raise ValueError(
+                    f"{folder}/{spec['name']}: dqn_from {source!r} evaluated DQN on other inputs (changed: {changed}); "
+                    "evaluate DQN in this run instead."
+                )
+        for method in methods:
+            if method in other["results"] and method not in evaluated["results"] and method not in borrowed:
+                borrowed[method] = source
+                loaded[method] = other
     merged = {}
     for part in ("results", "per_seed"):
         joined = {
             **evaluated.get(part, {}),
-            **{m: other.get(part, {})[m] for m in borrowed if m in other.get(part, {})},
+            **{m: loaded[m][part][m] for m in borrowed if m in loaded[m].get(part, {})},
         }
         merged[part] = {m: joined[m] for m in sorted(joined, key=METHODS.index)}
     return {**evaluated, **merged}, borrowed
@@ -312,10 +349,15 @@ def render_table(table: dict, runs: list[dict]) -> str:
             f"Config: {run['config_path']}; evaluation {run['seconds']:.0f} s on this machine."
             + (f" Training: {run['training']}." if run.get("training") else "")
         )
-        if run.get("borrowed"):
+        for source in dict.fromkeys(run.get("borrowed", {}).values()):
+            methods = [m for m, s in run["borrowed"].items() if s == source]
+            why = (
+                "the same checkpoints and seeds, and they do not read the fusion settings"
+                if source == run.get("baselines_from")
+                else "the same task checkpoint, env and seeds, and DQN reads nothing else"
+            )
             out.append(
-                f'¹ From the run "{run["baselines_from"]}" above: the same checkpoints and seeds, and '
-                f"{', '.join(run['borrowed'])} do not read the fusion settings, so they would replay the same episodes."
+                f'¹ {", ".join(methods)} from the run "{source}": {why}, so they would replay the same episodes.'
             )
         check = target_verdict(config, run.get("evaluated") or {"results": results})
         if check:
