@@ -1,0 +1,39 @@
+"""recipes/inspect_intent.py: greedy action shares and danger gaps along stored episodes, no env step."""
+
+import json
+import runpy
+import sys
+
+import pytest
+
+RECIPE = "recipes/inspect_intent.py"
+GRID_RUN = "results/grid_table2/preference.yaml"  # committed checkpoints and the grid task run's storage
+
+
+def run_recipe(monkeypatch, *args):
+    monkeypatch.setattr(sys, "argv", [RECIPE, *args])
+    runpy.run_path(RECIPE, run_name="__main__")
+
+
+def test_shares_and_gaps_on_the_committed_grid_run(monkeypatch, tmp_path, capsys):
+    out = tmp_path / "inspect.json"
+    run_recipe(
+        monkeypatch, GRID_RUN, "--episodes", "50", "--group-by", "in_desired",
+        "--event", "in_desired", "--within", "2", "--compare", "0,1", "--out", str(out),
+    )  # fmt: skip
+    report = json.loads(out.read_text())
+    rows = {(r["steps"], r["who"]): r for r in report["shares"]}
+    for row in report["shares"]:
+        assert sum(row["percent"]) == pytest.approx(100.0, abs=0.05)
+    for who in ("intent argmax Q′", "task argmax Q", "stored"):  # the groups partition the valid steps
+        assert rows["in_desired = False", who]["n"] + rows["in_desired = True", who]["n"] == report["steps"]
+    assert [g["steps"] for g in report["gaps"]] == ["in_desired follows", "otherwise"]
+    assert sum(g["n"] for g in report["gaps"]) == report["steps"]
+    assert "| all (" in capsys.readouterr().out
+
+
+def test_an_event_needs_two_actions_to_compare(monkeypatch):
+    with pytest.raises(SystemExit, match="--event needs --compare"):
+        run_recipe(monkeypatch, GRID_RUN, "--event", "in_desired")
+    with pytest.raises(SystemExit, match="actions are 0…3 here"):
+        run_recipe(monkeypatch, GRID_RUN, "--episodes", "5", "--event", "in_desired", "--compare", "0,7")
