@@ -116,12 +116,17 @@ _FUSION_FREE = ("dqn", "rudder", "morl")
 
 
 def _dqn_inputs(config: dict) -> dict:
-    """What DQN's greedy episodes depend on: the task checkpoint, the env and the evaluation's seeds and lengths."""
+    """What DQN's greedy episodes depend on: the task checkpoint, the env (``num_workers`` included: it seeds the
+    workers) and the evaluation's seeds and lengths — as the run was evaluated (its ``config_evaluate.yaml``, which
+    holds command-line overrides such as ``--set env.num_workers=1``), else as configured."""
     from torchrl_fusion.pipeline.calibration import _sha256
 
-    task = RunDirectory(config).find_checkpoint("task")
-    evaluate_cfg = {k: config["evaluate"][k] for k in ("seed", "seeds", "episodes", "num_envs")}
-    return {"task": task and _sha256(task), "env": config["env"], "evaluate": evaluate_cfg}
+    run = RunDirectory(config)
+    saved = run.path / "config_evaluate.yaml"
+    evaluated = yaml.safe_load(saved.read_text()) if saved.exists() else config
+    task = run.find_checkpoint("task")
+    evaluate_cfg = {k: evaluated["evaluate"][k] for k in ("seed", "seeds", "episodes", "num_envs")}
+    return {"task": task and _sha256(task), "env": evaluated["env"], "evaluate": evaluate_cfg}
 
 
 def _with_borrowed_baselines(
