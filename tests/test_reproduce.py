@@ -603,6 +603,9 @@ def test_dqn_is_borrowed_across_wishes_only_from_the_same_task_run_and_seeds(tmp
         ValueError, match=r"dqn_from 'preference' evaluated DQN on other inputs \(changed: \['evaluate'\]\)"
     ):
         _with_borrowed_baselines(results, "table", table, table["runs"][3], samples["elsewhere"])
+    cycle = {"title": "cycle", "runs": [{**table["runs"][1], "dqn_from": "twin"}, table["runs"][2]]}
+    with pytest.raises(ValueError, match="form a cycle"):
+        _with_borrowed_baselines(results, "table", cycle, cycle["runs"][1], samples["twin"])
     # What counts is how each run was evaluated (its config_evaluate.yaml: command-line overrides included).
     evaluated = load_config("quickstart", ["run.dir=res/table/avoidance", "env.num_workers=3"])
     _write(results / "table" / "avoidance" / "config_evaluate.yaml", evaluated)

@@ -143,13 +143,13 @@ def _with_borrowed_baselines(
 
     A borrowed run's own borrowings are followed (a calibrated twin of a run that borrows DQN gets it too).
     """
-    if _depth > len(table.get("runs") or ()) + 1:
-        raise ValueError(f"{folder}/{spec['name']}: baselines_from / dqn_from form a cycle.")
     rules = (("dqn_from", ("dqn",)), ("baselines_from", _FUSION_FREE))
     sources = [(spec[key], methods, key) for key, methods in rules if spec.get(key)]
     if not sources:
         return evaluated, {}
     runs = table.get("runs") or expand_sweeps(table)
+    if _depth > len(runs):
+        raise ValueError(f"{folder}/{spec['name']}: baselines_from / dqn_from form a cycle.")
     borrowed, loaded = {}, {}  # method → the run it comes from, and that run's (completed) results
     for source, methods, key in sources:
         other_spec = next((r for r in runs if r["name"] == source), None)
