@@ -12,12 +12,13 @@ tables:
   - highway_eta
   - highway_tmax
   - highway_alpha
+  # Every Highway main row at 10 seeds × 30 episodes (evaluation only). Preference and conflict are evaluated; the
+  # avoidance, mixed and binary runs are not yet (≈ 20–45 min each on 2 cores with `--backend ray --threads 1
+  # --set env.num_workers=1`), so a plain run evaluates them.
+  - highway_scale
   - pong
   - pong_table5
   - pong_binary
 # Configured but not trained or not evaluated yet: not part of a plain run; run one with `recipes/reproduce.py --only F [--train]`,
 # then move it up to `tables`.
-pending:
-  # Table 4 preference at 10 seeds × 30 episodes, hand-tuned against calibrated: its earlier results were on the
-  # 30k-frame task run; evaluation only (≈ 25 min on 2 cores with `--backend ray --threads 1 --set env.num_workers=1`).
-  - highway_scale
+pending: []
