@@ -57,6 +57,12 @@ def main() -> None:
 
     if args.event and not args.compare:
         raise SystemExit("--event needs --compare A,B (the two actions whose values are compared).")
+    if (
+        args.compare
+        and not all(part.strip().isdigit() for part in args.compare.split(","))
+        or (args.compare and len(args.compare.split(",")) != 2)
+    ):
+        raise SystemExit(f"--compare takes two action indices A,B (e.g. 3,1); got {args.compare!r}.")
     config = load_config(args.config, args.set)
     storage = RunDirectory(config).open_trajectories()
     episodes = storage.sample_episodes(

@@ -37,3 +37,5 @@ def test_an_event_needs_two_actions_to_compare(monkeypatch):
         run_recipe(monkeypatch, GRID_RUN, "--event", "in_desired")
     with pytest.raises(SystemExit, match="actions are 0…3 here"):
         run_recipe(monkeypatch, GRID_RUN, "--episodes", "5", "--event", "in_desired", "--compare", "0,7")
+    with pytest.raises(SystemExit, match="--compare takes two action indices"):
+        run_recipe(monkeypatch, GRID_RUN, "--event", "in_desired", "--compare", "3")
