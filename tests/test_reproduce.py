@@ -418,6 +418,7 @@ def test_a_committed_grid_table_regenerates_to_its_results_json(tmp_path, monkey
         f"grid_static_tmin/preference: {regenerated['results']} != committed {committed['results']}"
     )
     assert regenerated["per_seed"] == committed["per_seed"]
+    assert regenerated["checkpoints"] == committed["checkpoints"]  # what the committed rows were measured on
 
 
 def test_the_committed_checkpoints_are_those_the_manifest_lists_and_hold_no_resume_state():
@@ -611,3 +612,67 @@ def test_dqn_is_borrowed_across_wishes_only_from_the_same_task_run_and_seeds(tmp
     _write(results / "table" / "avoidance" / "config_evaluate.yaml", evaluated)
     with pytest.raises(ValueError, match=r"changed: \['env'\]"):
         _with_borrowed_baselines(results, "table", table, table["runs"][1], samples["avoidance"])
+
+
+def test_rows_measured_before_a_checkpoint_was_retrained_are_marked_stale_without_a_verdict(tmp_path, monkeypatch):
+    """``results.json`` records the SHA-256 of the checkpoints it was measured on: once the intent model is retrained,
+    SUMMARY.md and CALIBRATION.md say the run (and the calibrated twin that borrows its baselines) is stale and give no
+    verdict, where the same rows on the recorded checkpoints are "met"; DQN borrowed across wishes stays valid."""
+    from torchrl_fusion.pipeline.evaluation import checkpoint_digests
+    from torchrl_fusion.pipeline.reproduce import _with_borrowed_baselines, render_calibration, render_summary
+
+    monkeypatch.chdir(tmp_path)
+    results = tmp_path / "res"
+    _write(results / "manifest.yaml", {"tables": ["table"]})
+    checkpoints = tmp_path / "res" / "task" / "checkpoints"
+    checkpoints.mkdir(parents=True)
+    for stage in ("task", "intent"):  # what the record hashes: any bytes will do
+        (checkpoints / f"{stage}.pt").write_bytes(stage.encode())
+    _write(
+        results / "table" / "preference.yaml",
+        {"defaults": ["/quickstart@_here_", "_self_"], "run": {"dir": "res/table/preference", "inherit": ["res/task"]}},
+    )
+    avoidance = ["intent.mode=avoidance", "evaluate.methods=[rudder,dynamic]"]
+    table = {
+        "title": "stale",
+        "runs": [
+            {"name": "preference", "base": "preference.yaml", "overrides": ["evaluate.methods=[dqn,dynamic]"]},
+            {"name": "avoidance", "base": "preference.yaml", "dqn_from": "preference", "overrides": avoidance},
+            {
+                "name": "twin",
+                "base": "preference.yaml",
+                "baselines_from": "avoidance",
+                "overrides": [avoidance[0], "evaluate.methods=[dynamic]"],
+            },
+        ],
+    }
+    _write(results / "table" / "reproduce.yaml", table)
+    dqn = {"undesired_visits": [2.0] * 3, "desired_visits": [0.0] * 3, "desired_reached": [0.0] * 3, "score": [1.0] * 3}
+    fused = {"undesired_visits": [0.0] * 3, "desired_visits": [1.0] * 3, "desired_reached": [1.0] * 3, "score": [1.0] * 3}
+    samples = {
+        "preference": _sample(dqn=dqn, dynamic=fused),
+        "avoidance": _sample(rudder={**fused, "score": [0.0] * 3}, dynamic=fused),
+        "twin": _sample(dynamic=fused),
+    }
+    configs = {}
+    for spec in table["runs"]:
+        configs[spec["name"]] = load_config(
+            results / "table" / "preference.yaml",
+            [*spec["overrides"], f"run.dir=res/table/{spec['name']}", "run.inherit=[res/task]"],
+        )
+        sample = {**samples[spec["name"]], "checkpoints": checkpoint_digests(configs[spec["name"]])}
+        _write(results / "table" / spec["name"] / "evaluation" / "results.json", json.dumps(sample))
+    fresh = render_summary(results)
+    assert "**stale**" not in fresh and fresh.count("| **met**:") == 3
+    (checkpoints / "intent.pt").write_bytes(b"retrained")
+    summary, calibration = render_summary(results), render_calibration(results)
+    assert "| **met**:" not in summary and summary.count("**stale**: checkpoints changed since this evaluation") == 3
+    assert "(intent, intent of 'avoidance')" in summary  # the twin: its own rows and the baselines it borrows
+    assert "| stale |" in calibration and "0 met" not in calibration  # not counted as a verdict
+    merged, borrowed = _with_borrowed_baselines(results, "table", table, table["runs"][1], samples["avoidance"])
+    assert borrowed == {"dqn": "preference"} and merged["stale"] == []  # no record in this dict: nothing to compare
+    recorded = json.loads((results / "table" / "avoidance" / "evaluation" / "results.json").read_text())
+    merged, _ = _with_borrowed_baselines(results, "table", table, table["runs"][1], recorded)
+    assert merged["stale"] == ["intent"]  # preference's stale intent does not touch the DQN rows it lends
+    (checkpoints / "intent.pt").unlink()
+    assert "checkpoints changed since this evaluation (intent)" in render_summary(results)  # missing counts too

@@ -33,11 +33,13 @@ __all__ = [
     "METHODS",
     "EvaluationPlan",
     "build_actor",
+    "checkpoint_digests",
     "evaluate",
     "evaluation_unit",
     "fusion_line",
     "markdown_table",
     "metric_directions",
+    "retrained_since",
     "run_plans",
     "shown_in_mode",
     "table_columns",
@@ -198,12 +200,27 @@ def _calibration_summary(payload: dict | None) -> dict | None:
     return {**{k: payload[k] for k in ("settings", "measured", "rules")}, "rules_chosen_on": RULES_CHOSEN_ON}
 
 
-def _checkpoint_digests(config: dict) -> dict[str, str]:
-    """The SHA-256 of every checkpoint an evaluation unit reads (a unit's result is reused only while they hold)."""
+def checkpoint_digests(config: dict) -> dict[str, str | None]:
+    """The SHA-256 of every checkpoint an evaluation of ``config`` reads, by stage (None: not there).
+
+    A unit's result is reused only while they hold, and ``results.json`` records them, so that a table rendered
+    after a checkpoint was retrained says so (:func:`retrained_since`) instead of describing the earlier one.
+    """
     run = RunDirectory(config)
     stages = ["task", "intent", *(["morl"] if "morl" in config["evaluate"]["methods"] else [])]
     stages += ["vae"] if run.find_checkpoint("vae") is not None else []
-    return {stage: _sha256(run.find_checkpoint(stage) or run.checkpoint_path(stage)) for stage in stages}
+    paths = {stage: run.find_checkpoint(stage) for stage in stages}
+    return {stage: None if path is None else _sha256(path) for stage, path in paths.items()}
+
+
+def retrained_since(config: dict, evaluated: dict) -> list[str]:
+    """The stages whose checkpoint is no longer the one ``evaluated`` (a run's ``results.json``) was measured on:
+    retrained, replaced or missing since. Empty when they all match, or for an evaluation that recorded none."""
+    recorded = evaluated.get("checkpoints")
+    if not recorded:
+        return []
+    current = checkpoint_digests(config)
+    return [stage for stage, digest in recorded.items() if current.get(stage) != digest]
 
 
 def evaluation_unit(config: dict, method: str, seed_index: int) -> dict:
@@ -279,7 +296,7 @@ class EvaluationPlan:
         ignored = {"run", "backend", "label"}
         inputs = {k: v for k, v in self.config.items() if k not in ignored}
         inputs["evaluate"] = {k: v for k, v in evaluate_cfg.items() if k not in ("seeds", "methods")}
-        inputs["checkpoints"] = _checkpoint_digests(self.config)
+        inputs["checkpoints"] = checkpoint_digests(self.config)
         self.inputs = json.loads(json.dumps(inputs))  # as it reads back from JSON
         self.journal = self.run.evaluation / "units"
         self.done = {}
@@ -360,6 +377,7 @@ class EvaluationPlan:
                     "calibration": _calibration_summary(self.fusion_sources["calibration"]),
                     "scale": scale,
                     "seeds": seeds,
+                    "checkpoints": self.inputs["checkpoints"],  # what it measured: see retrained_since
                     # The units' own times summed: the evaluation's cost on one CPU, whichever backend ran it.
                     "seconds": round(sum(unit.get("seconds", 0.0) for unit in self.done.values()), 1),
                     "wall_seconds": round(time.perf_counter() - self.started, 1),

@@ -36,6 +36,7 @@ from torchrl_fusion.pipeline.evaluation import (
     EvaluationPlan,
     fusion_line,
     metric_directions,
+    retrained_since,
     run_plans,
     shown_in_mode,
     static_temperature,
@@ -142,7 +143,11 @@ def _with_borrowed_baselines(
       evaluation seeds match (:func:`_dqn_inputs`).
 
     A borrowed run's own borrowings are followed (a calibrated twin of a run that borrows DQN gets it too).
+    The result's ``"stale"`` lists the checkpoints retrained since the rows were measured (:func:`~torchrl_fusion.
+    pipeline.evaluation.retrained_since`), the run's own (``"intent"``) and its sources' (``"intent of 'mixed'"``).
     """
+    own_config, _ = run_config(results_dir, folder, spec)
+    evaluated = {**evaluated, "stale": retrained_since(own_config, evaluated)}
     rules = (("dqn_from", ("dqn",)), ("baselines_from", _FUSION_FREE))
     sources = [(spec[key], methods, key) for key, methods in rules if spec.get(key)]
     if not sources:
@@ -163,7 +168,6 @@ def _with_borrowed_baselines(
             results_dir, folder, table, other_spec, json.loads(path.read_text()), _depth + 1
         )
         if key == "dqn_from":
-            own_config, _ = run_config(results_dir, folder, spec)
             mine, theirs = _dqn_inputs(own_config), _dqn_inputs(other_config)
             if mine != theirs:
                 changed = sorted(k for k in mine if mine[k] != theirs[k])
@@ -175,7 +179,12 @@ def _with_borrowed_baselines(
             if method in other["results"] and method not in evaluated["results"] and method not in borrowed:
                 borrowed[method] = source
                 loaded[method] = other
-    merged = {}
+    merged = {"stale": list(evaluated["stale"])}
+    for source in dict.fromkeys(borrowed.values()):
+        methods = [m for m in borrowed if borrowed[m] == source]
+        # DQN's rows read the task checkpoint only; the other baselines share every checkpoint with the source.
+        relevant = [s for s in loaded[methods[0]]["stale"] if methods != ["dqn"] or s.split(" ")[0] == "task"]
+        merged["stale"] += [s if " of " in s else f"{s} of {source!r}" for s in relevant]
     for part in ("results", "per_seed"):
         joined = {
             **evaluated.get(part, {}),
@@ -183,6 +192,11 @@ def _with_borrowed_baselines(
         }
         merged[part] = {m: joined[m] for m in sorted(joined, key=METHODS.index)}
     return {**evaluated, **merged}, borrowed
+
+
+def _stale_text(stale: list[str]) -> str:
+    """``["intent", "morl of 'mixed'"]`` → what a stale run's table says about it."""
+    return f"checkpoints changed since this evaluation ({', '.join(stale)})"
 
 
 def _mean(results: dict, method: str, metric: str) -> float:
@@ -364,7 +378,14 @@ def render_table(table: dict, runs: list[dict]) -> str:
             out.append(
                 f'¹ {", ".join(methods)} from the run "{source}": {why}, so they would replay the same episodes.'
             )
-        check = target_verdict(config, run.get("evaluated") or {"results": results})
+        stale = (run.get("evaluated") or {}).get("stale")
+        check = None if stale else target_verdict(config, run.get("evaluated") or {"results": results})
+        if stale:
+            out += [
+                "",
+                f"**Stale**: {_stale_text(stale)}; these rows describe the earlier checkpoints and get no verdict. "
+                f"Re-evaluate: `.venv/bin/python recipes/reproduce.py --only {table['folder']}/{run['name']}`.",
+            ]
         if check:
             out += [
                 "",
@@ -419,10 +440,12 @@ def render_summary(results_dir: str | Path = RESULTS_DIR) -> str:
             )
             marks = paper_criteria(config, results)[method] if len(results) > 1 else set()
             mark = ("T" if "task" in marks else "") + ("H" if any(m.startswith("adherence") for m in marks) else "")
-            check = target_verdict(config, evaluated)
+            check = None if evaluated["stale"] else target_verdict(config, evaluated)
             scale = evaluated.get("scale", "").replace(" seeds × ", " × ").replace(" episodes", "")
             target = (
-                "—"
+                f"**stale**: {_stale_text(evaluated['stale'])}"
+                if evaluated["stale"]
+                else "—"
                 if check is None
                 else f"**{check['verdict']}**: "
                 + "; ".join(part.rsplit(" — ", 1)[0] for part in [check["score"], *check["adherence"]])
@@ -612,6 +635,11 @@ def render_calibration(results_dir: str | Path = RESULTS_DIR) -> str:
                     results_dir, folder, table, run_spec, json.loads(path.read_text())
                 )
                 variant = _settings_source(evaluated.get("fusion_sources"))
+                if evaluated["stale"]:
+                    lines.append(
+                        f"| {folder}/{run_spec['name']} | {variant} | — | {_stale_text(evaluated['stale'])} | | stale |"
+                    )
+                    continue
                 check = target_verdict(config, evaluated)
                 if check is None:
                     lines.append(f"| {folder}/{run_spec['name']} | {variant} | — | no DQN and dynamic rows | | |")
@@ -875,6 +903,7 @@ def reproduce(
             evaluated, borrowed = _with_borrowed_baselines(results_dir, folder, table, spec, evaluated)
             rendered.append(
                 {
+                    "name": spec["name"],
                     "label": spec.get("label", spec["name"]),
                     "config": config,
                     "results": evaluated["results"],
