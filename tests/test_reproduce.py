@@ -648,7 +648,12 @@ def test_rows_measured_before_a_checkpoint_was_retrained_are_marked_stale_withou
     }
     _write(results / "table" / "reproduce.yaml", table)
     dqn = {"undesired_visits": [2.0] * 3, "desired_visits": [0.0] * 3, "desired_reached": [0.0] * 3, "score": [1.0] * 3}
-    fused = {"undesired_visits": [0.0] * 3, "desired_visits": [1.0] * 3, "desired_reached": [1.0] * 3, "score": [1.0] * 3}
+    fused = {
+        "undesired_visits": [0.0] * 3,
+        "desired_visits": [1.0] * 3,
+        "desired_reached": [1.0] * 3,
+        "score": [1.0] * 3,
+    }
     samples = {
         "preference": _sample(dqn=dqn, dynamic=fused),
         "avoidance": _sample(rudder={**fused, "score": [0.0] * 3}, dynamic=fused),
