@@ -26,8 +26,9 @@ evaluate:
 fusion:
   # The binary model's Q' is a probability (a smaller spread over actions than the graded model's), so Table 4's
   # temperatures leave it less say. T_max chosen on tuning seeds 500-501 (2 × 10 episodes, never a reported seed) from
-  # 0.3 / 1 / 1.5 by Table 4's rule, the most adherence among the values that keep ≥ 95 % of DQN's score there: only
-  # 1.5 did (32.2, DQN 33.5; 29.4 % of steps in lane 2 against DQN's 23.1 %; 0.3 and 1: 38.7 % / 38.3 % at 31.4).
-  # T_min does not matter at η = 0.
+  # 0.3 / 1 / 1.5 / 2.5 by Table 4's rule, the most adherence among the values that keep ≥ 95 % of DQN's score there
+  # (DQN 33.5). With the 12,000-update intent model 0.3 kept it and adhered most: 46.6 % of steps in lane 2 (DQN's
+  # 23.1 %), score 36.4; 1.5: 27.0 %, 32.9; 1 and 2.5 fell below (29.6, 31.5). (With the 3,000-update model only 1.5
+  # kept it.) T_min does not matter at η = 0.
   t_min: 0.1
-  t_max: 1.5
+  t_max: 0.3

@@ -22,10 +22,11 @@ evaluate:
   num_envs: 2
 fusion:
   # T_max chosen on tuning seeds 500-501 (2 × 10 episodes, never a reported seed) from 1 / 1.5 / 2.5 / 5 by one rule
-  # for every mode: the most adherence among the values that keep ≥ 95 % of DQN's score there (DQN 33.5; here
-  # 41.7 lane-2 steps, score 39.2; `recipes/tune_fusion.py`, REPRODUCTION.md, Highway). T_φ = 0.6, T_min = 0.3, η = 0, m = 1 as in the paper.
+  # for every mode: the most adherence among the values that keep ≥ 95 % of DQN's score there (DQN 33.5; here, with
+  # the 12,000-update intent model: 45.3 lane-2 steps, score 38.7; T_max 1: 44.4, 38.0; `recipes/tune_fusion.py`,
+  # REPRODUCTION.md, Highway). T_φ = 0.6, T_min = 0.3, η = 0, m = 1 as in the paper.
   t_task: 0.6
   t_min: 0.3
-  t_max: 1.0
+  t_max: 1.5
   eta: 0.0
   slope: 1.0

@@ -22,6 +22,9 @@ intent:
   mode: preference
   features: observation
   episodes: 2000
+  # The RUDDER loss levels off (main loss ≈ 0.15) from ≈ 5,000 updates; at the default 3,000 it is still ≈ 0.6 and
+  # the intent model does not yet tell the steps before a crash from the others (REPRODUCTION.md, Highway).
+  updates: 12000
 morl:
   updates: 6000
 # fusion: calibrated from the stored episodes (the default). The paper's Highway values, for fusion.calibrate=false
