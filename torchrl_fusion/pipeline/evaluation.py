@@ -209,6 +209,10 @@ def checkpoint_digests(config: dict) -> dict[str, str | None]:
     run = RunDirectory(config)
     stages = ["task", "intent", *(["morl"] if "morl" in config["evaluate"]["methods"] else [])]
     stages += ["vae"] if run.find_checkpoint("vae") is not None else []
+    return _digests(run, stages)
+
+
+def _digests(run: RunDirectory, stages: list[str]) -> dict[str, str | None]:
     paths = {stage: run.find_checkpoint(stage) for stage in stages}
     return {stage: None if path is None else _sha256(path) for stage, path in paths.items()}
 
@@ -219,8 +223,8 @@ def retrained_since(config: dict, evaluated: dict) -> list[str]:
     recorded = evaluated.get("checkpoints")
     if not recorded:
         return []
-    current = checkpoint_digests(config)
-    return [stage for stage, digest in recorded.items() if current.get(stage) != digest]
+    current = _digests(RunDirectory(config), list(recorded))  # the stages it read, whatever the config evaluates now
+    return [stage for stage, digest in recorded.items() if current[stage] != digest]
 
 
 def evaluation_unit(config: dict, method: str, seed_index: int) -> dict:

@@ -131,7 +131,13 @@ def _dqn_inputs(config: dict) -> dict:
 
 
 def _with_borrowed_baselines(
-    results_dir: Path, folder: str, table: dict, spec: dict, evaluated: dict, _depth: int = 0
+    results_dir: Path,
+    folder: str,
+    table: dict,
+    spec: dict,
+    evaluated: dict,
+    config: dict | None = None,
+    _depth: int = 0,
 ) -> tuple[dict, dict[str, str]]:
     """``evaluated`` (a run's ``results.json``) with its ``results`` and ``per_seed`` completed from other runs of the
     table, and the methods borrowed (method → the run they come from):
@@ -145,8 +151,9 @@ def _with_borrowed_baselines(
     A borrowed run's own borrowings are followed (a calibrated twin of a run that borrows DQN gets it too).
     The result's ``"stale"`` lists the checkpoints retrained since the rows were measured (:func:`~torchrl_fusion.
     pipeline.evaluation.retrained_since`), the run's own (``"intent"``) and its sources' (``"intent of 'mixed'"``).
+    ``config`` is the run's config where the caller has it (else it is composed here).
     """
-    own_config, _ = run_config(results_dir, folder, spec)
+    own_config = config if config is not None else run_config(results_dir, folder, spec)[0]
     evaluated = {**evaluated, "stale": retrained_since(own_config, evaluated)}
     rules = (("dqn_from", ("dqn",)), ("baselines_from", _FUSION_FREE))
     sources = [(spec[key], methods, key) for key, methods in rules if spec.get(key)]
@@ -165,7 +172,7 @@ def _with_borrowed_baselines(
         if not path.exists():
             continue
         other, _ = _with_borrowed_baselines(
-            results_dir, folder, table, other_spec, json.loads(path.read_text()), _depth + 1
+            results_dir, folder, table, other_spec, json.loads(path.read_text()), other_config, _depth + 1
         )
         if key == "dqn_from":
             mine, theirs = _dqn_inputs(own_config), _dqn_inputs(other_config)
@@ -427,7 +434,9 @@ def render_summary(results_dir: str | Path = RESULTS_DIR) -> str:
             if not path.exists():
                 lines.append(f"| {folder} | {spec.get('label', spec['name'])} | — | not evaluated yet | | | |")
                 continue
-            evaluated, _ = _with_borrowed_baselines(results_dir, folder, table, spec, json.loads(path.read_text()))
+            evaluated, _ = _with_borrowed_baselines(
+                results_dir, folder, table, spec, json.loads(path.read_text()), config
+            )
             results = evaluated["results"]
             method = "dynamic" if "dynamic" in results else next(iter(results))
             paper = (spec.get("paper") or {}).get(method, {})
@@ -632,7 +641,7 @@ def render_calibration(results_dir: str | Path = RESULTS_DIR) -> str:
                     lines.append(f"| {folder}/{run_spec['name']} | — | — | not evaluated yet | | |")
                     continue
                 evaluated, _ = _with_borrowed_baselines(
-                    results_dir, folder, table, run_spec, json.loads(path.read_text())
+                    results_dir, folder, table, run_spec, json.loads(path.read_text()), config
                 )
                 variant = _settings_source(evaluated.get("fusion_sources"))
                 if evaluated["stale"]:
@@ -900,7 +909,7 @@ def reproduce(
             if not spec.get("evaluate", True) or not saved.exists():
                 continue
             evaluated = json.loads(saved.read_text())
-            evaluated, borrowed = _with_borrowed_baselines(results_dir, folder, table, spec, evaluated)
+            evaluated, borrowed = _with_borrowed_baselines(results_dir, folder, table, spec, evaluated, config)
             rendered.append(
                 {
                     "name": spec["name"],
