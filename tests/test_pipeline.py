@@ -63,6 +63,7 @@ def test_grid_pipeline_end_to_end(grid_run):
         "checkpoints/intent.pt",
         "checkpoints/morl.pt",
         "config_task.yaml",
+        "config_evaluate.yaml",  # written with the results
         "logs/task",
     ]:
         assert Path(out, name).exists(), name

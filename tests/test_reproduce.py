@@ -681,3 +681,20 @@ def test_rows_measured_before_a_checkpoint_was_retrained_are_marked_stale_withou
     assert merged["stale"] == ["intent"]  # preference's stale intent does not touch the DQN rows it lends
     (checkpoints / "intent.pt").unlink()
     assert "checkpoints changed since this evaluation (intent)" in render_summary(results)  # missing counts too
+
+
+def test_an_unfinished_evaluation_leaves_the_config_of_the_last_finished_one(tmp_path, monkeypatch):
+    """``config_evaluate.yaml`` describes ``results.json`` (``dqn_from`` compares it): it is written with the results,
+    so an evaluation stopped before its units finish leaves the previous evaluation's config in place."""
+    from torchrl_fusion.pipeline.evaluation import EvaluationPlan
+
+    monkeypatch.chdir(tmp_path)
+    settings = ["fusion.t_task=0.6", "fusion.t_min=0.3", "fusion.t_max=1.0", "fusion.eta=0.0", "fusion.slope=1.0"]
+    saved = tmp_path / "res" / "run" / "config_evaluate.yaml"
+    saved.parent.mkdir(parents=True)
+    saved.write_text("previous evaluation\n")
+    plan = EvaluationPlan(load_config("quickstart", ["run.dir=res/run", *settings]))
+    assert plan.units()  # nothing has run
+    with pytest.raises(RuntimeError, match="have not finished"):
+        plan.finish()
+    assert saved.read_text() == "previous evaluation\n"

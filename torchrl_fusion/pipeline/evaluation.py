@@ -279,7 +279,8 @@ class EvaluationPlan:
     but for ``evaluate.seeds`` and ``evaluate.methods``, and the checkpoints' SHA-256) is read back from
     ``evaluation/units/`` instead, so an evaluation interrupted by a crash resumes where it stopped and a larger
     ``evaluate.seeds`` runs only the new seeds. :meth:`record` writes a finished unit there (atomically);
-    :meth:`finish` writes the results (see :func:`evaluate`) and removes ``evaluation/units/``.
+    :meth:`finish` writes the results (see :func:`evaluate`) and ``config_evaluate.yaml`` beside them, and removes
+    ``evaluation/units/``.
 
     The caller holds the run's ``evaluate`` lock from construction to :meth:`finish`.
 
@@ -292,7 +293,6 @@ class EvaluationPlan:
         table_columns(config)  # a bad evaluate.columns fails before any episode runs
         self.started = time.perf_counter()
         self.run = RunDirectory(config)
-        self.run.save_config("evaluate")
         self.config, self.fusion_sources = resolve_fusion(config)
         self.name = name or config["run"]["dir"]
         evaluate_cfg = self.config["evaluate"]
@@ -347,6 +347,9 @@ class EvaluationPlan:
         missing = [job for job in self.jobs if job not in self.done]
         if missing:
             raise RuntimeError(f"{self.name}: units {missing} have not finished.")
+        # Written with the results, not when the evaluation starts: it describes results.json (what dqn_from
+        # compares), and an evaluation stopped before its units finish leaves the last finished one's.
+        self.run.save_config("evaluate")
         config, evaluate_cfg, reg = self.config, self.config["evaluate"], registration(self.config)
         per_seed = {m: [] for m in evaluate_cfg["methods"]}
         traces, spreads = {}, {}
