@@ -1,6 +1,6 @@
 # The conflict experiment: the user prefers lane 2 and no speed above 25 m/s (−1 per step faster).
 # 2-core scale: 3 seeds × 8 episodes.
-# T_max = 5 (the paper's), as evaluated; Table 4 itself uses the tuned T_max = 1.
+# T_max = 5 (the paper's), as evaluated; Table 4 itself uses the tuned T_max = 1.5.
 defaults:
   - /highway_table4/preference@_here_
   - _self_
