@@ -551,6 +551,21 @@ def test_the_quickstart_judges_its_own_pattern_with_intervals():
     assert all("— open" in line for line in pattern_check(config, mixed))
 
 
+def _write_shared_task_table(results: Path) -> Path:
+    """A manifest listing ``table``, whose ``preference.yaml`` inherits ``res/task``; that run's task and intent
+    checkpoints are placeholder bytes (what the DQN check and the stale check hash). Returns its checkpoints dir."""
+    _write(results / "manifest.yaml", {"tables": ["table"]})
+    checkpoints = results / "task" / "checkpoints"
+    checkpoints.mkdir(parents=True)
+    for stage in ("task", "intent"):
+        (checkpoints / f"{stage}.pt").write_bytes(stage.encode())
+    _write(
+        results / "table" / "preference.yaml",
+        {"defaults": ["/quickstart@_here_", "_self_"], "run": {"dir": "res/table/preference", "inherit": ["res/task"]}},
+    )
+    return checkpoints
+
+
 def test_dqn_is_borrowed_across_wishes_only_from_the_same_task_run_and_seeds(tmp_path, monkeypatch):
     """``dqn_from``: a run with another wish on the same task policy takes DQN's per-seed rows instead of replaying
     the same episodes; its calibrated twin (``baselines_from``) gets them through it; other seeds are refused."""
@@ -558,14 +573,7 @@ def test_dqn_is_borrowed_across_wishes_only_from_the_same_task_run_and_seeds(tmp
 
     monkeypatch.chdir(tmp_path)
     results = tmp_path / "res"
-    _write(results / "manifest.yaml", {"tables": ["table"]})
-    for stage in ("task", "intent"):  # what the DQN check hashes: any bytes will do
-        (tmp_path / "res" / "task" / "checkpoints").mkdir(parents=True, exist_ok=True)
-        (tmp_path / "res" / "task" / "checkpoints" / f"{stage}.pt").write_bytes(stage.encode())
-    _write(
-        results / "table" / "preference.yaml",
-        {"defaults": ["/quickstart@_here_", "_self_"], "run": {"dir": "res/table/preference", "inherit": ["res/task"]}},
-    )
+    _write_shared_task_table(results)
     avoidance = ["intent.mode=avoidance", "evaluate.methods=[rudder,dynamic]"]
     table = {
         "title": "borrowing",
@@ -623,15 +631,7 @@ def test_rows_measured_before_a_checkpoint_was_retrained_are_marked_stale_withou
 
     monkeypatch.chdir(tmp_path)
     results = tmp_path / "res"
-    _write(results / "manifest.yaml", {"tables": ["table"]})
-    checkpoints = tmp_path / "res" / "task" / "checkpoints"
-    checkpoints.mkdir(parents=True)
-    for stage in ("task", "intent"):  # what the record hashes: any bytes will do
-        (checkpoints / f"{stage}.pt").write_bytes(stage.encode())
-    _write(
-        results / "table" / "preference.yaml",
-        {"defaults": ["/quickstart@_here_", "_self_"], "run": {"dir": "res/table/preference", "inherit": ["res/task"]}},
-    )
+    checkpoints = _write_shared_task_table(results)
     avoidance = ["intent.mode=avoidance", "evaluate.methods=[rudder,dynamic]"]
     table = {
         "title": "stale",
