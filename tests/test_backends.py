@@ -2,6 +2,7 @@
 
 import json
 import os
+import shutil
 
 import pytest
 import torch
@@ -93,11 +94,21 @@ def test_an_interrupted_evaluation_resumes_from_its_finished_units(tiny_run):
     run_plans([again])
     assert _same_evaluation(json.loads((root / "resumed" / "evaluation" / "results.json").read_text()), local)
     assert not (root / "resumed" / "evaluation" / "units").exists()  # results.json holds it all
-    # A unit's result is reused only under the same inputs: other fusion settings run everything again.
+    # A unit's result is reused only under the inputs its episodes depend on: other fusion settings run the fused
+    # methods again, a retrained intent model RUDDER too, while DQN and MORL act on their own networks.
     plan = EvaluationPlan(config)
-    for unit, result in LocalBackend().run(plan.units()[:2]):
+    for unit, result in LocalBackend().run(plan.units()):
         plan.record(unit, result)
-    assert len(EvaluationPlan(_evaluation_of(root, "resumed", ["fusion.t_max=0.9"])).units()) == len(units)
+    fusing = [unit.key for unit in units if unit.args[1] in ("static", "dynamic")]
+    new_fusion = EvaluationPlan(_evaluation_of(root, "resumed", ["fusion.t_max=0.9"]))
+    assert [unit.key for unit in new_fusion.units()] == fusing
+    intent = root / "resumed" / "checkpoints" / "intent.pt"
+    intent.parent.mkdir(exist_ok=True)
+    shutil.copy(root / "local" / "checkpoints" / "intent.pt", intent)  # as if retrained: other bytes, same inputs
+    with open(intent, "ab") as f:
+        f.write(b"\0")
+    rerun = [unit.args[1] for unit in EvaluationPlan(config).units()]
+    assert set(rerun) == {"rudder", "static", "dynamic"} and len(rerun) == len(units) - 2 * config["evaluate"]["seeds"]
 
 
 @pytest.fixture(scope="module")

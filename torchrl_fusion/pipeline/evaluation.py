@@ -32,8 +32,10 @@ from torchrl_fusion.pipeline.task import load_task_actor  # noqa: E402
 __all__ = [
     "METHODS",
     "EvaluationPlan",
+    "FUSION_FREE_CHECKPOINTS",
     "build_actor",
     "checkpoint_digests",
+    "episode_inputs",
     "evaluate",
     "evaluation_unit",
     "fusion_line",
@@ -227,6 +229,33 @@ def retrained_since(config: dict, evaluated: dict) -> list[str]:
     return [stage for stage, digest in recorded.items() if current[stage] != digest]
 
 
+# The fusion-free baselines act greedily on one network alone (the intent model runs beside DQN and MORL, tracking
+# g, but never moves an action; a temperature does not move an argmax), so their episodes depend on its checkpoint
+# (RUDDER: the intent model, its config and the VAE it may read), the env and the episodes' seeds only.
+FUSION_FREE_CHECKPOINTS = {"dqn": ("task",), "rudder": ("intent", "vae"), "morl": ("morl",)}
+_EPISODE_SETTINGS = ("seed", "episodes", "num_envs")  # of ``evaluate``: the rest names methods or draws the tables
+
+
+def episode_inputs(config: dict, method: str) -> dict:
+    """What ``method``'s greedy episodes on seed ``evaluate.seed + i`` depend on, as JSON would read it back.
+
+    DQN, MORL and RUDDER: the env (``num_workers`` included: it seeds the workers), the episode settings and the
+    SHA-256 of the checkpoint they act on (RUDDER: with the ``intent`` config). Any other method: the whole config
+    (but for its run's name and place, the backend, the methods and the number of seeds) and every checkpoint an
+    evaluation reads (:func:`checkpoint_digests`). A unit of an evaluation is reused only while these hold
+    (:class:`EvaluationPlan`), so new fusion settings re-run only the fused methods and a retrained intent model
+    leaves DQN's and MORL's units as they are; ``dqn_from`` compares DQN's between two runs.
+    """
+    inputs = {"env": config["env"], "evaluate": {k: config["evaluate"][k] for k in _EPISODE_SETTINGS}}
+    if method in FUSION_FREE_CHECKPOINTS:
+        inputs["checkpoints"] = _digests(RunDirectory(config), list(FUSION_FREE_CHECKPOINTS[method]))
+        inputs.update({"intent": config["intent"]} if method == "rudder" else {})
+    else:
+        ignored = ("run", "backend", "label", "evaluate")
+        inputs.update({k: v for k, v in config.items() if k not in ignored}, checkpoints=checkpoint_digests(config))
+    return json.loads(json.dumps(inputs))
+
+
 def evaluation_unit(config: dict, method: str, seed_index: int) -> dict:
     """One unit of an evaluation: ``method`` on seed ``evaluate.seed + seed_index``, ``evaluate.episodes`` episodes.
 
@@ -275,10 +304,11 @@ def evaluation_unit(config: dict, method: str, seed_index: int) -> dict:
 class EvaluationPlan:
     """An evaluation split into units (one per method and seed), run by any backend, then gathered into its files.
 
-    :meth:`units` lists the units still to run: a unit already finished under the same inputs (the resolved config
-    but for ``evaluate.seeds`` and ``evaluate.methods``, and the checkpoints' SHA-256) is read back from
-    ``evaluation/units/`` instead, so an evaluation interrupted by a crash resumes where it stopped and a larger
-    ``evaluate.seeds`` runs only the new seeds. :meth:`record` writes a finished unit there (atomically);
+    :meth:`units` lists the units still to run: a unit already finished under the same inputs (what its episodes
+    depend on, :func:`episode_inputs`: for the fusion-free baselines the checkpoint they act on, the env and the
+    episode settings; for the fused methods the resolved config and every checkpoint's SHA-256) is read back from
+    ``evaluation/units/`` instead, so an evaluation interrupted by a crash resumes where it stopped, a larger
+    ``evaluate.seeds`` runs only the new seeds and new fusion settings only the fused methods. :meth:`record` writes a finished unit there (atomically);
     :meth:`finish` writes the results (see :func:`evaluate`) and ``config_evaluate.yaml`` beside them, and removes
     ``evaluation/units/``.
 
@@ -297,11 +327,12 @@ class EvaluationPlan:
         self.name = name or config["run"]["dir"]
         evaluate_cfg = self.config["evaluate"]
         self.jobs = [(m, i) for m in evaluate_cfg["methods"] for i in range(evaluate_cfg["seeds"])]
-        ignored = {"run", "backend", "label"}
-        inputs = {k: v for k, v in self.config.items() if k not in ignored}
-        inputs["evaluate"] = {k: v for k, v in evaluate_cfg.items() if k not in ("seeds", "methods")}
-        inputs["checkpoints"] = checkpoint_digests(self.config)
-        self.inputs = json.loads(json.dumps(inputs))  # as it reads back from JSON
+        self.checkpoints = checkpoint_digests(self.config)
+        # A unit's key: what its episodes depend on, and whether it draws a replay (written when it finishes).
+        self.inputs = {
+            method: {**episode_inputs(self.config, method), "replays": evaluate_cfg["replays"]}
+            for method in evaluate_cfg["methods"]
+        }
         self.journal = self.run.evaluation / "units"
         self.done = {}
         for method, index in self.jobs:
@@ -310,7 +341,7 @@ class EvaluationPlan:
                 saved = json.loads(path.read_text())
             except (OSError, ValueError):
                 continue  # not run yet, or torn by a crash: run it (again)
-            if saved.get("inputs") == self.inputs:
+            if saved.get("inputs") == self.inputs[method]:
                 self.done[method, index] = saved["result"]
 
     def _unit_path(self, method: str, seed_index: int) -> Path:
@@ -339,7 +370,7 @@ class EvaluationPlan:
             replays.mkdir(exist_ok=True)
             (replays / f"{method}_seed{self.config['evaluate']['seed'] + index}.gif").write_bytes(gif)
         self.journal.mkdir(exist_ok=True)
-        atomic_write_json(self._unit_path(method, index), {"inputs": self.inputs, "result": result})
+        atomic_write_json(self._unit_path(method, index), {"inputs": self.inputs[method], "result": result})
         self.done[method, index] = result
 
     def finish(self) -> dict:
@@ -384,7 +415,7 @@ class EvaluationPlan:
                     "calibration": _calibration_summary(self.fusion_sources["calibration"]),
                     "scale": scale,
                     "seeds": seeds,
-                    "checkpoints": self.inputs["checkpoints"],  # what it measured: see retrained_since
+                    "checkpoints": self.checkpoints,  # what it measured: see retrained_since
                     # The units' own times summed: the evaluation's cost on one CPU, whichever backend ran it.
                     "seconds": round(sum(unit.get("seconds", 0.0) for unit in self.done.values()), 1),
                     "wall_seconds": round(time.perf_counter() - self.started, 1),

@@ -33,7 +33,9 @@ from torchrl_fusion.backends import LocalBackend, WorkUnit
 from torchrl_fusion.data import resize_trajectories
 from torchrl_fusion.pipeline.config import METHODS, load_config
 from torchrl_fusion.pipeline.evaluation import (
+    FUSION_FREE_CHECKPOINTS,
     EvaluationPlan,
+    episode_inputs,
     fusion_line,
     metric_directions,
     retrained_since,
@@ -112,7 +114,7 @@ def run_config(results_dir: Path, folder: str, spec: dict, overrides=()) -> tupl
     return load_config(base_path, [*own, *overrides]), cite
 
 
-_FUSION_FREE = ("dqn", "rudder", "morl")
+_FUSION_FREE = tuple(FUSION_FREE_CHECKPOINTS)
 """Methods whose greedy actions do not depend on the fusion settings (task-only, intent-only argmax, MORL's own Q)."""
 
 
@@ -120,14 +122,11 @@ def _dqn_inputs(config: dict) -> dict:
     """What DQN's greedy episodes depend on: the task checkpoint, the env (``num_workers`` included: it seeds the
     workers) and the evaluation's seeds and lengths — as the run was evaluated (its ``config_evaluate.yaml``, which
     holds command-line overrides such as ``--set env.num_workers=1``), else as configured."""
-    from torchrl_fusion.pipeline.calibration import _sha256
-
-    run = RunDirectory(config)
-    saved = run.path / "config_evaluate.yaml"
+    saved = RunDirectory(config).path / "config_evaluate.yaml"
     evaluated = yaml.safe_load(saved.read_text()) if saved.exists() else config
-    task = run.find_checkpoint("task")
-    evaluate_cfg = {k: evaluated["evaluate"][k] for k in ("seed", "seeds", "episodes", "num_envs")}
-    return {"task": task and _sha256(task), "env": evaluated["env"], "evaluate": evaluate_cfg}
+    # The task checkpoint where the run finds it now (whether it changed since is retrained_since's question).
+    inputs = episode_inputs({**evaluated, "run": config["run"]}, "dqn")
+    return {**inputs, "seeds": evaluated["evaluate"]["seeds"]}
 
 
 def _with_borrowed_baselines(
