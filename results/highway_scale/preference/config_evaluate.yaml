@@ -52,7 +52,7 @@ intent:
   features: observation
   score_file: null
   hidden_size: 64
-  updates: 3000
+  updates: 12000
   batch_size: 64
   lr: 0.001
   weight_decay: 1.0e-08
@@ -77,7 +77,7 @@ fusion:
     eta_rule: zero
   t_task: 0.6
   t_min: 0.3
-  t_max: 1.0
+  t_max: 1.5
   eta: 0.0
   slope: 1.0
   static_temperature: null
