@@ -42,7 +42,7 @@ def run_step_mode(model, episodes):
     state = None
     values = []
     for t in range(episodes.shape[1]):
-        td = episodes[:, t].select("observation", "action").clone()
+        td = episodes[:, t].select("observation", "intent_features", "action", strict=False).clone()
         if state is not None:
             td["intent_state"] = state
         else:
@@ -193,6 +193,34 @@ class TestIntentLSTM:
             taken = run_step_mode(model, episodes).gather(-1, episodes["action"].unsqueeze(-1)).squeeze(-1)
         torch.testing.assert_close(taken, sequence.detach(), atol=1e-5, rtol=0)
         assert not any(p.requires_grad for p in vae.parameters())  # frozen, pretrained featuriser
+
+    def test_cached_features_of_a_frozen_featuriser_give_the_same_values_in_both_modes(self):
+        """Training runs a frozen VAE encoder once (``cache_features``), not at every update: the cached features
+        must give what the featuriser gives, in sequence and step mode, and the loss trains on them alone."""
+        torch.manual_seed(0)
+        model = IntentLSTM(16, 4, feature_extractor=VAE().mean_encoder())
+        episodes = TensorDict(
+            observation=torch.rand(3, 5, 1, 40, 40),
+            action=torch.randint(4, (3, 5)),
+            mask=torch.ones(3, 5, dtype=torch.bool),
+            score=torch.rand(3, 1).expand(3, 5).clone(),
+            batch_size=[3, 5],
+        )
+        live = sequence_outputs(model, episodes.clone())["intent_value"]
+        cached = model.cache_features(episodes.clone(), chunk_size=4).exclude("observation")
+        assert cached["intent_features"].shape == (3, 5, 16)
+        torch.testing.assert_close(sequence_outputs(model, cached)["intent_value"], live, atol=1e-5, rtol=0)
+        with torch.no_grad():
+            taken = run_step_mode(model, cached).gather(-1, episodes["action"].unsqueeze(-1))
+        torch.testing.assert_close(taken, live.detach(), atol=1e-5, rtol=0)
+        out = RUDDERLoss(model)(cached)
+        loss = out["loss_main"] + out["loss_continuous"] + out["loss_lookahead"]
+        loss.backward()
+        assert model.film.scale.weight.grad is not None and torch.isfinite(loss)
+        with pytest.raises(ValueError, match="cached features 'intent_features' have shape"):
+            sequence_outputs(model, cached.set("intent_features", torch.zeros(3, 5, 8)))
+        with pytest.raises(ValueError, match="needs a frozen featuriser"):
+            IntentLSTM(8, 4).cache_features(marker_episodes(3, generator=torch.Generator().manual_seed(4)))
 
     def test_bad_input(self):
         model = IntentLSTM(8, 4)

@@ -152,6 +152,8 @@ def train_intent(config: dict) -> dict:
     generator = torch.Generator().manual_seed(intent["seed"])
     data = label_episodes(config, storage, generator)
     model = make_intent_model(config, load_vae(config))
+    if model.featuriser_is_frozen:  # the VAE's encoder: its features of the labelled episodes, once, not per update
+        data = model.cache_features(data).exclude(model.keys.observation)
     loss = make_intent_loss(config, model)
     delta = getattr(loss, "delta", None)  # RUDDER's look-ahead; a user's loss may have none
     longest = int(data["mask"].sum(-1).max())

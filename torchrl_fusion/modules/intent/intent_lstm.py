@@ -33,6 +33,8 @@ class IntentKeys:
         value: sequence mode: the main head's prediction ``Q̃_t``, ``[B, T, 1]``.
         lookahead: sequence mode: the auxiliary head's ``β_t``, the prediction of ``Q̃_{t+δ}``, ``[B, T, 1]``.
         action_value: step mode: ``Q'(s_t, a)`` for every candidate action, ``[*batch, n]``.
+        features: optional, both modes: the state features already computed, ``[*batch, F]``, read instead of
+            running the featuriser on ``observation`` (written by :meth:`IntentLSTM.cache_features`).
     """
 
     observation: NestedKey = "observation"
@@ -44,6 +46,7 @@ class IntentKeys:
     value: NestedKey = "intent_value"
     lookahead: NestedKey = "intent_value_lookahead"
     action_value: NestedKey = "intent_action_value"
+    features: NestedKey = "intent_features"
 
 
 def _head(hidden_size: int, head_hidden: int) -> nn.Sequential:
@@ -163,6 +166,48 @@ class IntentLSTM(TensorDictModuleBase):
             )
         return features.reshape(*batch_shape, self.num_features)
 
+    @property
+    def featuriser_is_frozen(self) -> bool:
+        """Whether the featuriser has weights and none of them trains (a pretrained VAE's encoder): its features of a
+        fixed data set can then be computed once (:meth:`cache_features`)."""
+        weights = list(self.feature_extractor.parameters())
+        return bool(weights) and not any(w.requires_grad for w in weights)
+
+    @torch.no_grad()
+    def cache_features(self, tensordict: TensorDictBase, chunk_size: int = 2048) -> TensorDictBase:
+        """Writes the state features of ``tensordict``'s observations under ``keys.features`` (in place, returned).
+
+        Both modes then read them instead of running the featuriser, so that training on a fixed set of episodes
+        runs a convolutional featuriser once rather than at every update. The featuriser runs on ``chunk_size``
+        observations at a time. Refused unless :attr:`featuriser_is_frozen`: trained features would go stale.
+        """
+        if not self.featuriser_is_frozen:
+            raise ValueError(
+                "cache_features needs a frozen featuriser (weights, none trainable): cached features of a trained or "
+                "weightless one would be stale or save nothing."
+            )
+        observation = tensordict.get(self.keys.observation)
+        batch = tensordict.batch_size
+        flat = observation.reshape(-1, *observation.shape[len(batch) :])
+        if flat.shape[0] == 0:
+            raise ValueError(f"cache_features got an empty batch (batch size {tuple(batch)}).")
+        parts = [self.features(part, part.shape[:1]) for part in flat.split(chunk_size)]
+        features = torch.cat(parts).reshape(*batch, self.num_features)
+        tensordict.set(self.keys.features, features)
+        return tensordict
+
+    def _state_features(self, tensordict: TensorDictBase) -> torch.Tensor:
+        """The cached features (``keys.features``) when the tensordict has them, else the featuriser's."""
+        cached = tensordict.get(self.keys.features, None)
+        if cached is None:
+            return self.features(tensordict.get(self.keys.observation), tensordict.batch_size)
+        expected = (*tensordict.batch_size, self.num_features)
+        if cached.shape != expected:
+            raise ValueError(
+                f"cached features {self.keys.features!r} have shape {tuple(cached.shape)}, expected {expected}."
+            )
+        return cached
+
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
         if tensordict.batch_size.numel() == 0:
             raise ValueError(f"IntentLSTM got an empty batch (batch size {tuple(tensordict.batch_size)}).")
@@ -210,7 +255,7 @@ class IntentLSTM(TensorDictModuleBase):
         if mask is not None and self.action_space == "categorical":
             action = torch.where(mask.reshape(action.shape[:2] + (1,) * (action.ndim - 2)), action, 0)
         index = action_to_index(action, self.action_space, tensordict.batch_size, self.num_actions, repr(keys.action))
-        features = self.features(tensordict.get(keys.observation), tensordict.batch_size)
+        features = self._state_features(tensordict)
         states = self.cell.scan(self.cell.cell_input(self.film(features, index)))
         value = self.value_head(states)
         lookahead = self.lookahead_head(states)
@@ -257,7 +302,7 @@ class IntentLSTM(TensorDictModuleBase):
     def _forward_step(self, tensordict: TensorDictBase) -> TensorDictBase:
         keys = self.keys
         batch_shape = tensordict.batch_size
-        features = self.features(tensordict.get(keys.observation), batch_shape)
+        features = self._state_features(tensordict)
         state = tensordict.get(keys.state, None)
         is_init = tensordict.get(keys.is_init, None)
         if state is None:
