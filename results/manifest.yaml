@@ -21,4 +21,6 @@ tables:
   - pong_binary
 # Configured but not trained or not evaluated yet: not part of a plain run; run one with `recipes/reproduce.py --only F [--train]`,
 # then move it up to `tables`.
-pending: []
+pending:
+  # Table 2 on pixels (40×40 frames, the CNN DQN, the VAE's latents as intent features): being trained.
+  - grid_pixels
