@@ -19,7 +19,8 @@ from torchrl_fusion.pipeline import (
     train_task,
 )
 from torchrl_fusion.pipeline.config import apply_overrides
-from torchrl_fusion.pipeline.intent import load_intent_model
+from torchrl_fusion.pipeline.intent import load_intent_model, load_vae
+from torchrl_fusion.pipeline.run import RunDirectory
 from torchrl_fusion.pipeline.task import load_task_actor
 
 # Under pytest-xdist the tests that read the module-scoped grid run stay on one worker, which trains it once.
@@ -346,7 +347,21 @@ def test_grid_pixels_pipeline_with_the_vae(tmp_path):
     )
     summary = run_pipeline(config, log=lambda *_: None)
     assert "train_vae" in summary
-    assert load_intent_model(config).feature_extractor.out_features == 16
+    model = load_intent_model(config)
+    assert model.feature_extractor.out_features == 16
+    # The intent checkpoint leaves the frozen VAE encoder's weights to the VAE checkpoint, and names the VAE.
+    run = RunDirectory(config)
+    saved = run.load_checkpoint("intent")
+    assert not any(key.startswith("feature_extractor.") for key in saved["model"])
+    encoder = {
+        k.removeprefix("feature_extractor."): v for k, v in model.state_dict().items() if "feature_extractor" in k
+    }
+    assert all(torch.equal(v, load_vae(config).mean_encoder().state_dict()[k]) for k, v in encoder.items())
+    vae = run.load_checkpoint("vae")
+    vae["vae"] = {k: v + 1.0 if v.is_floating_point() else v for k, v in vae["vae"].items()}
+    run.save_checkpoint("vae", vae)  # another VAE under the same config
+    with pytest.raises(ValueError, match="trained on the features of another VAE"):
+        load_intent_model(config)
 
 
 @uses_grid_run

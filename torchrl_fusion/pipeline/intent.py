@@ -14,6 +14,7 @@ from torchrl_fusion.data import TrajectoryStorage  # noqa: E402
 from torchrl_fusion.feedback import snippets  # noqa: E402
 from torchrl_fusion.modules import VAE, IntentLSTM  # noqa: E402
 from torchrl_fusion.objectives import OptimConfig, VAELoss, make_optimizer, optimisation_step  # noqa: E402
+from torchrl_fusion.pipeline.calibration import _sha256  # noqa: E402
 from torchrl_fusion.pipeline.config import ConfigError  # noqa: E402
 from torchrl_fusion.pipeline.factories import (  # noqa: E402
     make_intent_loss,
@@ -107,9 +108,40 @@ def label_episodes(config: dict, storage: TrajectoryStorage, generator: torch.Ge
     return episodes
 
 
+_FEATURISER = "feature_extractor."  # the prefix of the featuriser's entries in the intent model's state dict
+
+
+def _featuriser_digest(run: RunDirectory) -> str | None:
+    vae = run.find_checkpoint("vae")
+    return None if vae is None else _sha256(vae)
+
+
+def _published_state(model: IntentLSTM) -> dict:
+    """The intent model's weights as its checkpoint keeps them: without a frozen featuriser's (the pixel grid's VAE
+    encoder, 29 MB of the 29 MB), which the VAE checkpoint holds (:func:`load_intent_model` puts them back)."""
+    state = model.state_dict()
+    if model.featuriser_is_frozen:
+        state = {k: v for k, v in state.items() if not k.startswith(_FEATURISER)}
+    return state
+
+
 def load_intent_model(config: dict) -> IntentLSTM:
+    """The trained intent model of ``config``'s run, with the VAE it was trained on as its featuriser (if any)."""
+    run = RunDirectory(config)
     model = make_intent_model(config, load_vae(config))
-    load_state_dict_checked(model, RunDirectory(config).load_trained("intent")["model"], "intent")
+    saved = run.load_trained("intent")
+    state = saved["model"]
+    if model.featuriser_is_frozen and not any(key.startswith(_FEATURISER) for key in state):
+        recorded, current = saved.get("featuriser_sha256"), _featuriser_digest(run)
+        if recorded != current:
+            raise ValueError(
+                f"{run.find_checkpoint('intent')} was trained on the features of another VAE (SHA-256 "
+                f"{str(recorded)[:12]}…; {run.find_checkpoint('vae')} is {str(current)[:12]}…): train the intent "
+                "model again on this VAE (delete the intent checkpoint, then train_intent)."
+            )
+        featuriser = {key: value for key, value in model.state_dict().items() if key.startswith(_FEATURISER)}
+        state = {**featuriser, **state}
+    load_state_dict_checked(model, state, "intent")
     return model
 
 
@@ -216,8 +248,9 @@ def train_intent(config: dict) -> dict:
         "labelled_episodes": int(data.shape[0]),
         "score_mean": float(data["score"][:, 0].mean()),
     }
-    run.save_checkpoint(
-        "intent", {"model": model.state_dict(), "labelled_episodes": int(data.shape[0]), "summary": summary}
-    )
+    published = {"model": _published_state(model), "labelled_episodes": int(data.shape[0]), "summary": summary}
+    if model.featuriser_is_frozen:  # which VAE's features it learned on: a retrained VAE must not slip in
+        published["featuriser_sha256"] = _featuriser_digest(run)
+    run.save_checkpoint("intent", published)
     progress_path.unlink(missing_ok=True)
     return summary
