@@ -1,0 +1,59 @@
+title: "2D navigation on pixels: preference, mixed, avoidance (the paper's Table 2, as the paper ran it)"
+description: |
+  Table 2 on the paper's observation: 40×40 grayscale frames, the paper's DQN CNN, and the intent model reading the
+  latent mean of a VAE pretrained on the task run's stored frames (`results/grid_pixels/task`), beside the
+  coordinate variant of `results/grid_table2` (same starts, regions, scale, scoring and fusion settings: the
+  hand-tuned rows use the coordinate grid's temperatures unchanged, none chosen on this table). DQN, RUDDER, MORL
+  (α = 0.5), static fusion (T_ψ = T_max / 2) and dynamic fusion, one intent model and one MORL baseline per mode,
+  each trained on 1,500 of the task run's stored episodes scored by the simulated human (graded feedback). Visits
+  count steps in a region (of at most 20); `desired reached` is the fraction of episodes that enter the desired
+  region at least once; score = the fraction of episodes that reach the target.
+runs:
+  - {name: task, label: Task policy and VAE (pixels), train: [task, vae], evaluate: false}
+  - name: preference
+    label: Preference (hand-tuned temperatures)
+    train: [intent, morl]
+    paper: &preference
+      dqn: {desired_visits: 0.085 ± 0.005, score: 1.000 ± 0.000}
+      rudder: {desired_visits: 6.546 ± 0.342, score: 0.006 ± 0.005}
+      morl: {desired_visits: 9.575 ± 0.021, score: 0.000 ± 0.000}
+      static: {desired_visits: 3.788 ± 0.452, score: 0.602 ± 0.048}
+      dynamic: {desired_visits: 1.459 ± 0.140, score: 1.000 ± 0.000}
+  - name: mixed
+    label: Mixed (hand-tuned temperatures)
+    train: [intent, morl]
+    paper: &mixed
+      dqn: {desired_visits: 0.050 ± 0.003, undesired_visits: 0.183 ± 0.006, score: 1.000 ± 0.000}
+      rudder: {desired_visits: 2.790 ± 0.311, undesired_visits: 0.000 ± 0.000, score: 0.007 ± 0.007}
+      morl: {desired_visits: 0.192 ± 0.022, undesired_visits: 0.119 ± 0.016, score: 0.396 ± 0.035}
+      static: {desired_visits: 1.116 ± 0.318, undesired_visits: 0.000 ± 0.000, score: 0.894 ± 0.035}
+      dynamic: {desired_visits: 0.268 ± 0.058, undesired_visits: 0.000 ± 0.000, score: 1.000 ± 0.000}
+  - name: avoidance
+    label: Avoidance (hand-tuned temperatures)
+    train: [intent, morl]
+    paper: &avoidance
+      dqn: {undesired_visits: 0.094 ± 0.006, score: 1.000 ± 0.000}
+      rudder: {undesired_visits: 0.000 ± 0.000, score: 0.292 ± 0.055}
+      morl: {undesired_visits: 0.026 ± 0.021, score: 0.894 ± 0.099}
+      static: {undesired_visits: 0.005 ± 0.005, score: 1.000 ± 0.000}
+      dynamic: {undesired_visits: 0.006 ± 0.005, score: 1.000 ± 0.000}
+  # The same checkpoints with every fusion setting calibrated from the stored episodes (fusion.calibrate, no value
+  # chosen by running the env); calibration.json in each run dir records what was measured and chosen.
+  - name: preference_calibrated
+    label: Preference (calibrated from stored data)
+    base: preference.yaml
+    baselines_from: preference
+    overrides: [fusion.t_task=null, fusion.t_min=null, fusion.t_max=null, fusion.eta=null, fusion.slope=null]
+    paper: *preference
+  - name: mixed_calibrated
+    label: Mixed (calibrated from stored data)
+    base: mixed.yaml
+    baselines_from: mixed
+    overrides: [fusion.t_task=null, fusion.t_min=null, fusion.t_max=null, fusion.eta=null, fusion.slope=null]
+    paper: *mixed
+  - name: avoidance_calibrated
+    label: Avoidance (calibrated from stored data)
+    base: avoidance.yaml
+    baselines_from: avoidance
+    overrides: [fusion.t_task=null, fusion.t_min=null, fusion.t_max=null, fusion.eta=null, fusion.slope=null]
+    paper: *avoidance
