@@ -7,7 +7,8 @@ description: |
   (α = 0.5), static fusion (T_ψ = T_max / 2) and dynamic fusion, one intent model and one MORL baseline per mode,
   each trained on 1,500 of the task run's stored episodes scored by the simulated human (graded feedback). Visits
   count steps in a region (of at most 20); `desired reached` is the fraction of episodes that enter the desired
-  region at least once; score = the fraction of episodes that reach the target.
+  region at least once; score = the fraction of episodes that reach the target. The calibrated twins evaluate the
+  two fused methods and take DQN, RUDDER and MORL from their hand-tuned run (`baselines_from`).
 runs:
   - {name: task, label: Task policy and VAE (pixels), train: [task, vae], evaluate: false}
   - name: preference
@@ -43,17 +44,20 @@ runs:
     label: Preference (calibrated from stored data)
     base: preference.yaml
     baselines_from: preference
-    overrides: [fusion.t_task=null, fusion.t_min=null, fusion.t_max=null, fusion.eta=null, fusion.slope=null]
+    overrides: [fusion.t_task=null, fusion.t_min=null, fusion.t_max=null, fusion.eta=null, fusion.slope=null,
+                'evaluate.methods=[static,dynamic]']
     paper: *preference
   - name: mixed_calibrated
     label: Mixed (calibrated from stored data)
     base: mixed.yaml
     baselines_from: mixed
-    overrides: [fusion.t_task=null, fusion.t_min=null, fusion.t_max=null, fusion.eta=null, fusion.slope=null]
+    overrides: [fusion.t_task=null, fusion.t_min=null, fusion.t_max=null, fusion.eta=null, fusion.slope=null,
+                'evaluate.methods=[static,dynamic]']
     paper: *mixed
   - name: avoidance_calibrated
     label: Avoidance (calibrated from stored data)
     base: avoidance.yaml
     baselines_from: avoidance
-    overrides: [fusion.t_task=null, fusion.t_min=null, fusion.t_max=null, fusion.eta=null, fusion.slope=null]
+    overrides: [fusion.t_task=null, fusion.t_min=null, fusion.t_max=null, fusion.eta=null, fusion.slope=null,
+                'evaluate.methods=[static,dynamic]']
     paper: *avoidance
