@@ -706,8 +706,9 @@ def write_checkpoint_manifest(results_dir: str | Path = RESULTS_DIR) -> Path:
 def _selected_runs(results_dir: Path, only) -> list[tuple[str, dict]]:
     manifest = yaml.safe_load((results_dir / "manifest.yaml").read_text())
     wanted = {item.partition("/")[0]: item.partition("/")[2] for item in only} if only else None
+    pending = [folder for folder in manifest.get("pending") or [] if wanted and folder in wanted]  # only by name
     runs = []
-    for folder in manifest["tables"]:
+    for folder in manifest["tables"] + pending:
         if wanted is not None and folder not in wanted:
             continue
         for spec in expand_sweeps(yaml.safe_load((results_dir / folder / "reproduce.yaml").read_text())):
