@@ -118,7 +118,7 @@ def _featuriser_digest(run: RunDirectory) -> str | None:
 
 def _published_state(model: IntentLSTM) -> dict:
     """The intent model's weights as its checkpoint keeps them: without a frozen featuriser's (the pixel grid's VAE
-    encoder, 29 MB of the 29 MB), which the VAE checkpoint holds (:func:`load_intent_model` puts them back)."""
+    encoder: nearly all of its 29 MB), which the VAE checkpoint holds (:func:`load_intent_model` puts them back)."""
     state = model.state_dict()
     if model.featuriser_is_frozen:
         state = {k: v for k, v in state.items() if not k.startswith(_FEATURISER)}
