@@ -76,7 +76,7 @@ class PerStepLoopLSTM(IntentLSTM):
 
     def _forward_sequence(self, tensordict):
         keys: IntentKeys = self.keys
-        features = self.features(tensordict.get(keys.observation), tensordict.batch_size)
+        features = self.features(self.observation(tensordict), tensordict.batch_size)
         actions = tensordict.get(keys.action)
         state = features.new_zeros(features.shape[0], self.hidden_size)
         values, lookaheads = [], []

@@ -1,6 +1,6 @@
 """Recipe `inspect_intent`: what a run's intent model and task policy prefer along its stored episodes.
 
-Usage: python recipes/inspect_intent.py CONFIG [--episodes 400] [--seed 0] [--group-by KEY]
+Usage: python recipes/inspect_intent.py CONFIG [--episodes 400] [--seed 0] [--group-by KEY] [--above KEY=VALUE]
                                         [--event KEY --within K --compare A,B [--where KEY=VALUE]] [--out FILE.json]
 
 CONFIG is a run's YAML (e.g. ``results/highway_table4/preference.yaml``). Stored episodes are replayed through the
@@ -9,7 +9,8 @@ advance the intent model's state, as in training), with no environment step. Pri
 
 - the greedy action shares of the intent model (the RUDDER baseline's ``argmax Q′``), of the task policy (DQN's
   ``argmax Q``) and of the stored actions, over all valid steps and per value of ``--group-by`` (a per-step stored
-  integer key, e.g. Highway's ``lane``);
+  integer key, e.g. Highway's ``lane``), and on the steps where a stored per-step value is above ``--above``'s
+  threshold against the others (e.g. ``speed=25``; with ``--compare``, the action gaps there too);
 - with ``--event``: the action gaps ``Q′(A) − Q′(B)`` and ``Q(A) − Q(B)`` on the steps after which the event (a
   per-step boolean key under ``next``, e.g. ``crashed``) happens within ``--within`` steps, against all other
   steps (restricted to ``--where``): whether each model tells a dangerous step from a safe one.
@@ -47,6 +48,7 @@ def main() -> None:
     parser.add_argument("--episodes", type=int, default=400, help="stored episodes to replay (default 400)")
     parser.add_argument("--seed", type=int, default=0, help="seed of the draw of stored episodes")
     parser.add_argument("--group-by", help="a stored per-step integer key to split the greedy shares by")
+    parser.add_argument("--above", default="", metavar="KEY=VALUE", help="split the steps on a stored value > VALUE")
     parser.add_argument("--event", help="a stored per-step boolean key under 'next' (e.g. crashed)")
     parser.add_argument("--within", type=int, default=3, help="steps ahead the event counts (default 3)")
     parser.add_argument("--compare", default="", metavar="A,B", help="the two actions whose gap is compared")
@@ -57,6 +59,14 @@ def main() -> None:
 
     if args.event and not args.compare:
         raise SystemExit("--event needs --compare A,B (the two actions whose values are compared).")
+    above_key, _, threshold = args.above.partition("=")
+    if args.above:
+        try:
+            threshold = float(threshold)
+        except ValueError:
+            raise SystemExit(
+                f"--above takes KEY=VALUE with a number VALUE (e.g. speed=25); got {args.above!r}."
+            ) from None
     if (
         args.compare
         and not all(part.strip().isdigit() for part in args.compare.split(","))
@@ -82,16 +92,33 @@ def main() -> None:
     if args.group_by:
         values = episodes.get(_key(args.group_by)).reshape(valid.shape)
         groups += [(f"{args.group_by} = {v}", valid & (values == v)) for v in values[valid].unique().tolist()]
+    splits = []
+    if args.above:
+        values = episodes.get(_key(above_key)).reshape(valid.shape)
+        splits = [(f"{above_key} > {threshold:g}", valid & (values > threshold))]
+        splits.append((f"{above_key} ≤ {threshold:g}", valid & ~splits[0][1]))
+        groups += splits
     report = {"steps": int(valid.sum()), "episodes": episodes.shape[0], "shares": [], "gaps": []}
     for name, where in groups:
         for who, actions in (("intent argmax Q′", greedy_intent), ("task argmax Q", greedy_task), ("stored", stored)):
             shares = _shares(actions[where], num_actions)
             report["shares"].append({"steps": name, "n": int(where.sum()), "who": who, "percent": shares})
             print(f"| {name} ({int(where.sum())}) | {who} | {' | '.join(f'{x:.1f}' for x in shares)} |")
-    if args.event:
+    if args.compare:
         a, b = (int(x) for x in args.compare.split(","))
         if not (0 <= a < num_actions and 0 <= b < num_actions):
             raise SystemExit(f"--compare {args.compare}: actions are 0…{num_actions - 1} here.")
+    if args.compare and splits:
+        print(f"\nGaps on the steps split by {args.above}\n")
+        print(f"| steps | n | Q′(a{a}) − Q′(a{b}) | Q(a{a}) − Q(a{b}) |\n|---|---|---|---|")
+        for name, mask in splits:
+            gap_intent = (q_intent[..., a] - q_intent[..., b])[mask].mean()
+            gap_task = (q_task[..., a] - q_task[..., b])[mask].mean()
+            print(f"| {name} | {int(mask.sum())} | {gap_intent:+.4f} | {gap_task:+.4f} |")
+            report["gaps"].append(
+                {"steps": name, "n": int(mask.sum()), "intent": float(gap_intent), "task": float(gap_task)}
+            )
+    if args.event:
         nested = _key(args.event)
         event = episodes.get(("next", *nested) if isinstance(nested, tuple) else ("next", nested))
         event = event.reshape(valid.shape) & valid

@@ -193,6 +193,27 @@ class TestHighway:
         mask = rollout["next", "action_mask"]
         assert (mask[:, 0] == (lane > 0)).all() and (mask[:, 2] == (lane < 3)).all()
 
+    def test_intent_features_with_the_ego_speed(self):
+        """The observation clips the ego's vx (1.0 at every speed it drives); ``intent.features=observation_speed``
+        adds the stored speed, mapped from the 20–30 m/s target speeds to [−1, 1], in both modes of the model."""
+        from torchrl.modules import set_recurrent_mode
+
+        from torchrl_fusion.pipeline.config import load_config
+        from torchrl_fusion.pipeline.factories import make_intent_model
+
+        model = make_intent_model(load_config("config", ["env=highway", "intent.features=observation_speed"]))
+        assert model.keys.extra_observations == ("speed",) and model.num_features == 27
+        rollout = make_highway_env(seed=0).rollout(6, break_when_any_done=False)
+        state = model.observation(rollout)
+        torch.testing.assert_close(state, torch.cat([rollout["observation"], rollout["speed"][:, None]], -1))
+        features = model.features(state, rollout.batch_size)
+        torch.testing.assert_close(features[:, -1], (rollout["speed"] - 25.0) / 5.0)
+        with set_recurrent_mode(True):
+            values = model(rollout.clone().set("mask", torch.ones(6, dtype=torch.bool)))["intent_value"]
+        assert values.shape == (6, 1) and torch.isfinite(values).all()
+        with pytest.raises(ValueError, match="expects 26 observation values and the speed"):
+            model.feature_extractor(torch.zeros(2, 26))
+
     def test_seeded(self):
         actions = [3, 1, 0, 4, 2]
         observations = []

@@ -11,6 +11,7 @@ from torchrl_fusion.modules import (
     VAE,
     FiLM,
     FusedActor,
+    IntentKeys,
     IntentLSTM,
     RewardRedistribution,
     RUDDERCell,
@@ -42,7 +43,7 @@ def run_step_mode(model, episodes):
     state = None
     values = []
     for t in range(episodes.shape[1]):
-        td = episodes[:, t].select("observation", "intent_features", "action", strict=False).clone()
+        td = episodes[:, t].select(*model.keys.state_entries, "intent_features", "action", strict=False).clone()
         if state is not None:
             td["intent_state"] = state
         else:
@@ -221,6 +222,35 @@ class TestIntentLSTM:
             sequence_outputs(model, cached.set("intent_features", torch.zeros(3, 5, 8)))
         with pytest.raises(ValueError, match="needs a frozen featuriser"):
             IntentLSTM(8, 4).cache_features(marker_episodes(3, generator=torch.Generator().manual_seed(4)))
+
+    def test_extra_observations_are_part_of_the_state_in_both_modes(self):
+        """A value the observation lacks (Highway's ego speed) joins the state through ``extra_observations``: the
+        model then equals one on the concatenated observation, in sequence and step mode, and reads the entry."""
+        torch.manual_seed(0)
+        episodes = marker_episodes(4, generator=torch.Generator().manual_seed(2))
+        episodes["speed"] = torch.randn(episodes.shape)
+        joined = episodes.clone().set(
+            "observation", torch.cat([episodes["observation"], episodes["speed"][..., None]], -1)
+        )
+        model = IntentLSTM(9, 4, keys=IntentKeys(extra_observations=("speed",)))
+        reference = IntentLSTM(9, 4)
+        reference.load_state_dict(model.state_dict())
+        mask = episodes["mask"]
+        values = sequence_outputs(model, episodes)["intent_value"].squeeze(-1)
+        expected = sequence_outputs(reference, joined)["intent_value"].squeeze(-1)
+        torch.testing.assert_close(values[mask], expected[mask], atol=1e-6, rtol=0)
+        with torch.no_grad():
+            taken = run_step_mode(model, episodes).gather(-1, episodes["action"].unsqueeze(-1)).squeeze(-1)
+        torch.testing.assert_close(taken[mask], values[mask].detach(), atol=1e-5, rtol=0)
+        moved = sequence_outputs(model, episodes.clone().set("speed", episodes["speed"] + 1.0))["intent_value"]
+        assert not torch.allclose(moved.squeeze(-1)[mask], values[mask])
+        assert model.in_keys[:2] == ["observation", "speed"]
+        assert "speed" in RewardRedistribution(model).in_keys
+        with pytest.raises(KeyError, match="speed"):
+            sequence_outputs(model, episodes.exclude("speed"))
+        images = TensorDict(observation=torch.rand(2, 3, 1, 4, 4), speed=torch.rand(2, 3), batch_size=[2, 3])
+        with pytest.raises(ValueError, match="state entry 'observation' has shape"):
+            model.observation(images)
 
     def test_bad_input(self):
         model = IntentLSTM(8, 4)

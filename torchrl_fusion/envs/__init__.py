@@ -1,7 +1,13 @@
 """The paper's environments as TorchRL envs, each recording the per-step signals the user's feedback needs."""
 
 from torchrl_fusion.envs.grid_navigation import GRID_ACTIONS, GridNavigationEnv
-from torchrl_fusion.envs.highway import HIGHWAY_ACTIONS, HIGHWAY_CONFIG, HighwayFeatures, make_highway_env
+from torchrl_fusion.envs.highway import (
+    HIGHWAY_ACTIONS,
+    HIGHWAY_CONFIG,
+    EgoSpeedFeatures,
+    HighwayFeatures,
+    make_highway_env,
+)
 from torchrl_fusion.envs.pong import PONG_ACTIONS, PONG_STATE_KEYS, PongEnv
 from torchrl_fusion.envs.regions import (
     GRID_DESIRED,
@@ -29,6 +35,7 @@ __all__ = [
     "GRID_ACTIONS",
     "HIGHWAY_ACTIONS",
     "HIGHWAY_CONFIG",
+    "EgoSpeedFeatures",
     "HighwayFeatures",
     "PONG_ACTIONS",
     "PONG_STATE_KEYS",

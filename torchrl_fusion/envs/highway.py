@@ -7,13 +7,14 @@ import copy
 import gymnasium as gym
 import numpy as np
 import torch
+from torch import nn
 from torchrl.data import Binary, Categorical, Composite, Unbounded
 from torchrl.envs import GymWrapper
 from torchrl.envs.gym_like import default_info_dict_reader
 
 from torchrl_fusion.envs.regions import HIGHWAY_LANES, HighwayLanes
 
-__all__ = ["HIGHWAY_CONFIG", "HIGHWAY_ACTIONS", "HighwayFeatures", "make_highway_env"]
+__all__ = ["HIGHWAY_CONFIG", "HIGHWAY_ACTIONS", "EgoSpeedFeatures", "HighwayFeatures", "make_highway_env"]
 
 HIGHWAY_ACTIONS = ("LANE_LEFT", "IDLE", "LANE_RIGHT", "FASTER", "SLOWER")
 
@@ -33,6 +34,44 @@ HIGHWAY_CONFIG = {
 }
 """The paper's ``highway-fast-v0`` settings (the authors' code): 4 lanes, 50 steps, no right-lane reward,
 the kinematics of the 5 nearest vehicles (presence, x, y, vx, vy), relative, sorted and normalised."""
+
+
+class EgoSpeedFeatures(nn.Module):
+    """Intent features of Highway that carry the ego's speed: the observation values, then the ego speed.
+
+    The Kinematics observation normalises vx to ``features_range`` (the paper's [−20, 20] m/s) and clips it, and
+    the ego row is absolute, so the observation reads vx = 1 at every speed the ego drives (20–30 m/s). This
+    featuriser reads the observation with the stored ``"speed"`` entry concatenated after it
+    (:attr:`~torchrl_fusion.modules.IntentKeys.extra_observations`) and maps the speed linearly from the ego's
+    target-speed range (``MDPVehicle.DEFAULT_TARGET_SPEEDS``, 20–30 m/s) to [−1, 1], as highway maps its other
+    features. No weights: nothing to train or save.
+
+    Args:
+        observation_size (int, optional): values per observation (:class:`HighwayFeatures`' 26 by default).
+
+    Examples:
+        >>> features = EgoSpeedFeatures()
+        >>> features(torch.cat([torch.zeros(2, 26), torch.tensor([[20.0], [30.0]])], -1))[:, -1]
+        tensor([-1.,  1.])
+    """
+
+    def __init__(self, observation_size: int = 26) -> None:
+        super().__init__()
+        self.num_features = int(observation_size) + 1
+        from highway_env.vehicle.controller import MDPVehicle
+
+        low, high = float(min(MDPVehicle.DEFAULT_TARGET_SPEEDS)), float(max(MDPVehicle.DEFAULT_TARGET_SPEEDS))
+        self.register_buffer("low", torch.tensor(low), persistent=False)
+        self.register_buffer("high", torch.tensor(high), persistent=False)
+
+    def forward(self, state: torch.Tensor) -> torch.Tensor:
+        if state.shape[-1] != self.num_features:
+            raise ValueError(
+                f"EgoSpeedFeatures expects {self.num_features - 1} observation values and the speed "
+                f"({self.num_features} per step), got {state.shape[-1]}."
+            )
+        speed = 2.0 * (state[..., -1:] - self.low) / (self.high - self.low) - 1.0
+        return torch.cat([state[..., :-1], speed], dim=-1)
 
 
 class HighwayFeatures(gym.Wrapper):

@@ -100,13 +100,17 @@ class IntentFeatures:
 
     Attributes:
         observation_key: the tensordict entry the featuriser reads.
-        module: maps ``[N, *obs_shape]`` to ``[N, num_features]``; ``None`` flattens the observation.
+        module: maps ``[N, *obs_shape]`` (``[N, D]`` with ``extra_keys``) to ``[N, num_features]``; ``None``
+            flattens the observation.
         num_features: its output size.
+        extra_keys: further per-step entries of the state, flattened and concatenated after the (vector)
+            observation before ``module`` (:attr:`~torchrl_fusion.modules.IntentKeys.extra_observations`).
     """
 
     observation_key: NestedKey
     module: nn.Module | None
     num_features: int
+    extra_keys: tuple[NestedKey, ...] = ()
 
 
 @dataclass

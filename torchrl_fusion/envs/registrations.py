@@ -13,7 +13,7 @@ from torch import nn
 from torchrl.envs import ObservationNorm, SerialEnv, TransformedEnv
 
 from torchrl_fusion.envs.grid_navigation import GridNavigationEnv
-from torchrl_fusion.envs.highway import HIGHWAY_CONFIG, make_highway_env
+from torchrl_fusion.envs.highway import HIGHWAY_CONFIG, EgoSpeedFeatures, make_highway_env
 from torchrl_fusion.envs.pong import PONG_OBSERVATION_SCALE, PongEnv
 from torchrl_fusion.envs.regions import HIGHWAY_LANES, CellRectangle
 from torchrl_fusion.envs.registration import (
@@ -183,6 +183,11 @@ def _episode_return(episode) -> float:
     return episode.get(("next", "reward")).float().sum().item()
 
 
+def _ego_speed_features(observation_size: int) -> IntentFeatures:
+    module = EgoSpeedFeatures(observation_size)
+    return IntentFeatures("observation", module, module.num_features, extra_keys=("speed",))
+
+
 def highway(config: dict | None = None, speed_limit: float = HIGHWAY_LANES.speed_limit) -> EnvRegistration:
     """Highway (``highway-fast-v0`` in the paper's configuration, :func:`~torchrl_fusion.envs.make_highway_env`).
 
@@ -192,12 +197,19 @@ def highway(config: dict | None = None, speed_limit: float = HIGHWAY_LANES.speed
 
     Metrics: steps in the preferred lane 2 / the avoided lane 0, collisions (``hits``), the return (``score``),
     and the % of steps in lane 2 and above the speed limit (the conflict and binary tables' columns).
+
+    Intent featurisers: ``"observation"`` (the paper's) and ``"observation_speed"``, the observation with the ego's
+    speed after it (:class:`~torchrl_fusion.envs.EgoSpeedFeatures`: the observation clips the ego's vx).
     """
     lanes = {"desired_lane_visits": _GAP}
+    settings = {**HIGHWAY_CONFIG, **(config or {})}
+    observation_size = len(settings["observation"]["features"]) * int(settings["observation"]["vehicles_count"]) + 1
+    with_speed = functools.partial(_ego_speed_features, observation_size)
     return EnvRegistration(
         "highway",
         functools.partial(_make_highway, config=dict(config or {})),
-        render=HighwayRenderer(lanes=int({**HIGHWAY_CONFIG, **(config or {})}["lanes_count"])),
+        render=HighwayRenderer(lanes=int(settings["lanes_count"])),
+        intent_features={"observation_speed": with_speed},
         signals=("in_desired", "in_undesired", "lane", "speed", "crashed"),
         metrics=[
             Metric("desired_lane_visits", sum_signal_metric("in_desired"), True, wishes=("preference", "mixed")),

@@ -146,7 +146,7 @@ def make_intent_model(config: dict, vae: VAE | None = None) -> IntentLSTM:
         spec.num_features,
         reg.num_actions,
         feature_extractor=spec.module,
-        keys=IntentKeys(observation=spec.observation_key),
+        keys=IntentKeys(observation=spec.observation_key, extra_observations=tuple(spec.extra_keys)),
         **common,
     )
 

@@ -25,6 +25,9 @@ class IntentKeys:
 
     Attributes:
         observation: the state ``s_t`` (raw; :class:`IntentLSTM`'s ``feature_extractor`` maps it to features).
+        extra_observations: further entries of the state, each flattened per step and concatenated after the
+            flattened ``observation`` before the featuriser (e.g. a value the observation clips away). Needs an
+            observation that is a vector per step. Defaults to none.
         action: the action taken ``a_t`` (read in sequence mode and by :class:`IntentStateUpdate`).
         mask: sequence mode: ``[B, T]`` boolean, ``True`` on the valid (unpadded) steps of each episode.
         is_init: step mode: ``True`` at the first step of an episode (``InitTracker``); resets the state.
@@ -38,6 +41,7 @@ class IntentKeys:
     """
 
     observation: NestedKey = "observation"
+    extra_observations: tuple[NestedKey, ...] = ()
     action: NestedKey = "action"
     mask: NestedKey = "mask"
     is_init: NestedKey = "is_init"
@@ -47,6 +51,11 @@ class IntentKeys:
     lookahead: NestedKey = "intent_value_lookahead"
     action_value: NestedKey = "intent_action_value"
     features: NestedKey = "intent_features"
+
+    @property
+    def state_entries(self) -> tuple[NestedKey, ...]:
+        """Every entry of the state the featuriser reads: ``observation``, then ``extra_observations``."""
+        return (self.observation, *self.extra_observations)
 
 
 def _head(hidden_size: int, head_hidden: int) -> nn.Sequential:
@@ -137,13 +146,37 @@ class IntentLSTM(TensorDictModuleBase):
         self.lookahead_head = _head(hidden_size, head_hidden)
         # The step-mode (actor) interface; sequence mode also reads keys.action/keys.mask
         # and writes keys.value/keys.lookahead.
-        self.in_keys = [keys.observation, keys.state, keys.is_init]
+        self.in_keys = [*keys.state_entries, keys.state, keys.is_init]
         self.out_keys = [keys.action_value, keys.state_candidates]
 
     @property
     def recurrent_mode(self) -> bool:
         mode = recurrent_mode()
         return self.default_recurrent_mode if mode is None else bool(mode)
+
+    def observation(self, tensordict: TensorDictBase) -> torch.Tensor:
+        """The raw state the featuriser reads: ``keys.observation``, with ``keys.extra_observations`` (each flattened
+        per step) concatenated after it when there are any. ``[*batch, *obs_shape]`` or ``[*batch, D]``."""
+        missing = [key for key in self.keys.state_entries if tensordict.get(key, None) is None]
+        if missing:
+            raise KeyError(
+                f"the intent model reads the state from {list(self.keys.state_entries)}, but the tensordict has no "
+                f"{missing} (its keys: {sorted(map(str, tensordict.keys(True, True)))})."
+            )
+        observation = tensordict.get(self.keys.observation)
+        if not self.keys.extra_observations:
+            return observation
+        batch = tensordict.batch_size
+        parts = []
+        for key in self.keys.state_entries:
+            value = tensordict.get(key)
+            if value.shape[: len(batch)] != batch or value.ndim > len(batch) + 1:
+                raise ValueError(
+                    f"state entry {key!r} has shape {tuple(value.shape)}; with extra_observations every state entry "
+                    f"must be [*batch] or [*batch, d] for batch size {tuple(batch)}."
+                )
+            parts.append(value.reshape(*batch, -1).to(self.film.scale.weight.dtype))
+        return torch.cat(parts, dim=-1)
 
     def features(self, observation: torch.Tensor, batch_shape: torch.Size) -> torch.Tensor:
         """State features ``[*batch_shape, F]`` of an observation batch ``[*batch_shape, *obs_shape]``."""
@@ -186,7 +219,7 @@ class IntentLSTM(TensorDictModuleBase):
                 "cache_features needs a frozen featuriser (weights, none trainable): cached features of a trained or "
                 "weightless one would be stale or save nothing."
             )
-        observation = tensordict.get(self.keys.observation)
+        observation = self.observation(tensordict)
         batch = tensordict.batch_size
         flat = observation.reshape(-1, *observation.shape[len(batch) :])
         if flat.shape[0] == 0:
@@ -200,7 +233,7 @@ class IntentLSTM(TensorDictModuleBase):
         """The cached features (``keys.features``) when the tensordict has them, else the featuriser's."""
         cached = tensordict.get(self.keys.features, None)
         if cached is None:
-            return self.features(tensordict.get(self.keys.observation), tensordict.batch_size)
+            return self.features(self.observation(tensordict), tensordict.batch_size)
         expected = (*tensordict.batch_size, self.num_features)
         if cached.shape != expected:
             raise ValueError(

@@ -52,7 +52,7 @@ class RewardRedistribution(TensorDictModuleBase):
         super().__init__()
         self.intent_model = intent_model
         keys = intent_model.keys
-        self.in_keys = [keys.observation, keys.action, keys.mask]
+        self.in_keys = [*keys.state_entries, keys.action, keys.mask]
         self.out_keys = [out_key, keys.value]
 
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
