@@ -39,3 +39,16 @@ def test_an_event_needs_two_actions_to_compare(monkeypatch):
         run_recipe(monkeypatch, GRID_RUN, "--episodes", "5", "--event", "in_desired", "--compare", "0,7")
     with pytest.raises(SystemExit, match="--compare takes two action indices"):
         run_recipe(monkeypatch, GRID_RUN, "--event", "in_desired", "--compare", "3")
+
+
+def test_steps_split_on_a_stored_value_above_a_threshold(monkeypatch, tmp_path):
+    out = tmp_path / "inspect.json"
+    run_recipe(monkeypatch, GRID_RUN, "--episodes", "50", "--above", "step=3", "--compare", "0,1", "--out", str(out))
+    report = json.loads(out.read_text())
+    above, rest = report["gaps"]  # the gaps on the split, and no event table without --event
+    assert (above["steps"], rest["steps"]) == ("step > 3", "step ≤ 3")
+    assert above["n"] + rest["n"] == report["steps"] and above["n"] > 0 and rest["n"] > 0
+    shares = {r["steps"]: r["n"] for r in report["shares"] if r["who"] == "stored"}
+    assert shares["step > 3"] == above["n"] and shares["step ≤ 3"] == rest["n"]
+    with pytest.raises(SystemExit, match="--above takes KEY=VALUE with a number VALUE"):
+        run_recipe(monkeypatch, GRID_RUN, "--above", "step=fast")
