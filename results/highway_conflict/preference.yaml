@@ -9,6 +9,14 @@ run:
   inherit:
   - results/highway/task
 intent:
+  # One change from the paper, for the speed part of the wish (REPRODUCTION.md, Conflict): the continuous loss weighs
+  # 1 instead of 0.1, so that the −1 per speeding step is credited to the FASTER that causes it, not only to the
+  # states where it shows. Chosen on the stored episodes (Q′ gaps, recipes/inspect_intent.py) and on tuning seeds
+  # 500–501, never on the reported seeds. (The ego speed as an extra input, intent.features=observation_speed, was
+  # measured beside it and is not needed: the LSTM tracks the speed from its own FASTER / SLOWER history.)
+  loss:
+    _target_: torchrl_fusion.objectives.RUDDERLoss
+    continuous_weight: 1.0
   wish:                      # lane 2 (+1 per step) and −1 per step above 25 m/s
   - {signal: in_desired, weight: 1.0}
   - {signal: speed, above: 25.0, weight: -1.0}

@@ -9,7 +9,7 @@ env:
     _target_: torchrl_fusion.envs.registrations.highway
     config: null
   num_envs: 2
-  num_workers: 1
+  num_workers: 2
 task:
   seed: 0
   resume: true
@@ -66,6 +66,7 @@ intent:
   checkpoint_every: 500
   loss:
     _target_: torchrl_fusion.objectives.RUDDERLoss
+    continuous_weight: 1.0
 morl:
   seed: 0
   alpha: 0.5
