@@ -38,6 +38,18 @@ def _shares(actions: torch.Tensor, num_actions: int) -> list[float]:
     return [round(100 * float(c) / max(1, actions.numel()), 2) for c in counts]
 
 
+def _gap_table(q_intent: torch.Tensor, q_task: torch.Tensor, a: int, b: int, rows) -> list[dict]:
+    """Prints the mean gaps ``Q′(a) − Q′(b)`` and ``Q(a) − Q(b)`` on each ``(name, step mask)`` row; returns them."""
+    print(f"| steps | n | Q′(a{a}) − Q′(a{b}) | Q(a{a}) − Q(a{b}) |\n|---|---|---|---|")
+    report = []
+    for name, mask in rows:
+        gap_intent = (q_intent[..., a] - q_intent[..., b])[mask].mean()
+        gap_task = (q_task[..., a] - q_task[..., b])[mask].mean()
+        print(f"| {name} | {int(mask.sum())} | {gap_intent:+.4f} | {gap_task:+.4f} |")
+        report.append({"steps": name, "n": int(mask.sum()), "intent": float(gap_intent), "task": float(gap_task)})
+    return report
+
+
 def _key(name: str):
     return tuple(name.split(".")) if "." in name else name
 
@@ -110,14 +122,7 @@ def main() -> None:
             raise SystemExit(f"--compare {args.compare}: actions are 0…{num_actions - 1} here.")
     if args.compare and splits:
         print(f"\nGaps on the steps split by {args.above}\n")
-        print(f"| steps | n | Q′(a{a}) − Q′(a{b}) | Q(a{a}) − Q(a{b}) |\n|---|---|---|---|")
-        for name, mask in splits:
-            gap_intent = (q_intent[..., a] - q_intent[..., b])[mask].mean()
-            gap_task = (q_task[..., a] - q_task[..., b])[mask].mean()
-            print(f"| {name} | {int(mask.sum())} | {gap_intent:+.4f} | {gap_task:+.4f} |")
-            report["gaps"].append(
-                {"steps": name, "n": int(mask.sum()), "intent": float(gap_intent), "task": float(gap_task)}
-            )
+        report["gaps"] += _gap_table(q_intent, q_task, a, b, splits)
     if args.event:
         nested = _key(args.event)
         event = episodes.get(("next", *nested) if isinstance(nested, tuple) else ("next", nested))
@@ -130,14 +135,8 @@ def main() -> None:
             key, _, value = args.where.partition("=")
             where = where & (episodes.get(_key(key)).reshape(valid.shape) == int(value))
         print(f"\nGaps on steps {args.where or '(all)'}: the {args.event} event within {args.within} steps or not\n")
-        print(f"| steps | n | Q′(a{a}) − Q′(a{b}) | Q(a{a}) − Q(a{b}) |\n|---|---|---|---|")
-        for name, mask in ((f"{args.event} follows", where & soon), ("otherwise", where & ~soon)):
-            gap_intent = (q_intent[..., a] - q_intent[..., b])[mask].mean()
-            gap_task = (q_task[..., a] - q_task[..., b])[mask].mean()
-            print(f"| {name} | {int(mask.sum())} | {gap_intent:+.4f} | {gap_task:+.4f} |")
-            report["gaps"].append(
-                {"steps": name, "n": int(mask.sum()), "intent": float(gap_intent), "task": float(gap_task)}
-            )
+        rows = ((f"{args.event} follows", where & soon), ("otherwise", where & ~soon))
+        report["gaps"] += _gap_table(q_intent, q_task, a, b, rows)
     if args.out:
         args.out.write_text(json.dumps(report, indent=2))
 
