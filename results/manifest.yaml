@@ -12,9 +12,9 @@ tables:
   - highway_eta
   - highway_tmax
   - highway_alpha
-  # Every Highway main row at 10 seeds × 30 episodes (evaluation only). Preference and conflict are evaluated; the
-  # avoidance, mixed and binary runs are not yet (≈ 20–45 min each on 2 cores with `--backend ray --threads 1
-  # --set env.num_workers=1`), so a plain run evaluates them.
+  # Every Highway main row at 10 seeds × 30 episodes (evaluation only). Preference, avoidance, mixed and conflict are
+  # evaluated; binary and most calibrated twins are not yet (≈ 30–85 min each on 2 cores with `--backend ray
+  # --threads 1 --set env.num_workers=1`, one run per call), so a plain run evaluates them.
   - highway_scale
   - pong
   - pong_table5
