@@ -57,7 +57,7 @@ intent:
   features: observation
   score_file: null
   hidden_size: 64
-  updates: 3000
+  updates: 12000
   batch_size: 64
   lr: 0.001
   weight_decay: 1.0e-08
@@ -66,6 +66,7 @@ intent:
   checkpoint_every: 500
   loss:
     _target_: torchrl_fusion.objectives.RUDDERLoss
+    continuous_weight: 1.0
 morl:
   seed: 0
   alpha: 0.5
