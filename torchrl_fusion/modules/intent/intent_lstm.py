@@ -157,19 +157,19 @@ class IntentLSTM(TensorDictModuleBase):
     def observation(self, tensordict: TensorDictBase) -> torch.Tensor:
         """The raw state the featuriser reads: ``keys.observation``, with ``keys.extra_observations`` (each flattened
         per step) concatenated after it when there are any. ``[*batch, *obs_shape]`` or ``[*batch, D]``."""
-        missing = [key for key in self.keys.state_entries if tensordict.get(key, None) is None]
+        entries = self.keys.state_entries
+        values = [tensordict.get(key, None) for key in entries]  # one lookup per entry: this runs at every actor step
+        missing = [key for key, value in zip(entries, values) if value is None]
         if missing:
             raise KeyError(
-                f"the intent model reads the state from {list(self.keys.state_entries)}, but the tensordict has no "
+                f"the intent model reads the state from {list(entries)}, but the tensordict has no "
                 f"{missing} (its keys: {sorted(map(str, tensordict.keys(True, True)))})."
             )
-        observation = tensordict.get(self.keys.observation)
-        if not self.keys.extra_observations:
-            return observation
+        if len(values) == 1:
+            return values[0]
         batch = tensordict.batch_size
         parts = []
-        for key in self.keys.state_entries:
-            value = tensordict.get(key)
+        for key, value in zip(entries, values):
             if value.shape[: len(batch)] != batch or value.ndim > len(batch) + 1:
                 raise ValueError(
                     f"state entry {key!r} has shape {tuple(value.shape)}; with extra_observations every state entry "
