@@ -52,7 +52,7 @@ intent:
   features: observation
   score_file: null
   hidden_size: 64
-  updates: 3000
+  updates: 12000
   batch_size: 64
   lr: 0.001
   weight_decay: 1.0e-08
