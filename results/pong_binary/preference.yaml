@@ -16,9 +16,10 @@ evaluate:
 fusion:
   # The binary model's Q' is a probability (spread ≈ 0.02 over actions within a 50-step window, against ≈ 0.5
   # graded), so it has its own temperatures, chosen as Table 5's were (seeds 500-501, the most desired percent
-  # among the settings that keep ≥ 95 % of DQN's score; REPRODUCTION.md, Pong).
+  # among the settings that keep ≥ 95 % of DQN's score; REPRODUCTION.md, Pong), with Table 5's continuous-loss
+  # weight of 1 (inherited).
   t_task: 0.005
   t_min: 0.005
-  t_max: 0.05
+  t_max: 0.02
   eta: 1.0
   slope: 1.0

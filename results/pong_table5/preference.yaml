@@ -9,6 +9,12 @@ run:
 intent:
   mode: preference
   episodes: 1472             # one 50-step snippet from each of the 1,472 stored episodes (the paper: 2,000)
+  # One change from the paper (REPRODUCTION.md, Pong, step 4): the continuous loss weighs 1 instead of 0.1, so that
+  # every prediction along a snippet tracks the score so far and the credit lands on the moves that bring the paddle
+  # into the band. Chosen on tuning seeds 500-501 (and the stored-data Q′ gaps), never on the reported seeds.
+  loss:
+    _target_: torchrl_fusion.objectives.RUDDERLoss
+    continuous_weight: 1.0
 evaluate:
   methods:
   - dqn
@@ -24,6 +30,6 @@ fusion:
   # `recipes/tune_fusion.py` grids. The intent model restarts every 50 steps (fusion.intent_window: snippet).
   t_task: 0.005
   t_min: 0.1
-  t_max: 1.0
-  eta: 30.0
+  t_max: 0.3
+  eta: 5.0
   slope: 1.0

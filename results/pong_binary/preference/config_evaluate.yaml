@@ -65,6 +65,7 @@ intent:
   checkpoint_every: 500
   loss:
     _target_: torchrl_fusion.objectives.RUDDERLoss
+    continuous_weight: 1.0
 morl:
   seed: 0
   alpha: 0.5
@@ -81,7 +82,7 @@ fusion:
     eta_rule: zero
   t_task: 0.005
   t_min: 0.005
-  t_max: 0.05
+  t_max: 0.02
   eta: 1.0
   slope: 1.0
   static_temperature: null

@@ -66,6 +66,7 @@ intent:
   checkpoint_every: 500
   loss:
     _target_: torchrl_fusion.objectives.RUDDERLoss
+    continuous_weight: 1.0
 morl:
   seed: 0
   alpha: 0.5

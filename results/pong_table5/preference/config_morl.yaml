@@ -65,6 +65,7 @@ intent:
   checkpoint_every: 500
   loss:
     _target_: torchrl_fusion.objectives.RUDDERLoss
+    continuous_weight: 1.0
 morl:
   seed: 0
   alpha: 0.5
@@ -80,9 +81,9 @@ fusion:
     slope_factor: 0.3
     eta_rule: zero
   t_task: 0.005
-  t_min: 0.3
-  t_max: 5.0
-  eta: 10.0
+  t_min: 0.1
+  t_max: 0.3
+  eta: 5.0
   slope: 1.0
   static_temperature: null
   operator: geometric
