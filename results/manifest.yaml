@@ -5,6 +5,9 @@ tables:
   - grid_table2
   - grid_static_tmin
   - grid_sensitivity
+  # Table 2 on pixels (40×40 frames, the CNN DQN, the VAE's latents as intent features); its storage is not committed
+  # (≈ 300 MB): evaluation needs only the checkpoints, training again `--regenerate-trajectories` first.
+  - grid_pixels
   - highway
   - highway_table4
   - highway_conflict
@@ -21,6 +24,4 @@ tables:
   - pong_binary
 # Configured but not trained or not evaluated yet: not part of a plain run; run one with `recipes/reproduce.py --only F [--train]`,
 # then move it up to `tables`.
-pending:
-  # Table 2 on pixels (40×40 frames, the CNN DQN, the VAE's latents as intent features): being trained.
-  - grid_pixels
+pending: []
