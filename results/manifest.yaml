@@ -15,9 +15,8 @@ tables:
   - highway_eta
   - highway_tmax
   - highway_alpha
-  # Every Highway main row at 10 seeds × 30 episodes (evaluation only). Preference, avoidance, mixed and conflict are
-  # evaluated; binary and most calibrated twins are not yet (≈ 30–85 min each on 2 cores with `--backend ray
-  # --threads 1 --set env.num_workers=1`, one run per call), so a plain run evaluates them.
+  # Every Highway main row at 10 seeds × 30 episodes (evaluation only), hand-tuned and calibrated: 10.4 h of unit time
+  # (≈ 5–6 h of wall time on 2 cores with `--backend ray --threads 1 --set env.num_workers=1`, one run per call).
   - highway_scale
   - pong
   - pong_table5
