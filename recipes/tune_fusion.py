@@ -21,7 +21,7 @@ from torchrl_fusion.backends import WorkUnit, make_backend
 from torchrl_fusion.pipeline import load_config
 from torchrl_fusion.pipeline.calibration import resolve_fusion
 from torchrl_fusion.pipeline.evaluation import evaluation_unit
-from torchrl_fusion.pipeline.reproduce import _interval
+from torchrl_fusion.pipeline.verdicts import interval as _interval
 
 
 def _grid(items: list[str]) -> list[list[str]]:

@@ -198,7 +198,7 @@ def test_an_inherited_run_is_only_read_even_when_read_only(tiny_run, tmp_path):
         ("task.storage_steps=0", "task.storage_steps must be > 0, got 0"),
         ("task.seed=-1", r"task.seed must lie in \[0, 2147483647\], got -1"),
         ("intent.seed=4294967296", r"intent.seed must lie in \[0, 2147483647\], got 4294967296"),
-        ("intent.episodes=0", "intent.episodes must be > 0, got 0"),
+        ("intent.episodes=0", "intent.episodes must be a count >= 1, 'all' or a fraction in \\(0, 1\\], got 0"),
         ("evaluate.seeds=0", "evaluate.seeds must be > 0, got 0"),
         ("evaluate.episodes=-3", "evaluate.episodes must be > 0, got -3"),
     ],

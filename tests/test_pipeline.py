@@ -381,7 +381,7 @@ def test_user_score_file_and_checkpoint_mismatch(grid_run, tmp_path):
 
     shutil.copytree(Path(config["run"]["dir"]) / "trajectories", tmp_path / "user_run" / "trajectories")
     assert train_intent(user)["labelled_episodes"] == 30
-    with pytest.raises(ValueError, match="intent.episodes = 31 but .* scores only 30 episodes"):
+    with pytest.raises(ValueError, match="intent.episodes = 31 asks for 31 episodes but .* holds 30"):
         train_intent(apply_overrides(user, ["intent.episodes=31"]))
     # A checkpoint trained with another intent width does not load silently: the config check names the setting,
     # the state-dict check the entry and both shapes.
@@ -435,7 +435,7 @@ def test_settings_are_validated(grid_run):
         ValueError, match=r"intent.loss.delta = 30 must be below the longest training episode \(20 steps\)"
     ):
         train_intent(apply_overrides(config, ["intent.loss.delta=30"]))
-    with pytest.raises(ValueError, match="intent.episodes = 100000 but the storage holds"):
+    with pytest.raises(ValueError, match="intent.episodes = 100000 asks for 100000 episodes but the trajectory storage holds"):
         train_intent(apply_overrides(config, ["intent.episodes=100000"]))
     with pytest.raises(ValueError, match="fusion.t_min = 5.0 must not exceed fusion.t_max = 1.0"):
         apply_overrides(config, ["fusion.t_min=5.0", "fusion.t_max=1.0"])
@@ -536,7 +536,7 @@ def test_finished_stages_are_not_run_again_and_missing_trajectories_are_named(tm
     again = train_intent(config)
     assert again["resumed"] and again["intent_loss"] == first["intent_loss"]
     morl = train_morl(config)
-    assert train_morl(config) == {**morl, "resumed": True}
+    assert train_morl(config) == {**morl, "resumed": True, "from": str(tmp_path)}
     assert "resumed" not in train_intent(apply_overrides(config, ["intent.updates=41"]))  # another config: it trains
     shutil.rmtree(tmp_path / "trajectories")
     with pytest.raises(FileNotFoundError, match="complete task checkpoint but its trajectory storage .* is missing"):

@@ -520,7 +520,7 @@ def test_a_shipped_storage_holds_the_episodes_the_committed_models_were_trained_
 def test_the_quickstart_judges_its_own_pattern_with_intervals():
     """The quickstart prints whether dynamic fusion keeps the task and follows the wish on its own seeds, with 95 %
     intervals: clear gains are ``met``, a loss ``missed``, a mixed sample ``open``."""
-    from torchrl_fusion.pipeline.reproduce import pattern_check
+    from torchrl_fusion.pipeline.verdicts import pattern_check
 
     config = load_config("quickstart")
 
@@ -534,9 +534,9 @@ def test_the_quickstart_judges_its_own_pattern_with_intervals():
         "per_seed": {"dqn": seeds([0.04, 0.05, 0.045], [1, 1, 1]), "dynamic": seeds([0.94, 0.95, 0.945], [1, 1, 1])}
     }
     lines = pattern_check(config, clear)
-    assert lines[0].startswith("dynamic keeps the task: retention (score / DQN's) 1.000 [1.000, 1.000]") and lines[
-        0
-    ].endswith("— met (3 seeds)")
+    assert lines[0].startswith(
+        "dynamic keeps the task: retention (return kept relative to DQN's) 1.000 [1.000, 1.000]"
+    ) and lines[0].endswith("— met (3 seeds)")
     assert (
         lines[1].startswith("dynamic follows the wish: desired reached more than DQN by 0.900") and "— met" in lines[1]
     )

@@ -138,7 +138,9 @@ def test_a_users_env_and_wish_from_another_module_run_end_to_end(tmp_path):
     summary = run_pipeline(config, log=lambda *_: None)
     results = json.loads((tmp_path / "evaluation" / "results.json").read_text())["results"]
     assert set(results) == {"dqn", "rudder", "morl", "static", "dynamic"}
-    assert set(results["dynamic"]) == {"left_percent", "score"} and "left percent" in summary["table"]
+    # The custom wish states no target: its own score (wish_score) is recorded and judged.
+    assert set(results["dynamic"]) == {"left_percent", "score", "wish_score"} and "left percent" in summary["table"]
+    assert "wish score" in summary["table"] and any("wish score" in line for line in summary["pattern"])
     # The one-hot actions went through the DQN, the storage, the intent model and the fused actor.
     from torchrl_fusion.data import TrajectoryStorage
 

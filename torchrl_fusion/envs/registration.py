@@ -127,7 +127,9 @@ class EnvRegistration:
             ``"action_mask"`` is used when present; the signals below are written at ``("next", key)`` every step.
 
     Keyword Args:
-        observation_key (NestedKey): the observation the task network reads. Defaults to ``"observation"``.
+        observation_key (NestedKey): the observation the task network reads. Defaults to ``"observation"``, or,
+            when the env has no such entry, its only observation (besides the signals and ``"action_mask"``):
+            torchrl's ``GymWrapper`` names an image observation ``"pixels"``.
         signals (sequence of str): the per-step entries a user's wish may read (booleans or floats), e.g.
             ``("in_desired", "in_undesired")``. Stored with every step, so scores and metrics read stored data only.
         wishes (mapping, optional): named wishes, ``name → {signal: weight}`` (see
@@ -180,8 +182,13 @@ class EnvRegistration:
         if len(set(names)) != len(names):
             raise ValueError(f"EnvRegistration {self.name!r}: duplicate metric names in {names}.")
 
+    def _observation_candidates(self, env: EnvBase) -> list[NestedKey]:
+        """The env's observation entries that a network could read: not a declared signal, not the action mask."""
+        ignored = {*self.signals, "action_mask"}
+        return [key for key in env.observation_spec.keys(True, True) if key not in ignored]
+
     @functools.cached_property
-    def _specs(self) -> tuple[int, torch.Size, str, bool]:
+    def _specs(self) -> tuple[int, torch.Size, str, bool, torch.dtype]:
         env = self.make_env(1, 0)
         try:
             action = env.full_action_spec[env.action_keys[0]]
@@ -191,18 +198,35 @@ class EnvRegistration:
                     f"OneHot), got {type(action).__name__}."
                 )
             num_actions = int(action.space.n)
+            if self.observation_key == "observation" and "observation" not in env.observation_spec.keys():
+                # The default name is not there (torchrl's GymWrapper calls an image observation "pixels"): take
+                # the env's only observation when it has exactly one, and say so.
+                candidates = self._observation_candidates(env)
+                if len(candidates) == 1:
+                    print(
+                        f"[env] EnvRegistration {self.name!r}: no 'observation' entry; the networks read the env's "
+                        f"only observation, {candidates[0]!r} (EnvRegistration(observation_key=...) chooses one)."
+                    )
+                    self.observation_key = candidates[0]
             observation = env.observation_spec[self.observation_key]
             shape = observation.shape[len(env.batch_size) :]
             encoding = "one_hot" if isinstance(action, OneHot) else "categorical"
             has_mask = "action_mask" in env.observation_spec.keys()
         except KeyError:
             raise KeyError(
-                f"EnvRegistration {self.name!r}: the env has no observation {self.observation_key!r}; "
-                f"its observations: {list(env.observation_spec.keys(True, True))}."
+                f"EnvRegistration {self.name!r}: the env has no observation {self.observation_key!r}; its "
+                f"observations: {self._observation_candidates(env)} (name one with EnvRegistration(observation_key=...))."
             ) from None
         finally:
             env.close(raise_if_closed=False)  # a batched env that never started is "closed" already
-        return num_actions, torch.Size(shape), encoding, has_mask
+        return num_actions, torch.Size(shape), encoding, has_mask, observation.dtype
+
+    def probe(self) -> EnvRegistration:
+        """Reads the env's specs once (one env of one sub-environment, never stepped) and returns the registration:
+        the action count, the observation's shape and dtype, the action encoding, the mask, and — when the env has
+        no ``"observation"`` entry — which observation the networks read."""
+        _ = self._specs
+        return self
 
     @property
     def num_actions(self) -> int:
@@ -213,6 +237,11 @@ class EnvRegistration:
     def observation_shape(self) -> torch.Size:
         """The shape of one observation (without batch dimensions), read from the env's observation spec."""
         return self._specs[1]
+
+    @property
+    def observation_dtype(self) -> torch.dtype:
+        """The dtype of the observation the networks read (an integer image is cast by the default network)."""
+        return self._specs[4]
 
     @property
     def action_space(self) -> str:
@@ -243,7 +272,8 @@ class EnvRegistration:
         if name in self.intent_features:
             return self.intent_features[name]()
         if name == "observation":
-            return IntentFeatures(self.observation_key, None, int(self.observation_shape.numel()))
+            size = int(self.observation_shape.numel())  # probes the specs first: they may settle the key
+            return IntentFeatures(self.observation_key, None, size)
         raise ValueError(
             f"intent.features = {name!r} is not a featuriser of {self.name!r}; "
             f"choose from {['observation', *self.intent_features]}, or give a _target_."

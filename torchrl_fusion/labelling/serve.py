@@ -6,7 +6,8 @@ from pathlib import Path
 
 from torchrl_fusion.labelling.app import make_app
 from torchrl_fusion.labelling.labels import SCORES_FILE, LabelStore, labelling_queue
-from torchrl_fusion.pipeline.factories import registration
+from torchrl_fusion.pipeline.config import episodes_to_label
+from torchrl_fusion.pipeline.factories import registration, wish_name
 from torchrl_fusion.pipeline.run import RunDirectory
 
 __all__ = ["build_labelling", "serve_labelling"]
@@ -25,12 +26,13 @@ def build_labelling(config: dict):
             f"(give EnvRegistration(render=...) a steps → [T, H, W, 3] uint8 frames function)."
         )
     label, intent = config["label"], config["intent"]
-    count = label["episodes"] or intent["episodes"]
-    queue = labelling_queue(storage.episode_ids, min(count, len(storage)), intent["seed"])
+    asked = label["episodes"] or intent["episodes"]
+    count = min(asked, len(storage)) if isinstance(asked, int) else episodes_to_label(asked, len(storage))
+    queue = labelling_queue(storage.episode_ids, count, intent["seed"])
     store = LabelStore(
         run.path / "labels", queue, (label["score_min"], label["score_max"]), binary=intent["feedback"] == "binary"
     )
-    title = f"{reg.name}: {intent['mode']} ({intent['feedback']} feedback) — {run.path}"
+    title = f"{reg.name}: {wish_name(config)} ({intent['feedback']} feedback) — {run.path}"
     return make_app(storage, store, reg.render, title=title, max_frames=label["max_frames"]), store
 
 

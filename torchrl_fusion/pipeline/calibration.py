@@ -20,7 +20,7 @@ from pathlib import Path
 import torch
 
 from torchrl_fusion.calibration import FusionCalibration, calibrate_fusion
-from torchrl_fusion.pipeline.config import FUSION_SETTINGS, PAPER_FUSION, ConfigError
+from torchrl_fusion.pipeline.config import FUSION_SETTINGS, PAPER_FUSION, ConfigError, episodes_to_label
 from torchrl_fusion.pipeline.factories import intent_window, registration
 
 __all__ = ["CALIBRATION_FILE", "calibrate_run", "resolve_fusion"]
@@ -94,7 +94,8 @@ def calibrate_run(config: dict) -> dict:
     storage = run.open_trajectories()
     generator = torch.Generator().manual_seed(config["intent"]["seed"])
     # The intent stage's own draw and scores (capped at the storage's size: a regenerated storage may hold fewer).
-    drawn = min(config["intent"]["episodes"], len(storage))
+    asked = config["intent"]["episodes"]
+    drawn = min(asked, len(storage)) if isinstance(asked, int) else episodes_to_label(asked, len(storage))
     episodes = label_episodes({**config, "intent": {**config["intent"], "episodes": drawn}}, storage, generator)
     task_actor = load_task_actor(config)
     intent = load_intent_model(config)

@@ -46,9 +46,7 @@ def _stage(stage: str, config: dict) -> dict:
         print(
             f"action-value spreads over legal actions: {json.dumps({k: round(v, 3) for k, v in summary['spreads'].items()})}"
         )
-        if summary["pattern"]:
-            print("\nThe paper's pattern on this run (95 % intervals over seeds):")
-            print("\n".join(f"- {line}" for line in summary["pattern"]))
+        _print_verdict(summary["pattern"])
         print(f"total {time.perf_counter() - start:.0f} s")
         return summary
     from torchrl_fusion.pipeline import evaluation, intent, morl, task
@@ -64,13 +62,21 @@ def _stage(stage: str, config: dict) -> dict:
     result = function(config)
     if stage == "evaluate":
         from torchrl_fusion.pipeline.evaluation import fusion_line
+        from torchrl_fusion.pipeline.verdicts import verdict_block
 
         print(result["table"])
         print(f"\nfusion: {fusion_line(result['fusion'], result['fusion_sources'])}")
+        _print_verdict(verdict_block(config, result))
     else:
         print(json.dumps(result, indent=2, default=float))
     print(f"{stage}: {time.perf_counter() - start:.0f} s", file=sys.stderr)
     return result
+
+
+def _print_verdict(lines: list[str]) -> None:
+    if lines:
+        print("\nVerdict on this run (95 % t-intervals over seeds):")
+        print("\n".join(f"- {line}" for line in lines))
 
 
 def preflight(config: dict) -> None:
@@ -100,6 +106,10 @@ def run_stage(stage: str, cfg) -> dict:
         raise ValueError(f"unknown stage {stage!r}; choose from {STAGES}.")
     try:
         config = validate(cfg)
+        if config["run"]["threads"] is not None:
+            import torch
+
+            torch.set_num_threads(config["run"]["threads"])
         preflight(config)
         return _stage(stage, config)
     except (ConfigError, RunDirectoryInUse) as err:  # refused before anything is written

@@ -42,6 +42,7 @@ __all__ = [
     "PAPER_FUSION",
     "PipelineConfig",
     "apply_overrides",
+    "episodes_to_label",
     "load_config",
     "save_config",
     "validate",
@@ -93,8 +94,13 @@ class RunConfig:
     dir: str = "runs/default"
     logger: str = "csv"  # csv | tensorboard | wandb (torchrl.record.loggers; the latter two when installed)
     inherit: List[str] = field(default_factory=list)  # run dirs whose checkpoints / trajectories this run reads
+    # torch threads of every stage (torch.set_num_threads); null: torch's default, one per core. On a machine other
+    # jobs share, 1 degrades gracefully (README, "Sizing a run"); results depend on it, so a run states it.
+    threads: Optional[int] = None
 
     def __post_init__(self):
+        if self.threads is not None:
+            _positive("run", threads=self.threads)
         if self.logger not in LOGGERS:
             raise ConfigError(f"run.logger must be one of {LOGGERS}, got {self.logger!r}.")
         if not self.dir:
@@ -198,7 +204,9 @@ class IntentConfig:
     """The intent model: RUDDER on stored episodes scored by the simulated human (or by a user's score file)."""
 
     seed: int = 0
-    episodes: int = 2000
+    # How many stored episodes are scored: a count, "all" of them, or a fraction in (0, 1] of them (resolved by
+    # episodes_to_label when the storage is known: its size depends on how fast the task DQN learned).
+    episodes: Any = 2000
     mode: str = "preference"  # a wish the env registration names (the paper's: preference | avoidance | mixed)
     wish: Any = None  # instead of the mode's: {signal: weight}, a term list, or a _target_ (e.g. an EpisodeScoreWish)
     feedback: str = "graded"  # graded | binary
@@ -221,9 +229,9 @@ class IntentConfig:
         _seed("intent", seed=self.seed)
         from torchrl_fusion.feedback import FEEDBACK_TYPES
 
+        episodes_to_label(self.episodes, None)  # the form only: the storage's size is not known yet
         _positive(
             "intent",
-            episodes=self.episodes,
             hidden_size=self.hidden_size,
             updates=self.updates,
             batch_size=self.batch_size,
@@ -237,6 +245,40 @@ class IntentConfig:
             _positive("intent", snippet_length=self.snippet_length)
         if not isinstance(self.loss, dict) or "_target_" not in self.loss:
             raise ConfigError(f"intent.loss must be a node with a _target_ (a LossModule), got {self.loss!r}.")
+
+
+def episodes_to_label(
+    episodes, available: int | None, what: str = "intent.episodes", where: str = "the trajectory storage"
+) -> int | None:
+    """The number of stored episodes that ``episodes`` (``intent.episodes``: a count, ``"all"``, or a fraction in
+    (0, 1]) asks for among ``available`` ones.
+
+    With ``available=None`` only the form is checked. Raises :class:`ConfigError` (one line, naming the setting and
+    the count) for a bad form or a count the storage cannot give.
+
+    Examples:
+        >>> episodes_to_label("all", 440), episodes_to_label(0.5, 440), episodes_to_label(400, 440)
+        (440, 220, 400)
+    """
+    form = f"{what} must be a count >= 1, 'all' or a fraction in (0, 1], got {episodes!r}."
+    if isinstance(episodes, bool) or not (isinstance(episodes, (int, float)) or episodes == "all"):
+        raise ConfigError(form)
+    if episodes == "all":
+        count = available
+    elif isinstance(episodes, float):  # a fraction of what is stored (1.0: all of it)
+        if not 0.0 < episodes <= 1.0:
+            raise ConfigError(form)
+        count = None if available is None else max(1, round(episodes * available))
+    elif episodes < 1:
+        raise ConfigError(form)
+    else:
+        count = int(episodes)
+    if available is not None and (count > available or available < 1):
+        raise ConfigError(
+            f"{what} = {episodes!r} asks for {count} episodes but {where} holds {available}; ask for at most "
+            f"{available}, {what.split('.')[0]}.episodes=all, or a fraction such as {what.split('.')[0]}.episodes=0.9."
+        )
+    return count
 
 
 @dataclass

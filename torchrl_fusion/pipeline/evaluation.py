@@ -24,7 +24,14 @@ from torchrl_fusion.evaluation import collect_episodes  # noqa: E402
 from torchrl_fusion.modules import FUSION_OPERATORS, FusedActor, FusionOperator  # noqa: E402
 from torchrl_fusion.pipeline.calibration import _sha256, resolve_fusion  # noqa: E402
 from torchrl_fusion.pipeline.config import FUSION_SETTINGS, METHODS, ConfigError  # noqa: E402
-from torchrl_fusion.pipeline.factories import build, make_collector, registration  # noqa: E402
+from torchrl_fusion.pipeline.factories import (  # noqa: E402
+    build,
+    make_collector,
+    make_wish,
+    measures_wish_score,
+    registration,
+    wish_name,
+)
 from torchrl_fusion.pipeline.intent import load_intent_model  # noqa: E402
 from torchrl_fusion.pipeline.run import RunDirectory, locked_stage, seed_everything  # noqa: E402
 from torchrl_fusion.pipeline.task import load_task_actor  # noqa: E402
@@ -41,22 +48,58 @@ __all__ = [
     "fusion_line",
     "markdown_table",
     "metric_directions",
+    "reads_no_intent_model",
     "retrained_since",
     "run_plans",
     "shown_in_mode",
     "table_columns",
+    "wish_label",
+    "WISH_SCORE",
 ]
+
+
+WISH_SCORE = "wish_score"
+"""The metric an evaluation adds when the wish has no adherence metric of its own (:func:`~torchrl_fusion.pipeline.
+factories.measures_wish_score`): the wish's own score of each evaluated episode, as the simulated user would give it
+without noise (↑)."""
 
 
 def shown_in_mode(config: dict, name: str) -> bool:
     """Whether metric ``name`` belongs in the table of ``config``'s wish (a metric of another wish shows as "--")."""
+    if name == WISH_SCORE:
+        return True
     wishes = registration(config).metric(name).wishes
-    return wishes is None or config["intent"]["mode"] in wishes
+    return wishes is None or wish_name(config) in wishes
+
+
+def wish_label(config: dict) -> str:
+    """How a table names the wish: ``"preference mode"`` for a wish the registration names (``intent.mode``),
+    ``"wish 'gate'"`` for an ``intent.wish`` with a ``name``, ``"custom wish (judged as preference)"`` without one."""
+    wish = config["intent"].get("wish")
+    if wish is None:
+        return f"{config['intent']['mode']} mode"
+    if isinstance(wish, dict) and wish.get("name"):
+        return f"wish {wish_name(config)!r}"
+    return f"custom wish (judged as {config['intent']['mode']})"
 
 
 def metric_directions(config: dict) -> dict[str, bool]:
-    """Every metric of ``config``'s environment → whether higher is better."""
-    return {metric.name: metric.higher_is_better for metric in registration(config).metrics}
+    """Every metric an evaluation of ``config`` records → whether higher is better."""
+    directions = {metric.name: metric.higher_is_better for metric in registration(config).metrics}
+    if measures_wish_score(config):
+        directions[WISH_SCORE] = True
+    return directions
+
+
+def episode_metrics(config: dict, episodes: list[TensorDictBase]) -> list[dict[str, float]]:
+    """Every metric of each complete episode: the registration's, and :data:`WISH_SCORE` when it is measured."""
+    reg = registration(config)
+    rows = [reg.episode_metrics(episode) for episode in episodes]
+    if measures_wish_score(config):
+        wish = make_wish(config)
+        for row, episode in zip(rows, episodes):
+            row[WISH_SCORE] = float(wish.episode_scores(episode.unsqueeze(0))[0])
+    return rows
 
 
 def _fusion_operator(config: dict) -> str | FusionOperator:
@@ -86,6 +129,8 @@ def static_temperature(config: dict) -> float:
 def fusion_line(fusion: dict, sources: dict | None = None) -> str:
     """``T_φ = 0.05 (calibrated), T_min = …``: the settings a table was evaluated with, and where each came from."""
     names = {"t_task": "T_φ", "t_min": "T_min", "t_max": "T_max", "eta": "η", "slope": "m"}
+    if any(fusion.get(name) is None for name in names):
+        return "not used (no method of this evaluation reads the fusion settings)"
     sources = sources or {}
     return ", ".join(
         f"{symbol} = {fusion[name]:.4g}" + (f" ({sources[name]})" if name in sources else "")
@@ -137,6 +182,22 @@ def _run_method(config: dict, actor: FusedActor, intent, seed: int, episodes: in
     return collect_episodes(collector, episodes)
 
 
+@torch.no_grad()
+def _run_greedy(config: dict, actor, seed: int, episodes: int) -> list[TensorDictBase]:
+    """``episodes`` complete episodes of a greedy ``QValueActor`` alone (no intent model, no fusion transforms)."""
+    num_envs = min(config["evaluate"]["num_envs"], episodes)
+    collector = make_collector(
+        config,
+        actor,
+        num_envs=num_envs,
+        seed=seed,
+        frames_per_batch=num_envs * 50,
+        total_frames=-1,
+        exploration_type=ExplorationType.DETERMINISTIC,
+    )
+    return collect_episodes(collector, episodes)
+
+
 def _spread(values: torch.Tensor, mask: torch.Tensor) -> float:
     high = values.masked_fill(~mask, -float("inf")).amax(-1)
     low = values.masked_fill(~mask, float("inf")).amin(-1)
@@ -147,7 +208,10 @@ def table_columns(config: dict) -> list[tuple[str, bool]]:
     """The table's columns: ``evaluate.columns`` if set, else the registration's main metrics."""
     reg = registration(config)
     directions = metric_directions(config)
-    names = config["evaluate"]["columns"] or [metric.name for metric in reg.metrics if metric.main]
+    names = config["evaluate"]["columns"] or [
+        *(metric.name for metric in reg.metrics if metric.main),
+        *([WISH_SCORE] if WISH_SCORE in directions else []),
+    ]
     unknown = [name for name in names if name not in directions]
     if unknown:
         raise ConfigError(
@@ -209,9 +273,16 @@ def checkpoint_digests(config: dict) -> dict[str, str | None]:
     after a checkpoint was retrained says so (:func:`retrained_since`) instead of describing the earlier one.
     """
     run = RunDirectory(config)
-    stages = ["task", "intent", *(["morl"] if "morl" in config["evaluate"]["methods"] else [])]
-    stages += ["vae"] if run.find_checkpoint("vae") is not None else []
+    methods = config["evaluate"]["methods"]
+    stages = ["task", *([] if reads_no_intent_model(methods) else ["intent"]), *(["morl"] if "morl" in methods else [])]
+    stages += ["vae"] if run.find_checkpoint("vae") is not None and "intent" in stages else []
     return _digests(run, stages)
+
+
+def reads_no_intent_model(methods) -> bool:
+    """Whether an evaluation of ``methods`` can run without an intent model: DQN and MORL act on one Q-network alone
+    (a user checks the task policy before any intent model exists), so no fusion setting is read either."""
+    return set(methods) <= {"dqn", "morl"}
 
 
 def _digests(run: RunDirectory, stages: list[str]) -> dict[str, str | None]:
@@ -269,13 +340,21 @@ def evaluation_unit(config: dict, method: str, seed_index: int) -> dict:
     started = time.perf_counter()
     evaluate_cfg, reg = config["evaluate"], registration(config)
     task_actor = load_task_actor(config)
-    intent = load_intent_model(config)
     morl_actor = load_task_actor(config, "morl") if method == "morl" else None
     seed = evaluate_cfg["seed"] + seed_index
     seed_everything(seed)
-    actor = build_actor(config, method, task_actor, intent, morl_actor)
-    episodes = _run_method(config, actor, intent, seed, evaluate_cfg["episodes"])
-    rows = [reg.episode_metrics(episode) for episode in episodes]
+    if (
+        method in FUSION_FREE_CHECKPOINTS
+        and method != "rudder"
+        and RunDirectory(config).find_checkpoint("intent") is None
+    ):
+        # No intent model yet: the greedy Q-network alone (the same actions: the intent model beside DQN only tracks g).
+        episodes = _run_greedy(config, morl_actor or task_actor, seed, evaluate_cfg["episodes"])
+    else:
+        intent = load_intent_model(config)
+        actor = build_actor(config, method, task_actor, intent, morl_actor)
+        episodes = _run_method(config, actor, intent, seed, evaluate_cfg["episodes"])
+    rows = episode_metrics(config, episodes)
     out = {"metrics": {k: sum(r[k] for r in rows) / len(rows) for k in rows[0]}}
     if evaluate_cfg["replays"] and reg.render is not None:
         out["replay_gif"] = replay_gif(episodes[0], reg.render)
@@ -323,7 +402,10 @@ class EvaluationPlan:
         table_columns(config)  # a bad evaluate.columns fails before any episode runs
         self.started = time.perf_counter()
         self.run = RunDirectory(config)
-        self.config, self.fusion_sources = resolve_fusion(config)
+        if reads_no_intent_model(config["evaluate"]["methods"]):  # DQN / MORL alone: no fusion setting is read
+            self.config, self.fusion_sources = config, {"settings": {}, "calibration": None}
+        else:
+            self.config, self.fusion_sources = resolve_fusion(config)
         self.name = name or config["run"]["dir"]
         evaluate_cfg = self.config["evaluate"]
         self.jobs = [(m, i) for m in evaluate_cfg["methods"] for i in range(evaluate_cfg["seeds"])]
@@ -392,7 +474,7 @@ class EvaluationPlan:
         results = {}
         for method, seeds in per_seed.items():
             results[method] = {}
-            for name in reg.metric_names:
+            for name in seeds[0]:
                 values = torch.tensor([s[name] for s in seeds])
                 results[method][name] = {"mean": float(values.mean()), "std": float(values.std(unbiased=False))}
         out = self.run.evaluation
@@ -401,7 +483,7 @@ class EvaluationPlan:
         scale = f"{evaluate_cfg['seeds']} seeds × {evaluate_cfg['episodes']} episodes"
         fusion = fusion_line(config["fusion"], self.fusion_sources["settings"])
         (out / "results.md").write_text(
-            f"{reg.name}, {config['intent']['mode']} mode, {config['intent']['feedback']} feedback, {scale} "
+            f"{reg.name}, {wish_label(config)}, {config['intent']['feedback']} feedback, {scale} "
             f"(seeds {seeds[0]}…{seeds[-1]})\n\n"
             f"{table}\n\nFusion: {fusion}.\n"
         )

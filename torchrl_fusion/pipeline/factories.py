@@ -9,6 +9,7 @@ from __future__ import annotations
 import functools
 import json
 
+import torch
 from hydra.errors import InstantiationException
 from hydra.utils import instantiate
 from torch import nn
@@ -32,6 +33,11 @@ __all__ = [
     "make_intent_model",
     "make_intent_loss",
     "make_simulated_human",
+    "make_wish",
+    "wish_name",
+    "wish_targets",
+    "measures_wish_score",
+    "DEFAULT_TARGETS",
     "build",
     "fusion_transforms",
     "build_env",
@@ -67,8 +73,8 @@ def registration(config: dict) -> EnvRegistration:
 
 
 def observation_key(config: dict):
-    """The observation the task network reads."""
-    return registration(config).observation_key
+    """The observation the task network reads (the env's specs probed first: they may settle it)."""
+    return registration(config).probe().observation_key
 
 
 def make_env(config: dict, *, num_envs: int, seed: int) -> EnvBase:
@@ -80,6 +86,23 @@ def action_spec(config: dict) -> Categorical | OneHot:
     """The (unbatched) action spec of ``config``'s environment, in the env's own encoding."""
     reg = registration(config)
     return OneHot(reg.num_actions) if reg.action_space == "one_hot" else Categorical(reg.num_actions)
+
+
+class FloatObservation(nn.Module):
+    """Casts an integer observation to float for the default network: ``uint8`` (an image) to ``[0, 1]``, any other
+    integer type as it is.
+
+    Examples:
+        >>> FloatObservation(torch.uint8)(torch.tensor([0, 255], dtype=torch.uint8))
+        tensor([0., 1.])
+    """
+
+    def __init__(self, dtype: torch.dtype) -> None:
+        super().__init__()
+        self.scale = 1.0 / 255.0 if dtype == torch.uint8 else 1.0
+
+    def forward(self, observation: torch.Tensor) -> torch.Tensor:
+        return observation.float() * self.scale
 
 
 def make_q_network(config: dict) -> nn.Module:
@@ -95,6 +118,17 @@ def make_q_network(config: dict) -> nn.Module:
     if reg.q_network is not None:
         return reg.q_network(reg.num_actions)
     # in_features given explicitly: a lazy first layer cannot be shipped to collector workers before its first call.
+    if not reg.observation_dtype.is_floating_point:  # e.g. uint8 frames: the MLP reads floats
+        return nn.Sequential(
+            FloatObservation(reg.observation_dtype),
+            nn.Flatten(-len(reg.observation_shape) or -1),
+            MLP(
+                in_features=int(reg.observation_shape.numel()),
+                out_features=reg.num_actions,
+                num_cells=list(config["task"]["hidden"]),
+                activation_class=nn.ReLU,
+            ),
+        )
     mlp = MLP(
         in_features=int(reg.observation_shape.numel()),
         out_features=reg.num_actions,
@@ -138,7 +172,7 @@ def make_intent_model(config: dict, vae: VAE | None = None) -> IntentLSTM:
             vae.latent_dim,
             reg.num_actions,
             feature_extractor=vae.mean_encoder(),
-            keys=IntentKeys(observation=reg.observation_key),
+            keys=IntentKeys(observation=reg.probe().observation_key),
             **common,
         )
     spec = build(features, "intent.features") if isinstance(features, dict) else reg.features(features)
@@ -156,11 +190,25 @@ def make_intent_loss(config: dict, model: IntentLSTM):
     return build(config["intent"]["loss"], "intent.loss", model)
 
 
-def make_simulated_human(config: dict) -> SimulatedHuman:
-    """The simulated user of ``intent``: its wish (``intent.wish``, else the registration's ``intent.mode``) and feedback."""
+# Keys of an ``intent.wish`` node that describe the wish rather than build it: they are never signals or arguments.
+WISH_DESCRIPTION_KEYS = ("name", "targets")
+
+
+def _wish_node(config: dict):
+    """``intent.wish`` without its description keys (``name``, ``targets``), or None."""
+    wish = config["intent"].get("wish")
+    if isinstance(wish, dict):
+        wish = {k: v for k, v in wish.items() if k not in WISH_DESCRIPTION_KEYS}
+    return wish
+
+
+def make_wish(config: dict):
+    """The user's wish of ``intent``: ``intent.wish`` (a ``{signal: weight}`` mapping, ``{terms: [...]}`` or a
+    ``_target_``; its ``name`` and ``targets`` keys describe it, see :func:`wish_name`), else the registration's wish
+    named by ``intent.mode``. Refuses a wish reading a signal the registration does not declare."""
     intent = config["intent"]
     reg = registration(config)
-    wish = intent.get("wish")
+    wish = _wish_node(config)
     if wish is None:
         if intent["mode"] not in reg.wishes:
             raise ConfigError(
@@ -182,7 +230,51 @@ def make_simulated_human(config: dict) -> SimulatedHuman:
             f"intent.wish reads signals {undeclared} that {reg.name!r} does not declare "
             f"(its signals: {list(reg.signals)})."
         )
-    return SimulatedHuman(wish, feedback=intent["feedback"])
+    return wish
+
+
+def wish_name(config: dict) -> str:
+    """The wish's name, by which its metrics (:attr:`~torchrl_fusion.envs.Metric.wishes`) and the registration's
+    ``targets`` are looked up: ``intent.wish.name`` when given, else ``intent.mode`` (a wish the registration names,
+    or the mode an unnamed ``intent.wish`` is judged under)."""
+    wish = config["intent"].get("wish")
+    name = wish.get("name") if isinstance(wish, dict) else None
+    return str(name) if name else config["intent"]["mode"]
+
+
+# What dynamic fusion is judged against when neither the wish nor the registration states a target: the wish's own
+# score of the evaluated episodes (the simulated user's noise-free graded score), and the task kept.
+DEFAULT_TARGETS = {"adherence": {"wish_score": {"gap": 0.9}}, "score_ratio": 0.95}
+
+
+def wish_targets(config: dict, default: bool = True) -> dict | None:
+    """This project's target for dynamic fusion on ``config``'s wish: ``intent.wish.targets``, else the
+    registration's ``targets[wish_name]``. With ``default`` (the verdict every evaluation prints) a wish without a
+    stated target, or a target without an ``adherence`` part, is judged by :data:`DEFAULT_TARGETS` (the wish's own
+    score); without it (the reproduction's tables) such a wish has no target: ``None``."""
+    wish = config["intent"].get("wish")
+    target = wish.get("targets") if isinstance(wish, dict) else None
+    if target is None:
+        target = registration(config).targets.get(wish_name(config))
+    if not default:
+        return None if target is None else dict(target)
+    target = dict(target or {})
+    if not target.get("adherence"):
+        target["adherence"] = dict(DEFAULT_TARGETS["adherence"])
+    if "score_ratio" not in target and "score_at_least" not in target:
+        target["score_ratio"] = DEFAULT_TARGETS["score_ratio"]
+    return target
+
+
+def measures_wish_score(config: dict) -> bool:
+    """Whether an evaluation of ``config`` records ``wish_score`` (the wish's own score of each episode): when the
+    verdict judges adherence by it, i.e. no stated target names an adherence metric for the wish."""
+    return "wish_score" in wish_targets(config)["adherence"]
+
+
+def make_simulated_human(config: dict) -> SimulatedHuman:
+    """The simulated user of ``intent``: its wish (:func:`make_wish`) and feedback."""
+    return SimulatedHuman(make_wish(config), feedback=config["intent"]["feedback"])
 
 
 def intent_window(config: dict) -> int | None:

@@ -15,7 +15,7 @@ from torchrl_fusion.feedback import snippets  # noqa: E402
 from torchrl_fusion.modules import VAE, IntentLSTM  # noqa: E402
 from torchrl_fusion.objectives import OptimConfig, VAELoss, make_optimizer, optimisation_step  # noqa: E402
 from torchrl_fusion.pipeline.calibration import _sha256  # noqa: E402
-from torchrl_fusion.pipeline.config import ConfigError  # noqa: E402
+from torchrl_fusion.pipeline.config import ConfigError, episodes_to_label  # noqa: E402
 from torchrl_fusion.pipeline.factories import (  # noqa: E402
     make_intent_loss,
     make_intent_model,
@@ -48,11 +48,11 @@ def train_vae(config: dict) -> dict:
     run = RunDirectory(config)
     finished = run.finished("vae", ("vae", "task", "intent"))
     if finished is not None:
-        print(f"[train_vae] {run.path} already holds the VAE of this config; nothing to do.")
+        print(f"[train_vae] {finished['from']} already holds the VAE of this config; nothing to do.")
         return finished
     run.save_config("vae")
     storage = run.open_trajectories()
-    key = registration(config).observation_key
+    key = registration(config).probe().observation_key
     frames = storage.buffer.storage[: storage.num_steps][key]
     vae = VAE()
     loss = VAELoss(vae)
@@ -75,7 +75,8 @@ def train_vae(config: dict) -> dict:
 
 
 def label_episodes(config: dict, storage: TrajectoryStorage, generator: torch.Generator) -> TensorDict:
-    """Samples ``intent.episodes`` stored episodes, scores them with the simulated human, and stores the scores.
+    """Samples ``intent.episodes`` stored episodes (a count, ``"all"`` or a fraction: :func:`~torchrl_fusion.pipeline.
+    config.episodes_to_label`), scores them with the simulated human, and stores the scores.
 
     With ``intent.snippet_length`` (Pong), each episode contributes one random snippet scored on its own steps.
     With ``intent.score_file``, the scores come from that file instead (a real user's, by episode id; see
@@ -85,18 +86,12 @@ def label_episodes(config: dict, storage: TrajectoryStorage, generator: torch.Ge
     score_file = intent["score_file"]
     if score_file:  # a real user's scores, keyed by episode id (CSV episode_id,score or JSON {"id": score})
         storage.load_score_file(score_file, name="user")
-        available = len(storage.scores("user"))
-        if intent["episodes"] > available:
-            raise ValueError(
-                f"intent.episodes = {intent['episodes']} but {score_file} scores only {available} episodes."
-            )
-        episodes = storage.sample_episodes(intent["episodes"], generator=generator, scored="user")
+        count = episodes_to_label(intent["episodes"], len(storage.scores("user")), where=str(score_file))
+        episodes = storage.sample_episodes(count, generator=generator, scored="user")
         episodes.set("score", episodes.get("user"))
         return episodes
     human = make_simulated_human(config)
-    if intent["episodes"] > len(storage):
-        raise ValueError(f"intent.episodes = {intent['episodes']} but the storage holds {len(storage)} episodes.")
-    episodes = storage.sample_episodes(intent["episodes"], generator=generator)
+    episodes = storage.sample_episodes(episodes_to_label(intent["episodes"], len(storage)), generator=generator)
     if intent["snippet_length"]:
         episodes = snippets(episodes, intent["snippet_length"], generator=generator)
     score, labelled = human.score(episodes)
@@ -176,11 +171,14 @@ def train_intent(config: dict) -> dict:
     finished = None if intent["score_file"] else run.finished("intent", ("intent", "task"))
     if finished is not None:
         print(
-            f"[train_intent] {run.path} already holds the intent model of this config; nothing to do (intent.resume=false retrains)."
+            f"[train_intent] {finished['from']} already holds the intent model of this config; nothing to do "
+            "(intent.resume=false retrains)."
         )
         return finished
-    run.save_config("intent")
     storage = run.open_trajectories()
+    if not intent["score_file"]:  # a count the storage cannot give is refused before anything is written
+        episodes_to_label(intent["episodes"], len(storage))
+    run.save_config("intent")
     generator = torch.Generator().manual_seed(intent["seed"])
     data = label_episodes(config, storage, generator)
     model = make_intent_model(config, load_vae(config))

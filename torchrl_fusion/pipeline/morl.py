@@ -58,7 +58,7 @@ def train_morl(config: dict) -> dict:
     # Its rewards come from the intent model: with a user's score file (which may have changed) it always trains.
     finished = None if config["intent"]["score_file"] else run.finished("morl", ("morl", "intent", "task"))
     if finished is not None:
-        print(f"[train_morl] {run.path} already holds the MORL policy of this config; nothing to do.")
+        print(f"[train_morl] {finished['from']} already holds the MORL policy of this config; nothing to do.")
         return finished
     run.save_config("morl")
     storage = run.open_trajectories()

@@ -38,9 +38,9 @@ def run_pipeline(config: dict, log=print) -> dict:
             summary["table"] = result["table"]
             summary["spreads"] = result["spreads"]
             summary["fusion"] = fusion_line(result["fusion"], result["fusion_sources"])
-            from torchrl_fusion.pipeline.reproduce import pattern_check
+            from torchrl_fusion.pipeline.verdicts import verdict_block
 
-            summary["pattern"] = pattern_check(config, result)
+            summary["pattern"] = verdict_block(config, result)
     return summary
 
 

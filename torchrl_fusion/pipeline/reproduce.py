@@ -44,11 +44,12 @@ from torchrl_fusion.pipeline.evaluation import (
     static_temperature,
     table_columns,
 )
-from torchrl_fusion.pipeline.factories import registration
+from torchrl_fusion.pipeline.factories import registration, wish_name
 from torchrl_fusion.pipeline.intent import train_intent, train_vae
 from torchrl_fusion.pipeline.morl import train_morl
 from torchrl_fusion.pipeline.run import RunDirectory
 from torchrl_fusion.pipeline.task import train_task
+from torchrl_fusion.pipeline.verdicts import target_verdict
 
 __all__ = [
     "RESULTS_DIR",
@@ -211,8 +212,8 @@ def _mean(results: dict, method: str, metric: str) -> float:
 
 def _adherence_metrics(config: dict) -> list[str]:
     """The wish's own adherence columns (the metrics tied to ``intent.mode``), without this project's own metrics."""
-    mode = config["intent"]["mode"]
-    return sorted(m.name for m in registration(config).metrics if m.wishes and mode in m.wishes and not m.own)
+    name = wish_name(config)
+    return sorted(m.name for m in registration(config).metrics if m.wishes and name in m.wishes and not m.own)
 
 
 def paper_criteria(config: dict, results: dict) -> dict[str, set[str]]:
@@ -239,71 +240,6 @@ def paper_criteria(config: dict, results: dict) -> dict[str, set[str]]:
             if ok:
                 marks[method].add(f"adherence:{metric}")
     return marks
-
-
-def target_verdict(config: dict, evaluated: dict) -> dict | None:
-    """This project's target for the ``dynamic`` row (the registration's ``targets`` for the wish), judged on the
-    run's per-seed sample (:func:`row_measures`: the methods share their seeds, so each measure is paired per seed).
-
-    A part's verdict is ``met`` when its 95 % interval over seeds clears the target, ``missed`` when the interval lies
-    below it, ``open`` otherwise; the row is ``missed`` if a part is, else ``open`` if a part is, else ``met``. A row
-    evaluated without an adherence baseline (DQN and dynamic only) has no gap to measure: its adherence part is
-    ``missed`` when the interval of dynamic's gain over DQN does not reach above 0, else ``open``.
-
-    Returns ``None`` when the wish has no target or the run no DQN and dynamic per-seed values; else a dict with
-    ``"score"`` and ``"adherence"`` (readable parts, each ending in its verdict), ``"verdict"`` and ``"seeds"``.
-    A baseline that adheres *less* than DQN (RUDDER crashing early visits the wished lane less) leaves the gap
-    undefined: that part is judged like a row without a baseline, so it is never ``met``. Only when DQN ties the best
-    baseline on every seed is there no gap to close; the part is then ``missed`` only if dynamic clearly adheres less.
-    """
-    target = registration(config).targets.get(config["intent"]["mode"])
-    per_seed = evaluated.get("per_seed", {})
-    if target is None or "dynamic" not in per_seed or "dqn" not in per_seed:
-        return None
-    measures = row_measures(config, evaluated)
-    verdicts = []
-    mean, low, high = measures["retention"]
-    if "score_at_least" in target:
-        score = _interval([d["score"] for d in per_seed["dynamic"]])
-        verdicts.append(_verdict(score[1], score[2], target["score_at_least"]))
-        score_part = (
-            f"score {score[0]:.3f} [{score[1]:.3f}, {score[2]:.3f}] (target ≥ {target['score_at_least']}; "
-            f"retention {mean:.3f}) — {verdicts[-1]}"
-        )
-    else:
-        verdicts.append(_verdict(low, high, target["score_ratio"]))
-        score_part = f"retention {mean:.3f} [{low:.3f}, {high:.3f}] (target ≥ {target['score_ratio']}) — {verdicts[-1]}"
-    adherence = []
-    for metric, measure in measures.items():
-        if not isinstance(measure, dict):
-            continue
-        if measure["value"] is None:  # DQN ties the best baseline on every seed: nothing to close, nothing to lose
-            m, lo, hi = measure["gain"]
-            if hi < 0:
-                verdicts.append("missed")
-                adherence.append(
-                    f"{metric}: no gap to close (DQN adheres as well as {measure['best']}), but dynamic adheres less "
-                    f"than DQN by {-m:.3f} [{-hi:.3f}, {-lo:.3f}] — missed"
-                )
-            else:
-                adherence.append(f"{metric}: no gap to close (DQN adheres as well as {measure['best']})")
-            continue
-        m, lo, hi = measure["value"]
-        if measure["kind"] == "gain":
-            verdicts.append("missed" if hi == hi and hi <= 0 else "open")
-            adherence.append(
-                f"{metric} gain over DQN {m:+.3f} [{lo:+.3f}, {hi:+.3f}] ({measure['why']}) — {verdicts[-1]}"
-            )
-            continue
-        verdicts.append(_verdict(lo, hi, measure["target"]))
-        what = (
-            f"{metric} {m:.3f}"
-            if measure["kind"] == "at_least"
-            else f"{metric} gap closed vs {measure['best']} {m:.3f}"
-        )
-        adherence.append(f"{what} [{lo:.3f}, {hi:.3f}] (target ≥ {measure['target']}) — {verdicts[-1]}")
-    verdict = "missed" if "missed" in verdicts else ("open" if "open" in verdicts else "met")
-    return {"score": score_part, "adherence": adherence, "verdict": verdict, "seeds": measures["seeds"]}
 
 
 def _wish_text(wish) -> str:
@@ -439,7 +375,7 @@ def render_summary(results_dir: str | Path = RESULTS_DIR) -> str:
             results = evaluated["results"]
             method = "dynamic" if "dynamic" in results else next(iter(results))
             paper = (spec.get("paper") or {}).get(method, {})
-            tied = {m.name for m in registration(config).metrics if m.wishes and config["intent"]["mode"] in m.wishes}
+            tied = {m.name for m in registration(config).metrics if m.wishes and wish_name(config) in m.wishes}
             names = [n for n, _ in table_columns(config) if n == "score" or n in tied]
             cells = "; ".join(
                 f"{n.replace('_', ' ')} {results[method][n]['mean']:.3f}"
@@ -462,141 +398,6 @@ def render_summary(results_dir: str | Path = RESULTS_DIR) -> str:
                 f"| {folder} | {spec.get('label', spec['name'])} | {method} | {cells} | {mark or '—'} | {scale} | {target} |"
             )
     return "\n".join(lines) + "\n"
-
-
-_T975 = [
-    12.706,
-    4.303,
-    3.182,
-    2.776,
-    2.571,
-    2.447,
-    2.365,
-    2.306,
-    2.262,
-    2.228,
-    2.201,
-    2.179,
-    2.160,
-    2.145,
-    2.131,
-    2.120,
-    2.110,
-    2.101,
-    2.093,
-    2.086,
-    2.080,
-    2.074,
-    2.069,
-    2.064,
-    2.060,
-    2.056,
-    2.052,
-    2.048,
-    2.045,
-    2.042,
-]
-
-
-def _interval(values: list[float]) -> tuple[float, float, float]:
-    """Mean and 95 % Student-t interval over seeds (``nan`` bounds for fewer than two values)."""
-    n = len(values)
-    mean = sum(values) / n if n else float("nan")
-    if n < 2:
-        return mean, float("nan"), float("nan")
-    sd = (sum((v - mean) ** 2 for v in values) / (n - 1)) ** 0.5
-    half = (_T975[n - 2] if n - 2 < len(_T975) else 1.96) * sd / n**0.5
-    return mean, mean - half, mean + half
-
-
-def _verdict(low: float, high: float, target: float) -> str:
-    """``met`` when the interval's lower end clears the target, ``missed`` when its upper end does not, else ``open``."""
-    if low == low and low >= target:
-        return "met"
-    if high == high and high < target:
-        return "missed"
-    return "open"
-
-
-def row_measures(config: dict, evaluated: dict) -> dict:
-    """Retention (dynamic's score / DQN's) and, per adherence column of the wish, the share of the DQN → best
-    baseline gap that dynamic closes — each per seed (paired: the same seeds) with a 95 % interval over seeds."""
-    per_seed = evaluated["per_seed"]
-    results = evaluated["results"]
-    directions = metric_directions(config)
-    n = len(per_seed["dynamic"])
-    out = {"seeds": n}
-    ratios = [d["score"] / q["score"] for d, q in zip(per_seed["dynamic"], per_seed["dqn"]) if q["score"]]
-    out["retention"] = _interval(ratios)
-    baselines = [m for m in results if m not in ("dqn", "dynamic") and m in per_seed]
-    target = registration(config).targets.get(config["intent"]["mode"], {})
-    for metric, rule in target.get("adherence", {}).items():
-        if "at_least" in rule:
-            out[metric] = {
-                "kind": "at_least",
-                "target": rule["at_least"],
-                "value": _interval([d[metric] for d in per_seed["dynamic"]]),
-            }
-            continue
-        sign = 1 if directions[metric] else -1
-        gains = [sign * (d[metric] - q[metric]) for d, q in zip(per_seed["dynamic"], per_seed["dqn"])]
-        if not baselines:  # no baseline evaluated (the conflict rows): the gain over DQN alone
-            out[metric] = {
-                "kind": "gain",
-                "target": rule["gap"],
-                "value": _interval(gains),
-                "why": "no baseline evaluated",
-            }
-            continue
-        best = max(baselines, key=lambda m: sign * results[m][metric]["mean"])
-        pairs = list(zip(per_seed["dynamic"], per_seed["dqn"], per_seed[best]))
-        gaps = [
-            (d[metric] - q[metric]) / (b[metric] - q[metric]) for d, q, b in pairs if sign * (b[metric] - q[metric]) > 0
-        ]
-        if gaps:
-            out[metric] = {"kind": "gap", "target": rule["gap"], "best": best, "value": _interval(gaps)}
-        elif all(b[metric] == q[metric] for _, q, b in pairs):  # DQN already adheres as well as the best baseline
-            out[metric] = {"kind": "gap", "target": rule["gap"], "best": best, "value": None, "gain": _interval(gains)}
-        else:
-            # Every baseline adheres *less* than DQN (Highway binary: RUDDER crashes early, so it visits lane 2 less):
-            # the gap is undefined, not closed, so only the gain over DQN is measured — never a "met".
-            out[metric] = {
-                "kind": "gain",
-                "target": rule["gap"],
-                "value": _interval(gains),
-                "why": f"{best} adheres less than DQN: gap undefined",
-            }
-    return out
-
-
-def pattern_check(config: dict, evaluated: dict) -> list[str]:
-    """The paper's pattern, judged on this run alone so that a reader on any machine can judge its table: dynamic
-    fusion keeps the task (retention ≥ 0.95) and follows the wish more than the DQN (a per-seed gain over DQN > 0 on
-    each of the wish's columns), each with its 95 % interval over seeds and a verdict (``met`` when the interval
-    clears the bar, ``missed`` when it lies below, ``open`` otherwise — three seeds decide little)."""
-    per_seed = evaluated.get("per_seed", {})
-    if "dynamic" not in per_seed or "dqn" not in per_seed:
-        return []
-    target = registration(config).targets.get(config["intent"]["mode"], {})
-    directions = metric_directions(config)
-    lines = []
-    mean, low, high = _interval(
-        [d["score"] / q["score"] for d, q in zip(per_seed["dynamic"], per_seed["dqn"]) if q["score"]]
-    )
-    lines.append(
-        f"dynamic keeps the task: retention (score / DQN's) {mean:.3f} [{low:.3f}, {high:.3f}], "
-        f"bar ≥ 0.95 — {_verdict(low, high, 0.95)}"
-    )
-    for metric in target.get("adherence", {}):
-        sign = 1 if directions[metric] else -1
-        gains = [sign * (d[metric] - q[metric]) for d, q in zip(per_seed["dynamic"], per_seed["dqn"])]
-        mean, low, high = _interval(gains)
-        better = "more" if sign > 0 else "fewer"
-        lines.append(
-            f"dynamic follows the wish: {metric.replace('_', ' ')} {better} than DQN by {mean:.3f} "
-            f"[{low:.3f}, {high:.3f}], bar > 0 — {_verdict(low, high, 1e-12)}"
-        )
-    return [f"{line} ({len(per_seed['dynamic'])} seeds)" for line in lines]
 
 
 def _settings_source(sources: dict | None) -> str:

@@ -43,7 +43,7 @@ def env_interface(config: dict) -> dict:
     """What a checkpoint needs from its environment: the env, the observation the networks read, the action count."""
     from torchrl_fusion.pipeline.factories import registration
 
-    reg = registration(config)
+    reg = registration(config).probe()
     key = reg.observation_key
     return {"env": reg.name, "observation": key if isinstance(key, str) else list(key), "num_actions": reg.num_actions}
 
@@ -305,16 +305,31 @@ class RunDirectory:
         return payload if with_config else payload["state"]
 
     def finished(self, stage: str, sections: tuple[str, ...]) -> dict | None:
-        """The saved summary of ``stage`` when ``run.dir`` itself (not an inherited run) holds its checkpoint, trained
-        with the same ``sections`` of the config, and ``<stage>.resume`` is not false; else None (the stage runs)."""
-        if not self.config[stage].get("resume", True) or not self.checkpoint_path(stage).exists():
+        """The saved summary of ``stage`` when its checkpoint — ``run.dir``'s own, else an inherited run's
+        (``run.inherit``) — was trained with the same ``sections`` of the config (an inherited one with the same
+        ``env`` too), and ``<stage>.resume`` is not false; else None (the stage runs). The summary's ``"from"``
+        names the run directory that holds it."""
+        if not self.config[stage].get("resume", True):
+            return None
+        own = self.checkpoint_path(stage).exists()
+        path = self.checkpoint_path(stage) if own else self.find_checkpoint(stage)
+        if path is None:
             return None
         payload = self.load_checkpoint(stage, with_config=True)
-        if any(config_changes(payload["config"], self.config, section) for section in sections):
+        compared = sections if own else (*sections, "env")
+        if any(
+            config_changes(payload["config"], self.config, section, (*OPERATIONAL_KEYS, "num_workers"))
+            for section in compared
+        ):
+            if not own:
+                print(
+                    f"[{stage}] the inherited checkpoint {path} was trained with other settings; "
+                    f"training this run's own in {self.path}."
+                )
             return None
         state = payload["state"]
         legacy = {"labelled_episodes": state["labelled_episodes"]} if "labelled_episodes" in state else {}
-        return {**legacy, **state.get("summary", {}), "resumed": True}
+        return {**legacy, **state.get("summary", {}), "resumed": True, "from": str(path.parents[1])}
 
     def load_trained(self, stage: str) -> dict:
         """The state of a finished ``stage``, checked against the current config's ``stage`` section.

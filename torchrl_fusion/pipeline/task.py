@@ -103,6 +103,33 @@ def _compatible(saved: dict, current: dict, sections: dict) -> None:
             )
 
 
+_RESUME_IGNORED = {"env": {"num_workers"}, "task": {"resume", "total_frames", "eval_every", "eval_episodes"}}
+
+
+def _inherited_task(run: RunDirectory, config: dict) -> dict | None:
+    """The summary of an inherited run's complete task policy when this run has none of its own and that one was
+    trained with the same ``env`` and ``task`` settings, for at least ``task.total_frames``; else None (train)."""
+    own = run.checkpoint_path("task").exists() or (run.own_trajectories / "trajectories.json").exists()
+    path = None if own or not config["task"]["resume"] else run.find_checkpoint("task")
+    if path is None:
+        return None
+    payload = run.load_checkpoint("task", with_config=True)
+    state = payload["state"]
+    changed = [
+        f"{section}.{key}"
+        for section, ignored in _RESUME_IGNORED.items()
+        for key in config_changes(payload["config"], config, section, ignored)
+    ]
+    if changed or not state.get("complete") or state.get("total_frames", 0) < config["task"]["total_frames"]:
+        why = f"changed: {changed}" if changed else f"{state.get('frames')} frames"
+        print(
+            f"[train_task] the inherited task policy {path} does not match this config ({why}); training this run's own."
+        )
+        return None
+    print(f"[train_task] uses the inherited task policy {path} ({state['frames']} frames); nothing to do.")
+    return {**state.get("summary", {}), "frames": state["frames"], "resumed": True, "from": str(path.parents[1])}
+
+
 @locked_stage("task")
 def train_task(config: dict) -> dict:
     """Trains the task DQN; writes ``checkpoints/task.pt``, ``trajectories/`` and ``logs/task``.
@@ -129,6 +156,9 @@ def train_task(config: dict) -> dict:
         checkpoint.unlink(missing_ok=True)
         progress_checkpoint.unlink(missing_ok=True)
         shutil.rmtree(run.own_trajectories, ignore_errors=True)
+    inherited = _inherited_task(run, config)
+    if inherited is not None:
+        return inherited
     run.save_config("task")
     logger = run.logger("task")
     actor = make_qvalue_actor(config)
@@ -152,7 +182,7 @@ def train_task(config: dict) -> dict:
         transform=make_reward_shaping(config),
     )
     frames, iteration, summary = 0, 0, {}
-    ignored = {"env": {"num_workers"}, "task": {"resume", "total_frames", "eval_every"}}
+    ignored = {"env": {"num_workers"}, "task": {"resume", "total_frames", "eval_every"}}  # what a resume may change
     if (run.own_trajectories / "trajectories.json").exists():  # resuming: the storage on disk is the source of truth
         storage = TrajectoryStorage.load(run.own_trajectories)
         if checkpoint.exists():
@@ -225,6 +255,7 @@ def train_task(config: dict) -> dict:
             exploration_type=ExplorationType.RANDOM,
         )
         progress = tqdm(total=task["total_frames"], initial=frames, desc="train_task", unit="frame", mininterval=2.0)
+        last_greedy = {}
         try:
             for episodes in collector:
                 iteration += 1
@@ -242,17 +273,28 @@ def train_task(config: dict) -> dict:
                     )
                     collector.update_policy_weights_()  # workers act with the new weights (and ε)
                 if iteration % task["eval_every"] == 0:
-                    metrics.update(_greedy_evaluation(config, actor, task["eval_episodes"], seed=task["seed"] + 1000))
+                    greedy = _greedy_evaluation(config, actor, task["eval_episodes"], seed=task["seed"] + 1000)
+                    metrics.update(greedy)
+                    last_greedy = {"greedy_return": greedy["eval_return"], "at_frame": frames}
                     save_progress()
                 for key, value in metrics.items():
                     logger.log_scalar(key, value, step=frames)
-                progress.set_postfix({k: round(v, 3) for k, v in metrics.items()}, refresh=False)
+                # The greedy return is what evaluation will see; the ε-greedy training return can look fine while
+                # the greedy policy never solves the task, so the bar always shows the latest greedy one.
+                shown = {k: v for k, v in metrics.items() if k not in ("eval_return", "eval_episode_length")}
+                progress.set_postfix({k: round(v, 3) for k, v in {**shown, **last_greedy}.items()}, refresh=False)
                 summary = metrics
         finally:
             progress.close()
             collector.shutdown()
     summary.update(_greedy_evaluation(config, actor, task["eval_episodes"], seed=task["seed"] + 1000))
     summary.update({"frames": frames, "stored_episodes": len(storage)})
+    print(
+        f"[train_task] greedy policy at frame {frames}: return {summary['eval_return']:.4g} over "
+        f"{task['eval_episodes']} episodes (mean length {summary['eval_episode_length']:.1f})"
+        + (f"; ε-greedy training return {summary['episode_return']:.4g}" if "episode_return" in summary else "")
+        + f"; {len(storage)} episodes stored. Check it before training an intent model: evaluate.methods=[dqn]."
+    )
     run.save_checkpoint(
         "task",
         {

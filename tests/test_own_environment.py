@@ -1,0 +1,216 @@
+"""What a new user meets first on their own environment: retention for returns of any sign, the verdict every
+evaluation prints, the DQN checked alone, ``intent.episodes`` as "all" or a fraction, ``run.inherit`` in the
+quickstart, an env whose only observation is not called "observation", and a wish with its own name and targets."""
+
+import json
+from pathlib import Path
+
+import pytest
+import torch
+from tensordict import TensorDict
+from test_user_env import TINY
+from torchrl.data import Bounded, Categorical, Composite, Unbounded
+from torchrl.envs import EnvBase
+
+from torchrl_fusion.envs import EnvRegistration, Metric, mean_signal_metric
+from torchrl_fusion.pipeline import load_config, run_pipeline, train_intent, train_task
+from torchrl_fusion.pipeline.cli import run_stage
+from torchrl_fusion.pipeline.config import ConfigError, apply_overrides
+from torchrl_fusion.pipeline.evaluation import evaluate, wish_label
+from torchrl_fusion.pipeline.factories import make_q_network, make_wish, registration, wish_name, wish_targets
+from torchrl_fusion.pipeline.verdicts import pattern_check, retention, target_verdict, verdict_block
+
+CORRIDOR = [
+    "env.registration={_target_: test_user_env.corridor}",
+    "env.num_envs=4",
+    "intent.wish={_target_: torchrl_fusion.feedback.EpisodeScoreWish, score_fn: test_user_env.steps_on_the_left}",
+]
+
+
+def _config(run_dir, *overrides):
+    config = load_config("config", [f"run.dir={run_dir}", *TINY])
+    return apply_overrides(config, [*CORRIDOR, *overrides])
+
+
+def _rows(scores, adherence):
+    return [{"score": s, "left_percent": a} for s, a in zip(scores, adherence)]
+
+
+def test_retention_holds_for_negative_returns():
+    assert retention(190.0, 200.0) == pytest.approx(0.95)  # the ratio, where DQN's return is positive
+    assert retention(-150.0, -100.0) == pytest.approx(0.5)  # −150 / −100 = 1.5 would read as "met"
+    assert retention(-90.0, -100.0) == pytest.approx(1.1)
+    assert retention(-100.0, -80.0, floor=-500.0) == pytest.approx(400 / 420)
+    assert retention(1.0, 0.0) is None and retention(-600.0, -700.0, floor=-500.0) is None
+    config = load_config("config", ["run.dir=unused", *TINY])
+    config = apply_overrides(config, CORRIDOR)
+    lost = {"per_seed": {"dqn": _rows([-100.0, -101.0, -99.0], [0, 0, 0]), "dynamic": _rows([-150.0] * 3, [0, 0, 0])}}
+    line = pattern_check(config, lost)[0]
+    assert line.startswith("dynamic keeps the task: retention") and "0.50" in line and line.endswith("missed (3 seeds)")
+    kept = {
+        "per_seed": {"dqn": _rows([-100.0, -101.0, -99.0], [0] * 3), "dynamic": _rows([-99.0, -100.0, -98.0], [0] * 3)}
+    }
+    assert pattern_check(config, kept)[0].endswith("— met (3 seeds)")
+
+
+def test_a_wish_carries_its_own_name_and_targets():
+    config = load_config("config", ["run.dir=unused", *TINY])
+    named = apply_overrides(
+        config,
+        [
+            *CORRIDOR[:2],
+            "intent.wish={_target_: torchrl_fusion.feedback.EpisodeScoreWish, score_fn: "
+            "test_user_env.steps_on_the_left, name: stay_left, targets: {adherence: {left_percent: {gap: 0.5}}, "
+            "score_ratio: 0.9}}",
+        ],
+    )
+    assert wish_name(named) == "stay_left" and wish_label(named) == "wish 'stay_left'"
+    assert wish_targets(named) == {"adherence": {"left_percent": {"gap": 0.5}}, "score_ratio": 0.9}
+    assert make_wish(named).episode_scores(
+        TensorDict({"next": {"left_half": torch.tensor([[[True], [False], [True]]])}}, [1, 3])
+    ).tolist() == [2.0]  # name and targets describe the wish; they are not arguments of EpisodeScoreWish
+    unnamed = apply_overrides(config, CORRIDOR)
+    assert wish_label(unnamed) == "custom wish (judged as preference)"
+    # No stated target: the printed verdict judges the wish's own score; the reproduction's tables give none.
+    assert wish_targets(unnamed)["adherence"] == {"wish_score": {"gap": 0.9}}
+    assert wish_targets(unnamed, default=False) is None
+    evaluated = {
+        "results": {"dqn": {}, "dynamic": {}},
+        "per_seed": {
+            "dqn": [{"score": 1.0, "wish_score": 1.0, "left_percent": 0.0}] * 3,
+            "dynamic": [{"score": 1.0, "wish_score": w, "left_percent": 0.0} for w in (3.0, 3.5, 4.0)],
+        },
+    }
+    assert target_verdict(unnamed, evaluated) is None
+    block = verdict_block(unnamed, evaluated)
+    assert any(line.startswith("dynamic follows the wish: wish score more than DQN by 2.500") for line in block)
+    assert block[-1].startswith("target for the wish (preference): open — retention 1.000")
+
+
+@pytest.fixture(scope="module")
+def corridor_task(tmp_path_factory):
+    run_dir = tmp_path_factory.mktemp("corridor")
+    config = _config(run_dir)
+    train_task(config)
+    return config
+
+
+def test_the_dqn_is_evaluated_alone_before_any_intent_model_exists(corridor_task, capsys):
+    config = apply_overrides(corridor_task, ["evaluate.methods=[dqn]", "evaluate.seeds=2"])
+    run_dir = Path(config["run"]["dir"])
+    assert not (run_dir / "checkpoints" / "intent.pt").exists()
+    result = evaluate(config)
+    assert set(result["results"]) == {"dqn"} and result["fusion_sources"] == {}
+    saved = json.loads((run_dir / "evaluation" / "results.json").read_text())
+    assert set(saved["checkpoints"]) == {"task"}  # what it read: the task policy alone
+    assert "Fusion: not used" in (run_dir / "evaluation" / "results.md").read_text()
+    assert verdict_block(config, result)[0].startswith("dqn score ")
+
+
+def test_intent_episodes_all_a_fraction_or_a_count_the_storage_cannot_give(corridor_task, tmp_path):
+    from torchrl_fusion.data import TrajectoryStorage
+
+    stored = len(TrajectoryStorage.load(f"{corridor_task['run']['dir']}/trajectories"))
+    child = apply_overrides(
+        corridor_task, [f"run.dir={tmp_path / 'all'}", f"run.inherit=[{corridor_task['run']['dir']}]"]
+    )
+    assert train_intent(apply_overrides(child, ["intent.episodes=all"]))["labelled_episodes"] == stored
+    half = apply_overrides(child, [f"run.dir={tmp_path / 'half'}", "intent.episodes=0.5"])
+    assert train_intent(half)["labelled_episodes"] == round(stored / 2)
+    too_many = apply_overrides(child, [f"run.dir={tmp_path / 'many'}", f"intent.episodes={stored + 1}"])
+    with pytest.raises(
+        ConfigError,
+        match=f"intent.episodes = {stored + 1} asks for {stored + 1} episodes but the "
+        f"trajectory storage holds {stored}",
+    ):
+        train_intent(too_many)
+    assert not (tmp_path / "many" / "config_intent.yaml").exists()  # refused before anything was written
+    for bad in ("0", "1.5", "some"):
+        with pytest.raises(ConfigError, match="intent.episodes must be a count >= 1, 'all' or a fraction"):
+            apply_overrides(child, [f"intent.episodes={bad}"])
+
+
+def test_the_quickstart_honours_run_inherit(corridor_task, tmp_path):
+    parent = corridor_task["run"]["dir"]
+    child = apply_overrides(
+        corridor_task, [f"run.dir={tmp_path / 'child'}", f"run.inherit=[{parent}]", "evaluate.methods=[dqn,dynamic]"]
+    )
+    summary = run_pipeline(child, log=lambda *_: None)
+    assert summary["train_task"]["resumed"] and summary["train_task"]["from"] == str(parent)
+    assert not (tmp_path / "child" / "checkpoints" / "task.pt").exists()
+    assert not (tmp_path / "child" / "trajectories").exists()
+    # Another task setting: the inherited policy does not match, so the child trains its own.
+    other = apply_overrides(child, [f"run.dir={tmp_path / 'other'}", "task.lr=0.002", "evaluate.methods=[dqn]"])
+    assert "from" not in train_task(other) and (tmp_path / "other" / "checkpoints" / "task.pt").exists()
+
+
+class Frames(EnvBase):
+    """One uint8 image observation, called "pixels" as torchrl's GymWrapper calls it; two actions, 5 steps."""
+
+    def __init__(self, batch_size):
+        super().__init__(batch_size=torch.Size(batch_size))
+        bs = self.batch_size
+        self.observation_spec = Composite(
+            pixels=Bounded(0, 255, (*bs, 3, 4, 4), dtype=torch.uint8),
+            flag=Categorical(2, (*bs, 1), dtype=torch.bool),
+            shape=bs,
+        )
+        self.action_spec = Categorical(2, shape=(*bs, 1))
+        self.reward_spec = Unbounded((*bs, 1))
+
+    def _reset(self, tensordict=None, **kwargs):
+        return self.observation_spec.zero().update(self.full_done_spec.zero())
+
+    def _step(self, tensordict):
+        out = self.observation_spec.rand()
+        out.update(self.full_done_spec.zero())
+        out.set("reward", torch.ones(*self.batch_size, 1))
+        return out
+
+    def _set_seed(self, seed):
+        pass
+
+
+def make_frames(num_envs, seed):
+    return Frames([num_envs])
+
+
+def frames():
+    return EnvRegistration(
+        "frames",
+        make_frames,
+        signals=("flag",),
+        metrics=[Metric("flag_percent", mean_signal_metric("flag", 100.0), True)],
+    )
+
+
+def test_the_only_observation_is_taken_and_an_integer_image_is_cast(capsys):
+    config = apply_overrides(
+        load_config("config", ["run.dir=unused"]), ["env.registration={_target_: test_own_environment.frames}"]
+    )
+    reg = registration(config).probe()
+    assert reg.observation_key == "pixels" and reg.observation_dtype == torch.uint8
+    assert "no 'observation' entry; the networks read the env's only observation, 'pixels'" in capsys.readouterr().out
+    network = make_q_network(apply_overrides(config, ["task.hidden=[8]"]))
+    values = network(torch.full((5, 3, 4, 4), 255, dtype=torch.uint8))
+    assert values.shape == (5, 2) and values.dtype == torch.float32
+
+
+def test_evaluate_prints_the_verdict_block(corridor_task, tmp_path, capsys):
+    from omegaconf import OmegaConf
+
+    child = apply_overrides(
+        corridor_task,
+        [
+            f"run.dir={tmp_path / 'printed'}",
+            f"run.inherit=[{corridor_task['run']['dir']}]",
+            "evaluate.methods=[dqn,dynamic]",
+        ],
+    )
+    train_intent(child)
+    capsys.readouterr()
+    run_stage("evaluate", OmegaConf.create(child))
+    out = capsys.readouterr().out
+    assert "Verdict on this run (95 % t-intervals over seeds):" in out
+    assert "- dynamic keeps the task: retention" in out and "- target for the wish (preference):" in out
+    assert "wish score" in out  # the custom wish has no adherence metric of its own: its score is the measure

@@ -1,0 +1,290 @@
+"""Statistics and verdicts: 95 % intervals over seeds, retention, and whether dynamic fusion meets a target.
+
+One implementation used by every evaluation's printed verdict (:func:`verdict_block`), the quickstart, the
+reproduction's tables (:func:`target_verdict`, :func:`row_measures`) and ``recipes/tune_fusion.py``.
+"""
+
+from __future__ import annotations
+
+from torchrl_fusion.pipeline.evaluation import metric_directions
+from torchrl_fusion.pipeline.factories import wish_name, wish_targets
+
+__all__ = [
+    "interval",
+    "pattern_check",
+    "retention",
+    "retention_per_seed",
+    "row_measures",
+    "target_verdict",
+    "verdict",
+    "verdict_block",
+]
+
+
+def retention(dynamic: float, dqn: float, floor: float | None = None) -> float | None:
+    """The share of the DQN's return that another policy keeps, for returns of any sign.
+
+    Without a floor: ``1 − (dqn − dynamic) / |dqn|`` — the return lost, relative to the DQN's — which equals
+    ``dynamic / dqn`` when the DQN's return is positive and stays meaningful when it is negative (DQN −100,
+    dynamic −150: 0.5, not 1.5). With a ``floor`` (e.g. a random policy's return, stated in the wish's target as
+    ``score_floor``): ``(dynamic − floor) / (dqn − floor)``, the share of the DQN's gain over the floor.
+
+    Returns ``None`` where it is undefined: a DQN return of 0 (no floor), or not above the floor.
+
+    Examples:
+        >>> retention(190.0, 200.0), retention(-150.0, -100.0), retention(-90.0, -100.0)
+        (0.95, 0.5, 1.1)
+        >>> retention(-100.0, -80.0, floor=-500.0)
+        0.9523809523809523
+    """
+    if floor is not None:
+        return (dynamic - floor) / (dqn - floor) if dqn > floor else None
+    return 1.0 - (dqn - dynamic) / abs(dqn) if dqn else None
+
+
+def retention_per_seed(dynamic_rows: list[dict], dqn_rows: list[dict], floor: float | None = None) -> list[float]:
+    """:func:`retention` of ``score`` per seed (paired rows), leaving out the seeds where it is undefined."""
+    values = [retention(d["score"], q["score"], floor) for d, q in zip(dynamic_rows, dqn_rows)]
+    return [value for value in values if value is not None]
+
+
+def _retention_text(target: dict) -> str:
+    floor = target.get("score_floor")
+    return "return kept relative to DQN's" if floor is None else f"share of DQN's return above {floor:g}"
+
+
+def _floor_text(target: dict) -> str:
+    floor = target.get("score_floor")
+    return "" if floor is None else f"; above a floor of {floor:g}"
+
+
+_T975 = [
+    12.706,
+    4.303,
+    3.182,
+    2.776,
+    2.571,
+    2.447,
+    2.365,
+    2.306,
+    2.262,
+    2.228,
+    2.201,
+    2.179,
+    2.160,
+    2.145,
+    2.131,
+    2.120,
+    2.110,
+    2.101,
+    2.093,
+    2.086,
+    2.080,
+    2.074,
+    2.069,
+    2.064,
+    2.060,
+    2.056,
+    2.052,
+    2.048,
+    2.045,
+    2.042,
+]
+
+
+def interval(values: list[float]) -> tuple[float, float, float]:
+    """Mean and 95 % Student-t interval over seeds (``nan`` bounds for fewer than two values)."""
+    n = len(values)
+    mean = sum(values) / n if n else float("nan")
+    if n < 2:
+        return mean, float("nan"), float("nan")
+    sd = (sum((v - mean) ** 2 for v in values) / (n - 1)) ** 0.5
+    half = (_T975[n - 2] if n - 2 < len(_T975) else 1.96) * sd / n**0.5
+    return mean, mean - half, mean + half
+
+
+def verdict(low: float, high: float, target: float) -> str:
+    """``met`` when the interval's lower end clears the target, ``missed`` when its upper end does not, else ``open``."""
+    if low == low and low >= target:
+        return "met"
+    if high == high and high < target:
+        return "missed"
+    return "open"
+
+
+def target_verdict(config: dict, evaluated: dict, default: bool = False) -> dict | None:
+    """This project's target for the ``dynamic`` row (the wish's stated target, :func:`~torchrl_fusion.pipeline.
+    factories.wish_targets`; with ``default``, :data:`~torchrl_fusion.pipeline.factories.DEFAULT_TARGETS` where none is
+    stated), judged on the
+    run's per-seed sample (:func:`row_measures`: the methods share their seeds, so each measure is paired per seed).
+
+    A part's verdict is ``met`` when its 95 % interval over seeds clears the target, ``missed`` when the interval lies
+    below it, ``open`` otherwise; the row is ``missed`` if a part is, else ``open`` if a part is, else ``met``. A row
+    evaluated without an adherence baseline (DQN and dynamic only) has no gap to measure: its adherence part is
+    ``missed`` when the interval of dynamic's gain over DQN does not reach above 0, else ``open``.
+
+    Returns ``None`` when the wish has no target or the run no DQN and dynamic per-seed values; else a dict with
+    ``"score"`` and ``"adherence"`` (readable parts, each ending in its verdict), ``"verdict"`` and ``"seeds"``.
+    A baseline that adheres *less* than DQN (RUDDER crashing early visits the wished lane less) leaves the gap
+    undefined: that part is judged like a row without a baseline, so it is never ``met``. Only when DQN ties the best
+    baseline on every seed is there no gap to close; the part is then ``missed`` only if dynamic clearly adheres less.
+    """
+    target = wish_targets(config, default=default)
+    per_seed = evaluated.get("per_seed", {})
+    if target is None or "dynamic" not in per_seed or "dqn" not in per_seed:
+        return None
+    measures = row_measures(config, evaluated, target)
+    verdicts = []
+    mean, low, high = measures["retention"]
+    if "score_at_least" in target:
+        score = _interval([d["score"] for d in per_seed["dynamic"]])
+        verdicts.append(_verdict(score[1], score[2], target["score_at_least"]))
+        score_part = (
+            f"score {score[0]:.3f} [{score[1]:.3f}, {score[2]:.3f}] (target ≥ {target['score_at_least']}; "
+            f"retention {mean:.3f}) — {verdicts[-1]}"
+        )
+    else:
+        verdicts.append(_verdict(low, high, target["score_ratio"]))
+        score_part = (
+            f"retention {mean:.3f} [{low:.3f}, {high:.3f}] (target ≥ {target['score_ratio']}"
+            f"{_floor_text(target)}) — {verdicts[-1]}"
+        )
+    adherence = []
+    for metric, measure in measures.items():
+        if not isinstance(measure, dict):
+            continue
+        if measure["value"] is None:  # DQN ties the best baseline on every seed: nothing to close, nothing to lose
+            m, lo, hi = measure["gain"]
+            if hi < 0:
+                verdicts.append("missed")
+                adherence.append(
+                    f"{metric}: no gap to close (DQN adheres as well as {measure['best']}), but dynamic adheres less "
+                    f"than DQN by {-m:.3f} [{-hi:.3f}, {-lo:.3f}] — missed"
+                )
+            else:
+                adherence.append(f"{metric}: no gap to close (DQN adheres as well as {measure['best']})")
+            continue
+        m, lo, hi = measure["value"]
+        if measure["kind"] == "gain":
+            verdicts.append("missed" if hi == hi and hi <= 0 else "open")
+            adherence.append(
+                f"{metric} gain over DQN {m:+.3f} [{lo:+.3f}, {hi:+.3f}] ({measure['why']}) — {verdicts[-1]}"
+            )
+            continue
+        verdicts.append(_verdict(lo, hi, measure["target"]))
+        what = (
+            f"{metric} {m:.3f}"
+            if measure["kind"] == "at_least"
+            else f"{metric} gap closed vs {measure['best']} {m:.3f}"
+        )
+        adherence.append(f"{what} [{lo:.3f}, {hi:.3f}] (target ≥ {measure['target']}) — {verdicts[-1]}")
+    verdict = "missed" if "missed" in verdicts else ("open" if "open" in verdicts else "met")
+    return {"score": score_part, "adherence": adherence, "verdict": verdict, "seeds": measures["seeds"]}
+
+
+def row_measures(config: dict, evaluated: dict, target: dict | None = None) -> dict:
+    """Retention (:func:`retention`, per seed) and, per adherence column of ``target`` (default: the wish's stated
+    target, :func:`~torchrl_fusion.pipeline.factories.wish_targets`), the share of the DQN → best baseline gap that
+    dynamic closes — each per seed (paired: the same seeds) with a 95 % interval over seeds. A column the evaluation
+    did not record is left out."""
+    per_seed = evaluated["per_seed"]
+    results = evaluated["results"]
+    directions = metric_directions(config)
+    n = len(per_seed["dynamic"])
+    out = {"seeds": n}
+    target = wish_targets(config, default=False) or {} if target is None else target
+    out["retention"] = _interval(retention_per_seed(per_seed["dynamic"], per_seed["dqn"], target.get("score_floor")))
+    baselines = [m for m in results if m not in ("dqn", "dynamic") and m in per_seed]
+    for metric, rule in target.get("adherence", {}).items():
+        if metric not in per_seed["dynamic"][0] or metric not in directions:
+            continue
+        if "at_least" in rule:
+            out[metric] = {
+                "kind": "at_least",
+                "target": rule["at_least"],
+                "value": _interval([d[metric] for d in per_seed["dynamic"]]),
+            }
+            continue
+        sign = 1 if directions[metric] else -1
+        gains = [sign * (d[metric] - q[metric]) for d, q in zip(per_seed["dynamic"], per_seed["dqn"])]
+        if not baselines:  # no baseline evaluated (the conflict rows): the gain over DQN alone
+            out[metric] = {
+                "kind": "gain",
+                "target": rule["gap"],
+                "value": _interval(gains),
+                "why": "no baseline evaluated",
+            }
+            continue
+        best = max(baselines, key=lambda m: sign * results[m][metric]["mean"])
+        pairs = list(zip(per_seed["dynamic"], per_seed["dqn"], per_seed[best]))
+        gaps = [
+            (d[metric] - q[metric]) / (b[metric] - q[metric]) for d, q, b in pairs if sign * (b[metric] - q[metric]) > 0
+        ]
+        if gaps:
+            out[metric] = {"kind": "gap", "target": rule["gap"], "best": best, "value": _interval(gaps)}
+        elif all(b[metric] == q[metric] for _, q, b in pairs):  # DQN already adheres as well as the best baseline
+            out[metric] = {"kind": "gap", "target": rule["gap"], "best": best, "value": None, "gain": _interval(gains)}
+        else:
+            # Every baseline adheres *less* than DQN (Highway binary: RUDDER crashes early, so it visits lane 2 less):
+            # the gap is undefined, not closed, so only the gain over DQN is measured — never a "met".
+            out[metric] = {
+                "kind": "gain",
+                "target": rule["gap"],
+                "value": _interval(gains),
+                "why": f"{best} adheres less than DQN: gap undefined",
+            }
+    return out
+
+
+def pattern_check(config: dict, evaluated: dict) -> list[str]:
+    """The paper's pattern, judged on this run alone so that a reader on any machine can judge its table: dynamic
+    fusion keeps the task (:func:`retention` ≥ 0.95) and follows the wish more than the DQN (a per-seed gain over DQN
+    > 0 on each of the wish's adherence columns: the stated target's, else ``wish_score``), each with its 95 % interval
+    over seeds and a verdict (``met`` when the interval clears the bar, ``missed`` when it lies below, ``open``
+    otherwise — three seeds decide little)."""
+    per_seed = evaluated.get("per_seed", {})
+    if "dynamic" not in per_seed or "dqn" not in per_seed:
+        return []
+    target = wish_targets(config)
+    directions = metric_directions(config)
+    lines = []
+    if "score" in per_seed["dynamic"][0]:
+        mean, low, high = _interval(retention_per_seed(per_seed["dynamic"], per_seed["dqn"], target.get("score_floor")))
+        lines.append(
+            f"dynamic keeps the task: retention ({_retention_text(target)}) {mean:.3f} [{low:.3f}, {high:.3f}], "
+            f"bar ≥ 0.95 — {_verdict(low, high, 0.95)}"
+        )
+    for metric in target["adherence"]:
+        if metric not in per_seed["dynamic"][0] or metric not in directions:
+            continue
+        sign = 1 if directions[metric] else -1
+        gains = [sign * (d[metric] - q[metric]) for d, q in zip(per_seed["dynamic"], per_seed["dqn"])]
+        mean, low, high = _interval(gains)
+        better = "more" if sign > 0 else "fewer"
+        lines.append(
+            f"dynamic follows the wish: {metric.replace('_', ' ')} {better} than DQN by {mean:.3f} "
+            f"[{low:.3f}, {high:.3f}], bar > 0 — {_verdict(low, high, 1e-12)}"
+        )
+    return [f"{line} ({len(per_seed['dynamic'])} seeds)" for line in lines]
+
+
+def verdict_block(config: dict, evaluated: dict) -> list[str]:
+    """What every evaluation prints below its table: each method's ``score`` with its 95 % interval over seeds, the
+    paper's pattern (:func:`pattern_check`) and this project's target for the wish (:func:`target_verdict`, with
+    :data:`~torchrl_fusion.pipeline.factories.DEFAULT_TARGETS` where the wish states none)."""
+    per_seed = evaluated.get("per_seed", {})
+    lines = []
+    for method, rows in per_seed.items():
+        if rows and "score" in rows[0]:
+            mean, low, high = _interval([row["score"] for row in rows])
+            lines.append(f"{method} score {mean:.3f} [{low:.3f}, {high:.3f}] ({len(rows)} seeds)")
+    lines += pattern_check(config, evaluated)
+    check = target_verdict(config, evaluated, default=True)
+    if check is not None:
+        parts = "; ".join([check["score"], *check["adherence"]])
+        lines.append(f"target for the wish ({wish_name(config)}): {check['verdict']} — {parts}")
+    return lines
+
+
+_interval = interval  # the names the module's own code reads
+_verdict = verdict
