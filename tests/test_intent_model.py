@@ -131,6 +131,14 @@ class TestIntentLSTM:
             assert (out_padded[key][:, 30:] == 0).all()
         for key, value in loss(short).items():
             torch.testing.assert_close(loss(padded)[key], value)
+        # The gradients too: the loss cuts the trailing padding and the per-step layers skip padded steps.
+        grads = []
+        for batch in (short, padded):
+            model.zero_grad()
+            sum(v for k, v in loss(batch).items() if k.startswith("loss_")).backward()
+            grads.append([p.grad.clone() for p in model.parameters()])
+        for a, b in zip(*grads):
+            torch.testing.assert_close(a, b)
 
     def test_state_dict_round_trip(self):
         torch.manual_seed(0)

@@ -6,6 +6,6 @@ in ``configs/acrobot.yaml``); nothing in torchrl_fusion knows this environment. 
 (−1 per step until the tip swings above the bar), so retention is the return kept relative to the DQN's, not a ratio.
 """
 
-from acrobot_wish.registration import TorqueUse, acrobot
+from acrobot_wish.registration import TorqueUse, acrobot, idle_share
 
-__all__ = ["TorqueUse", "acrobot"]
+__all__ = ["TorqueUse", "acrobot", "idle_share"]

@@ -48,13 +48,22 @@ def _make_env(num_envs: int, seed: int, *, max_steps: int) -> TransformedEnv:
     return TransformedEnv(SerialEnv(num_envs, factories), TorqueUse())
 
 
+def idle_share(episodes, valid) -> torch.Tensor:
+    """The user's episode-level wish: the percentage of an episode's steps taken without torque. A share, not a sum:
+    a sum of idle steps would rate the long, random episodes of early training highest (a third of a random
+    episode's 500 steps is idle), teaching the intent model to swing up late."""
+    idle = episodes.get(("next", "no_torque")).reshape(valid.shape) & valid
+    return 100.0 * idle.float().sum(-1) / valid.float().sum(-1)
+
+
 def _episode_return(episode) -> float:
     return episode.get(("next", "reward")).float().sum().item()
 
 
 def acrobot(max_steps: int = 500) -> EnvRegistration:
     """Acrobot-v1 (−1 per step until the tip swings above the bar, at most ``max_steps`` steps), with the wish
-    "swing up with little torque" (``+1`` per step taken with the zero-torque action).
+    "swing up with little torque": the registration's ``idle`` (``+1`` per step taken with the zero-torque action), or,
+    as ``configs/acrobot.yaml`` uses it, the share of such steps (:func:`idle_share`, an episode-level wish).
 
     Metrics: ``idle_percent`` (% of the steps without torque, ↑) and ``score`` (the return, ↑, negative).
     The target's ``score_floor`` is the return of an episode that never swings up: retention is then the share of

@@ -39,7 +39,9 @@ class RUDDERLoss(LossModule):
     ``w_m = 1``, ``w_c = w_e = 0.1`` and ``δ = 3``.
 
     The loss runs its intent model in sequence mode on the input batch: a ``[B, T]`` tensordict of
-    padded episodes with the model's inputs, the validity mask and the scores.
+    padded episodes with the model's inputs, the validity mask and the scores. For a causal model (``is_causal``, as
+    :class:`~torchrl_fusion.modules.IntentLSTM`) the steps after the batch's longest episode are cut first (exact:
+    no valid step's output depends on them), so the cost follows the batch's episodes, not the padding.
 
     To write another return-decomposition loss, copy this structure: an ``_AcceptedKeys`` dataclass,
     the model as a submodule, ``forward`` returning ``loss_*`` entries.
@@ -122,6 +124,20 @@ class RUDDERLoss(LossModule):
             )
         if tensordict.batch_size.numel() == 0:
             raise ValueError(f"RUDDERLoss got an empty batch (batch size {tuple(tensordict.batch_size)}).")
+        given_mask = tensordict.get(keys.mask, None)
+        causal = getattr(self.intent_model, "is_causal", False)
+        if (
+            causal
+            and given_mask is not None
+            and given_mask.dtype == torch.bool
+            and given_mask.shape[:2] == tensordict.shape
+        ):
+            # Steps past every episode's end are padding: the model is causal, so cutting them changes no valid
+            # step's output, and a batch of short episodes no longer pays for the longest stored one.
+            valid_steps = given_mask.reshape(tensordict.shape).any(0)
+            longest = int(valid_steps.nonzero().max()) + 1 if valid_steps.any() else tensordict.shape[1]
+            if longest < tensordict.shape[1]:
+                tensordict = tensordict[:, :longest]
         with set_recurrent_mode(True):
             tensordict = self.intent_model(tensordict.copy())
         value = tensordict.get(keys.value).squeeze(-1)  # [B, T]

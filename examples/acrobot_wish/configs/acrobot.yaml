@@ -26,7 +26,9 @@ task:
   eval_every: 10
   eval_episodes: 8
 intent:
-  mode: idle                 # the registration's wish: +1 per step without torque
+  # An episode-level wish: the share of steps without torque (acrobot_wish.idle_share). Named "idle", so the
+  # registration's idle_percent metric and its target for "idle" apply.
+  wish: {_target_: torchrl_fusion.feedback.EpisodeScoreWish, score_fn: acrobot_wish.idle_share, name: idle}
   episodes: all              # every stored episode (their number depends on how fast the DQN learns)
   updates: 1500
 morl:
