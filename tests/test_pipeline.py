@@ -435,7 +435,9 @@ def test_settings_are_validated(grid_run):
         ValueError, match=r"intent.loss.delta = 30 must be below the longest training episode \(20 steps\)"
     ):
         train_intent(apply_overrides(config, ["intent.loss.delta=30"]))
-    with pytest.raises(ValueError, match="intent.episodes = 100000 asks for 100000 episodes but the trajectory storage holds"):
+    with pytest.raises(
+        ValueError, match="intent.episodes = 100000 asks for 100000 episodes but the trajectory storage holds"
+    ):
         train_intent(apply_overrides(config, ["intent.episodes=100000"]))
     with pytest.raises(ValueError, match="fusion.t_min = 5.0 must not exceed fusion.t_max = 1.0"):
         apply_overrides(config, ["fusion.t_min=5.0", "fusion.t_max=1.0"])
