@@ -10,7 +10,7 @@ from tensordict import TensorDict
 from torchrl.modules import set_recurrent_mode
 
 from benchmarks.common import median_seconds
-from torchrl_fusion.modules import IntentLSTM, RUDDERCell
+from torchrl_fusion.modules import IntentLSTM
 from torchrl_fusion.modules.intent.intent_lstm import IntentKeys
 from torchrl_fusion.objectives import RUDDER_AUTHORS_CODE, RUDDERLoss, make_optimizer, optimisation_step
 from torchrl_fusion.testing import marker_episodes
@@ -107,99 +107,48 @@ def training_throughput(batch: int = 256, steps: int = 50, repeats: int = 7) -> 
     return out
 
 
-class FiveKernelScan(torch.autograd.Function):
-    """The scan as it was before the two-kernel reverse: five kernels a step in the reverse loop (the reference the
-    benchmark measures against, side by side)."""
+def update_cost_by_length(lengths=(50, 100, 200, 500, 1000), batch: int = 64, repeats: int = 5) -> dict:
+    """Milliseconds per ``RUDDERLoss`` update on ``batch`` padded episodes, against the padded length ``T``, with the
+    loss cutting the batch's trailing padding (the current loss) and without (``is_causal = False`` on the model, as
+    the loss ran before), on the same model and batches.
 
-    @staticmethod
-    def forward(ctx, cell_input, initial, recurrent_weight, recurrent_bias):
-        inputs = cell_input.transpose(0, 1).contiguous()  # [T, B, H]: one copy instead of T strided reads
-        steps = inputs.shape[0]
-        states = cell_input.new_empty((steps + 1, *initial.shape))
-        gates = cell_input.new_empty((steps, *initial.shape))
-        states[0] = initial
-        weight_t = recurrent_weight.t()
-        for t in range(steps):
-            torch.addmm(recurrent_bias, states[t], weight_t, out=gates[t])
-            torch.sigmoid(gates[t], out=gates[t])
-            torch.addcmul(states[t], gates[t], inputs[t], out=states[t + 1])
-        ctx.save_for_backward(inputs, states, gates, recurrent_weight)
-        return states[1:].transpose(0, 1)
-
-    @staticmethod
-    def backward(ctx, grad_states):
-        inputs, states, gates, recurrent_weight = ctx.saved_tensors
-        grads = grad_states.transpose(0, 1).contiguous()
-        steps = inputs.shape[0]
-        grad_input = torch.empty_like(gates)  # time-major
-        grad_pre = torch.empty_like(gates)  # ∂L/∂z_t, z_t = c_{t-1} Rᵀ + b
-        grad_c = torch.zeros_like(states[0])
-        for t in reversed(range(steps)):
-            grad_c += grads[t]
-            gate = gates[t]
-            torch.mul(grad_c, gate, out=grad_input[t])
-            # σ'(z) = σ(1 − σ): grad_z = grad_c ⊙ ci ⊙ σ ⊙ (1 − σ)
-            torch.mul(grad_input[t], inputs[t], out=grad_pre[t])
-            grad_pre[t].sub_(grad_pre[t] * gate)  # ⊙ (1 − σ)
-            grad_c = torch.addmm(grad_c, grad_pre[t], recurrent_weight)
-        flat_grad = grad_pre.reshape(-1, grad_pre.shape[-1])
-        grad_weight = flat_grad.t() @ states[:-1].reshape(-1, states.shape[-1])
-        grad_bias = flat_grad.sum(0)
-        return grad_input.transpose(0, 1), grad_c, grad_weight, grad_bias
-
-
-class _FiveKernelCell(RUDDERCell):
-    def scan(self, cell_input, initial=None):
-        if initial is None:
-            initial = cell_input.new_zeros((cell_input.shape[0], self.hidden_size))
-        return FiveKernelScan.apply(cell_input, initial, self.recurrent_weight, self.recurrent_bias)
-
-
-def update_cost_by_length(
-    lengths=(50, 100, 200, 500, 1000), batch: int = 64, features: int = 6, actions: int = 3, repeats: int = 5
-) -> dict:
-    """Milliseconds per ``RUDDERLoss`` update on ``batch`` whole episodes, against episode length, the previous scan
-    (five kernels a reverse step) beside the current one (two), on the same model and batch.
-
-    Two batches per length ``T``: every episode ``T`` steps long, and a batch of lengths drawn uniformly from
-    ``[T/10, T]`` padded to ``T`` (a DQN run's stored episodes vary as it learns), where the previous loss ran the
-    padding and the current one cuts it.
+    Three batches per ``T``: ``full`` (every episode ``T`` steps), ``varied`` (lengths uniform in ``[T/10, T]``, one of
+    them ``T``: a random batch of a DQN run's stored episodes) and ``short`` (lengths in ``[T/10, T/4)``, padded to
+    ``T``: a batch of short episodes from a storage whose longest is ``T``). Observations of 6 values, 3 actions.
     """
     out = {}
     for steps in lengths:
         generator = torch.Generator().manual_seed(0)
         full = TensorDict(
             {
-                "observation": torch.randn(batch, steps, features, generator=generator),
-                "action": torch.randint(actions, (batch, steps), generator=generator),
+                "observation": torch.randn(batch, steps, 6, generator=generator),
+                "action": torch.randint(3, (batch, steps), generator=generator),
                 "mask": torch.ones(batch, steps, dtype=torch.bool),
                 "score": torch.randn(batch, 1, generator=generator).expand(batch, steps).clone(),
             },
             [batch, steps],
         )
-        varied = full.clone()
-        ends = torch.randint(max(4, steps // 10), steps + 1, (batch,), generator=generator)
-        varied["mask"] = torch.arange(steps) < ends.unsqueeze(-1)
+        ends = {
+            "full": torch.full((batch,), steps),
+            "varied": torch.randint(max(2, steps // 10), steps + 1, (batch,), generator=generator).index_fill(
+                0, torch.tensor([0]), steps
+            ),
+            "short": torch.randint(max(2, steps // 10), max(3, steps // 4), (batch,), generator=generator),
+        }
         row = {}
-        for name, batch_td in (("full", full), ("varied", varied)):
-            for version in ("previous", "current"):
+        for name, end in ends.items():
+            data = full.clone()
+            data["mask"] = torch.arange(steps) < end.unsqueeze(-1)
+            for version, causal in (("uncut", False), ("cut", True)):
                 torch.manual_seed(0)
-                model = IntentLSTM(features, actions)
-                if version == "previous":
-                    model.cell.__class__ = _FiveKernelCell
-                    # the previous loss ran every padded step: pad the batch's longest episode to the full length
-                    padded = batch_td.clone()
-                    padded["mask"][0] = True
-                    padded["score"][0] = padded["score"][0, 0]
-                    data = padded
-                else:
-                    data = batch_td
+                model = IntentLSTM(6, 3)
+                model.is_causal = causal
                 loss = RUDDERLoss(model)
                 optimizer = make_optimizer(model.parameters(), RUDDER_AUTHORS_CODE)
                 seconds = median_seconds(
                     lambda: optimisation_step(loss, data, optimizer, RUDDER_AUTHORS_CODE), repeats=repeats, inner=1
                 )
                 row[f"{name}_{version}_ms"] = 1e3 * seconds
-            row[f"{name}_speedup"] = row[f"{name}_previous_ms"] / row[f"{name}_current_ms"]
+            row[f"{name}_speedup"] = row[f"{name}_uncut_ms"] / row[f"{name}_cut_ms"]
         out[steps] = row
     return out

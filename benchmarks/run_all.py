@@ -67,6 +67,16 @@ def main() -> None:
         )
     print(f"   speedup {train['speedup']:.2f} (target >= 2)")
 
+    print("3b. intent update against episode length (batch 64; padding cut vs run, see bench_intent)")
+    by_length = results["intent_update_by_length"] = bench_intent.update_cost_by_length(
+        lengths=(50, 500) if args.quick else (50, 100, 200, 500, 1000), repeats=repeats
+    )
+    for steps, row in by_length.items():
+        print(
+            f"   T={steps:<5} full {row['full_cut_ms']:7.1f} ms   varied {row['varied_cut_ms']:7.1f} ms   "
+            f"short {row['short_cut_ms']:7.1f} ms (uncut {row['short_uncut_ms']:.1f}: x{row['short_speedup']:.2f})"
+        )
+
     print("4. Highway collection scaling (random policy)")
     scaling = results["highway_scaling"] = bench_envs.highway_scaling(frames=150 if args.quick else 300)
     for name, rate in scaling["steps_per_s"].items():

@@ -323,7 +323,7 @@ class RunDirectory:
         ):
             if not own:
                 print(
-                    f"[{stage}] the inherited checkpoint {path} was trained with other settings; "
+                    f"[train_{stage}] the inherited checkpoint {path} was trained with other settings; "
                     f"training this run's own in {self.path}."
                 )
             return None

@@ -293,20 +293,13 @@ class IntentLSTM(TensorDictModuleBase):
             action = torch.where(mask.reshape(action.shape[:2] + (1,) * (action.ndim - 2)), action, 0)
         index = action_to_index(action, self.action_space, tensordict.batch_size, self.num_actions, repr(keys.action))
         features = self._state_features(tensordict)
-        if mask is None or bool(mask.all()):
-            states = self.cell.scan(self.cell.cell_input(self.film(features, index)))
-            value = self.value_head(states)
-            lookahead = self.lookahead_head(states)
-        else:
-            # Padded episodes: the per-step layers (FiLM, the cell input, both heads) run on the valid steps only,
-            # so their cost follows the stored steps rather than the longest episode; only the recurrence runs on
-            # the padded [B, T] grid (with a zero input on padding: the state stays put there).
+        states = self.cell.scan(self.cell.cell_input(self.film(features, index)))
+        value = self.value_head(states)
+        lookahead = self.lookahead_head(states)
+        if mask is not None:
             valid = mask.unsqueeze(-1)
-            cell_input = self.cell.cell_input(self.film(features[mask], index[mask]))
-            cell_input = cell_input.new_zeros((*mask.shape, self.hidden_size)).masked_scatter(valid, cell_input)
-            states = self.cell.scan(cell_input)[mask]
-            value = states.new_zeros((*mask.shape, 1)).masked_scatter(valid, self.value_head(states))
-            lookahead = states.new_zeros((*mask.shape, 1)).masked_scatter(valid, self.lookahead_head(states))
+            value = torch.where(valid, value, 0.0)
+            lookahead = torch.where(valid, lookahead, 0.0)
         tensordict.set(keys.value, value)
         tensordict.set(keys.lookahead, lookahead)
         return tensordict

@@ -13,13 +13,7 @@ class _RUDDERScan(torch.autograd.Function):
 
     Autograd through a Python loop records ~5 nodes per step; this Function runs the loop twice
     with no graph (forward and reverse), writes every step into time-major buffers in place
-    (``out=``, no strided copies), and does everything that does not carry from one step to the
-    next over all steps at once. The forward takes three kernels a step; the reverse two:
-
-    with ``G_t = ∂L/∂c_t`` (all paths), ``s_t = ci_t ⊙ σ'(z_t)`` and ``A_t = Σ_{u≥t} ∂L/∂c_u`` (the
-    direct gradients, a suffix sum), ``G_t = A_t + P_t`` where ``P_{t-1} = P_t + (G_t ⊙ s_t) R``,
-    ``P_{T-1} = 0``; so each step is ``addcmul`` (``A_t ⊙ s_t + P_t ⊙ s_t``) then ``addmm``.
-    Then ``∂L/∂ci = G ⊙ σ(z)``, ``∂L/∂z = G ⊙ s``, ``∂L/∂R = (∂L/∂z)ᵀ c_{t-1}`` in one matmul.
+    (``out=``, no strided copies) and accumulates ``∂L/∂R`` in one matmul at the end.
     """
 
     @staticmethod
@@ -34,29 +28,29 @@ class _RUDDERScan(torch.autograd.Function):
             torch.addmm(recurrent_bias, states[t], weight_t, out=gates[t])
             torch.sigmoid(gates[t], out=gates[t])
             torch.addcmul(states[t], gates[t], inputs[t], out=states[t + 1])
-        slopes = inputs * gates * (1.0 - gates)  # s_t = ci_t ⊙ σ'(z_t), for every step at once
-        ctx.save_for_backward(slopes, states, gates, recurrent_weight)
+        ctx.save_for_backward(inputs, states, gates, recurrent_weight)
         return states[1:].transpose(0, 1)
 
     @staticmethod
     def backward(ctx, grad_states):
-        slopes, states, gates, recurrent_weight = ctx.saved_tensors
-        direct = grad_states.transpose(0, 1).flip(0).cumsum(0).flip(0)  # A_t = Σ_{u≥t} ∂L/∂c_u, [T, B, H]
-        direct_slope = direct * slopes  # A_t ⊙ s_t
-        steps = slopes.shape[0]
-        carried = torch.empty_like(slopes)  # P_t
-        carried[steps - 1].zero_()
-        step_grad = torch.empty_like(slopes[0])
-        for t in range(steps - 1, 0, -1):
-            torch.addcmul(direct_slope[t], carried[t], slopes[t], out=step_grad)  # G_t ⊙ s_t
-            torch.addmm(carried[t], step_grad, recurrent_weight, out=carried[t - 1])
-        total = direct + carried  # G_t
-        grad_pre = total * slopes  # ∂L/∂z_t
-        grad_initial = torch.addmm(total[0], grad_pre[0], recurrent_weight)
+        inputs, states, gates, recurrent_weight = ctx.saved_tensors
+        grads = grad_states.transpose(0, 1).contiguous()
+        steps = inputs.shape[0]
+        grad_input = torch.empty_like(gates)  # time-major
+        grad_pre = torch.empty_like(gates)  # ∂L/∂z_t, z_t = c_{t-1} Rᵀ + b
+        grad_c = torch.zeros_like(states[0])
+        for t in reversed(range(steps)):
+            grad_c += grads[t]
+            gate = gates[t]
+            torch.mul(grad_c, gate, out=grad_input[t])
+            # σ'(z) = σ(1 − σ): grad_z = grad_c ⊙ ci ⊙ σ ⊙ (1 − σ)
+            torch.mul(grad_input[t], inputs[t], out=grad_pre[t])
+            grad_pre[t].sub_(grad_pre[t] * gate)  # ⊙ (1 − σ)
+            grad_c = torch.addmm(grad_c, grad_pre[t], recurrent_weight)
         flat_grad = grad_pre.reshape(-1, grad_pre.shape[-1])
         grad_weight = flat_grad.t() @ states[:-1].reshape(-1, states.shape[-1])
         grad_bias = flat_grad.sum(0)
-        return (total * gates).transpose(0, 1), grad_initial, grad_weight, grad_bias
+        return grad_input.transpose(0, 1), grad_c, grad_weight, grad_bias
 
 
 def rudder_scan(
