@@ -214,3 +214,33 @@ def test_evaluate_prints_the_verdict_block(corridor_task, tmp_path, capsys):
     assert "Verdict on this run (95 % t-intervals over seeds):" in out
     assert "- dynamic keeps the task: retention" in out and "- target for the wish (preference):" in out
     assert "wish score" in out  # the custom wish has no adherence metric of its own: its score is the measure
+
+
+def test_a_shared_machine_setting_threads_and_passive_openmp_waits():
+    import subprocess
+    import sys
+
+    config = load_config("config", ["run.dir=unused"])
+    with pytest.raises(ConfigError, match="run.threads must be > 0, got 0"):
+        apply_overrides(config, ["run.threads=0"])
+    assert apply_overrides(config, ["run.threads=1"])["run"]["threads"] == 1
+    env = {k: v for k, v in __import__("os").environ.items() if k != "OMP_WAIT_POLICY"}
+    probe = "import os, {first}; import torch; print(os.environ.get('OMP_WAIT_POLICY'))"
+    ours_first = subprocess.run(
+        [sys.executable, "-c", probe.format(first="torchrl_fusion")], env=env, capture_output=True, text=True
+    )
+    torch_first = subprocess.run(
+        [sys.executable, "-c", "import torch; " + probe.format(first="torchrl_fusion")],
+        env=env,
+        capture_output=True,
+        text=True,
+    )
+    assert ours_first.stdout.strip() == "PASSIVE"  # read when torch loads OpenMP: set before it
+    assert torch_first.stdout.strip() == "None"  # too late to matter once torch is loaded: left alone
+    kept = subprocess.run(
+        [sys.executable, "-c", probe.format(first="torchrl_fusion")],
+        env={**env, "OMP_WAIT_POLICY": "ACTIVE"},
+        capture_output=True,
+        text=True,
+    )
+    assert kept.stdout.strip() == "ACTIVE"
