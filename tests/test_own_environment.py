@@ -51,6 +51,13 @@ def test_retention_holds_for_negative_returns():
         "per_seed": {"dqn": _rows([-100.0, -101.0, -99.0], [0] * 3), "dynamic": _rows([-99.0, -100.0, -98.0], [0] * 3)}
     }
     assert pattern_check(config, kept)[0].endswith("— met (3 seeds)")
+    # A floor far below a failed episode's return flatters a policy that never succeeds: the floor-free figure shows.
+    floored = apply_overrides(config, ["intent.wish.targets={score_floor: -10000.0}"])
+    stuck = {"per_seed": {"dqn": _rows([-13.0] * 3, [0] * 3), "dynamic": _rows([-100.0] * 3, [0] * 3)}}
+    line = pattern_check(floored, stuck)[0]
+    assert (
+        "above -10000) 0.991" in line and "— met (without the floor, the return kept relative to DQN's: -5.692" in line
+    )
 
 
 def test_a_wish_carries_its_own_name_and_targets():

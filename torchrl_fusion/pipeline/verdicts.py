@@ -26,8 +26,11 @@ def retention(dynamic: float, dqn: float, floor: float | None = None) -> float |
 
     Without a floor: ``1 − (dqn − dynamic) / |dqn|`` — the return lost, relative to the DQN's — which equals
     ``dynamic / dqn`` when the DQN's return is positive and stays meaningful when it is negative (DQN −100,
-    dynamic −150: 0.5, not 1.5). With a ``floor`` (e.g. a random policy's return, stated in the wish's target as
-    ``score_floor``): ``(dynamic − floor) / (dqn − floor)``, the share of the DQN's gain over the floor.
+    dynamic −150: 0.5, not 1.5). With a ``floor`` (stated in the wish's target as ``score_floor``):
+    ``(dynamic − floor) / (dqn − floor)``, the share of the DQN's gain over the floor. The floor is the return of an
+    episode that *fails* the task (a time-out without success: −500 on Acrobot, −100 on a 100-step CliffWalking),
+    not the worst return possible: below that, a policy that never succeeds looks kept (:func:`pattern_check` prints
+    the floor-free figure beside it).
 
     Returns ``None`` where it is undefined: a DQN return of 0 (no floor), or not above the floor.
 
@@ -51,6 +54,11 @@ def retention_per_seed(dynamic_rows: list[dict], dqn_rows: list[dict], floor: fl
 def _retention_text(target: dict) -> str:
     floor = target.get("score_floor")
     return "return kept relative to DQN's" if floor is None else f"share of DQN's return above {floor:g}"
+
+
+def _unfloored_text(per_seed: dict) -> str:
+    mean, low, high = _interval(retention_per_seed(per_seed["dynamic"], per_seed["dqn"]))
+    return f" (without the floor, the return kept relative to DQN's: {mean:.3f} [{low:.3f}, {high:.3f}])"
 
 
 def _floor_text(target: dict) -> str:
@@ -249,10 +257,14 @@ def pattern_check(config: dict, evaluated: dict) -> list[str]:
     directions = metric_directions(config)
     lines = []
     if "score" in per_seed["dynamic"][0]:
-        mean, low, high = _interval(retention_per_seed(per_seed["dynamic"], per_seed["dqn"], target.get("score_floor")))
+        floor = target.get("score_floor")
+        mean, low, high = _interval(retention_per_seed(per_seed["dynamic"], per_seed["dqn"], floor))
+        # A floor far below what a failed episode returns makes any policy look kept (a floor of −10,000 on
+        # CliffWalking: 0.991 for a policy that never reaches the goal): show the floor-free figure beside it.
+        unfloored = "" if floor is None else _unfloored_text(per_seed)
         lines.append(
             f"dynamic keeps the task: retention ({_retention_text(target)}) {mean:.3f} [{low:.3f}, {high:.3f}], "
-            f"bar ≥ 0.95 — {_verdict(low, high, 0.95)}"
+            f"bar ≥ 0.95 — {_verdict(low, high, 0.95)}{unfloored}"
         )
     for metric in target["adherence"]:
         if metric not in per_seed["dynamic"][0] or metric not in directions:
