@@ -14,19 +14,17 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import torch  # noqa: E402
 from tensordict import TensorDictBase  # noqa: E402
-from torchrl.envs.utils import ExplorationType  # noqa: E402
 
 from torchrl_fusion._io import atomic_write_json  # noqa: E402
 from torchrl_fusion.backends import LocalBackend, WorkUnit, make_backend  # noqa: E402
 from torchrl_fusion.calibration import RULES_CHOSEN_ON  # noqa: E402
 from torchrl_fusion.envs.render import replay_gif
-from torchrl_fusion.evaluation import collect_episodes  # noqa: E402
 from torchrl_fusion.modules import FUSION_OPERATORS, FusedActor, FusionOperator  # noqa: E402
 from torchrl_fusion.pipeline.calibration import _sha256, resolve_fusion  # noqa: E402
 from torchrl_fusion.pipeline.config import FUSION_SETTINGS, METHODS, ConfigError  # noqa: E402
 from torchrl_fusion.pipeline.factories import (  # noqa: E402
     build,
-    make_collector,
+    greedy_episodes,
     make_wish,
     measures_wish_score,
     registration,
@@ -164,40 +162,6 @@ def build_actor(config: dict, method: str, task_actor, intent, morl_actor=None) 
     raise ValueError(f"unknown method {method!r}; choose from {METHODS}.")
 
 
-@torch.no_grad()
-def _run_method(config: dict, actor: FusedActor, intent, seed: int, episodes: int) -> list[TensorDictBase]:
-    """``episodes`` complete episodes of ``actor``, a fixed quota per sub-environment (see :func:`collect_episodes`)."""
-    num_envs = min(config["evaluate"]["num_envs"], episodes)
-    fusion_state = (intent.hidden_size, intent.keys.state, actor.policy_fusion.intent_temperature)
-    collector = make_collector(
-        config,
-        actor,
-        num_envs=num_envs,
-        seed=seed,
-        fusion_state=fusion_state,
-        frames_per_batch=num_envs * 50,
-        total_frames=-1,
-        exploration_type=ExplorationType.DETERMINISTIC,
-    )
-    return collect_episodes(collector, episodes)
-
-
-@torch.no_grad()
-def _run_greedy(config: dict, actor, seed: int, episodes: int) -> list[TensorDictBase]:
-    """``episodes`` complete episodes of a greedy ``QValueActor`` alone (no intent model, no fusion transforms)."""
-    num_envs = min(config["evaluate"]["num_envs"], episodes)
-    collector = make_collector(
-        config,
-        actor,
-        num_envs=num_envs,
-        seed=seed,
-        frames_per_batch=num_envs * 50,
-        total_frames=-1,
-        exploration_type=ExplorationType.DETERMINISTIC,
-    )
-    return collect_episodes(collector, episodes)
-
-
 def _spread(values: torch.Tensor, mask: torch.Tensor) -> float:
     high = values.masked_fill(~mask, -float("inf")).amax(-1)
     low = values.masked_fill(~mask, float("inf")).amin(-1)
@@ -321,6 +285,8 @@ def episode_inputs(config: dict, method: str) -> dict:
     if method in FUSION_FREE_CHECKPOINTS:
         inputs["checkpoints"] = _digests(RunDirectory(config), list(FUSION_FREE_CHECKPOINTS[method]))
         inputs.update({"intent": config["intent"]} if method == "rudder" else {})
+        if measures_wish_score(config):  # its rows hold the wish's score of the episodes: the wish is an input too
+            inputs["wish"] = {"wish": config["intent"]["wish"], "mode": config["intent"]["mode"]}
     else:
         ignored = ("run", "backend", "label", "evaluate")
         inputs.update({k: v for k, v in config.items() if k not in ignored}, checkpoints=checkpoint_digests(config))
@@ -342,6 +308,7 @@ def evaluation_unit(config: dict, method: str, seed_index: int) -> dict:
     task_actor = load_task_actor(config)
     morl_actor = load_task_actor(config, "morl") if method == "morl" else None
     seed = evaluate_cfg["seed"] + seed_index
+    quota = {"episodes": evaluate_cfg["episodes"], "num_envs": evaluate_cfg["num_envs"]}
     seed_everything(seed)
     if (
         method in FUSION_FREE_CHECKPOINTS
@@ -349,11 +316,12 @@ def evaluation_unit(config: dict, method: str, seed_index: int) -> dict:
         and RunDirectory(config).find_checkpoint("intent") is None
     ):
         # No intent model yet: the greedy Q-network alone (the same actions: the intent model beside DQN only tracks g).
-        episodes = _run_greedy(config, morl_actor or task_actor, seed, evaluate_cfg["episodes"])
+        episodes = greedy_episodes(config, morl_actor or task_actor, seed=seed, **quota)
     else:
         intent = load_intent_model(config)
         actor = build_actor(config, method, task_actor, intent, morl_actor)
-        episodes = _run_method(config, actor, intent, seed, evaluate_cfg["episodes"])
+        fusion_state = (intent.hidden_size, intent.keys.state, actor.policy_fusion.intent_temperature)
+        episodes = greedy_episodes(config, actor, seed=seed, fusion_state=fusion_state, **quota)
     rows = episode_metrics(config, episodes)
     out = {"metrics": {k: sum(r[k] for r in rows) / len(rows) for k in rows[0]}}
     if evaluate_cfg["replays"] and reg.render is not None:

@@ -15,9 +15,11 @@ from hydra.utils import instantiate
 from torch import nn
 from torchrl.data import Categorical, OneHot
 from torchrl.envs import Compose, EnvBase, InitTracker, TransformedEnv
+from torchrl.envs.utils import ExplorationType
 from torchrl.modules import MLP, QValueActor
 
 from torchrl_fusion.envs.registration import EnvRegistration
+from torchrl_fusion.evaluation import collect_episodes
 from torchrl_fusion.feedback import SimulatedHuman, as_wish
 from torchrl_fusion.modules import VAE, ConstantTemperatureSchedule, IntentKeys, IntentLSTM
 from torchrl_fusion.pipeline.config import ConfigError
@@ -42,6 +44,7 @@ __all__ = [
     "fusion_transforms",
     "build_env",
     "make_collector",
+    "greedy_episodes",
     "make_reward_shaping",
     "uses_vae",
 ]
@@ -352,6 +355,27 @@ def make_collector(config: dict, policy, *, num_envs: int, seed: int, fusion_sta
     ]
     kwargs.pop("auto_register_policy_transforms")
     return MultiSyncCollector(factories, policy, **kwargs)
+
+
+@torch.no_grad()
+def greedy_episodes(
+    config: dict, policy, *, episodes: int, seed: int, num_envs: int, fusion_state: tuple | None = None
+) -> list:
+    """``episodes`` complete greedy episodes of ``policy`` on ``min(num_envs, episodes)`` sub-environments seeded from
+    ``seed``, a fixed quota of first complete episodes per sub-environment
+    (:func:`~torchrl_fusion.evaluation.collect_episodes`); ``fusion_state`` as for :func:`build_env`."""
+    num_envs = min(num_envs, episodes)
+    collector = make_collector(
+        config,
+        policy,
+        num_envs=num_envs,
+        seed=seed,
+        fusion_state=fusion_state,
+        frames_per_batch=num_envs * 50,
+        total_frames=-1,
+        exploration_type=ExplorationType.DETERMINISTIC,
+    )
+    return collect_episodes(collector, episodes)
 
 
 def make_reward_shaping(config: dict, weight: float = 1.0) -> RewardShaping | None:

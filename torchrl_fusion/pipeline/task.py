@@ -13,9 +13,9 @@ from torchrl.objectives import DQNLoss, HardUpdate, ValueEstimators
 from tqdm.auto import tqdm
 
 from torchrl_fusion.data import TrajectoryStorage, resize_trajectories
-from torchrl_fusion.evaluation import collect_episodes
 from torchrl_fusion.pipeline.factories import (
     action_spec,
+    greedy_episodes,
     make_collector,
     make_qvalue_actor,
     make_reward_shaping,
@@ -75,19 +75,8 @@ def load_task_actor(config: dict, stage: str = "task"):
     return actor
 
 
-@torch.no_grad()
 def _greedy_evaluation(config: dict, actor, episodes: int, seed: int) -> dict:
-    num_envs = min(episodes, config["env"]["num_envs"])
-    collector = make_collector(
-        config,
-        actor,
-        num_envs=num_envs,
-        seed=seed,
-        frames_per_batch=num_envs * 50,
-        total_frames=-1,
-        exploration_type=ExplorationType.DETERMINISTIC,
-    )
-    found = collect_episodes(collector, episodes)
+    found = greedy_episodes(config, actor, episodes=episodes, seed=seed, num_envs=config["env"]["num_envs"])
     returns = torch.tensor([episode.get(("next", "reward")).float().sum().item() for episode in found])
     return {"eval_return": float(returns.mean()), "eval_episode_length": sum(e.numel() for e in found) / len(found)}
 

@@ -47,6 +47,8 @@ def retention(dynamic: float, dqn: float, floor: float | None = None) -> float |
 
 def retention_per_seed(dynamic_rows: list[dict], dqn_rows: list[dict], floor: float | None = None) -> list[float]:
     """:func:`retention` of ``score`` per seed (paired rows), leaving out the seeds where it is undefined."""
+    if not dynamic_rows or "score" not in dynamic_rows[0]:  # a registration without a "score" metric: no retention
+        return []
     values = [retention(d["score"], q["score"], floor) for d, q in zip(dynamic_rows, dqn_rows)]
     return [value for value in values if value is not None]
 
