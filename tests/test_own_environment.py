@@ -251,3 +251,33 @@ def test_a_shared_machine_setting_threads_and_passive_openmp_waits():
         text=True,
     )
     assert kept.stdout.strip() == "ACTIVE"
+
+
+def test_the_acrobot_example_records_an_action_signal_and_judges_a_named_episode_wish(tmp_path, monkeypatch):
+    from torchrl_fusion.data import TrajectoryStorage
+
+    repo = Path(__file__).resolve().parents[1]
+    monkeypatch.syspath_prepend(str(repo / "examples"))
+    config = load_config(
+        repo / "examples" / "acrobot_wish" / "configs" / "acrobot.yaml",
+        [
+            f"run.dir={tmp_path}",
+            "env.registration.max_steps=30",
+            "task.total_frames=800",
+            "task.frames_per_batch=200",
+            "task.learning_starts=200",
+            "task.eval_every=5",
+            "task.eval_episodes=4",
+            "intent.updates=5",
+            "evaluate.methods=[dqn,dynamic]",
+            "evaluate.seeds=2",
+            "evaluate.episodes=4",
+            "evaluate.num_envs=4",
+        ],
+    )
+    summary = run_pipeline(config, log=lambda *_: None)
+    steps = TrajectoryStorage.load(tmp_path / "trajectories").buffer.storage[:200]
+    # The signal of the action taken at each step, written beside the step's result.
+    assert torch.equal(steps["next", "no_torque"].reshape(-1), steps["action"].reshape(-1) == 1)
+    assert wish_label(config) == "wish 'idle'" and "idle percent" in summary["table"]
+    assert any("above -30)" in line for line in summary["pattern"])  # the registration's floor for 30-step episodes

@@ -473,7 +473,7 @@ def test_static_fusion_needs_no_valid_schedule_and_a_zero_static_temperature_is_
 def test_evaluation_keeps_a_fixed_quota_of_complete_episodes_per_sub_env(grid_run, num_workers):
     """6 episodes over 4 sub-envs: 2, 2, 1, 1 complete episodes from each, the same on every run — with a
     MultiSyncCollector too, whose workers' timing must not decide which episodes are kept."""
-    from torchrl_fusion.pipeline.evaluation import _run_method
+    from torchrl_fusion.pipeline.factories import greedy_episodes
 
     config, _ = grid_run
     from torchrl_fusion.pipeline.calibration import resolve_fusion
@@ -482,7 +482,9 @@ def test_evaluation_keeps_a_fixed_quota_of_complete_episodes_per_sub_env(grid_ru
     task_actor, intent = load_task_actor(config), load_intent_model(config)
     runs = []
     for _ in range(2):
-        episodes = _run_method(config, build_actor(config, "dynamic", task_actor, intent), intent, seed=3, episodes=6)
+        actor = build_actor(config, "dynamic", task_actor, intent)
+        fusion_state = (intent.hidden_size, intent.keys.state, actor.policy_fusion.intent_temperature)
+        episodes = greedy_episodes(config, actor, episodes=6, seed=3, num_envs=4, fusion_state=fusion_state)
         assert len(episodes) == 6
         for episode in episodes:
             done = episode["next", "done"].reshape(-1)
