@@ -152,3 +152,34 @@ def update_cost_by_length(lengths=(50, 100, 200, 500, 1000), batch: int = 64, re
             row[f"{name}_speedup"] = row[f"{name}_uncut_ms"] / row[f"{name}_cut_ms"]
         out[steps] = row
     return out
+
+
+def main() -> None:
+    """``python -m benchmarks.bench_intent``: :func:`update_cost_by_length`, printed and written to
+    ``benchmarks/intent_by_length.json`` with the machine it ran on."""
+    import json
+    import platform
+    from pathlib import Path
+
+    results = update_cost_by_length()
+    for steps, row in results.items():
+        print(
+            f"T={steps:<5} full {row['full_cut_ms']:7.1f} ms   varied {row['varied_cut_ms']:7.1f} ms   "
+            f"short {row['short_cut_ms']:7.1f} ms (padding run: {row['short_uncut_ms']:.1f} ms, x{row['short_speedup']:.2f})"
+        )
+    machine = {"processor": platform.processor() or platform.machine(), "threads": torch.get_num_threads()}
+    try:
+        machine["cpu"] = next(
+            line.split(":", 1)[1].strip()
+            for line in Path("/proc/cpuinfo").read_text().splitlines()
+            if line.startswith("model name")
+        )
+    except (OSError, StopIteration):
+        pass
+    out = Path(__file__).with_name("intent_by_length.json")
+    out.write_text(json.dumps({"machine": machine, "torch": torch.__version__, "results": results}, indent=2))
+    print(f"wrote {out}")
+
+
+if __name__ == "__main__":
+    main()
