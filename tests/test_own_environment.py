@@ -137,7 +137,7 @@ def test_intent_episodes_all_a_fraction_or_a_count_the_storage_cannot_give(corri
             apply_overrides(child, [f"intent.episodes={bad}"])
 
 
-def test_the_quickstart_honours_run_inherit(corridor_task, tmp_path):
+def test_the_quickstart_honours_run_inherit(corridor_task, tmp_path, capsys):
     parent = corridor_task["run"]["dir"]
     child = apply_overrides(
         corridor_task, [f"run.dir={tmp_path / 'child'}", f"run.inherit=[{parent}]", "evaluate.methods=[dqn,dynamic]"]
@@ -148,7 +148,13 @@ def test_the_quickstart_honours_run_inherit(corridor_task, tmp_path):
     assert not (tmp_path / "child" / "trajectories").exists()
     # Another task setting: the inherited policy does not match, so the child trains its own.
     other = apply_overrides(child, [f"run.dir={tmp_path / 'other'}", "task.lr=0.002", "evaluate.methods=[dqn]"])
-    assert "from" not in train_task(other) and (tmp_path / "other" / "checkpoints" / "task.pt").exists()
+    capsys.readouterr()
+    trained = train_task(other)
+    assert "from" not in trained and (tmp_path / "other" / "checkpoints" / "task.pt").exists()
+    printed = capsys.readouterr().out
+    assert "does not match this config (changed: ['task.lr'])" in printed
+    # The stage ends with the greedy return and the frame it was measured at: what to check before going on.
+    assert f"[train_task] greedy policy at frame {trained['frames']}: return {trained['eval_return']:.4g}" in printed
 
 
 class Frames(EnvBase):
