@@ -11,6 +11,7 @@ from torchrl_fusion.pipeline.factories import wish_name, wish_targets
 
 __all__ = [
     "interval",
+    "rank_correlation",
     "pattern_check",
     "retention",
     "retention_per_seed",
@@ -19,6 +20,33 @@ __all__ = [
     "verdict",
     "verdict_block",
 ]
+
+
+def rank_correlation(a: list[float], b: list[float]) -> float:
+    """Spearman's ρ: Pearson's correlation of the ranks (ties share their mean rank); ``nan`` when either side is
+    constant or there are fewer than two pairs.
+
+    Examples:
+        >>> rank_correlation([1.0, 2.0, 3.0], [10.0, 30.0, 20.0])
+        0.5
+    """
+    import torch
+
+    if len(a) != len(b):
+        raise ValueError(f"rank_correlation needs pairs, got {len(a)} and {len(b)} values.")
+    if len(a) < 2:
+        return float("nan")
+
+    def ranks(values: list[float]) -> torch.Tensor:
+        values = torch.tensor(values, dtype=torch.float64)
+        less = (values.unsqueeze(0) < values.unsqueeze(1)).sum(1).double()
+        equal = (values.unsqueeze(0) == values.unsqueeze(1)).sum(1).double()
+        return less + (equal + 1) / 2  # the mean rank among ties
+
+    ra, rb = ranks(a), ranks(b)
+    ra, rb = ra - ra.mean(), rb - rb.mean()
+    norm = float((ra.square().sum() * rb.square().sum()).sqrt())
+    return float((ra * rb).sum()) / norm if norm > 0 else float("nan")
 
 
 def retention(dynamic: float, dqn: float, floor: float | None = None) -> float | None:
