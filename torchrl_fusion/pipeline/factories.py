@@ -121,24 +121,16 @@ def make_q_network(config: dict) -> nn.Module:
     if reg.q_network is not None:
         return reg.q_network(reg.num_actions)
     # in_features given explicitly: a lazy first layer cannot be shipped to collector workers before its first call.
-    if not reg.observation_dtype.is_floating_point:  # e.g. uint8 frames: the MLP reads floats
-        return nn.Sequential(
-            FloatObservation(reg.observation_dtype),
-            nn.Flatten(-len(reg.observation_shape) or -1),
-            MLP(
-                in_features=int(reg.observation_shape.numel()),
-                out_features=reg.num_actions,
-                num_cells=list(config["task"]["hidden"]),
-                activation_class=nn.ReLU,
-            ),
-        )
     mlp = MLP(
         in_features=int(reg.observation_shape.numel()),
         out_features=reg.num_actions,
         num_cells=list(config["task"]["hidden"]),
         activation_class=nn.ReLU,
     )
-    return nn.Sequential(nn.Flatten(-len(reg.observation_shape)), mlp) if len(reg.observation_shape) > 1 else mlp
+    layers = [] if reg.observation_dtype.is_floating_point else [FloatObservation(reg.observation_dtype)]
+    if len(reg.observation_shape) > 1:
+        layers.append(nn.Flatten(-len(reg.observation_shape)))
+    return nn.Sequential(*layers, mlp) if layers else mlp
 
 
 def make_qvalue_actor(config: dict, network: nn.Module | None = None) -> QValueActor:
