@@ -227,6 +227,21 @@ def test_label_five_episodes_in_a_real_browser_and_restart(grid_run, tmp_path):
         server = start_server()  # a restart: the page resumes where the files say
         driver.refresh()
         wait.until(lambda d: progress() == "5 of 10 labelled")
+        # An annotator's name is user data: one that is HTML is shown as text in the agreement table, never run.
+        hostile = '<img src=x onerror="window.__xss = 1">'
+        first = labelling_queue(torch.arange(12), 10, config["intent"]["seed"])[0]
+        driver.execute_async_script(
+            "const done = arguments[arguments.length - 1];"
+            "fetch('/api/labels', {method: 'POST', headers: {'Content-Type': 'application/json'},"
+            " body: JSON.stringify({annotator: arguments[0], episode_id: arguments[1], score: 0.5})}).then(done);",
+            hostile,
+            int(first),
+        )
+        driver.refresh()
+        wait.until(lambda d: progress() == "5 of 10 labelled")
+        wait.until(lambda d: hostile in d.find_element(By.ID, "agreement").text)
+        assert driver.execute_script("return window.__xss") is None
+        assert not driver.find_elements(By.CSS_SELECTOR, "#agreement img")
     finally:
         driver.quit()
         server.terminate()
