@@ -92,7 +92,8 @@ def _compatible(saved: dict, current: dict, sections: dict) -> None:
             )
 
 
-_RESUME_IGNORED = {"env": {"num_workers"}, "task": {"resume", "total_frames", "eval_every", "eval_episodes"}}
+# What a resumed or inherited task run may change: how it is run, not what it trains.
+_RESUME_IGNORED = {"env": {"num_workers"}, "task": {"resume", "total_frames", "eval_every"}}
 
 
 def _inherited_task(run: RunDirectory, config: dict) -> dict | None:
@@ -171,7 +172,7 @@ def train_task(config: dict) -> dict:
         transform=make_reward_shaping(config),
     )
     frames, iteration, summary = 0, 0, {}
-    ignored = {"env": {"num_workers"}, "task": {"resume", "total_frames", "eval_every"}}  # what a resume may change
+    ignored = _RESUME_IGNORED
     if (run.own_trajectories / "trajectories.json").exists():  # resuming: the storage on disk is the source of truth
         storage = TrajectoryStorage.load(run.own_trajectories)
         if checkpoint.exists():

@@ -6,6 +6,8 @@ reproduction's tables (:func:`target_verdict`, :func:`row_measures`) and ``recip
 
 from __future__ import annotations
 
+import torch
+
 from torchrl_fusion.pipeline.evaluation import metric_directions
 from torchrl_fusion.pipeline.factories import wish_name, wish_targets
 
@@ -30,8 +32,6 @@ def rank_correlation(a: list[float], b: list[float]) -> float:
         >>> rank_correlation([1.0, 2.0, 3.0], [10.0, 30.0, 20.0])
         0.5
     """
-    import torch
-
     if len(a) != len(b):
         raise ValueError(f"rank_correlation needs pairs, got {len(a)} and {len(b)} values.")
     if len(a) < 2:
