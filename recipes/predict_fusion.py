@@ -3,7 +3,12 @@
 and the rank correlation across the runs (Spearman's ρ) — how well the prediction orders settings.
 
 Usage (from the repository root):
-    python recipes/predict_fusion.py results/grid_sensitivity [--out results/prediction/grid_sensitivity.md]
+    python recipes/predict_fusion.py results/grid_sensitivity [--retention fitted|least_squares]
+                                     [--out results/prediction/grid_sensitivity.md]
+
+``--retention`` adds the predicted retention (:func:`torchrl_fusion.calibration.predict_retention`: the fused and the
+task's greedy policy each evaluated on the stored transitions, by fitted Q evaluation — about 45 s per setting on the
+grid on a 2-core CPU — or least squares on the task network's features — about 4 s).
 
 Each run's stored episodes are the intent stage's own draw (as the calibration reads them); a run whose trajectory
 storage is not on disk (the pixel grid's) is skipped with a note. Nothing steps an environment.
@@ -18,7 +23,12 @@ from pathlib import Path
 import torch
 import yaml
 
-from torchrl_fusion.calibration import predict_greedy_fusion, stored_action_values
+from torchrl_fusion.calibration import (
+    predict_greedy_fusion,
+    predict_retention,
+    replay_fused_log_prob,
+    stored_action_values,
+)
 from torchrl_fusion.modules.actions import action_to_index
 from torchrl_fusion.pipeline.evaluation import metric_directions, wish_label
 from torchrl_fusion.pipeline.factories import intent_window, registration, wish_name, wish_targets
@@ -30,7 +40,8 @@ from torchrl_fusion.pipeline.verdicts import rank_correlation
 
 @torch.no_grad()
 def _stored_values(config: dict):
-    """``Q``, ``Q'``, legal and valid masks and the stored actions along the intent stage's draw of the run."""
+    """``Q``, ``Q'``, legal and valid masks and the stored actions along the intent stage's draw of the run, the
+    episodes and the task's Q-network module."""
     storage = RunDirectory(config).open_trajectories()
     episodes = label_episodes(config, storage, torch.Generator().manual_seed(config["intent"]["seed"]))
     task, intent = load_task_actor(config), load_intent_model(config)
@@ -38,12 +49,37 @@ def _stored_values(config: dict):
     actions = action_to_index(
         episodes.get("action"), registration(config).action_space, episodes.shape, q.shape[-1], "action"
     )
-    return q, qi, legal, valid, actions
+    return (q, qi, legal, valid, actions), episodes, task.module[0]
+
+
+def _predicted_retention(
+    stored, settings: dict, fusion: str, gamma: float, method: str, cache: dict
+) -> tuple[float, float, float]:
+    """The greedy fused policy's predicted retention and its 95 % bootstrap interval over the stored episodes; the
+    reference (the task's greedy policy) is evaluated once per set of checkpoints, kept in ``cache``."""
+    (q, qi, legal, valid, actions), episodes, task = stored
+    legal = legal | ~valid.unsqueeze(-1)
+    log_prob, _ = replay_fused_log_prob(q.double(), qi.double(), legal, valid, actions, **settings, fusion=fusion)
+    estimate = predict_retention(
+        episodes,
+        task,
+        log_prob.float(),
+        q,
+        legal,
+        actions,
+        valid,
+        gamma=gamma,
+        reference=cache.get("reference"),
+        method=method,
+    )
+    cache["reference"] = estimate.reference
+    return (estimate.retention(), *estimate.retention_interval())
 
 
 def _group_lines(rows: list[tuple]) -> list[str]:
     """The table and the rank correlations of settings evaluated on one set of checkpoints (one wish)."""
     config = rows[0][4]
+    method = rows[0][6][3] if rows[0][6] is not None else None
     directions = metric_directions(config)
     # The wish's columns: those its target names, and the registration's metrics tied to it.
     targeted = list((wish_targets(config, default=False) or {}).get("adherence", {}))
@@ -54,14 +90,16 @@ def _group_lines(rows: list[tuple]) -> list[str]:
         f"{wish_label(config)} ({len(rows)} settings on the same checkpoints)",
         "",
         "| run | T_φ | T_min | T_max | η | m | predicted task cost | predicted intent gain | overturned | "
+        + (f"predicted retention ({method}) | " if method else "")
         + " | ".join(f"measured {c}" for c in columns)
         + " |",
-        "|---" * (9 + len(columns)) + "|",
+        "|---" * (9 + bool(method) + len(columns)) + "|",
     ]
-    for name, s, p, measured, *_ in rows:
+    for name, s, p, measured, _, _, kept in rows:
         lines.append(
             f"| {name} | {s['t_task']:.4g} | {s['t_min']:.4g} | {s['t_max']:.4g} | {s['eta']:.4g} | {s['slope']:.4g} | "
             f"{p.task_cost:.4g} | {p.intent_gain:.4g} | {p.overturned:.3f} | "
+            + (f"{kept[0]:.3f} [{kept[1]:.3f}, {kept[2]:.3f}] | " if method else "")
             + " | ".join(f"{measured[c]:.3f}" for c in columns)
             + " |"
         )
@@ -71,6 +109,21 @@ def _group_lines(rows: list[tuple]) -> list[str]:
         f"- Spearman's ρ, −predicted task cost against measured score: "
         f"{rank_correlation(cost, [row[3]['score'] for row in rows]):.3f}",
     ]
+    if method:
+        predicted, measured = [row[6][0] for row in rows], [row[3]["score"] for row in rows]
+        lines.append(
+            f"- Spearman's ρ, predicted retention ({method}) against measured score: "
+            f"{rank_correlation(predicted, measured):.3f}"
+        )
+        if set(measured) <= {0.0, 1.0} and len(set(measured)) == 2:  # a pass/fail score: how well it separates them
+            passed = [p for p, m in zip(predicted, measured) if m == 1.0]
+            failed = [p for p, m in zip(predicted, measured) if m == 0.0]
+            pairs = [(a > b) + 0.5 * (a == b) for a in passed for b in failed]
+            lines.append(
+                f"- the score is pass/fail here: AUC of the predicted retention, succeeding over failing settings, "
+                f"{sum(pairs) / len(pairs):.3f} (succeeding {min(passed):.3f}–{max(passed):.3f}, failing "
+                f"{min(failed):.3f}–{max(failed):.3f})"
+            )
     for metric in adherence:
         sign = 1.0 if directions.get(metric, True) else -1.0
         measured = [sign * row[3][metric] for row in rows]
@@ -84,10 +137,11 @@ def _group_lines(rows: list[tuple]) -> list[str]:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("folder", help="a results folder whose runs were evaluated (e.g. results/grid_sensitivity)")
+    parser.add_argument("--retention", choices=["fitted", "least_squares"], help="add the predicted retention")
     parser.add_argument("--out", help="also write the tables here (markdown)")
     args = parser.parse_args()
     runs = sorted(p.parent.parent for p in Path(args.folder).glob("*/evaluation/results.json"))
-    cache, rows, skipped = {}, [], []
+    cache, references, rows, skipped = {}, {}, [], []
     for run in runs:
         evaluated = json.loads((run / "evaluation" / "results.json").read_text())
         if "dynamic" not in evaluated.get("per_seed", {}):
@@ -102,10 +156,25 @@ def main() -> None:
                 continue
         fusion = evaluated["fusion"]
         settings = {name: fusion[name] for name in ("t_task", "t_min", "t_max", "eta", "slope")}
-        prediction = predict_greedy_fusion(*cache[key], **settings, fusion=fusion.get("operator", "geometric"))
+        operator = fusion.get("operator", "geometric")
+        prediction = predict_greedy_fusion(*cache[key][0], **settings, fusion=operator)
+        kept = None
+        if args.retention:
+            kept = (
+                *_predicted_retention(
+                    cache[key],
+                    settings,
+                    operator,
+                    config["task"]["gamma"],
+                    args.retention,
+                    references.setdefault(key, {}),
+                ),
+                args.retention,
+            )
+            print(f"{run.name}: predicted retention {kept[0]:.3f} [{kept[1]:.3f}, {kept[2]:.3f}]", flush=True)
         per_seed = evaluated["per_seed"]["dynamic"]
         measured = {name: sum(row[name] for row in per_seed) / len(per_seed) for name in per_seed[0]}
-        rows.append((run.name, settings, prediction, measured, config, key))
+        rows.append((run.name, settings, prediction, measured, config, key, kept))
     if not rows:
         raise SystemExit(f"error: no evaluated run with a dynamic row and its stored episodes under {args.folder}.")
     lines = []
@@ -117,8 +186,8 @@ def main() -> None:
     if args.out:
         Path(args.out).parent.mkdir(parents=True, exist_ok=True)
         Path(args.out).write_text(
-            f"`python recipes/predict_fusion.py {args.folder}` (stored episodes only; measured: the runs' dynamic rows)\n\n"
-            + text
+            f"`python recipes/predict_fusion.py {args.folder}{f' --retention {args.retention}' if args.retention else ''}` "
+            "(stored episodes only; measured: the runs' dynamic rows)\n\n" + text
         )
 
 

@@ -254,3 +254,91 @@ def test_evaluation_reports_the_calibrated_settings(trained_run):
     assert results["fusion_sources"]["t_min"] == "calibrated"
     assert results["calibration"]["settings"]["t_min"] == results["fusion"]["t_min"]
     assert "(calibrated)" in Path(trained_run["run"]["dir"], "evaluation/results.md").read_text()
+
+
+def test_predicted_selection_chooses_the_most_wishful_candidate_within_budget(trained_run):
+    """``fusion.calibration.select=predicted``: the front of candidate settings is stored with what each predicts;
+    the chosen one has the largest predicted intent gain among those whose predicted retention meets the budget."""
+    from torchrl_fusion.calibration import CANDIDATE_QUANTILES
+
+    config = apply_overrides(
+        trained_run,
+        [
+            "fusion.calibration.select=predicted",
+            "fusion.calibration.fitted_updates=40",
+            "fusion.calibration.retention_budget=0.5",
+        ],
+    )
+    payload = calibrate_run(config)
+    selection = payload["selection"]
+    front = selection["front"]
+    assert len(front) == len(CANDIDATE_QUANTILES["intent_decides"]) * len(CANDIDATE_QUANTILES["task_decides"])
+    chosen = front[selection["chosen"]]
+    assert payload["settings"] == chosen["settings"]
+    within = [c for c in front if c["retention"] is not None and c["retention"] >= 0.5]
+    assert selection["within_budget"] == bool(within)
+    if within:
+        assert chosen["intent_gain"] == max(c["intent_gain"] for c in within)
+    # The rules' own setting is one of the candidates.
+    rules = calibrate_run(trained_run)["settings"]
+    assert any(c["settings"] == pytest.approx(rules) for c in front)
+    # Its inputs differ from the rules' (a cached rules calibration is not reused for it, nor the reverse).
+    assert (
+        payload["inputs"]["rules"]["select"] == "predicted"
+        and "select" not in calibrate_run(trained_run)["inputs"]["rules"]
+    )
+    with pytest.raises(ConfigError, match="fusion.calibration.select"):
+        apply_overrides(trained_run, ["fusion.calibration.select=best"])
+    with pytest.raises(ConfigError, match="retention_budget"):
+        apply_overrides(trained_run, ["fusion.calibration.retention_budget=0"])
+
+
+def test_evaluation_prints_the_predicted_beside_the_measured_retention(trained_run, tmp_path):
+    from torchrl_fusion.pipeline import evaluate
+    from torchrl_fusion.pipeline.verdicts import verdict_block
+
+    config = apply_overrides(
+        trained_run,
+        [
+            f"run.dir={tmp_path}",
+            f"run.inherit=[{trained_run['run']['dir']}]",
+            "fusion.calibration.select=predicted",
+            "fusion.calibration.fitted_updates=40",
+        ],
+    )
+    result = evaluate(config)
+    chosen = result["calibration"]["selection"]["chosen"]
+    assert result["fusion"]["t_min"] == pytest.approx(chosen["settings"]["t_min"])
+    line = next(line for line in verdict_block(config, result) if line.startswith("predicted before running"))
+    assert f"retention {chosen['retention']:.3f}" in line and "measured" in line
+
+
+def test_fusion_on_continuation_values_is_fitted_once_and_evaluated(trained_run, tmp_path, monkeypatch):
+    """``fusion.intent_values=task_continuation``: fitted from the stored episodes before the evaluation's units run,
+    saved as a checkpoint, reused while its inputs hold, and the calibration reads the same values."""
+    import torchrl_fusion.pipeline.calibration as calibration
+    from torchrl_fusion.calibration import ContinuationIntent
+    from torchrl_fusion.pipeline import evaluate
+    from torchrl_fusion.pipeline.calibration import load_fusion_intent
+
+    config = apply_overrides(
+        trained_run,
+        [
+            f"run.dir={tmp_path}",
+            f"run.inherit=[{trained_run['run']['dir']}]",
+            "fusion.intent_values=task_continuation",
+            "fusion.continuation_updates=30",
+        ],
+    )
+    result = evaluate(config)
+    checkpoint = tmp_path / "checkpoints" / "intent_continuation.pt"
+    assert checkpoint.exists() and set(result["results"]) == {"dqn", "static", "dynamic"}
+    saved = json.loads((tmp_path / "evaluation" / "results.json").read_text())
+    assert saved["checkpoints"]["intent_continuation"] is not None
+    assert json.loads((tmp_path / CALIBRATION_FILE).read_text())["inputs"]["intent_values"] == "task_continuation"
+    # Reused, not refitted, while the checkpoints and the settings are unchanged.
+    monkeypatch.setattr(calibration, "fit_continuation_intent", lambda *a, **k: pytest.fail("refitted"))
+    assert isinstance(load_fusion_intent(config), ContinuationIntent)
+    assert not isinstance(load_fusion_intent(trained_run), ContinuationIntent)  # the default: the intent model
+    with pytest.raises(ConfigError, match="fusion.intent_values"):
+        apply_overrides(trained_run, ["fusion.intent_values=other"])

@@ -1,7 +1,31 @@
 """Fusion settings from stored data alone (no environment step): :func:`calibrate_fusion`, and what a setting will
-cost and gain, predicted along the stored episodes: :func:`predict_greedy_fusion`."""
+cost and gain, predicted along the stored episodes: :func:`predict_greedy_fusion` (first order) and
+:func:`predict_retention` (least-squares or fitted Q evaluation of the fused policy), and the choice among candidate settings by that
+prediction: :func:`predicted_front`, :func:`choose_by_prediction`; and an intent value under the task policy's
+continuation: :func:`fit_continuation_intent`."""
 
-from torchrl_fusion.calibration.prediction import FusionPrediction, predict_greedy_fusion
+from torchrl_fusion.calibration.continuation import ContinuationIntent, fit_continuation_intent
+from torchrl_fusion.calibration.policy_value import (
+    PolicyValueEstimate,
+    fitted_policy_value,
+    greedy_probabilities,
+    least_squares_policy_value,
+    output_layer_features,
+    predict_retention,
+    stored_features,
+)
+from torchrl_fusion.calibration.prediction import (
+    FusionPrediction,
+    predict_greedy_fusion,
+    replay_fused_log_prob,
+    shifted_intent_reward,
+)
+from torchrl_fusion.calibration.selection import (
+    CANDIDATE_QUANTILES,
+    CandidatePrediction,
+    choose_by_prediction,
+    predicted_front,
+)
 from torchrl_fusion.calibration.temperatures import (
     DEFAULT_RULES,
     RULES_CHOSEN_ON,
@@ -11,11 +35,26 @@ from torchrl_fusion.calibration.temperatures import (
 )
 
 __all__ = [
+    "CANDIDATE_QUANTILES",
+    "CandidatePrediction",
+    "ContinuationIntent",
     "DEFAULT_RULES",
     "RULES_CHOSEN_ON",
     "FusionCalibration",
     "FusionPrediction",
+    "PolicyValueEstimate",
     "calibrate_fusion",
+    "choose_by_prediction",
+    "fit_continuation_intent",
+    "fitted_policy_value",
+    "greedy_probabilities",
+    "least_squares_policy_value",
+    "output_layer_features",
     "predict_greedy_fusion",
+    "predicted_front",
+    "predict_retention",
+    "replay_fused_log_prob",
+    "shifted_intent_reward",
+    "stored_features",
     "stored_action_values",
 ]

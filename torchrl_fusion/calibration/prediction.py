@@ -18,7 +18,7 @@ from torchrl_fusion.modules.fusion import FusionOperator, make_fusion_operator
 from torchrl_fusion.modules.policies import boltzmann_log_prob
 from torchrl_fusion.modules.temperature import SigmoidTemperatureSchedule
 
-__all__ = ["FusionPrediction", "predict_greedy_fusion"]
+__all__ = ["FusionPrediction", "predict_greedy_fusion", "replay_fused_log_prob", "shifted_intent_reward"]
 
 
 @dataclass(frozen=True)
@@ -36,6 +36,60 @@ class FusionPrediction:
     intent_gain: float
     overturned: float
     steps: int
+
+
+def shifted_intent_reward(
+    q_intent: torch.Tensor, legal: torch.Tensor, valid: torch.Tensor, actions: torch.Tensor
+) -> torch.Tensor:
+    """``r'_t(a_t) = Q'_t(a_t) − mean_{a legal} Q'_t(a)`` along stored actions, ``[K, T]`` (0 on padded steps): the
+    increments ``g`` adds up (:class:`~torchrl_fusion.transforms.DynamicTemperature`).
+
+    Examples:
+        >>> shifted_intent_reward(torch.tensor([[[1.0, 3.0]]]), torch.ones(1, 1, 2, dtype=torch.bool),
+        ...                       torch.ones(1, 1, dtype=torch.bool), torch.tensor([[1]]))
+        tensor([[1.]])
+    """
+    taken = q_intent.gather(-1, actions.long().unsqueeze(-1)).squeeze(-1)
+    baseline = (q_intent * legal).sum(-1) / legal.sum(-1).clamp_min(1)
+    return torch.where(valid, taken - baseline, 0.0)
+
+
+def replay_fused_log_prob(
+    q_task: torch.Tensor,
+    q_intent: torch.Tensor,
+    legal: torch.Tensor,
+    valid: torch.Tensor,
+    actions: torch.Tensor,
+    *,
+    t_task: float,
+    t_min: float,
+    t_max: float,
+    eta: float = 0.0,
+    slope: float = 1.0,
+    fusion: str | FusionOperator = "geometric",
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """The dynamically fused policy's log-probabilities at every stored step, ``g`` replayed along the stored actions.
+
+    ``g`` starts at 0 in each episode and adds ``r'_t(a_t) = Q'_t(a_t) − mean_{a legal} Q'_t(a)`` after each stored
+    step; the step's ``T_ψ`` is the schedule's value at the ``g`` before it, as
+    :class:`~torchrl_fusion.transforms.DynamicTemperature` tracks it at run time. Shapes as in
+    :func:`predict_greedy_fusion`; ``legal`` must allow at least one action at every step, padded ones included.
+
+    Returns:
+        ``(log_prob, shifted_reward)``: the fused ``log π_f`` ``[K, T, n]`` (``-inf`` on illegal actions) and
+        ``r'_t(a_t)`` ``[K, T]`` (0 on padded steps), the increments ``g`` adds up.
+    """
+    shifted = shifted_intent_reward(q_intent, legal, valid, actions)
+    g_before = shifted.cumsum(-1) - shifted  # g at the start of each step
+    schedule = SigmoidTemperatureSchedule(t_min, t_max, slope=slope, eta=eta)
+    intent_temperature = schedule(g_before)
+    operator = make_fusion_operator(fusion)
+    log_prob = operator(
+        boltzmann_log_prob(q_task, t_task, legal),
+        boltzmann_log_prob(q_intent, intent_temperature.unsqueeze(-1), legal),
+        legal,
+    )
+    return log_prob, shifted
 
 
 def predict_greedy_fusion(
@@ -96,17 +150,18 @@ def predict_greedy_fusion(
         raise ValueError("no valid stored step to predict on.")
     q_task, q_intent = q_task.double(), q_intent.double()
     legal_safe = legal | ~valid.unsqueeze(-1)  # padded steps: any action, they are left out below
-    taken = q_intent.gather(-1, actions.long().unsqueeze(-1)).squeeze(-1)
-    baseline = (q_intent * legal_safe).sum(-1) / legal_safe.sum(-1)
-    shifted = torch.where(valid, taken - baseline, 0.0)
-    g_before = shifted.cumsum(-1) - shifted  # g at the start of each step
-    schedule = SigmoidTemperatureSchedule(t_min, t_max, slope=slope, eta=eta)
-    intent_temperature = schedule(g_before)
-    operator = make_fusion_operator(fusion)
-    fused_log_prob = operator(
-        boltzmann_log_prob(q_task, t_task, legal_safe),
-        boltzmann_log_prob(q_intent, intent_temperature.unsqueeze(-1), legal_safe),
+    fused_log_prob, _ = replay_fused_log_prob(
+        q_task,
+        q_intent,
         legal_safe,
+        valid,
+        actions,
+        t_task=t_task,
+        t_min=t_min,
+        t_max=t_max,
+        eta=eta,
+        slope=slope,
+        fusion=fusion,
     )
     fused = fused_log_prob.argmax(-1, keepdim=True)
     greedy = q_task.masked_fill(~legal_safe, -torch.inf).argmax(-1, keepdim=True)

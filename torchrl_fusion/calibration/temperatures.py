@@ -15,6 +15,7 @@ import torch
 from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase
 
+from torchrl_fusion.calibration.prediction import shifted_intent_reward
 from torchrl_fusion.modules.actions import action_to_index
 from torchrl_fusion.modules.keys import FusionKeys
 
@@ -355,9 +356,7 @@ def calibrate_fusion(
     action = action_to_index(
         episodes.get(keys.action), action_space, episodes.batch_size, num_actions, repr(keys.action)
     )
-    taken = q_intent.gather(-1, action.unsqueeze(-1)).squeeze(-1)
-    baseline = (q_intent * legal).sum(-1) / legal.sum(-1).clamp_min(1)
-    shifted = torch.where(valid, taken - baseline, 0.0)
+    shifted = shifted_intent_reward(q_intent, legal, valid, action)
     magnitude = shifted.abs()[choice]
     magnitude = magnitude[magnitude > 0]
     if magnitude.numel() == 0:

@@ -1,5 +1,6 @@
 """Loss modules and optimisation settings."""
 
+from torchrl_fusion.objectives.fitted_q import FittedQEvaluationLoss
 from torchrl_fusion.objectives.optim import (
     RUDDER_AUTHORS_CODE,
     RUDDER_PAPER,
@@ -15,6 +16,7 @@ __all__ = [
     "RUDDER_AUTHORS_CODE",
     "RUDDER_PAPER",
     "VAE_PAPER",
+    "FittedQEvaluationLoss",
     "OptimConfig",
     "RUDDERLoss",
     "VAELoss",

@@ -6,6 +6,11 @@ scores) under the run's task and intent checkpoints; no environment is stepped. 
 to ``run.dir/calibration.json``, which later evaluations reuse while its inputs (the two checkpoints' SHA-256, the intent
 section, the rules) are unchanged, so a run directory published without its trajectory storage still evaluates.
 ``fusion.calibrate: false``: a null setting is the paper's (:data:`~torchrl_fusion.pipeline.config.PAPER_FUSION`).
+
+``fusion.calibration.select: predicted`` chooses instead among the rules at other quantiles
+(:func:`~torchrl_fusion.calibration.predicted_front`): the candidate with the largest predicted intent gain whose
+fitted-Q predicted retention is at least ``fusion.calibration.retention_budget``; ``calibration.json`` then holds the
+whole predicted front and which candidate was chosen (minutes on a 2-core CPU: one fitted Q evaluation per candidate).
 """
 
 from __future__ import annotations
@@ -15,17 +20,39 @@ import hashlib
 import json
 import os
 import time
+from dataclasses import asdict
 from pathlib import Path
 
 import torch
 
-from torchrl_fusion.calibration import FusionCalibration, calibrate_fusion
-from torchrl_fusion.pipeline.config import FUSION_SETTINGS, PAPER_FUSION, ConfigError, episodes_to_label
+from torchrl_fusion.calibration import (
+    ContinuationIntent,
+    FusionCalibration,
+    calibrate_fusion,
+    choose_by_prediction,
+    fit_continuation_intent,
+    predicted_front,
+)
+from torchrl_fusion.pipeline.config import (
+    FUSION_SETTINGS,
+    PAPER_FUSION,
+    CalibrationRules,
+    ConfigError,
+    episodes_to_label,
+)
 from torchrl_fusion.pipeline.factories import intent_window, registration
 
-__all__ = ["CALIBRATION_FILE", "calibrate_run", "resolve_fusion"]
+__all__ = ["CALIBRATION_FILE", "calibrate_run", "calibration_inputs", "load_fusion_intent", "resolve_fusion"]
 
 CALIBRATION_FILE = "calibration.json"
+
+
+_SELECTION_KEYS = ("select", "retention_budget", "fitted_updates")
+
+
+def _rules(config: dict) -> dict:
+    """``fusion.calibration`` with its defaults (a config written before ``select`` existed reads as ``rules``)."""
+    return {**asdict(CalibrationRules()), **config["fusion"]["calibration"]}
 
 
 def _sha256(path: Path) -> str:
@@ -44,8 +71,15 @@ def _inputs(config: dict, run) -> dict:
         if path is None:
             raise FileNotFoundError(f"fusion.calibrate needs the {stage!r} checkpoint (run train_{stage} first).")
         inputs[f"{stage}_sha256"] = _sha256(path)
-    inputs["rules"] = config["fusion"]["calibration"]
+    inputs["rules"] = _rules(config)
+    if inputs["rules"]["select"] == "rules":  # as before the selection existed: earlier calibration.json files hold
+        inputs["rules"] = {k: v for k, v in inputs["rules"].items() if k not in _SELECTION_KEYS}
+    else:
+        inputs["fusion_operator"] = config["fusion"]["operator"]
     inputs["intent"] = {k: v for k, v in config["intent"].items() if k not in ("updates", "resume", "checkpoint_every")}
+    if config["fusion"]["intent_values"] != "rudder":  # only then: earlier calibrations keep their inputs
+        inputs["intent_values"] = config["fusion"]["intent_values"]
+        inputs["continuation_updates"] = config["fusion"]["continuation_updates"]
     window = intent_window(config)
     if window is not None:  # only then: calibrations of whole-episode runs keep their inputs
         inputs["intent_window"] = window
@@ -66,6 +100,91 @@ def _read_cached(run, inputs: dict) -> dict | None:
     return None
 
 
+def calibration_inputs(config: dict, fusion_intent: bool = True):
+    """What a calibration of ``config``'s run reads: ``(storage, episodes, task_module, intent_module)`` — the intent
+    stage's own draw of stored episodes with its scores (capped at the storage's size: a regenerated storage may hold
+    fewer), the task's Q-network module and the intent module the fusion reads (:func:`load_fusion_intent`; with
+    ``fusion_intent=False`` the trained intent model itself)."""
+    from torchrl_fusion.pipeline.intent import label_episodes, load_intent_model
+    from torchrl_fusion.pipeline.run import RunDirectory
+    from torchrl_fusion.pipeline.task import load_task_actor
+
+    storage = RunDirectory(config).open_trajectories()
+    generator = torch.Generator().manual_seed(config["intent"]["seed"])
+    asked = config["intent"]["episodes"]
+    drawn = min(asked, len(storage)) if isinstance(asked, int) else episodes_to_label(asked, len(storage))
+    episodes = label_episodes({**config, "intent": {**config["intent"], "episodes": drawn}}, storage, generator)
+    task_module, intent = load_task_actor(config).module[0], load_intent_model(config)
+    if fusion_intent:
+        intent = load_fusion_intent(config, (episodes, task_module, intent))
+    return storage, episodes, task_module, intent
+
+
+CONTINUATION_STAGE = "intent_continuation"
+
+
+def _continuation_inputs(config: dict, run) -> dict:
+    """What the continuation values depend on: the two checkpoints, the discount, the fit, the intent's windows."""
+    return {
+        "task_sha256": _sha256(run.find_checkpoint("task")),
+        "intent_sha256": _sha256(run.find_checkpoint("intent")),
+        "gamma": float(config["task"]["gamma"]),
+        "updates": int(config["fusion"]["continuation_updates"]),
+        "intent_window": intent_window(config),
+    }
+
+
+def load_fusion_intent(config: dict, stored: tuple | None = None):
+    """The intent module the fusion reads (``fusion.intent_values``): the trained intent model (``"rudder"``), or its
+    values under the task policy's continuation (``"task_continuation"``,
+    :func:`~torchrl_fusion.calibration.fit_continuation_intent`), read from ``checkpoints/intent_continuation.pt``
+    while its inputs (both checkpoints' SHA-256, ``task.gamma``, ``fusion.continuation_updates``, the intent window)
+    are unchanged, else fitted on the intent stage's labelled episodes and saved there (no environment step).
+
+    Args:
+        config (dict): a validated config.
+        stored (tuple, optional): ``(episodes, task_module, intent_model)`` already loaded (the calibration's).
+    """
+    from torchrl_fusion.pipeline.intent import load_intent_model
+    from torchrl_fusion.pipeline.run import RunDirectory, load_state_dict_checked
+    from torchrl_fusion.pipeline.task import load_task_actor
+
+    intent = stored[2] if stored is not None else load_intent_model(config)
+    if config["fusion"]["intent_values"] == "rudder":
+        return intent
+    run = RunDirectory(config)
+    inputs = json.loads(json.dumps(_continuation_inputs(config, run)))
+    task_module = stored[1] if stored is not None else load_task_actor(config).module[0]
+    if run.find_checkpoint(CONTINUATION_STAGE) is not None:
+        saved = run.load_checkpoint(CONTINUATION_STAGE)
+        if saved.get("inputs") == inputs:
+            module = ContinuationIntent(
+                copy.deepcopy(task_module.module), task_module.in_keys, keys=intent.keys, hidden_size=intent.hidden_size
+            )
+            load_state_dict_checked(module, saved["model"], CONTINUATION_STAGE)
+            return module
+    if stored is None:
+        _, episodes, task_module, intent = calibration_inputs(config, fusion_intent=False)
+    else:
+        episodes = stored[0]
+    started = time.perf_counter()
+    module = fit_continuation_intent(
+        episodes,
+        task_module,
+        intent,
+        gamma=config["task"]["gamma"],
+        action_space=registration(config).action_space,
+        intent_window=intent_window(config),
+        updates=config["fusion"]["continuation_updates"],
+    )
+    run.save_checkpoint(CONTINUATION_STAGE, {"model": module.state_dict(), "inputs": inputs})
+    print(
+        f"[fusion] intent values under the task policy's continuation fitted on {episodes.shape[0]} stored episodes "
+        f"in {time.perf_counter() - started:.0f} s; saved to {run.checkpoint_path(CONTINUATION_STAGE)}"
+    )
+    return module
+
+
 def calibrate_run(config: dict) -> dict:
     """The calibration of ``config``'s run: read from ``calibration.json`` when its inputs match, else computed.
 
@@ -75,9 +194,7 @@ def calibrate_run(config: dict) -> dict:
         FileNotFoundError: a checkpoint is missing, or the trajectory storage is missing and no matching
             ``calibration.json`` exists (the message says how to proceed).
     """
-    from torchrl_fusion.pipeline.intent import label_episodes, load_intent_model
     from torchrl_fusion.pipeline.run import RunDirectory
-    from torchrl_fusion.pipeline.task import load_task_actor
 
     run = RunDirectory(config)
     inputs = _inputs(config, run)
@@ -91,30 +208,45 @@ def calibrate_run(config: dict) -> dict:
             f"(fusion.t_task, t_min, t_max, eta, slope) explicitly."
         )
     started = time.perf_counter()
-    storage = run.open_trajectories()
-    generator = torch.Generator().manual_seed(config["intent"]["seed"])
-    # The intent stage's own draw and scores (capped at the storage's size: a regenerated storage may hold fewer).
-    asked = config["intent"]["episodes"]
-    drawn = min(asked, len(storage)) if isinstance(asked, int) else episodes_to_label(asked, len(storage))
-    episodes = label_episodes({**config, "intent": {**config["intent"], "episodes": drawn}}, storage, generator)
-    task_actor = load_task_actor(config)
-    intent = load_intent_model(config)
-    calibration: FusionCalibration = calibrate_fusion(
-        episodes,
-        task_actor.module[0],
-        intent,
-        action_space=registration(config).action_space,
-        intent_window=intent_window(config),
-        **config["fusion"]["calibration"],
-    )
+    storage, episodes, task_module, intent = calibration_inputs(config)
+    rules = _rules(config)
+    select, budget, updates = (rules.pop(key) for key in _SELECTION_KEYS)
+    common = dict(action_space=registration(config).action_space, intent_window=intent_window(config))
+    calibration: FusionCalibration = calibrate_fusion(episodes, task_module, intent, **common, **rules)
     payload = {
         "settings": calibration.fusion_settings(),
         "measured": calibration.measured,
         "rules": calibration.rules,
         "inputs": inputs,
         "storage": {"path": str(run.trajectories), "episodes": len(storage), "steps": storage.num_steps},
-        "seconds": round(time.perf_counter() - started, 2),
     }
+    if select == "predicted":
+        operator = config["fusion"]["operator"]
+        if not isinstance(operator, str):
+            raise ConfigError(
+                "fusion.calibration.select=predicted replays a registered fusion operator by name; "
+                f"fusion.operator is {operator!r}."
+            )
+        front = predicted_front(
+            episodes,
+            task_module,
+            intent,
+            gamma=config["task"]["gamma"],
+            fusion=operator,
+            fitting={"updates": updates},
+            **common,
+            **rules,
+        )
+        chosen, within = choose_by_prediction(front, budget)
+        payload["settings"] = chosen.settings
+        payload["selection"] = {
+            "select": "predicted",
+            "retention_budget": budget,
+            "within_budget": within,
+            "chosen": front.index(chosen),
+            "front": [candidate.to_dict() for candidate in front],
+        }
+    payload["seconds"] = round(time.perf_counter() - started, 2)
     path = run.path / CALIBRATION_FILE
     tmp = path.with_suffix(f".json.{os.getpid()}.tmp")
     tmp.write_text(json.dumps(payload, indent=2))

@@ -303,6 +303,12 @@ PAPER_FUSION = {"t_task": 0.4, "t_min": 1.0, "t_max": 10.0, "eta": 0.0, "slope":
 
 FUSION_SETTINGS = tuple(PAPER_FUSION)
 
+INTENT_VALUES = ("rudder", "task_continuation")
+"""What ``fusion.intent_values`` may name (:func:`torchrl_fusion.pipeline.intent.load_fusion_intent`)."""
+
+SELECTIONS = ("rules", "predicted")
+"""How ``fusion.calibration.select`` chooses a setting (:mod:`torchrl_fusion.pipeline.calibration`)."""
+
 
 @dataclass
 class CalibrationRules:
@@ -313,8 +319,19 @@ class CalibrationRules:
     task_decides: float = DEFAULT_RULES["task_decides"]
     slope_factor: float = DEFAULT_RULES["slope_factor"]
     eta_rule: str = DEFAULT_RULES["eta_rule"]  # zero | midpoint
+    # "rules": the setting above. "predicted": among the rules at other quantiles (calibration.CANDIDATE_QUANTILES),
+    # the one with the largest predicted intent gain whose fitted-Q predicted retention is >= retention_budget.
+    select: str = "rules"
+    retention_budget: float = 0.95
+    fitted_updates: int = 3000  # each candidate's fitted Q evaluation (calibration.fitted_policy_value)
 
     def __post_init__(self):
+        if self.select not in SELECTIONS:
+            raise ConfigError(f"fusion.calibration.select must be one of {list(SELECTIONS)}, got {self.select!r}.")
+        _finite("fusion.calibration", retention_budget=self.retention_budget)
+        if not 0.0 < self.retention_budget <= 1.5:
+            raise ConfigError(f"fusion.calibration.retention_budget must lie in (0, 1.5], got {self.retention_budget}.")
+        _positive("fusion.calibration", fitted_updates=self.fitted_updates)
         for name in ("task_entropy", "intent_decides", "task_decides"):
             if not 0.0 < getattr(self, name) < 1.0:
                 raise ConfigError(f"fusion.calibration.{name} must lie in (0, 1), got {getattr(self, name)}.")
@@ -342,8 +359,16 @@ class FusionConfig:
     # Restart the intent model every N steps at run time (transforms.IntentWindow): "snippet" (the default) uses
     # intent.snippet_length, the length it was trained on (none when trained on whole episodes); null: never; or N.
     intent_window: Any = "snippet"
+    # Which intent values the fusion reads: "rudder" (the intent model's Q', the paper's) or "task_continuation"
+    # (r' re-evaluated under the task's greedy policy by fitted Q evaluation, calibration.fit_continuation_intent;
+    # fitted once from the stored episodes and kept as checkpoints/intent_continuation.pt).
+    intent_values: str = "rudder"
+    continuation_updates: int = 3000
 
     def __post_init__(self):
+        if self.intent_values not in INTENT_VALUES:
+            raise ConfigError(f"fusion.intent_values must be one of {list(INTENT_VALUES)}, got {self.intent_values!r}.")
+        _positive("fusion", continuation_updates=self.continuation_updates)
         window = self.intent_window
         if (
             window is not None

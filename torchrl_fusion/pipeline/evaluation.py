@@ -20,7 +20,7 @@ from torchrl_fusion.backends import LocalBackend, WorkUnit, make_backend  # noqa
 from torchrl_fusion.calibration import RULES_CHOSEN_ON  # noqa: E402
 from torchrl_fusion.envs.render import replay_gif
 from torchrl_fusion.modules import FUSION_OPERATORS, FusedActor, FusionOperator  # noqa: E402
-from torchrl_fusion.pipeline.calibration import _sha256, resolve_fusion  # noqa: E402
+from torchrl_fusion.pipeline.calibration import CONTINUATION_STAGE, _sha256, load_fusion_intent, resolve_fusion  # noqa: E402
 from torchrl_fusion.pipeline.config import FUSION_SETTINGS, METHODS, ConfigError  # noqa: E402
 from torchrl_fusion.pipeline.factories import (  # noqa: E402
     build,
@@ -30,7 +30,6 @@ from torchrl_fusion.pipeline.factories import (  # noqa: E402
     registration,
     wish_name,
 )
-from torchrl_fusion.pipeline.intent import load_intent_model  # noqa: E402
 from torchrl_fusion.pipeline.run import RunDirectory, locked_stage, seed_everything  # noqa: E402
 from torchrl_fusion.pipeline.task import load_task_actor  # noqa: E402
 
@@ -227,7 +226,14 @@ def _plots(config: dict, results: dict, traces: dict, out_dir) -> None:
 def _calibration_summary(payload: dict | None) -> dict | None:
     if payload is None:
         return None
-    return {**{k: payload[k] for k in ("settings", "measured", "rules")}, "rules_chosen_on": RULES_CHOSEN_ON}
+    summary = {**{k: payload[k] for k in ("settings", "measured", "rules")}, "rules_chosen_on": RULES_CHOSEN_ON}
+    if "selection" in payload:  # fusion.calibration.select=predicted: the chosen candidate and what it predicted
+        selection = payload["selection"]
+        summary["selection"] = {
+            **{k: selection[k] for k in ("select", "retention_budget", "within_budget")},
+            "chosen": selection["front"][selection["chosen"]],
+        }
+    return summary
 
 
 def checkpoint_digests(config: dict) -> dict[str, str | None]:
@@ -240,6 +246,8 @@ def checkpoint_digests(config: dict) -> dict[str, str | None]:
     methods = config["evaluate"]["methods"]
     stages = ["task", *([] if reads_no_intent_model(methods) else ["intent"]), *(["morl"] if "morl" in methods else [])]
     stages += ["vae"] if run.find_checkpoint("vae") is not None and "intent" in stages else []
+    if "intent" in stages and config["fusion"]["intent_values"] != "rudder":
+        stages.append(CONTINUATION_STAGE)
     return _digests(run, stages)
 
 
@@ -318,7 +326,7 @@ def evaluation_unit(config: dict, method: str, seed_index: int) -> dict:
         # No intent model yet: the greedy Q-network alone (the same actions: the intent model beside DQN only tracks g).
         episodes = greedy_episodes(config, morl_actor or task_actor, seed=seed, **quota)
     else:
-        intent = load_intent_model(config)
+        intent = load_fusion_intent(config)
         actor = build_actor(config, method, task_actor, intent, morl_actor)
         fusion_state = (intent.hidden_size, intent.keys.state, actor.policy_fusion.intent_temperature)
         episodes = greedy_episodes(config, actor, seed=seed, fusion_state=fusion_state, **quota)
@@ -373,6 +381,8 @@ class EvaluationPlan:
         if reads_no_intent_model(config["evaluate"]["methods"]):  # DQN / MORL alone: no fusion setting is read
             self.config, self.fusion_sources = config, {"settings": {}, "calibration": None}
         else:
+            if config["fusion"]["intent_values"] != "rudder":
+                load_fusion_intent(config)  # fitted here, once, before any unit reads it
             self.config, self.fusion_sources = resolve_fusion(config)
         self.name = name or config["run"]["dir"]
         evaluate_cfg = self.config["evaluate"]
@@ -450,6 +460,7 @@ class EvaluationPlan:
         seeds = [evaluate_cfg["seed"] + i for i in range(evaluate_cfg["seeds"])]
         scale = f"{evaluate_cfg['seeds']} seeds × {evaluate_cfg['episodes']} episodes"
         fusion = fusion_line(config["fusion"], self.fusion_sources["settings"])
+        calibration = _calibration_summary(self.fusion_sources["calibration"])
         (out / "results.md").write_text(
             f"{reg.name}, {wish_label(config)}, {config['intent']['feedback']} feedback, {scale} "
             f"(seeds {seeds[0]}…{seeds[-1]})\n\n"
@@ -462,7 +473,7 @@ class EvaluationPlan:
                     "spreads": spreads,
                     "fusion": config["fusion"],
                     "fusion_sources": self.fusion_sources["settings"],
-                    "calibration": _calibration_summary(self.fusion_sources["calibration"]),
+                    "calibration": calibration,
                     "scale": scale,
                     "seeds": seeds,
                     "checkpoints": self.checkpoints,  # what it measured: see retrained_since
@@ -490,6 +501,7 @@ class EvaluationPlan:
             "table": table,
             "fusion": config["fusion"],
             "fusion_sources": self.fusion_sources["settings"],
+            "calibration": calibration,
         }
 
 

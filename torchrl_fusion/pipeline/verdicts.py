@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import torch
 
+from torchrl_fusion.evaluation.retention import retention
 from torchrl_fusion.pipeline.evaluation import metric_directions
 from torchrl_fusion.pipeline.factories import wish_name, wish_targets
 
@@ -47,30 +48,6 @@ def rank_correlation(a: list[float], b: list[float]) -> float:
     ra, rb = ra - ra.mean(), rb - rb.mean()
     norm = float((ra.square().sum() * rb.square().sum()).sqrt())
     return float((ra * rb).sum()) / norm if norm > 0 else float("nan")
-
-
-def retention(dynamic: float, dqn: float, floor: float | None = None) -> float | None:
-    """The share of the DQN's return that another policy keeps, for returns of any sign.
-
-    Without a floor: ``1 − (dqn − dynamic) / |dqn|`` — the return lost, relative to the DQN's — which equals
-    ``dynamic / dqn`` when the DQN's return is positive and stays meaningful when it is negative (DQN −100,
-    dynamic −150: 0.5, not 1.5). With a ``floor`` (stated in the wish's target as ``score_floor``):
-    ``(dynamic − floor) / (dqn − floor)``, the share of the DQN's gain over the floor. The floor is the return of an
-    episode that *fails* the task (a time-out without success: −500 on Acrobot, −100 on a 100-step CliffWalking),
-    not the worst return possible: below that, a policy that never succeeds looks kept (:func:`pattern_check` prints
-    the floor-free figure beside it).
-
-    Returns ``None`` where it is undefined: a DQN return of 0 (no floor), or not above the floor.
-
-    Examples:
-        >>> retention(190.0, 200.0), retention(-150.0, -100.0), retention(-90.0, -100.0)
-        (0.95, 0.5, 1.1)
-        >>> retention(-100.0, -80.0, floor=-500.0)
-        0.9523809523809523
-    """
-    if floor is not None:
-        return (dynamic - floor) / (dqn - floor) if dqn > floor else None
-    return 1.0 - (dqn - dynamic) / abs(dqn) if dqn else None
 
 
 def retention_per_seed(dynamic_rows: list[dict], dqn_rows: list[dict], floor: float | None = None) -> list[float]:
@@ -325,6 +302,16 @@ def verdict_block(config: dict, evaluated: dict) -> list[str]:
     if check is not None:
         parts = "; ".join([check["score"], *check["adherence"]])
         lines.append(f"target for the wish ({wish_name(config)}): {check['verdict']} — {parts}")
+    selection = (evaluated.get("calibration") or {}).get("selection")
+    if selection is not None and "dynamic" in per_seed and "dqn" in per_seed:
+        chosen = selection["chosen"]
+        low, high = chosen["retention_interval"]
+        mean, m_low, m_high = _interval(retention_per_seed(per_seed["dynamic"], per_seed["dqn"]))
+        lines.append(
+            f"predicted before running (fusion.calibration.select=predicted, budget {selection['retention_budget']:g}): "
+            f"retention {chosen['retention']:.3f} [{low:.3f}, {high:.3f}] (fitted Q, bootstrap over stored episodes); "
+            f"measured {mean:.3f} [{m_low:.3f}, {m_high:.3f}]"
+        )
     return lines
 
 

@@ -1,0 +1,134 @@
+"""Recipe `fusion_front`: the predicted trade-off of candidate fusion settings, from a run's stored data alone.
+
+Usage: python recipes/fusion_front.py CONFIG [--budget 0.95] [--updates 3000] [--png FRONT.png] [--json FRONT.json]
+                                        [--set SECTION.KEY=VALUE ...]
+
+CONFIG is a run's YAML (e.g. ``results/grid_table2/preference.yaml``); its task and intent checkpoints and its
+trajectory storage are read, no environment is stepped and nothing is written into the run. Every candidate
+(:data:`torchrl_fusion.calibration.CANDIDATE_QUANTILES`: the calibration rules at other quantiles) gets its predicted
+intent gain (first order) and task retention (fitted Q evaluation, with a 95 % bootstrap interval over the stored
+episodes); the one ``fusion.calibration.select=predicted`` would choose at ``--budget`` is marked. This is what to
+look at before running anything: if no candidate keeps the budget, or the chosen one gains little over the rules'
+own (``intent_decides 0.5, task_decides 0.75``), set the temperatures by hand or label more episodes.
+"""
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+from torchrl_fusion.calibration import choose_by_prediction, predicted_front
+from torchrl_fusion.pipeline import load_config
+from torchrl_fusion.pipeline.calibration import calibration_inputs
+from torchrl_fusion.pipeline.factories import intent_window, registration
+
+
+def _plot(front, chosen, budget: float, title: str, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    figure, axis = plt.subplots(figsize=(6, 4.2))
+    for candidate in front:
+        low, high = candidate.retention_interval
+        marker = "*" if candidate is chosen else "o"
+        axis.errorbar(
+            candidate.intent_gain,
+            candidate.retention,
+            yerr=[[candidate.retention - low], [high - candidate.retention]],
+            fmt=marker,
+            markersize=14 if candidate is chosen else 6,
+            color="C3" if candidate is chosen else "C0",
+            capsize=3,
+        )
+        q = candidate.quantiles
+        axis.annotate(
+            f"{q['intent_decides']:g}/{q['task_decides']:g}",
+            (candidate.intent_gain, candidate.retention),
+            textcoords="offset points",
+            xytext=(5, 4),
+            fontsize=7,
+        )
+    axis.axhline(budget, color="grey", linestyle="--", linewidth=1, label=f"retention budget {budget:g}")
+    axis.set_xlabel("predicted intent gain (first order, units of Q')")
+    axis.set_ylabel("predicted task retention (fitted Q)")
+    axis.set_title(title, fontsize=9)
+    axis.legend(fontsize=8, loc="lower left")
+    figure.tight_layout()
+    figure.savefig(path, dpi=120)
+    plt.close(figure)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(prog="recipes/fusion_front.py", description=__doc__.splitlines()[0])
+    parser.add_argument("config", type=Path, help="a run's YAML config (its checkpoints and storage are read)")
+    parser.add_argument("--budget", type=float, help="the retention budget (default: fusion.calibration's, 0.95)")
+    parser.add_argument("--updates", type=int, help="fitted Q updates per candidate (default: fusion.calibration's)")
+    parser.add_argument("--png", type=Path, help="plot the front here")
+    parser.add_argument("--json", type=Path, help="write the front here")
+    parser.add_argument("--set", nargs="*", default=[], metavar="SECTION.KEY=VALUE", help="config overrides")
+    args = parser.parse_args()
+    config = load_config(args.config, args.set)
+    rules = dict(config["fusion"]["calibration"])
+    budget = args.budget if args.budget is not None else rules["retention_budget"]
+    updates = args.updates if args.updates is not None else rules["fitted_updates"]
+    for key in ("select", "retention_budget", "fitted_updates"):
+        rules.pop(key, None)
+    started = time.perf_counter()
+    _, episodes, task_module, intent = calibration_inputs(config)
+    front = predicted_front(
+        episodes,
+        task_module,
+        intent,
+        gamma=config["task"]["gamma"],
+        action_space=registration(config).action_space,
+        intent_window=intent_window(config),
+        fusion=config["fusion"]["operator"],
+        fitting={"updates": updates},
+        **rules,
+    )
+    chosen, within = choose_by_prediction(front, budget)
+    seconds = time.perf_counter() - started
+    print(
+        f"\n{args.config}: {episodes.shape[0]} stored episodes, {len(front)} candidates, {seconds:.1f} s "
+        f"(no environment step)\n"
+    )
+    print(
+        "| intent_decides | task_decides | T_φ | T_min | T_max | m | predicted intent gain | overturned | "
+        "predicted retention [95 % bootstrap] | |"
+    )
+    print("|---|---|---|---|---|---|---|---|---|---|")
+    for candidate in front:
+        s, q = candidate.settings, candidate.quantiles
+        low, high = candidate.retention_interval
+        mark = "**chosen**" if candidate is chosen else ""
+        print(
+            f"| {q['intent_decides']:g} | {q['task_decides']:g} | {s['t_task']:.4g} | {s['t_min']:.4g} | "
+            f"{s['t_max']:.4g} | {s['slope']:.4g} | {candidate.intent_gain:.4g} | {candidate.overturned:.3f} | "
+            f"{candidate.retention:.3f} [{low:.3f}, {high:.3f}] | {mark} |"
+        )
+    print(
+        f"\nbudget {budget:g}: "
+        + (
+            "the most wish-following candidate that keeps it is chosen."
+            if within
+            else "no candidate keeps it; the one with the highest predicted retention is chosen."
+        )
+    )
+    if args.png:
+        _plot(front, chosen, budget, f"{args.config} ({episodes.shape[0]} stored episodes)", args.png)
+        print(f"front plotted to {args.png}")
+    if args.json:
+        payload = {
+            "budget": budget,
+            "within_budget": within,
+            "chosen": front.index(chosen),
+            "seconds": round(seconds, 1),
+            "front": [c.to_dict() for c in front],
+        }
+        args.json.write_text(json.dumps(payload, indent=2))
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,369 @@
+"""What a policy's episodes would return, estimated from stored transitions alone: fitted Q evaluation.
+
+The first-order estimate (:func:`~torchrl_fusion.calibration.predict_greedy_fusion`) scores the fused action on the
+stored states only; it cannot see a policy walk into a loop the stored (ε-greedy task) episodes never made. Fitted
+Q evaluation learns ``Q^π`` of the policy itself on the stored transitions — ``Q(s, a) ← r + γ Σ_a' π(a'|s') Q(s', a')``
+— so a setting whose fused actions lead back where they came from loses its value through the bootstrap, wherever
+the stored transitions cover the loop. The value network starts as a copy of the task's Q-network (the DQN's
+estimate of its own greedy policy), and the fused and the task's greedy policy are evaluated the same way, so the
+estimator's bias largely cancels in their ratio.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+from dataclasses import dataclass
+
+import torch
+from tensordict import TensorDict, TensorDictBase
+from tensordict.nn import TensorDictModuleBase
+from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
+from torchrl.objectives import HardUpdate
+
+from torchrl_fusion.evaluation.retention import retention
+from torchrl_fusion.objectives.fitted_q import FittedQEvaluationLoss
+
+__all__ = [
+    "PolicyValueEstimate",
+    "fitted_policy_value",
+    "greedy_probabilities",
+    "least_squares_policy_value",
+    "output_layer_features",
+    "predict_retention",
+    "stored_features",
+]
+
+
+def _next_key(key):
+    return ("next", key) if isinstance(key, str) else ("next", *key)
+
+
+def greedy_probabilities(log_prob_or_values: torch.Tensor, legal: torch.Tensor) -> torch.Tensor:
+    """The one-hot of the legal argmax (the greedy policy of a log-probability or action-value tensor ``[..., n]``).
+
+    Examples:
+        >>> greedy_probabilities(torch.tensor([[0.2, 0.9, 0.5]]), torch.tensor([[True, False, True]]))
+        tensor([[0., 0., 1.]])
+    """
+    best = log_prob_or_values.masked_fill(~legal, -math.inf).argmax(-1, keepdim=True)
+    return torch.zeros_like(log_prob_or_values, dtype=torch.get_default_dtype()).scatter_(-1, best, 1.0)
+
+
+def _transitions(
+    episodes: TensorDictBase,
+    observation_keys: list,
+    policy: torch.Tensor,
+    actions: torch.Tensor,
+    valid: torch.Tensor,
+    reward: torch.Tensor,
+    terminated: torch.Tensor,
+) -> TensorDictBase:
+    """The valid stored steps as flat transitions, each with ``π(·|s')`` (the policy at the episode's next step)."""
+    following = torch.zeros_like(policy)
+    following[:, :-1] = policy[:, 1:]
+    data = TensorDict(
+        {
+            "action": actions.long(),
+            "next": {
+                "reward": reward.to(torch.get_default_dtype()).unsqueeze(-1),
+                "terminated": terminated.unsqueeze(-1),
+                "target_policy": following.to(torch.get_default_dtype()),
+            },
+        },
+        batch_size=episodes.batch_size,
+    )
+    for key in observation_keys:
+        data.set(key, episodes.get(key))
+        data.set(_next_key(key), episodes.get(_next_key(key)))
+    return data[valid]
+
+
+@torch.no_grad()
+def _start_values(network: TensorDictModuleBase, episodes: TensorDictBase, policy: torch.Tensor) -> torch.Tensor:
+    first = episodes[:, 0].select(*network.in_keys).clone(False)
+    network(first)
+    values = first.get("action_value")
+    start = policy[:, 0].to(values.dtype)
+    return torch.where(start > 0, start * values, 0.0).sum(-1)
+
+
+def fitted_policy_value(
+    episodes: TensorDictBase,
+    value_network: TensorDictModuleBase,
+    policy: torch.Tensor,
+    actions: torch.Tensor,
+    valid: torch.Tensor,
+    *,
+    gamma: float,
+    reward: torch.Tensor | None = None,
+    bootstrap_truncated: bool = False,
+    updates: int = 3000,
+    batch_size: int = 256,
+    lr: float = 1e-3,
+    target_update_interval: int = 25,
+    seed: int = 0,
+) -> tuple[torch.Tensor, TensorDictModuleBase]:
+    """Fitted Q evaluation of ``policy`` on stored episodes; returns ``V^π`` at each episode's first state.
+
+    Args:
+        episodes (TensorDictBase): ``[K, T]`` padded stored episodes with the value network's observation keys at
+            the step and under ``"next"``, and ``("next", "reward")`` and ``("next", "terminated")`` (the stored
+            task reward and whether the episode ended on the task's terms).
+        value_network (TensorDictModuleBase): writes ``"action_value"``; a deep copy is trained, the argument is left
+            untouched (start from the task's Q-network: its estimate of the greedy policy).
+        policy (torch.Tensor): ``π(a | s_t)`` ``[K, T, n]`` at every stored step (e.g. the fused policy replayed by
+            :func:`~torchrl_fusion.calibration.replay_fused_log_prob`, or :func:`greedy_probabilities` of it).
+        actions (torch.Tensor): the stored action indices ``[K, T]``.
+        valid (torch.Tensor): ``[K, T]``, the stored (unpadded) steps.
+
+    Keyword Args:
+        gamma (float): the discount (the task's).
+        reward (torch.Tensor, optional): ``[K, T]`` per-step rewards to evaluate instead of the stored task reward
+            (e.g. the intent model's redistributed reward ``r'``).
+        bootstrap_truncated (bool, optional): whether an episode cut by its time limit continues past its last step.
+            Defaults to ``False``: evaluation episodes end at the same limit, so what they count ends there too.
+        updates, batch_size, lr, target_update_interval: the optimisation (Adam; a hard target update every
+            ``target_update_interval`` updates, so ``updates / target_update_interval`` Bellman backups: 120 by
+            default, enough to carry a reward back over the grid's 20-step horizon. With 1500 updates and a target
+            update every 100 — 15 backups — every estimate stayed near the DQN's own, 0.7–0.99 of it, trapped
+            settings included. Chosen on 4 of the 18 ``results/grid_sensitivity`` settings).
+        seed (int, optional): seeds the sampling; the caller's global RNG is left as it was. Defaults to 0.
+
+    Returns:
+        ``(start_values, network)``: ``V^π(s_0)`` ``[K]`` per stored episode and the trained value network.
+    """
+    if policy.shape[:2] != episodes.shape or policy.ndim != 3:
+        raise ValueError(f"policy must be [K, T, n] with [K, T] = {tuple(episodes.shape)}, got {tuple(policy.shape)}.")
+    if not bool(valid.any()):
+        raise ValueError("fitted_policy_value got no valid stored step.")
+    if reward is None:
+        reward = episodes.get(("next", "reward")).reshape(episodes.shape)
+    elif reward.shape != episodes.shape:
+        raise ValueError(f"reward must be [K, T] = {tuple(episodes.shape)}, got {tuple(reward.shape)}.")
+    ended = episodes.get(("next", "terminated")).reshape(episodes.shape).bool()
+    last = valid & ~torch.cat([valid[:, 1:], torch.zeros_like(valid[:, :1])], 1)  # each episode's last stored step
+    terminated = ended | (last & (not bootstrap_truncated))
+    network = copy.deepcopy(value_network)
+    data = _transitions(episodes, list(network.in_keys), policy, actions, valid, reward, terminated)
+    replay = TensorDictReplayBuffer(storage=LazyTensorStorage(data.numel()), batch_size=min(batch_size, data.numel()))
+    replay.extend(data)
+    loss = FittedQEvaluationLoss(network, gamma=gamma)
+    target = HardUpdate(loss, value_network_update_interval=target_update_interval)
+    optimizer = torch.optim.Adam(loss.parameters(), lr=lr)
+    with torch.random.fork_rng(devices=[]):
+        torch.manual_seed(seed)
+        for _ in range(updates):
+            value = loss(replay.sample())["loss_value"]
+            optimizer.zero_grad()
+            value.backward()
+            optimizer.step()
+            target.step()
+    return _start_values(network, episodes, policy), network
+
+
+def _output_layer(network: torch.nn.Module) -> torch.nn.Linear:
+    layers = [m for m in network.modules() if isinstance(m, torch.nn.Linear)]
+    if not layers:
+        raise TypeError(
+            f"least-squares evaluation reads the features entering the value network's last nn.Linear layer; "
+            f"{type(network).__name__} has none (use method='fitted')."
+        )
+    return layers[-1]
+
+
+@torch.no_grad()
+def output_layer_features(network: TensorDictModuleBase, data: TensorDictBase) -> torch.Tensor:
+    """The inputs of ``network``'s last :class:`torch.nn.Linear` layer on ``data`` (``[*B, d]``): the features its
+    action values are a linear function of.
+
+    Examples:
+        >>> from tensordict.nn import TensorDictModule
+        >>> net = TensorDictModule(torch.nn.Sequential(torch.nn.Linear(3, 4), torch.nn.ReLU(), torch.nn.Linear(4, 2)),
+        ...                        ["observation"], ["action_value"])
+        >>> output_layer_features(net, TensorDict({"observation": torch.randn(5, 3)}, [5])).shape
+        torch.Size([5, 4])
+    """
+    captured = []
+    handle = _output_layer(network).register_forward_pre_hook(lambda _, inputs: captured.append(inputs[0]))
+    try:
+        network(data.select(*network.in_keys).clone(False))
+    finally:
+        handle.remove()
+    return captured[-1].reshape(*data.batch_size, -1)
+
+
+@torch.no_grad()
+def least_squares_policy_value(
+    episodes: TensorDictBase,
+    value_network: TensorDictModuleBase,
+    policy: torch.Tensor,
+    actions: torch.Tensor,
+    valid: torch.Tensor,
+    *,
+    gamma: float,
+    reward: torch.Tensor | None = None,
+    bootstrap_truncated: bool = False,
+    ridge: float = 1e-3,
+    features: tuple[torch.Tensor, torch.Tensor] | None = None,
+) -> torch.Tensor:
+    """``V^π`` at each stored episode's first state by least-squares temporal differences (LSTD-Q) on the value
+    network's own features — the fixed point of the Bellman equation of ``π`` in closed form, no gradient step.
+
+    ``Q^π(s, a) = φ(s)ᵀ w_a + b_a`` with ``φ`` the features entering the network's last linear layer (for the task's
+    Q-network: what the DQN learned to represent its action values with). The weights solve
+    ``Σ_t ψ_t (ψ_t − γ (1 − terminated_t) Σ_a' π(a'|s_{t+1}) ψ'_{t, a'})ᵀ θ = Σ_t ψ_t r_t`` over the stored transitions
+    (``ψ = e_a ⊗ [φ(s), 1]``), with a ridge of ``ridge`` times the mean feature energy on the diagonal. Every Bellman
+    backup is taken at once, so a policy that loops (and never collects the reward) is valued as such wherever the
+    stored transitions cover the loop. Arguments as :func:`fitted_policy_value`.
+
+    Keyword Args:
+        ridge (float, optional): the relative ridge. Defaults to ``1e-3`` (chosen on ``results/grid_sensitivity``).
+        features (tuple, optional): ``(φ(s_t), φ(s_{t+1}))`` ``[K, T, d]`` from an earlier call
+            (:func:`output_layer_features`), to evaluate several policies without recomputing them.
+
+    Returns:
+        ``V^π(s_0)`` ``[K]`` per stored episode.
+    """
+    if policy.shape[:2] != episodes.shape or policy.ndim != 3:
+        raise ValueError(f"policy must be [K, T, n] with [K, T] = {tuple(episodes.shape)}, got {tuple(policy.shape)}.")
+    if not bool(valid.any()):
+        raise ValueError("least_squares_policy_value got no valid stored step.")
+    if not (math.isfinite(ridge) and ridge > 0):
+        raise ValueError(f"ridge must be a positive number, got {ridge}.")
+    if reward is None:
+        reward = episodes.get(("next", "reward")).reshape(episodes.shape)
+    elif reward.shape != episodes.shape:
+        raise ValueError(f"reward must be [K, T] = {tuple(episodes.shape)}, got {tuple(reward.shape)}.")
+    if features is None:
+        features = stored_features(episodes, value_network)
+    phi, phi_next = (torch.cat([f, torch.ones_like(f[..., :1])], -1).double() for f in features)
+    n = policy.shape[-1]
+    ended = episodes.get(("next", "terminated")).reshape(episodes.shape).bool()
+    last = valid & ~torch.cat([valid[:, 1:], torch.zeros_like(valid[:, :1])], 1)
+    continues = (~(ended | (last & (not bootstrap_truncated)))).double()
+    following = torch.zeros_like(policy, dtype=torch.float64)
+    following[:, :-1] = policy[:, 1:].double()
+    x, x_next = phi[valid], phi_next[valid]  # [N, d + 1]
+    a, r = actions[valid].long(), reward[valid].double()
+    weight = (gamma * continues[valid]).unsqueeze(-1) * following[valid]  # [N, n]: γ (1 − term) π(a'|s')
+    d = x.shape[-1]
+    matrix = torch.zeros(n, d, n, d, dtype=torch.float64)
+    vector = torch.zeros(n, d, dtype=torch.float64)
+    for action in range(n):
+        rows = a == action
+        xa = x[rows]
+        matrix[action, :, action] += xa.T @ xa
+        # − γ Σ_a' π(a'|s') φ(s')ᵀ for every next action a' at once: [d, n·d]
+        discounted = (weight[rows].unsqueeze(-1) * x_next[rows].unsqueeze(1)).reshape(len(xa), n * d)
+        matrix[action] -= (xa.T @ discounted).reshape(d, n, d)
+        vector[action] = xa.T @ r[rows]
+    matrix = matrix.reshape(n * d, n * d)
+    scale = float(x.square().sum(-1).mean())
+    matrix += ridge * scale * torch.eye(n * d, dtype=torch.float64)
+    theta = torch.linalg.solve(matrix, vector.reshape(-1)).reshape(n, d)
+    start_values = phi[:, 0] @ theta.T  # [K, n]
+    start = policy[:, 0].double()
+    return torch.where(start > 0, start * start_values, 0.0).sum(-1).to(torch.get_default_dtype())
+
+
+def stored_features(episodes: TensorDictBase, value_network: TensorDictModuleBase) -> tuple[torch.Tensor, torch.Tensor]:
+    """:func:`output_layer_features` at every stored step and at its next observation: ``(φ(s_t), φ(s_{t+1}))``."""
+    keys = list(value_network.in_keys)
+    current = output_layer_features(value_network, episodes.select(*keys))
+    following = episodes.select(*[_next_key(key) for key in keys]).get("next")
+    return current, output_layer_features(value_network, following)
+
+
+@dataclass(frozen=True)
+class PolicyValueEstimate:
+    """Fitted-Q estimates of two policies' returns from the same stored episodes' first states, paired.
+
+    Attributes:
+        candidate (torch.Tensor): ``V`` of the evaluated policy (e.g. the fused one) per episode ``[K]``.
+        reference (torch.Tensor): ``V`` of the reference (the task's greedy policy) per episode ``[K]``.
+    """
+
+    candidate: torch.Tensor
+    reference: torch.Tensor
+
+    def retention(self, floor: float | None = None) -> float | None:
+        """:func:`~torchrl_fusion.evaluation.retention` of the two mean start values."""
+        return retention(float(self.candidate.mean()), float(self.reference.mean()), floor)
+
+    def retention_interval(
+        self, floor: float | None = None, *, draws: int = 1000, seed: int = 0
+    ) -> tuple[float, float]:
+        """A 95 % bootstrap interval of :meth:`retention` over the stored episodes (resampled in pairs).
+
+        It covers which start states were stored, not the value network's own error.
+        """
+        generator = torch.Generator().manual_seed(seed)
+        k = self.candidate.numel()
+        rows = torch.randint(k, (draws, k), generator=generator)
+        candidate, reference = self.candidate[rows].mean(-1), self.reference[rows].mean(-1)
+        values = [retention(float(c), float(r), floor) for c, r in zip(candidate, reference)]
+        values = torch.tensor([v for v in values if v is not None], dtype=torch.float64)
+        if values.numel() == 0:
+            return float("nan"), float("nan")
+        return float(torch.quantile(values, 0.025)), float(torch.quantile(values, 0.975))
+
+
+def predict_retention(
+    episodes: TensorDictBase,
+    task_module: TensorDictModuleBase,
+    fused_log_prob: torch.Tensor,
+    q_task: torch.Tensor,
+    legal: torch.Tensor,
+    actions: torch.Tensor,
+    valid: torch.Tensor,
+    *,
+    gamma: float,
+    greedy: bool = True,
+    reference: torch.Tensor | None = None,
+    method: str = "fitted",
+    **fitting,
+) -> PolicyValueEstimate:
+    """The fused policy's and the task's greedy policy's returns, by :func:`fitted_policy_value` on the same data.
+
+    Args:
+        episodes, actions, valid: as :func:`fitted_policy_value`.
+        task_module (TensorDictModuleBase): the task's Q-network module (writes ``"action_value"``); both
+            evaluations start from a copy of it.
+        fused_log_prob (torch.Tensor): ``log π_f`` ``[K, T, n]`` (:func:`~torchrl_fusion.calibration.replay_fused_log_prob`).
+        q_task (torch.Tensor): the task's ``Q`` at the stored steps ``[K, T, n]``; its greedy policy is the reference.
+        legal (torch.Tensor): ``[K, T, n]`` legal actions (true on padded steps).
+
+    Keyword Args:
+        gamma (float): the task's discount.
+        greedy (bool, optional): evaluate the fused policy's greedy action (as the evaluation acts) rather than a
+            sample of it. Defaults to ``True``.
+        reference (torch.Tensor, optional): the reference's start values from an earlier call on the same episodes
+            and task module (``estimate.reference``), to compare several settings without refitting it.
+        method (str, optional): ``"fitted"`` (default: :func:`fitted_policy_value`, the whole network trained; about
+            45 s per policy on the grid on a 2-core CPU) or ``"least_squares"`` (:func:`least_squares_policy_value` on
+            the task network's fixed features; about 4 s). On ``results/grid_sensitivity`` only the fitted one told
+            the settings that trap the agent (predicted 0.28–0.44) from those that succeed (0.56–0.88); the DQN's
+            features, learned for ``Q*``, cannot represent the value of a policy that loops (0.62–0.86 against
+            0.67–0.97). See ``results/prediction/``.
+        **fitting: passed to the estimator (``ridge``, ``features`` for least squares; ``updates``, ``lr``, ``seed`` …
+            for fitted).
+    """
+    if method not in ("least_squares", "fitted"):
+        raise ValueError(f"method must be 'least_squares' or 'fitted', got {method!r}.")
+
+    def value(policy):
+        if method == "fitted":
+            return fitted_policy_value(episodes, task_module, policy, actions, valid, gamma=gamma, **fitting)[0]
+        return least_squares_policy_value(episodes, task_module, policy, actions, valid, gamma=gamma, **fitting)
+
+    fused = greedy_probabilities(fused_log_prob, legal) if greedy else fused_log_prob.exp().nan_to_num(0.0)
+    candidate = value(fused)
+    if reference is None:
+        reference = value(greedy_probabilities(q_task, legal))
+    elif reference.shape != candidate.shape:
+        raise ValueError(
+            f"reference holds {tuple(reference.shape)} start values, the episodes {tuple(candidate.shape)}; pass the "
+            f"reference of the same episodes."
+        )
+    return PolicyValueEstimate(candidate=candidate, reference=reference)

@@ -1,0 +1,165 @@
+"""Choose a fusion setting by its predicted trade-off: the most wish-following candidate whose predicted task retention
+stays within a budget, from stored data alone.
+
+Candidates are the rules of :func:`~torchrl_fusion.calibration.calibrate_fusion` at other quantiles — *in how many
+conflict states the intent wins at* ``T_min`` (``intent_decides``) and *in how many the task keeps its action at*
+``T_max`` (``task_decides``) — so every candidate is scale-free like the rules' own setting, which is one of them.
+Each is scored by the first-order intent gain (:func:`~torchrl_fusion.calibration.predict_greedy_fusion`) and the
+fitted-Q retention (:func:`~torchrl_fusion.calibration.predict_retention`).
+"""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import asdict, dataclass
+
+import torch
+from tensordict import TensorDictBase
+from tensordict.nn import TensorDictModuleBase
+from tqdm import tqdm
+
+from torchrl_fusion.calibration.policy_value import predict_retention
+from torchrl_fusion.calibration.prediction import predict_greedy_fusion, replay_fused_log_prob
+from torchrl_fusion.calibration.temperatures import DEFAULT_RULES, calibrate_fusion, stored_action_values
+from torchrl_fusion.modules.actions import action_to_index
+from torchrl_fusion.modules.keys import FusionKeys
+
+__all__ = ["CANDIDATE_QUANTILES", "CandidatePrediction", "choose_by_prediction", "predicted_front"]
+
+CANDIDATE_QUANTILES = {"intent_decides": (0.5, 0.75, 0.9), "task_decides": (0.75, 0.5)}
+"""The candidates' quantiles (their product: 6 settings, the rules' default ``(0.5, 0.75)`` among them)."""
+
+
+@dataclass(frozen=True)
+class CandidatePrediction:
+    """One candidate setting and what is predicted for it.
+
+    Attributes:
+        settings (dict): ``t_task``, ``t_min``, ``t_max``, ``eta``, ``slope``.
+        quantiles (dict): the ``intent_decides`` and ``task_decides`` it was calibrated with.
+        intent_gain (float): the first-order intent gain (units of ``Q'``; larger follows the wish more).
+        overturned (float): the share of stored steps where the greedy fused action is not the task's.
+        retention (float): the fitted-Q retention of the greedy fused policy (``None`` where undefined).
+        retention_interval (tuple): its 95 % bootstrap interval over the stored episodes.
+    """
+
+    settings: dict
+    quantiles: dict
+    intent_gain: float
+    overturned: float
+    retention: float | None
+    retention_interval: tuple[float, float]
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+def predicted_front(
+    episodes: TensorDictBase,
+    task_module: TensorDictModuleBase,
+    intent_module: TensorDictModuleBase,
+    *,
+    gamma: float,
+    quantiles: dict | None = None,
+    keys: FusionKeys | None = None,
+    action_space: str = "categorical",
+    intent_window: int | None = None,
+    fusion: str = "geometric",
+    progress: bool = True,
+    fitting: dict | None = None,
+    **rules,
+) -> list[CandidatePrediction]:
+    """Every candidate setting with its predicted intent gain and retention (no environment step).
+
+    Args:
+        episodes (TensorDictBase): ``[K, T]`` padded stored, scored episodes (as :func:`calibrate_fusion` reads them)
+            with ``("next", "reward")``, ``("next", "terminated")`` and the next observations.
+        task_module, intent_module: as :func:`calibrate_fusion`.
+
+    Keyword Args:
+        gamma (float): the task's discount.
+        quantiles (dict, optional): ``{"intent_decides": [...], "task_decides": [...]}``; their product is the
+            candidate set. Defaults to :data:`CANDIDATE_QUANTILES`.
+        keys, action_space, intent_window: as :func:`calibrate_fusion`.
+        fusion (str, optional): the fusion operator. Defaults to ``"geometric"``.
+        progress (bool, optional): a tqdm bar over the candidates. Defaults to ``True``.
+        fitting (dict, optional): passed to :func:`~torchrl_fusion.calibration.fitted_policy_value` (``updates`` …).
+        **rules: the other rule constants (``task_entropy``, ``slope_factor``, ``eta_rule``).
+    """
+    quantiles = {**CANDIDATE_QUANTILES, **(quantiles or {})}
+    unknown = set(quantiles) - set(CANDIDATE_QUANTILES)
+    if unknown:
+        raise ValueError(f"quantiles may name intent_decides and task_decides only, got {sorted(unknown)}.")
+    rules = {k: v for k, v in rules.items() if k not in CANDIDATE_QUANTILES}
+    keys = keys if keys is not None else FusionKeys()
+    q, qi, legal, valid = stored_action_values(episodes, task_module, intent_module, keys=keys, window=intent_window)
+    actions = action_to_index(episodes.get(keys.action), action_space, episodes.batch_size, q.shape[-1], "action")
+    legal = legal | ~valid.unsqueeze(-1)
+    front, reference = [], None
+    pairs = list(itertools.product(quantiles["intent_decides"], quantiles["task_decides"]))
+    for intent_decides, task_decides in tqdm(pairs, desc="predicted front", disable=not progress):
+        calibration = calibrate_fusion(
+            episodes,
+            task_module,
+            intent_module,
+            keys=keys,
+            action_space=action_space,
+            intent_window=intent_window,
+            **{**DEFAULT_RULES, **rules, "intent_decides": intent_decides, "task_decides": task_decides},
+        )
+        settings = calibration.fusion_settings()
+        first_order = predict_greedy_fusion(q, qi, legal, valid, actions, **settings, fusion=fusion)
+        log_prob, _ = replay_fused_log_prob(q.double(), qi.double(), legal, valid, actions, **settings, fusion=fusion)
+        estimate = predict_retention(
+            episodes,
+            task_module,
+            log_prob.to(torch.get_default_dtype()),
+            q,
+            legal,
+            actions,
+            valid,
+            gamma=gamma,
+            reference=reference,
+            **(fitting or {}),
+        )
+        reference = estimate.reference
+        front.append(
+            CandidatePrediction(
+                settings=settings,
+                quantiles={"intent_decides": intent_decides, "task_decides": task_decides},
+                intent_gain=first_order.intent_gain,
+                overturned=first_order.overturned,
+                retention=estimate.retention(),
+                retention_interval=estimate.retention_interval(),
+            )
+        )
+    return front
+
+
+def choose_by_prediction(front: list[CandidatePrediction], budget: float = 0.95) -> tuple[CandidatePrediction, bool]:
+    """The candidate with the largest predicted intent gain among those whose predicted retention is at least
+    ``budget``; where none is, the one with the highest predicted retention.
+
+    Returns:
+        ``(chosen, within_budget)``.
+
+    Examples:
+        >>> def c(gain, kept):
+        ...     return CandidatePrediction({}, {}, gain, 0.0, kept, (kept, kept))
+        >>> chosen, ok = choose_by_prediction([c(0.1, 0.99), c(0.3, 0.96), c(0.5, 0.8)], budget=0.95)
+        >>> chosen.intent_gain, ok
+        (0.3, True)
+        >>> choose_by_prediction([c(0.1, 0.7), c(0.3, 0.9)], budget=0.95)[0].retention
+        0.9
+    """
+    if not front:
+        raise ValueError("choose_by_prediction got no candidate.")
+    if not 0.0 < budget <= 1.5:
+        raise ValueError(f"the retention budget must lie in (0, 1.5], got {budget}.")
+    defined = [c for c in front if c.retention is not None]
+    if not defined:
+        raise ValueError("no candidate has a defined predicted retention (the reference's predicted return is 0).")
+    within = [c for c in defined if c.retention >= budget]
+    if within:
+        return max(within, key=lambda c: c.intent_gain), True
+    return max(defined, key=lambda c: c.retention), False
