@@ -17,10 +17,8 @@ import json
 import time
 from pathlib import Path
 
-from torchrl_fusion.calibration import choose_by_prediction, predicted_front
 from torchrl_fusion.pipeline import load_config
-from torchrl_fusion.pipeline.calibration import calibration_inputs
-from torchrl_fusion.pipeline.factories import intent_window, registration
+from torchrl_fusion.pipeline.calibration import calibration_inputs, predicted_choice
 
 
 def _plot(front, chosen, budget: float, title: str, path: Path) -> None:
@@ -70,25 +68,12 @@ def main() -> None:
     parser.add_argument("--set", nargs="*", default=[], metavar="SECTION.KEY=VALUE", help="config overrides")
     args = parser.parse_args()
     config = load_config(args.config, args.set)
-    rules = dict(config["fusion"]["calibration"])
+    rules = config["fusion"]["calibration"]
     budget = args.budget if args.budget is not None else rules["retention_budget"]
     updates = args.updates if args.updates is not None else rules["fitted_updates"]
-    for key in ("select", "retention_budget", "fitted_updates"):
-        rules.pop(key, None)
     started = time.perf_counter()
     _, episodes, task_module, intent = calibration_inputs(config)
-    front = predicted_front(
-        episodes,
-        task_module,
-        intent,
-        gamma=config["task"]["gamma"],
-        action_space=registration(config).action_space,
-        intent_window=intent_window(config),
-        fusion=config["fusion"]["operator"],
-        fitting={"updates": updates},
-        **rules,
-    )
-    chosen, within = choose_by_prediction(front, budget)
+    front, chosen, within = predicted_choice(config, episodes, task_module, intent, budget, updates)
     seconds = time.perf_counter() - started
     print(
         f"\n{args.config}: {episodes.shape[0]} stored episodes, {len(front)} candidates, {seconds:.1f} s "

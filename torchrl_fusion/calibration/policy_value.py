@@ -88,6 +88,28 @@ def _start_values(network: TensorDictModuleBase, episodes: TensorDictBase, polic
     return torch.where(start > 0, start * values, 0.0).sum(-1)
 
 
+def _reward_and_ends(
+    episodes: TensorDictBase,
+    policy: torch.Tensor,
+    valid: torch.Tensor,
+    reward: torch.Tensor | None,
+    bootstrap_truncated: bool,
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """The checked per-step reward ``[K, T]`` (the stored task reward by default) and where no bootstrap follows:
+    a terminal step, and (without ``bootstrap_truncated``) each episode's last stored step."""
+    if policy.shape[:2] != episodes.shape or policy.ndim != 3:
+        raise ValueError(f"policy must be [K, T, n] with [K, T] = {tuple(episodes.shape)}, got {tuple(policy.shape)}.")
+    if not bool(valid.any()):
+        raise ValueError("no valid stored step to evaluate the policy on.")
+    if reward is None:
+        reward = episodes.get(("next", "reward")).reshape(episodes.shape)
+    elif reward.shape != episodes.shape:
+        raise ValueError(f"reward must be [K, T] = {tuple(episodes.shape)}, got {tuple(reward.shape)}.")
+    ended = episodes.get(("next", "terminated")).reshape(episodes.shape).bool()
+    last = valid & ~torch.cat([valid[:, 1:], torch.zeros_like(valid[:, :1])], 1)  # each episode's last stored step
+    return reward, ended | (last & (not bootstrap_truncated))
+
+
 def fitted_policy_value(
     episodes: TensorDictBase,
     value_network: TensorDictModuleBase,
@@ -133,17 +155,7 @@ def fitted_policy_value(
     Returns:
         ``(start_values, network)``: ``V^π(s_0)`` ``[K]`` per stored episode and the trained value network.
     """
-    if policy.shape[:2] != episodes.shape or policy.ndim != 3:
-        raise ValueError(f"policy must be [K, T, n] with [K, T] = {tuple(episodes.shape)}, got {tuple(policy.shape)}.")
-    if not bool(valid.any()):
-        raise ValueError("fitted_policy_value got no valid stored step.")
-    if reward is None:
-        reward = episodes.get(("next", "reward")).reshape(episodes.shape)
-    elif reward.shape != episodes.shape:
-        raise ValueError(f"reward must be [K, T] = {tuple(episodes.shape)}, got {tuple(reward.shape)}.")
-    ended = episodes.get(("next", "terminated")).reshape(episodes.shape).bool()
-    last = valid & ~torch.cat([valid[:, 1:], torch.zeros_like(valid[:, :1])], 1)  # each episode's last stored step
-    terminated = ended | (last & (not bootstrap_truncated))
+    reward, terminated = _reward_and_ends(episodes, policy, valid, reward, bootstrap_truncated)
     network = copy.deepcopy(value_network)
     data = _transitions(episodes, list(network.in_keys), policy, actions, valid, reward, terminated)
     replay = TensorDictReplayBuffer(storage=LazyTensorStorage(data.numel()), batch_size=min(batch_size, data.numel()))
@@ -225,23 +237,14 @@ def least_squares_policy_value(
     Returns:
         ``V^π(s_0)`` ``[K]`` per stored episode.
     """
-    if policy.shape[:2] != episodes.shape or policy.ndim != 3:
-        raise ValueError(f"policy must be [K, T, n] with [K, T] = {tuple(episodes.shape)}, got {tuple(policy.shape)}.")
-    if not bool(valid.any()):
-        raise ValueError("least_squares_policy_value got no valid stored step.")
     if not (math.isfinite(ridge) and ridge > 0):
         raise ValueError(f"ridge must be a positive number, got {ridge}.")
-    if reward is None:
-        reward = episodes.get(("next", "reward")).reshape(episodes.shape)
-    elif reward.shape != episodes.shape:
-        raise ValueError(f"reward must be [K, T] = {tuple(episodes.shape)}, got {tuple(reward.shape)}.")
+    reward, terminated = _reward_and_ends(episodes, policy, valid, reward, bootstrap_truncated)
     if features is None:
         features = stored_features(episodes, value_network)
     phi, phi_next = (torch.cat([f, torch.ones_like(f[..., :1])], -1).double() for f in features)
     n = policy.shape[-1]
-    ended = episodes.get(("next", "terminated")).reshape(episodes.shape).bool()
-    last = valid & ~torch.cat([valid[:, 1:], torch.zeros_like(valid[:, :1])], 1)
-    continues = (~(ended | (last & (not bootstrap_truncated)))).double()
+    continues = (~terminated).double()
     following = torch.zeros_like(policy, dtype=torch.float64)
     following[:, :-1] = policy[:, 1:].double()
     x, x_next = phi[valid], phi_next[valid]  # [N, d + 1]

@@ -42,7 +42,14 @@ from torchrl_fusion.pipeline.config import (
 )
 from torchrl_fusion.pipeline.factories import intent_window, registration
 
-__all__ = ["CALIBRATION_FILE", "calibrate_run", "calibration_inputs", "load_fusion_intent", "resolve_fusion"]
+__all__ = [
+    "CALIBRATION_FILE",
+    "calibrate_run",
+    "calibration_inputs",
+    "load_fusion_intent",
+    "predicted_choice",
+    "resolve_fusion",
+]
 
 CALIBRATION_FILE = "calibration.json"
 
@@ -185,6 +192,35 @@ def load_fusion_intent(config: dict, stored: tuple | None = None):
     return module
 
 
+def predicted_choice(config: dict, episodes, task_module, intent, budget: float, updates: int):
+    """``fusion.calibration.select=predicted``: the predicted front of ``config``'s candidates on ``episodes``
+    (:func:`~torchrl_fusion.calibration.predicted_front`, the other rule constants from ``fusion.calibration``) and
+    the choice at ``budget`` (:func:`~torchrl_fusion.calibration.choose_by_prediction`).
+
+    Returns:
+        ``(front, chosen, within_budget)``.
+    """
+    operator = config["fusion"]["operator"]
+    if not isinstance(operator, str):
+        raise ConfigError(
+            f"fusion.calibration.select=predicted replays a registered fusion operator by name; "
+            f"fusion.operator is {operator!r}."
+        )
+    rules = {k: v for k, v in _rules(config).items() if k not in _SELECTION_KEYS}
+    front = predicted_front(
+        episodes,
+        task_module,
+        intent,
+        gamma=config["task"]["gamma"],
+        action_space=registration(config).action_space,
+        intent_window=intent_window(config),
+        fusion=operator,
+        fitting={"updates": updates},
+        **rules,
+    )
+    return (front, *choose_by_prediction(front, budget))
+
+
 def calibrate_run(config: dict) -> dict:
     """The calibration of ``config``'s run: read from ``calibration.json`` when its inputs match, else computed.
 
@@ -221,23 +257,7 @@ def calibrate_run(config: dict) -> dict:
         "storage": {"path": str(run.trajectories), "episodes": len(storage), "steps": storage.num_steps},
     }
     if select == "predicted":
-        operator = config["fusion"]["operator"]
-        if not isinstance(operator, str):
-            raise ConfigError(
-                "fusion.calibration.select=predicted replays a registered fusion operator by name; "
-                f"fusion.operator is {operator!r}."
-            )
-        front = predicted_front(
-            episodes,
-            task_module,
-            intent,
-            gamma=config["task"]["gamma"],
-            fusion=operator,
-            fitting={"updates": updates},
-            **common,
-            **rules,
-        )
-        chosen, within = choose_by_prediction(front, budget)
+        front, chosen, within = predicted_choice(config, episodes, task_module, intent, budget, updates)
         payload["settings"] = chosen.settings
         payload["selection"] = {
             "select": "predicted",
