@@ -18,7 +18,7 @@ import time
 from pathlib import Path
 
 from torchrl_fusion.pipeline import load_config
-from torchrl_fusion.pipeline.calibration import calibration_inputs, predicted_choice
+from torchrl_fusion.pipeline.calibration import calibration_inputs, predicted_choice, prediction_gamma_of
 
 
 def _plot(front, chosen, budget: float, title: str, path: Path) -> None:
@@ -77,7 +77,7 @@ def main() -> None:
     seconds = time.perf_counter() - started
     print(
         f"\n{args.config}: {episodes.shape[0]} stored episodes, {len(front)} candidates, {seconds:.1f} s "
-        f"(no environment step)\n"
+        f"(no environment step); retention discounted at γ = {prediction_gamma_of(config):g}\n"
     )
     print(
         "| intent_decides | task_decides | T_φ | T_min | T_max | m | predicted intent gain | overturned | "

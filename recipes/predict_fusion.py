@@ -138,6 +138,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("folder", help="a results folder whose runs were evaluated (e.g. results/grid_sensitivity)")
     parser.add_argument("--retention", choices=["fitted", "least_squares"], help="add the predicted retention")
+    parser.add_argument("--gamma", type=float, help="the retention's discount (default: the task's γ)")
     parser.add_argument("--out", help="also write the tables here (markdown)")
     args = parser.parse_args()
     runs = sorted(p.parent.parent for p in Path(args.folder).glob("*/evaluation/results.json"))
@@ -165,7 +166,7 @@ def main() -> None:
                     cache[key],
                     settings,
                     operator,
-                    config["task"]["gamma"],
+                    args.gamma or config["task"]["gamma"],
                     args.retention,
                     references.setdefault(key, {}),
                 ),
@@ -186,7 +187,7 @@ def main() -> None:
     if args.out:
         Path(args.out).parent.mkdir(parents=True, exist_ok=True)
         Path(args.out).write_text(
-            f"`python recipes/predict_fusion.py {args.folder}{f' --retention {args.retention}' if args.retention else ''}` "
+            f"`python recipes/predict_fusion.py {args.folder}{f' --retention {args.retention}' if args.retention else ''}{f' --gamma {args.gamma:g}' if args.gamma else ''}` "
             "(stored episodes only; measured: the runs' dynamic rows)\n\n" + text
         )
 

@@ -267,10 +267,12 @@ def test_predicted_selection_chooses_the_most_wishful_candidate_within_budget(tr
             "fusion.calibration.select=predicted",
             "fusion.calibration.fitted_updates=40",
             "fusion.calibration.retention_budget=0.5",
+            "fusion.calibration.prediction_gamma=0.99",
         ],
     )
     payload = calibrate_run(config)
     selection = payload["selection"]
+    assert selection["prediction_gamma"] == 0.99
     front = selection["front"]
     assert len(front) == len(CANDIDATE_QUANTILES["intent_decides"]) * len(CANDIDATE_QUANTILES["task_decides"])
     chosen = front[selection["chosen"]]
@@ -291,6 +293,8 @@ def test_predicted_selection_chooses_the_most_wishful_candidate_within_budget(tr
         apply_overrides(trained_run, ["fusion.calibration.select=best"])
     with pytest.raises(ConfigError, match="retention_budget"):
         apply_overrides(trained_run, ["fusion.calibration.retention_budget=0"])
+    with pytest.raises(ConfigError, match="prediction_gamma"):
+        apply_overrides(trained_run, ["fusion.calibration.prediction_gamma=1.5"])
 
 
 def test_evaluation_prints_the_predicted_beside_the_measured_retention(trained_run, tmp_path):

@@ -48,13 +48,14 @@ __all__ = [
     "calibration_inputs",
     "load_fusion_intent",
     "predicted_choice",
+    "prediction_gamma_of",
     "resolve_fusion",
 ]
 
 CALIBRATION_FILE = "calibration.json"
 
 
-_SELECTION_KEYS = ("select", "retention_budget", "fitted_updates")
+_SELECTION_KEYS = ("select", "retention_budget", "fitted_updates", "prediction_gamma")
 
 
 def _rules(config: dict) -> dict:
@@ -192,6 +193,12 @@ def load_fusion_intent(config: dict, stored: tuple | None = None):
     return module
 
 
+def prediction_gamma_of(config: dict) -> float:
+    """``fusion.calibration.prediction_gamma``, or the task's discount where it is null."""
+    gamma = _rules(config)["prediction_gamma"]
+    return float(config["task"]["gamma"] if gamma is None else gamma)
+
+
 def predicted_choice(config: dict, episodes, task_module, intent, budget: float, updates: int):
     """``fusion.calibration.select=predicted``: the predicted front of ``config``'s candidates on ``episodes``
     (:func:`~torchrl_fusion.calibration.predicted_front`, the other rule constants from ``fusion.calibration``) and
@@ -211,7 +218,7 @@ def predicted_choice(config: dict, episodes, task_module, intent, budget: float,
         episodes,
         task_module,
         intent,
-        gamma=config["task"]["gamma"],
+        gamma=prediction_gamma_of(config),
         action_space=registration(config).action_space,
         intent_window=intent_window(config),
         fusion=operator,
@@ -246,7 +253,7 @@ def calibrate_run(config: dict) -> dict:
     started = time.perf_counter()
     storage, episodes, task_module, intent = calibration_inputs(config)
     rules = _rules(config)
-    select, budget, updates = (rules.pop(key) for key in _SELECTION_KEYS)
+    select, budget, updates, _ = (rules.pop(key) for key in _SELECTION_KEYS)
     common = dict(action_space=registration(config).action_space, intent_window=intent_window(config))
     calibration: FusionCalibration = calibrate_fusion(episodes, task_module, intent, **common, **rules)
     payload = {
@@ -262,6 +269,7 @@ def calibrate_run(config: dict) -> dict:
         payload["selection"] = {
             "select": "predicted",
             "retention_budget": budget,
+            "prediction_gamma": prediction_gamma_of(config),
             "within_budget": within,
             "chosen": front.index(chosen),
             "front": [candidate.to_dict() for candidate in front],

@@ -324,6 +324,9 @@ class CalibrationRules:
     select: str = "rules"
     retention_budget: float = 0.95
     fitted_updates: int = 3000  # each candidate's fitted Q evaluation (calibration.fitted_policy_value)
+    # The predicted retention's discount (null: the task's γ). The measured score is an undiscounted episode return, so a
+    # discount near 1 predicts it better: a detour that still succeeds costs discounted return, not score.
+    prediction_gamma: Optional[float] = None
 
     def __post_init__(self):
         if self.select not in SELECTIONS:
@@ -332,6 +335,10 @@ class CalibrationRules:
         if not 0.0 < self.retention_budget <= 1.5:
             raise ConfigError(f"fusion.calibration.retention_budget must lie in (0, 1.5], got {self.retention_budget}.")
         _positive("fusion.calibration", fitted_updates=self.fitted_updates)
+        if self.prediction_gamma is not None and not 0.0 < self.prediction_gamma <= 1.0:
+            raise ConfigError(
+                f"fusion.calibration.prediction_gamma must lie in (0, 1] or be null, got {self.prediction_gamma}."
+            )
         for name in ("task_entropy", "intent_decides", "task_decides"):
             if not 0.0 < getattr(self, name) < 1.0:
                 raise ConfigError(f"fusion.calibration.{name} must lie in (0, 1), got {getattr(self, name)}.")
