@@ -92,7 +92,8 @@ def predicted_front(
         raise ValueError(f"quantiles may name intent_decides and task_decides only, got {sorted(unknown)}.")
     rules = {k: v for k, v in rules.items() if k not in CANDIDATE_QUANTILES}
     keys = keys if keys is not None else FusionKeys()
-    q, qi, legal, valid = stored_action_values(episodes, task_module, intent_module, keys=keys, window=intent_window)
+    values = stored_action_values(episodes, task_module, intent_module, keys=keys, window=intent_window)
+    q, qi, legal, valid = values
     actions = action_to_index(episodes.get(keys.action), action_space, episodes.batch_size, q.shape[-1], "action")
     legal = legal | ~valid.unsqueeze(-1)
     front, reference = [], None
@@ -105,6 +106,7 @@ def predicted_front(
             keys=keys,
             action_space=action_space,
             intent_window=intent_window,
+            action_values=values,
             **{**DEFAULT_RULES, **rules, "intent_decides": intent_decides, "task_decides": task_decides},
         )
         settings = calibration.fusion_settings()

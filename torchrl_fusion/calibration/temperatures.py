@@ -201,6 +201,7 @@ def calibrate_fusion(
     action_space: str = "categorical",
     mask_key: str = "mask",
     intent_window: int | None = None,
+    action_values: tuple[torch.Tensor, ...] | None = None,
 ) -> FusionCalibration:
     """Chooses the dynamic-fusion settings from stored, scored episodes and the two trained modules; no env step.
 
@@ -264,6 +265,9 @@ def calibrate_fusion(
         mask_key (str, optional): the valid-step mask of the padded episodes. Defaults to ``"mask"``.
         intent_window (int, optional): the intent model restarts every ``intent_window`` steps, as it will at run
             time under :class:`~torchrl_fusion.transforms.IntentWindow`. Defaults to ``None`` (whole episodes).
+        action_values (tuple, optional): ``(q_task, q_intent, legal, valid)`` from :func:`stored_action_values` on
+            the same episodes and modules, to calibrate several rule settings without replaying the intent model
+            again (:func:`~torchrl_fusion.calibration.predicted_front`).
 
     Returns:
         a :class:`FusionCalibration`.
@@ -303,9 +307,11 @@ def calibrate_fusion(
             f"storage, or label them as the intent stage does)."
         )
     keys = keys if keys is not None else FusionKeys()
-    q_task, q_intent, legal, valid = stored_action_values(
-        episodes, task_module, intent_module, keys=keys, mask_key=mask_key, window=intent_window
-    )
+    if action_values is None:
+        action_values = stored_action_values(
+            episodes, task_module, intent_module, keys=keys, mask_key=mask_key, window=intent_window
+        )
+    q_task, q_intent, legal, valid = action_values
     for name, values in (("task action values Q", q_task), ("intent action values Q'", q_intent)):
         if not bool(torch.isfinite(values.masked_fill(~legal, 0.0)[valid]).all()):
             raise ValueError(f"the {name} hold NaN or Inf on stored states; calibration needs finite values.")
