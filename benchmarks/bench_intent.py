@@ -9,7 +9,7 @@ import torch
 from tensordict import TensorDict
 from torchrl.modules import set_recurrent_mode
 
-from benchmarks.common import median_seconds
+from benchmarks.common import machine_description, median_seconds
 from torchrl_fusion.modules import IntentLSTM
 from torchrl_fusion.modules.intent.intent_lstm import IntentKeys
 from torchrl_fusion.objectives import RUDDER_AUTHORS_CODE, RUDDERLoss, make_optimizer, optimisation_step
@@ -158,7 +158,6 @@ def main() -> None:
     """``python -m benchmarks.bench_intent``: :func:`update_cost_by_length`, printed and written to
     ``benchmarks/intent_by_length.json`` with the machine it ran on."""
     import json
-    import platform
     from pathlib import Path
 
     results = update_cost_by_length()
@@ -167,15 +166,7 @@ def main() -> None:
             f"T={steps:<5} full {row['full_cut_ms']:7.1f} ms   varied {row['varied_cut_ms']:7.1f} ms   "
             f"short {row['short_cut_ms']:7.1f} ms (padding run: {row['short_uncut_ms']:.1f} ms, x{row['short_speedup']:.2f})"
         )
-    machine = {"processor": platform.processor() or platform.machine(), "threads": torch.get_num_threads()}
-    try:
-        machine["cpu"] = next(
-            line.split(":", 1)[1].strip()
-            for line in Path("/proc/cpuinfo").read_text().splitlines()
-            if line.startswith("model name")
-        )
-    except (OSError, StopIteration):
-        pass
+    machine = machine_description()
     out = Path(__file__).with_name("intent_by_length.json")
     out.write_text(json.dumps({"machine": machine, "torch": torch.__version__, "results": results}, indent=2))
     print(f"wrote {out}")

@@ -6,8 +6,10 @@ Usage: python recipes/fusion_front.py CONFIG [--budget 0.95] [--updates 3000] [-
 CONFIG is a run's YAML (e.g. ``results/grid_table2/preference.yaml``); its task and intent checkpoints and its
 trajectory storage are read, no environment is stepped and nothing is written into the run. Every candidate
 (:data:`torchrl_fusion.calibration.CANDIDATE_QUANTILES`: the calibration rules at other quantiles) gets its predicted
-intent gain (first order) and task retention (fitted Q evaluation, with a 95 % bootstrap interval over the stored
-episodes); the one ``fusion.calibration.select=predicted`` would choose at ``--budget`` is marked. This is what to
+intent gain (first order) and task retention (fitted Q evaluation, ``fusion.calibration.retention_estimator``: by
+default every candidate and the task's greedy policy in one joint fit, 3 fits each; with a 95 % bootstrap interval over
+the stored episodes and the fits); the one ``fusion.calibration.select=predicted`` would choose at ``--budget`` is
+marked. This is what to
 look at before running anything: if no candidate keeps the budget, or the chosen one gains little over the rules'
 own (``intent_decides 0.5, task_decides 0.75``), set the temperatures by hand or label more episodes.
 """
@@ -50,7 +52,7 @@ def _plot(front, chosen, budget: float, title: str, path: Path) -> None:
         )
     axis.axhline(budget, color="grey", linestyle="--", linewidth=1, label=f"retention budget {budget:g}")
     axis.set_xlabel("predicted intent gain (first order, units of Q')")
-    axis.set_ylabel("predicted task retention (fitted Q)")
+    axis.set_ylabel("predicted task retention (fitted Q evaluation)")
     axis.set_title(title, fontsize=9)
     axis.legend(fontsize=8, loc="lower left")
     figure.tight_layout()
@@ -62,7 +64,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(prog="recipes/fusion_front.py", description=__doc__.splitlines()[0])
     parser.add_argument("config", type=Path, help="a run's YAML config (its checkpoints and storage are read)")
     parser.add_argument("--budget", type=float, help="the retention budget (default: fusion.calibration's, 0.95)")
-    parser.add_argument("--updates", type=int, help="fitted Q updates per candidate (default: fusion.calibration's)")
+    parser.add_argument("--updates", type=int, help="fitted Q updates (default: fusion.calibration.fitted_updates)")
     parser.add_argument("--png", type=Path, help="plot the front here")
     parser.add_argument("--json", type=Path, help="write the front here")
     parser.add_argument("--set", nargs="*", default=[], metavar="SECTION.KEY=VALUE", help="config overrides")
@@ -75,9 +77,12 @@ def main() -> None:
     _, episodes, task_module, intent = calibration_inputs(config)
     front, chosen, within = predicted_choice(config, episodes, task_module, intent, budget, updates)
     seconds = time.perf_counter() - started
+    horizon = rules["prediction_horizon"]
     print(
         f"\n{args.config}: {episodes.shape[0]} stored episodes, {len(front)} candidates, {seconds:.1f} s "
-        f"(no environment step); retention discounted at γ = {prediction_gamma_of(config):g}\n"
+        f"(no environment step); retention by the {rules['retention_estimator']} estimator, "
+        + (f"within {horizon} steps, " if horizon else "")
+        + f"discounted at γ = {prediction_gamma_of(config):g}\n"
     )
     print(
         "| intent_decides | task_decides | T_φ | T_min | T_max | m | predicted intent gain | overturned | "
@@ -110,6 +115,9 @@ def main() -> None:
             "within_budget": within,
             "chosen": front.index(chosen),
             "seconds": round(seconds, 1),
+            "retention_estimator": rules["retention_estimator"],
+            "prediction_horizon": horizon,
+            "prediction_gamma": prediction_gamma_of(config),
             "front": [c.to_dict() for c in front],
         }
         args.json.write_text(json.dumps(payload, indent=2))

@@ -3,12 +3,16 @@
 and the rank correlation across the runs (Spearman's ρ) — how well the prediction orders settings.
 
 Usage (from the repository root):
-    python recipes/predict_fusion.py results/grid_sensitivity [--retention fitted|least_squares]
-                                     [--out results/prediction/grid_sensitivity.md]
+    python recipes/predict_fusion.py results/grid_sensitivity [--retention fitted|least_squares|joint]
+                                     [--horizon H] [--fits M] [--out results/prediction/grid_sensitivity.md]
 
-``--retention`` adds the predicted retention (:func:`torchrl_fusion.calibration.predict_retention`: the fused and the
-task's greedy policy each evaluated on the stored transitions, by fitted Q evaluation — about 45 s per setting on the
-grid on a 2-core CPU — or least squares on the task network's features — about 4 s).
+``--retention`` adds the predicted retention: ``fitted`` and ``least_squares``
+(:func:`torchrl_fusion.calibration.predict_retention`: the fused and the task's greedy policy each evaluated on the
+stored transitions, by fitted Q evaluation from a copy of the task network — about 45 s per setting on the grid on a
+2-core CPU — or least squares on its features — about 4 s), discounted by the task's γ; or ``joint``
+(:func:`torchrl_fusion.calibration.fitted_policy_values`: every setting of a set of checkpoints and the task's greedy
+policy in one fit, ``M`` fits each, the undiscounted return within ``H`` steps — by default the stored episodes'
+padded length).
 
 Each run's stored episodes are the intent stage's own draw (as the calibration reads them); a run whose trajectory
 storage is not on disk (the pixel grid's) is skipped with a note. Nothing steps an environment.
@@ -24,6 +28,9 @@ import torch
 import yaml
 
 from torchrl_fusion.calibration import (
+    PolicyValueEstimate,
+    fitted_policy_values,
+    greedy_probabilities,
     predict_greedy_fusion,
     predict_retention,
     replay_fused_log_prob,
@@ -74,6 +81,28 @@ def _predicted_retention(
     )
     cache["reference"] = estimate.reference
     return (estimate.retention(), *estimate.retention_interval())
+
+
+def _joint_retentions(
+    stored, log_probs: list, horizon: int | None, fits: int, gamma: float | None
+) -> list[tuple[float, float, float]]:
+    """Every setting's predicted retention (and interval) on one set of checkpoints, from one joint fit: the return
+    within ``horizon`` steps, or (``gamma`` given, no ``horizon``) the discounted return."""
+    (q, _, legal, valid, actions), episodes, task = stored
+    legal = legal | ~valid.unsqueeze(-1)
+    policies = torch.stack([greedy_probabilities(lp, legal) for lp in log_probs] + [greedy_probabilities(q, legal)])
+    values = fitted_policy_values(
+        episodes,
+        policies,
+        actions,
+        valid,
+        observation_keys=list(task.in_keys),
+        horizon=horizon if horizon is not None or gamma is not None else episodes.shape[1],
+        gamma=gamma if gamma is not None else 1.0,
+        fits=fits,
+    )
+    estimates = [PolicyValueEstimate(candidate=v, reference=values[-1]) for v in values[:-1]]
+    return [(e.retention(), *e.retention_interval()) for e in estimates]
 
 
 def _group_lines(rows: list[tuple]) -> list[str]:
@@ -137,8 +166,12 @@ def _group_lines(rows: list[tuple]) -> list[str]:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("folder", help="a results folder whose runs were evaluated (e.g. results/grid_sensitivity)")
-    parser.add_argument("--retention", choices=["fitted", "least_squares"], help="add the predicted retention")
-    parser.add_argument("--gamma", type=float, help="the retention's discount (default: the task's γ)")
+    parser.add_argument("--retention", choices=["fitted", "least_squares", "joint"], help="add the predicted retention")
+    parser.add_argument(
+        "--gamma", type=float, help="the retention's discount (default: the task's γ; joint: 1, or discounted if given)"
+    )
+    parser.add_argument("--horizon", type=int, help="joint: the steps counted (default: the stored episodes' length)")
+    parser.add_argument("--fits", type=int, default=3, help="joint: independent fits per setting (default 3)")
     parser.add_argument("--out", help="also write the tables here (markdown)")
     args = parser.parse_args()
     runs = sorted(p.parent.parent for p in Path(args.folder).glob("*/evaluation/results.json"))
@@ -160,7 +193,13 @@ def main() -> None:
         operator = fusion.get("operator", "geometric")
         prediction = predict_greedy_fusion(*cache[key][0], **settings, fusion=operator)
         kept = None
-        if args.retention:
+        if args.retention == "joint":  # fitted below, all settings of these checkpoints at once
+            (q, qi, legal, valid, actions), _, _ = cache[key]
+            legal_all = legal | ~valid.unsqueeze(-1)
+            kept = replay_fused_log_prob(
+                q.double(), qi.double(), legal_all, valid, actions, **settings, fusion=operator
+            )[0].float()
+        elif args.retention:
             kept = (
                 *_predicted_retention(
                     cache[key],
@@ -178,6 +217,14 @@ def main() -> None:
         rows.append((run.name, settings, prediction, measured, config, key, kept))
     if not rows:
         raise SystemExit(f"error: no evaluated run with a dynamic row and its stored episodes under {args.folder}.")
+    if args.retention == "joint":
+        for key in dict.fromkeys(row[5] for row in rows):
+            group = [i for i, row in enumerate(rows) if row[5] == key]
+            for i, kept in zip(
+                group, _joint_retentions(cache[key], [rows[i][6] for i in group], args.horizon, args.fits, args.gamma)
+            ):
+                rows[i] = (*rows[i][:6], (*kept, "joint"))
+                print(f"{rows[i][0]}: predicted retention {kept[0]:.3f} [{kept[1]:.3f}, {kept[2]:.3f}]", flush=True)
     lines = []
     for key in dict.fromkeys(row[5] for row in rows):  # settings compare only on the same checkpoints (one wish)
         lines += _group_lines([row for row in rows if row[5] == key])
@@ -187,7 +234,9 @@ def main() -> None:
     if args.out:
         Path(args.out).parent.mkdir(parents=True, exist_ok=True)
         Path(args.out).write_text(
-            f"`python recipes/predict_fusion.py {args.folder}{f' --retention {args.retention}' if args.retention else ''}{f' --gamma {args.gamma:g}' if args.gamma else ''}` "
+            f"`python recipes/predict_fusion.py {args.folder}{f' --retention {args.retention}' if args.retention else ''}"
+            f"{f' --gamma {args.gamma:g}' if args.gamma else ''}{f' --horizon {args.horizon}' if args.horizon else ''}"
+            f"{f' --fits {args.fits}' if args.retention == 'joint' else ''}` "
             "(stored episodes only; measured: the runs' dynamic rows)\n\n" + text
         )
 

@@ -295,6 +295,28 @@ def test_predicted_selection_chooses_the_most_wishful_candidate_within_budget(tr
         apply_overrides(trained_run, ["fusion.calibration.retention_budget=0"])
     with pytest.raises(ConfigError, match="prediction_gamma"):
         apply_overrides(trained_run, ["fusion.calibration.prediction_gamma=1.5"])
+    with pytest.raises(ConfigError, match="retention_estimator"):
+        apply_overrides(trained_run, ["fusion.calibration.retention_estimator=lstd"])
+    with pytest.raises(ConfigError, match="needs retention_estimator=joint"):
+        apply_overrides(
+            trained_run, ["fusion.calibration.retention_estimator=task_copy", "fusion.calibration.prediction_horizon=20"]
+        )
+
+
+def test_predicted_selection_by_each_retention_estimator(trained_run):
+    """Both estimators give every candidate a retention; the joint one, within a horizon, is undiscounted."""
+    for overrides in (
+        ["fusion.calibration.retention_estimator=task_copy"],
+        ["fusion.calibration.prediction_horizon=20", "fusion.calibration.prediction_fits=2"],
+    ):
+        config = apply_overrides(
+            trained_run, ["fusion.calibration.select=predicted", "fusion.calibration.fitted_updates=30", *overrides]
+        )
+        selection = calibrate_run(config)["selection"]
+        assert all(c["retention"] is not None for c in selection["front"])
+        horizon = selection["prediction_horizon"]
+        assert selection["prediction_gamma"] == (1.0 if horizon else config["task"]["gamma"])
+        assert selection["retention_estimator"] == ("joint" if horizon else "task_copy")
 
 
 def test_evaluation_prints_the_predicted_beside_the_measured_retention(trained_run, tmp_path):

@@ -1,10 +1,17 @@
 """Fusion settings from stored data alone (no environment step): :func:`calibrate_fusion`, and what a setting will
 cost and gain, predicted along the stored episodes: :func:`predict_greedy_fusion` (first order) and
-:func:`predict_retention` (least-squares or fitted Q evaluation of the fused policy), and the choice among candidate settings by that
+:func:`predict_retention` (least-squares or fitted Q evaluation of the fused policy) and :func:`fitted_policy_values`
+(several policies at once, within the evaluation's horizon), and the choice among candidate settings by that
 prediction: :func:`predicted_front`, :func:`choose_by_prediction`; and an intent value under the task policy's
 continuation: :func:`fit_continuation_intent`."""
 
 from torchrl_fusion.calibration.continuation import ContinuationIntent, fit_continuation_intent
+from torchrl_fusion.calibration.horizon_value import (
+    IndependentMLPs,
+    RandomStepsToGo,
+    fitted_policy_values,
+    policy_value_ensemble,
+)
 from torchrl_fusion.calibration.policy_value import (
     PolicyValueEstimate,
     fitted_policy_value,
@@ -42,14 +49,18 @@ __all__ = [
     "RULES_CHOSEN_ON",
     "FusionCalibration",
     "FusionPrediction",
+    "IndependentMLPs",
     "PolicyValueEstimate",
+    "RandomStepsToGo",
     "calibrate_fusion",
     "choose_by_prediction",
     "fit_continuation_intent",
     "fitted_policy_value",
+    "fitted_policy_values",
     "greedy_probabilities",
     "least_squares_policy_value",
     "output_layer_features",
+    "policy_value_ensemble",
     "predict_greedy_fusion",
     "predicted_front",
     "predict_retention",

@@ -161,17 +161,55 @@ def fitted_policy_value(
     replay = TensorDictReplayBuffer(storage=LazyTensorStorage(data.numel()), batch_size=min(batch_size, data.numel()))
     replay.extend(data)
     loss = FittedQEvaluationLoss(network, gamma=gamma)
-    target = HardUpdate(loss, value_network_update_interval=target_update_interval)
+    _fit_policy_value(
+        loss,
+        replay,
+        batch_size=min(batch_size, data.numel()),
+        updates=updates,
+        lr=lr,
+        target_update_interval=target_update_interval,
+        seed=seed,
+    )
+    return _start_values(network, episodes, policy), network
+
+
+def _fit_policy_value(
+    loss: FittedQEvaluationLoss,
+    replay: TensorDictReplayBuffer,
+    *,
+    batch_size: int,
+    updates: int,
+    lr: float,
+    target_update_interval: int,
+    seed: int,
+) -> None:
+    """``updates`` Adam steps of ``loss`` on ``batch_size`` transitions of ``replay``, a hard target update every
+    ``target_update_interval``; the caller's RNG is left as it was."""
+    if (
+        int(updates) != updates
+        or updates < 1
+        or int(target_update_interval) != target_update_interval
+        or target_update_interval < 1
+    ):
+        raise ValueError(
+            f"updates and target_update_interval must be integers >= 1, got {updates!r} and {target_update_interval!r}."
+        )
+    target = HardUpdate(loss, value_network_update_interval=int(target_update_interval))
     optimizer = torch.optim.Adam(loss.parameters(), lr=lr)
     with torch.random.fork_rng(devices=[]):
         torch.manual_seed(seed)
-        for _ in range(updates):
-            value = loss(replay.sample())["loss_value"]
-            optimizer.zero_grad()
-            value.backward()
-            optimizer.step()
-            target.step()
-    return _start_values(network, episodes, policy), network
+        done = 0
+        while done < updates:
+            # One draw (with replacement) per target period, split into its batches: the buffer's per-call cost
+            # was a third of an update's for the small networks of fitted_policy_values.
+            period = min(int(target_update_interval), int(updates) - done)
+            for batch in replay.sample(batch_size * period).split(batch_size):
+                value = loss(batch)["loss_value"]
+                optimizer.zero_grad()
+                value.backward()
+                optimizer.step()
+                target.step()
+            done += period
 
 
 def _output_layer(network: torch.nn.Module) -> torch.nn.Linear:
@@ -280,31 +318,43 @@ def stored_features(episodes: TensorDictBase, value_network: TensorDictModuleBas
 
 @dataclass(frozen=True)
 class PolicyValueEstimate:
-    """Fitted-Q estimates of two policies' returns from the same stored episodes' first states, paired.
+    """Fitted-Q estimates of two policies' returns from the same stored episodes' first states.
 
     Attributes:
-        candidate (torch.Tensor): ``V`` of the evaluated policy (e.g. the fused one) per episode ``[K]``.
-        reference (torch.Tensor): ``V`` of the reference (the task's greedy policy) per episode ``[K]``.
+        candidate (torch.Tensor): ``V`` of the evaluated policy (e.g. the fused one) per episode, ``[K]``, or
+            ``[M, K]`` for ``M`` independent fits (other initialisations and batches).
+        reference (torch.Tensor): ``V`` of the reference (the task's greedy policy), the same shape.
     """
 
     candidate: torch.Tensor
     reference: torch.Tensor
 
+    def __post_init__(self) -> None:
+        if self.candidate.shape != self.reference.shape or self.candidate.ndim not in (1, 2):
+            raise ValueError(
+                f"candidate and reference must both be [K] or [M, K], got {tuple(self.candidate.shape)} and "
+                f"{tuple(self.reference.shape)}."
+            )
+
     def retention(self, floor: float | None = None) -> float | None:
-        """:func:`~torchrl_fusion.evaluation.retention` of the two mean start values."""
+        """:func:`~torchrl_fusion.evaluation.retention` of the two mean start values (over episodes and fits)."""
         return retention(float(self.candidate.mean()), float(self.reference.mean()), floor)
 
     def retention_interval(
         self, floor: float | None = None, *, draws: int = 1000, seed: int = 0
     ) -> tuple[float, float]:
-        """A 95 % bootstrap interval of :meth:`retention` over the stored episodes (resampled in pairs).
+        """A 95 % bootstrap interval of :meth:`retention`: the stored episodes resampled (in pairs) and, with several
+        fits, the fits of each policy resampled too.
 
-        It covers which start states were stored, not the value network's own error.
+        It covers which start states were stored and, with ``M > 1`` fits, how the fit itself varies.
         """
         generator = torch.Generator().manual_seed(seed)
-        k = self.candidate.numel()
-        rows = torch.randint(k, (draws, k), generator=generator)
-        candidate, reference = self.candidate[rows].mean(-1), self.reference[rows].mean(-1)
+        candidate, reference = (v.reshape(-1, v.shape[-1]) for v in (self.candidate, self.reference))
+        fits, k = candidate.shape
+        rows = torch.randint(k, (draws, 1, k), generator=generator)
+        picks = [torch.randint(fits, (draws, fits, 1), generator=generator) for _ in range(2)]
+        candidate = candidate[picks[0], rows].mean((-2, -1))
+        reference = reference[picks[1], rows].mean((-2, -1))
         values = [retention(float(c), float(r), floor) for c, r in zip(candidate, reference)]
         values = torch.tensor([v for v in values if v is not None], dtype=torch.float64)
         if values.numel() == 0:

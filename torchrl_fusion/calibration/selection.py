@@ -18,7 +18,8 @@ from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase
 from tqdm import tqdm
 
-from torchrl_fusion.calibration.policy_value import predict_retention
+from torchrl_fusion.calibration.horizon_value import fitted_policy_values
+from torchrl_fusion.calibration.policy_value import PolicyValueEstimate, greedy_probabilities, predict_retention
 from torchrl_fusion.calibration.prediction import predict_greedy_fusion, replay_fused_log_prob
 from torchrl_fusion.calibration.temperatures import DEFAULT_RULES, calibrate_fusion, stored_action_values
 from torchrl_fusion.modules.actions import action_to_index
@@ -67,6 +68,7 @@ def predicted_front(
     fusion: str = "geometric",
     progress: bool = True,
     fitting: dict | None = None,
+    estimator: str = "joint",
     **rules,
 ) -> list[CandidatePrediction]:
     """Every candidate setting with its predicted intent gain and retention (no environment step).
@@ -83,7 +85,13 @@ def predicted_front(
         keys, action_space, intent_window: as :func:`calibrate_fusion`.
         fusion (str, optional): the fusion operator. Defaults to ``"geometric"``.
         progress (bool, optional): a tqdm bar over the candidates. Defaults to ``True``.
-        fitting (dict, optional): passed to :func:`~torchrl_fusion.calibration.fitted_policy_value` (``updates`` …).
+        fitting (dict, optional): passed to the retention estimator (``updates`` …; ``horizon`` for ``"joint"``).
+        estimator (str, optional): how the retention is estimated. ``"joint"`` (default): one
+            :func:`~torchrl_fusion.calibration.fitted_policy_values` for every candidate and the reference at once
+            (small networks trained from scratch, ``fitting["fits"]`` each; vector observations only), discounted by
+            ``gamma``, or within ``fitting["horizon"]`` steps when given. ``"task_copy"``: one
+            :func:`~torchrl_fusion.calibration.fitted_policy_value` per candidate, each from a copy of the task's
+            Q-network (any observation; about 25 times slower on the grid).
         **rules: the other rule constants (``task_entropy``, ``slope_factor``, ``eta_rule``).
     """
     quantiles = {**CANDIDATE_QUANTILES, **(quantiles or {})}
@@ -96,9 +104,9 @@ def predicted_front(
     q, qi, legal, valid = values
     actions = action_to_index(episodes.get(keys.action), action_space, episodes.batch_size, q.shape[-1], "action")
     legal = legal | ~valid.unsqueeze(-1)
-    front, reference = [], None
     pairs = list(itertools.product(quantiles["intent_decides"], quantiles["task_decides"]))
-    for intent_decides, task_decides in tqdm(pairs, desc="predicted front", disable=not progress):
+    candidates = []
+    for intent_decides, task_decides in pairs:
         calibration = calibrate_fusion(
             episodes,
             task_module,
@@ -112,6 +120,41 @@ def predicted_front(
         settings = calibration.fusion_settings()
         first_order = predict_greedy_fusion(q, qi, legal, valid, actions, **settings, fusion=fusion)
         log_prob, _ = replay_fused_log_prob(q.double(), qi.double(), legal, valid, actions, **settings, fusion=fusion)
+        candidates.append(
+            (settings, {"intent_decides": intent_decides, "task_decides": task_decides}, first_order, log_prob)
+        )
+    estimates = _retention_estimates(
+        episodes, task_module, [c[3] for c in candidates], q, legal, actions, valid, gamma, estimator, fitting, progress
+    )
+    return [
+        CandidatePrediction(
+            settings=settings,
+            quantiles=quantiles_of,
+            intent_gain=first_order.intent_gain,
+            overturned=first_order.overturned,
+            retention=estimate.retention(),
+            retention_interval=estimate.retention_interval(),
+        )
+        for (settings, quantiles_of, first_order, _), estimate in zip(candidates, estimates)
+    ]
+
+
+def _retention_estimates(
+    episodes, task_module, log_probs, q, legal, actions, valid, gamma, estimator, fitting, progress
+):
+    """One :class:`PolicyValueEstimate` per candidate's greedy fused policy, against the task's greedy policy."""
+    fitting = dict(fitting or {})
+    if estimator == "joint":
+        # Every candidate and the reference in one fit: P small value networks trained side by side.
+        policies = torch.stack([greedy_probabilities(lp, legal) for lp in log_probs] + [greedy_probabilities(q, legal)])
+        values = fitted_policy_values(
+            episodes, policies, actions, valid, observation_keys=list(task_module.in_keys), gamma=gamma, **fitting
+        )
+        return [PolicyValueEstimate(candidate=v, reference=values[-1]) for v in values[:-1]]  # [fits, K] each
+    if estimator != "task_copy":
+        raise ValueError(f"estimator must be 'task_copy' or 'joint', got {estimator!r}.")
+    estimates, reference = [], None
+    for log_prob in tqdm(log_probs, desc="predicted retention", disable=not progress):
         estimate = predict_retention(
             episodes,
             task_module,
@@ -122,20 +165,11 @@ def predicted_front(
             valid,
             gamma=gamma,
             reference=reference,
-            **(fitting or {}),
+            **fitting,
         )
         reference = estimate.reference
-        front.append(
-            CandidatePrediction(
-                settings=settings,
-                quantiles={"intent_decides": intent_decides, "task_decides": task_decides},
-                intent_gain=first_order.intent_gain,
-                overturned=first_order.overturned,
-                retention=estimate.retention(),
-                retention_interval=estimate.retention_interval(),
-            )
-        )
-    return front
+        estimates.append(estimate)
+    return estimates
 
 
 def choose_by_prediction(front: list[CandidatePrediction], budget: float = 0.95) -> tuple[CandidatePrediction, bool]:

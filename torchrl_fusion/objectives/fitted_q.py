@@ -107,7 +107,7 @@ class FittedQEvaluationLoss(LossModule):
         observed = list(self.value_network.in_keys)
         current = tensordict.select(*observed).clone(False)
         with self.value_network_params.to_module(self.value_network):
-            self.value_network(current)
+            current = self.value_network(current)  # an ensemble (vmap) returns a new tensordict
         values = current.get(keys.action_value)
         action = tensordict.get(keys.action)
         if action.dtype.is_floating_point or action.dtype == torch.bool:
@@ -120,7 +120,7 @@ class FittedQEvaluationLoss(LossModule):
 
         following = tensordict.get("next").select(*observed).clone(False)
         with torch.no_grad(), self.target_value_network_params.to_module(self.value_network):
-            self.value_network(following)
+            following = self.value_network(following)
         next_values = following.get(keys.action_value)
         policy = tensordict.get(("next", keys.target_policy))
         if policy.shape != next_values.shape:

@@ -55,7 +55,15 @@ __all__ = [
 CALIBRATION_FILE = "calibration.json"
 
 
-_SELECTION_KEYS = ("select", "retention_budget", "fitted_updates", "prediction_gamma")
+_SELECTION_KEYS = (
+    "select",
+    "retention_budget",
+    "fitted_updates",
+    "prediction_gamma",
+    "retention_estimator",
+    "prediction_fits",
+    "prediction_horizon",
+)
 
 
 def _rules(config: dict) -> dict:
@@ -194,9 +202,12 @@ def load_fusion_intent(config: dict, stored: tuple | None = None):
 
 
 def prediction_gamma_of(config: dict) -> float:
-    """``fusion.calibration.prediction_gamma``, or the task's discount where it is null."""
-    gamma = _rules(config)["prediction_gamma"]
-    return float(config["task"]["gamma"] if gamma is None else gamma)
+    """``fusion.calibration.prediction_gamma``; where it is null, 1 with a ``prediction_horizon`` (the evaluation counts
+    undiscounted rewards) and the task's discount without."""
+    rules = _rules(config)
+    if rules["prediction_gamma"] is not None:
+        return float(rules["prediction_gamma"])
+    return 1.0 if rules["prediction_horizon"] is not None else float(config["task"]["gamma"])
 
 
 def predicted_choice(config: dict, episodes, task_module, intent, budget: float, updates: int):
@@ -222,10 +233,19 @@ def predicted_choice(config: dict, episodes, task_module, intent, budget: float,
         action_space=registration(config).action_space,
         intent_window=intent_window(config),
         fusion=operator,
-        fitting={"updates": updates},
+        estimator=_rules(config)["retention_estimator"],
+        fitting=_fitting(config, updates),
         **rules,
     )
     return (front, *choose_by_prediction(front, budget))
+
+
+def _fitting(config: dict, updates: int) -> dict:
+    """The retention estimator's arguments from ``fusion.calibration``."""
+    rules = _rules(config)
+    if rules["retention_estimator"] == "task_copy":
+        return {"updates": updates}
+    return {"updates": updates, "fits": rules["prediction_fits"], "horizon": rules["prediction_horizon"]}
 
 
 def calibrate_run(config: dict) -> dict:
@@ -253,7 +273,8 @@ def calibrate_run(config: dict) -> dict:
     started = time.perf_counter()
     storage, episodes, task_module, intent = calibration_inputs(config)
     rules = _rules(config)
-    select, budget, updates, _ = (rules.pop(key) for key in _SELECTION_KEYS)
+    selection = {key: rules.pop(key) for key in _SELECTION_KEYS}
+    select, budget, updates = selection["select"], selection["retention_budget"], selection["fitted_updates"]
     common = dict(action_space=registration(config).action_space, intent_window=intent_window(config))
     calibration: FusionCalibration = calibrate_fusion(episodes, task_module, intent, **common, **rules)
     payload = {
@@ -270,6 +291,8 @@ def calibrate_run(config: dict) -> dict:
             "select": "predicted",
             "retention_budget": budget,
             "prediction_gamma": prediction_gamma_of(config),
+            "retention_estimator": selection["retention_estimator"],
+            "prediction_horizon": selection["prediction_horizon"],
             "within_budget": within,
             "chosen": front.index(chosen),
             "front": [candidate.to_dict() for candidate in front],

@@ -309,6 +309,9 @@ INTENT_VALUES = ("rudder", "task_continuation")
 SELECTIONS = ("rules", "predicted")
 """How ``fusion.calibration.select`` chooses a setting (:mod:`torchrl_fusion.pipeline.calibration`)."""
 
+RETENTION_ESTIMATORS = ("joint", "task_copy")
+"""What ``fusion.calibration.retention_estimator`` may name (:func:`torchrl_fusion.calibration.predicted_front`)."""
+
 
 @dataclass
 class CalibrationRules:
@@ -323,10 +326,15 @@ class CalibrationRules:
     # the one with the largest predicted intent gain whose fitted-Q predicted retention is >= retention_budget.
     select: str = "rules"
     retention_budget: float = 0.95
-    fitted_updates: int = 3000  # each candidate's fitted Q evaluation (calibration.fitted_policy_value)
-    # The predicted retention's discount (null: the task's γ). The measured score is an undiscounted episode return, so a
-    # discount near 1 predicts it better: a detour that still succeeds costs discounted return, not score.
+    fitted_updates: int = 3000  # the fitted Q evaluation's updates (calibration.fitted_policy_value(s))
+    # The predicted retention's discount (null: the task's γ; 1 with prediction_horizon).
     prediction_gamma: Optional[float] = None
+    # "joint": every candidate and the task's greedy policy in one fitted Q evaluation (calibration.fitted_policy_values:
+    # small networks from scratch, prediction_fits each; vector observations). "task_copy": one fit per candidate from a
+    # copy of the task's Q-network (any observation; ~25x slower). results/prediction/ compares them.
+    retention_estimator: str = "joint"
+    prediction_fits: int = 3
+    prediction_horizon: Optional[int] = None  # joint: the return within this many steps instead of the discounted one
 
     def __post_init__(self):
         if self.select not in SELECTIONS:
@@ -334,7 +342,16 @@ class CalibrationRules:
         _finite("fusion.calibration", retention_budget=self.retention_budget)
         if not 0.0 < self.retention_budget <= 1.5:
             raise ConfigError(f"fusion.calibration.retention_budget must lie in (0, 1.5], got {self.retention_budget}.")
-        _positive("fusion.calibration", fitted_updates=self.fitted_updates)
+        _positive("fusion.calibration", fitted_updates=self.fitted_updates, prediction_fits=self.prediction_fits)
+        if self.retention_estimator not in RETENTION_ESTIMATORS:
+            raise ConfigError(
+                f"fusion.calibration.retention_estimator must be one of {list(RETENTION_ESTIMATORS)}, got "
+                f"{self.retention_estimator!r}."
+            )
+        if self.prediction_horizon is not None:
+            _positive("fusion.calibration", prediction_horizon=self.prediction_horizon)
+            if self.retention_estimator != "joint":
+                raise ConfigError("fusion.calibration.prediction_horizon needs retention_estimator=joint.")
         if self.prediction_gamma is not None and not 0.0 < self.prediction_gamma <= 1.0:
             raise ConfigError(
                 f"fusion.calibration.prediction_gamma must lie in (0, 1] or be null, got {self.prediction_gamma}."

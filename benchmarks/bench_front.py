@@ -1,0 +1,63 @@
+"""The predicted front's wall time from a run's stored data (what ``recipes/fusion_front.py`` computes).
+
+Usage: python -m benchmarks.bench_front [--out benchmarks/front.json]
+
+For the committed grid (Table 2, mixed) and Pong (Table 5) runs: the seconds of
+:func:`torchrl_fusion.pipeline.calibration.predicted_choice` (six candidate settings calibrated, replayed, and their
+retention predicted) with the joint estimator at 1 and 3 fits per policy, after the inputs are loaded. One run each:
+a measurement, not a test.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import torch
+
+from benchmarks.common import machine_description
+from torchrl_fusion.pipeline import load_config
+from torchrl_fusion.pipeline.calibration import calibration_inputs, predicted_choice
+
+RUNS = {"grid mixed": "results/grid_table2/mixed.yaml", "pong table 5": "results/pong_table5/preference.yaml"}
+
+
+def front_seconds(config_path: str, fits: int) -> dict:
+    """Seconds to compute the predicted front of ``config_path``'s run with ``fits`` fits per policy."""
+    config = load_config(Path(config_path), [f"fusion.calibration.prediction_fits={fits}"])
+    _, episodes, task_module, intent = calibration_inputs(config)
+    rules = config["fusion"]["calibration"]
+    started = time.perf_counter()
+    front, _, _ = predicted_choice(
+        config, episodes, task_module, intent, rules["retention_budget"], rules["fitted_updates"]
+    )
+    return {
+        "seconds": time.perf_counter() - started,
+        "transitions": int(episodes.get("mask").sum()),
+        "candidates": len(front),
+        "fits": fits,
+        "updates": rules["fitted_updates"],
+    }
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--out", default=str(Path(__file__).with_name("front.json")))
+    args = parser.parse_args()
+    results = {}
+    for name, path in RUNS.items():
+        for fits in (1, 3):
+            row = results[f"{name}, {fits} fit{'s' if fits > 1 else ''}"] = front_seconds(path, fits)
+            print(
+                f"{name:<13} fits {fits}: {row['seconds']:6.1f} s ({row['transitions']} stored transitions, "
+                f"{row['candidates']} candidates + the reference, {row['updates']} updates; target < 10 s)",
+                flush=True,
+            )
+    payload = {"machine": machine_description(), "torch": torch.__version__, "results": results}
+    Path(args.out).write_text(json.dumps(payload, indent=2) + "\n")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,306 @@
+"""Several policies' returns within an evaluation horizon, fitted jointly from stored transitions.
+
+:func:`~torchrl_fusion.calibration.fitted_policy_value` evaluates one policy with a copy of the task's Q-network and
+the task's discount. What an evaluation measures is neither: it counts the undiscounted return of episodes cut at a
+step limit ``H``, and it is asked of several candidate settings at once. :func:`fitted_policy_values` estimates that
+quantity directly — ``Q_h(s, a) = r + Σ_a' π(a'|s') Q_{h−1}(s', a')`` with ``Q_0 = 0``, the number of steps left ``h``
+an input of the value network — for ``P`` policies in one fit: one small network per policy, all applied in one batched matmul per layer
+(:class:`IndependentMLPs`). A transition stored at any step
+is a valid sample for every ``h`` (the dynamics do not depend on the clock), so each sample draws its own ``h``
+(:class:`RandomStepsToGo`, a replay-buffer transform).
+"""
+
+from __future__ import annotations
+
+import torch
+from tensordict import TensorDictBase
+from tensordict.nn import TensorDictModule
+from torch import nn
+from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
+from torchrl.envs.transforms import Transform
+
+from torchrl_fusion.calibration.policy_value import _fit_policy_value, _reward_and_ends, _transitions
+from torchrl_fusion.objectives.fitted_q import FittedQEvaluationLoss
+
+__all__ = ["IndependentMLPs", "RandomStepsToGo", "fitted_policy_values", "policy_value_ensemble"]
+
+STEPS_TO_GO = "steps_to_go"
+"""The key of the value network's clock input: the steps left ``h / H`` (1 at an episode's first step)."""
+
+
+class RandomStepsToGo(Transform):
+    """Draws the steps left ``h ∈ {1, …, H}`` for every sampled transition (a replay-buffer transform).
+
+    Writes ``h / H`` at ``"steps_to_go"`` and ``(h − 1) / H`` at ``("next", "steps_to_go")``, and marks the
+    transition terminal where ``h = 1`` (no step is left to bootstrap from), so that fitted Q evaluation learns the
+    return within ``h`` steps.
+
+    Args:
+        horizon (int): ``H``, the evaluation's step limit.
+
+    Examples:
+        >>> from tensordict import TensorDict
+        >>> sample = TensorDict({"next": {"terminated": torch.zeros(4, 1, dtype=torch.bool)}}, [4])
+        >>> sample = RandomStepsToGo(1)(sample)
+        >>> sample["steps_to_go"].squeeze(-1), sample["next", "terminated"].all()
+        (tensor([1., 1., 1., 1.]), tensor(True))
+    """
+
+    def __init__(self, horizon: int) -> None:
+        if int(horizon) != horizon or horizon < 1:
+            raise ValueError(f"the horizon must be an integer >= 1 (the evaluation's step limit), got {horizon!r}.")
+        super().__init__(in_keys=[], out_keys=[STEPS_TO_GO, ("next", STEPS_TO_GO)])
+        self.horizon = int(horizon)
+
+    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
+        shape = tensordict.shape
+        left = torch.randint(1, self.horizon + 1, (*shape, 1))
+        tensordict.set(STEPS_TO_GO, left / self.horizon)
+        tensordict.set(("next", STEPS_TO_GO), (left - 1) / self.horizon)
+        terminated = tensordict.get(("next", "terminated")).reshape(*shape, 1).bool()
+        tensordict.set(("next", "terminated"), terminated | (left == 1))
+        return tensordict
+
+
+class IndependentMLPs(nn.Module):
+    """``P`` MLPs with their own weights, applied to ``[*B, P, d]`` inputs in one batched matmul per layer.
+
+    The same networks as torchrl's :class:`~torchrl.modules.MultiAgentMLP` with ``share_params=False`` and
+    ``centralized=False`` (ReLU between layers, each layer initialised as :class:`torch.nn.Linear`), without its
+    ``vmap``: on this project's 2-core CPU a fitted-Q update of 7 members at batch 256 took 2.1 ms here against 4.4 ms
+    there, and the joint fit runs thousands of them.
+
+    Args:
+        in_features (int): ``d`` (the inputs, concatenated on the last dim, in all).
+        out_features (int): the outputs of each member.
+        num_members (int): ``P``.
+
+    Keyword Args:
+        num_cells (int, optional): the hidden layers' width. Defaults to 64.
+        depth (int, optional): the number of hidden layers. Defaults to 2.
+
+    Examples:
+        >>> nets = IndependentMLPs(4, 3, num_members=5)
+        >>> nets(torch.randn(8, 5, 4)).shape
+        torch.Size([8, 5, 3])
+        >>> x = torch.randn(8, 5, 4)
+        >>> torch.allclose(nets(x)[:, 1], nets.member(1)(x[:, 1]), atol=1e-6)
+        True
+    """
+
+    def __init__(self, in_features: int, out_features: int, num_members: int, *, num_cells: int = 64, depth: int = 2):
+        super().__init__()
+        sizes = [int(in_features), *[int(num_cells)] * int(depth), int(out_features)]
+        if min(sizes) < 1 or num_members < 1:
+            raise ValueError(f"IndependentMLPs needs positive sizes, got layers {sizes} and {num_members} members.")
+        self.num_members = int(num_members)
+        self.weights = nn.ParameterList(nn.Parameter(torch.empty(num_members, a, b)) for a, b in zip(sizes, sizes[1:]))
+        self.biases = nn.ParameterList(nn.Parameter(torch.empty(num_members, 1, b)) for b in sizes[1:])
+        self.reset_parameters()
+
+    def reset_parameters(self) -> None:
+        with torch.no_grad():
+            for weight, bias in zip(self.weights, self.biases):
+                bound = weight.shape[1] ** -0.5  # nn.Linear's default: U(±1/√fan_in) for both
+                weight.uniform_(-bound, bound)
+                bias.uniform_(-bound, bound)
+
+    def forward(self, *inputs: torch.Tensor) -> torch.Tensor:
+        x = torch.cat(inputs, -1) if len(inputs) > 1 else inputs[0]
+        if x.ndim < 2 or x.shape[-2] != self.num_members or x.shape[-1] != self.weights[0].shape[1]:
+            raise ValueError(
+                f"IndependentMLPs expects [*B, {self.num_members}, {self.weights[0].shape[1]}] inputs, got {tuple(x.shape)}."
+            )
+        batch = x.shape[:-2]
+        hidden = x.reshape(-1, *x.shape[-2:]).transpose(0, 1)  # [P, N, d]
+        last = len(self.weights) - 1
+        for layer, (weight, bias) in enumerate(zip(self.weights, self.biases)):
+            hidden = torch.baddbmm(bias, hidden, weight)
+            if layer < last:
+                hidden = torch.relu(hidden)
+        return hidden.transpose(0, 1).reshape(*batch, self.num_members, -1)
+
+    def member(self, index: int) -> nn.Sequential:
+        """Member ``index`` as a plain :class:`torch.nn.Sequential` of ``Linear`` and ``ReLU`` (a copy)."""
+        layers = []
+        for layer, (weight, bias) in enumerate(zip(self.weights, self.biases)):
+            linear = nn.Linear(weight.shape[1], weight.shape[2])
+            with torch.no_grad():
+                linear.weight.copy_(weight[index].T)
+                linear.bias.copy_(bias[index, 0])
+            layers += [linear, nn.ReLU()] if layer < len(self.weights) - 1 else [linear]
+        return nn.Sequential(*layers)
+
+
+def policy_value_ensemble(
+    observation_keys,
+    observation_size: int,
+    num_actions: int,
+    num_policies: int,
+    *,
+    horizon: int | None = None,
+    num_cells: int = 64,
+    depth: int = 2,
+) -> TensorDictModule:
+    """``P`` independent action-value MLPs in one module: reads ``[*B, P]`` batches, writes ``"action_value"``
+    ``[*B, P, n]`` (member ``p`` on slice ``p``).
+
+    Args:
+        observation_keys (list of NestedKey): the vector observations read (concatenated, ``observation_size`` in all).
+        observation_size (int): their total size per step.
+        num_actions (int): ``n``.
+        num_policies (int): ``P``.
+
+    Keyword Args:
+        horizon (int, optional): read the clock input ``"steps_to_go"`` too (:class:`RandomStepsToGo`).
+        num_cells, depth: each member's hidden layers. Defaults to 2 layers of 64.
+
+    Examples:
+        >>> from tensordict import TensorDict
+        >>> net = policy_value_ensemble(["observation"], 4, 3, 5, horizon=20)
+        >>> data = TensorDict({"observation": torch.randn(8, 5, 4), "steps_to_go": torch.ones(8, 5, 1)}, [8, 5])
+        >>> net(data)["action_value"].shape
+        torch.Size([8, 5, 3])
+    """
+    keys = [*observation_keys, *([STEPS_TO_GO] if horizon is not None else [])]
+    network = IndependentMLPs(
+        int(observation_size) + (1 if horizon is not None else 0),
+        int(num_actions),
+        int(num_policies),
+        num_cells=num_cells,
+        depth=depth,
+    )
+    return TensorDictModule(network, in_keys=keys, out_keys=["action_value"])
+
+
+def _observation_size(episodes: TensorDictBase, observation_keys) -> int:
+    size = 0
+    for key in observation_keys:
+        value = episodes.get(key, None)
+        if value is None:
+            raise KeyError(
+                f"the stored episodes have no observation {key!r} (their keys: {sorted(map(str, episodes.keys()))})."
+            )
+        if value.ndim != 3:
+            raise ValueError(
+                f"the joint value networks read vector observations ([K, T, d]); {key!r} is {tuple(value.shape)}. "
+                f"Evaluate such policies one at a time from the task network (fitted_policy_value)."
+            )
+        size += value.shape[-1]
+    return size
+
+
+def fitted_policy_values(
+    episodes: TensorDictBase,
+    policies: torch.Tensor,
+    actions: torch.Tensor,
+    valid: torch.Tensor,
+    *,
+    observation_keys=("observation",),
+    horizon: int | None = None,
+    gamma: float = 1.0,
+    reward: torch.Tensor | None = None,
+    bootstrap_truncated: bool = False,
+    updates: int = 3000,
+    batch_size: int = 256,
+    lr: float = 1e-3,
+    target_update_interval: int = 25,
+    num_cells: int = 64,
+    depth: int = 2,
+    fits: int = 1,
+    seed: int = 0,
+) -> torch.Tensor:
+    """Fitted Q evaluation of ``P`` policies at once; returns each one's value at every stored episode's first state.
+
+    With ``horizon`` ``H``: the expected return within ``H`` steps (discounted by ``gamma``, undiscounted by default)
+    — what an evaluation of episodes cut at ``H`` steps measures, so that a ratio of two is a predicted retention in
+    the evaluation's own units. Without it: the discounted value ``V^π`` (``gamma < 1`` then).
+
+    Args:
+        episodes (TensorDictBase): ``[K, T]`` padded stored episodes with the observation keys at the step and
+            under ``"next"``, ``("next", "reward")`` and ``("next", "terminated")``.
+        policies (torch.Tensor): ``π_p(a | s_t)`` ``[P, K, T, n]`` at every stored step (e.g. each candidate
+            setting's greedy fused action, and the task's greedy one as the reference).
+        actions (torch.Tensor): the stored action indices ``[K, T]``.
+        valid (torch.Tensor): ``[K, T]``, the stored (unpadded) steps.
+
+    Keyword Args:
+        observation_keys (sequence of NestedKey): the vector observations the value networks read.
+        horizon (int, optional): ``H`` (the evaluation's step limit). Defaults to none: discounted values.
+        gamma (float, optional): the discount. Defaults to 1 (needs ``horizon``).
+        reward, bootstrap_truncated: as :func:`~torchrl_fusion.calibration.fitted_policy_value`.
+        updates, batch_size, lr, target_update_interval: as :func:`~torchrl_fusion.calibration.fitted_policy_value`;
+            ``updates / target_update_interval`` backups (120 by default) must exceed ``H`` for a reward ``H`` steps
+            away to reach the first state.
+        num_cells, depth: each policy's value network (:func:`policy_value_ensemble`), trained from scratch.
+        fits (int, optional): independent fits per policy (other initialisations, the same batches), trained side
+            by side: their spread is the fit's own error. Defaults to 1.
+        seed (int, optional): seeds the initialisation and the sampling; the caller's RNG is left as it was.
+
+    Returns:
+        ``[P, fits, K]``: the value of each policy at each stored episode's first state, per fit.
+
+    Examples:
+        >>> from tensordict import TensorDict
+        >>> episodes = TensorDict({"observation": torch.zeros(2, 3, 1), "next": {"observation": torch.zeros(2, 3, 1),
+        ...     "reward": torch.ones(2, 3, 1), "terminated": torch.zeros(2, 3, 1, dtype=torch.bool)}}, [2, 3])
+        >>> policies = torch.full((4, 2, 3, 2), 0.5)
+        >>> values = fitted_policy_values(episodes, policies, torch.zeros(2, 3, dtype=torch.long),
+        ...     torch.ones(2, 3, dtype=torch.bool), horizon=3, updates=10)
+        >>> values.shape
+        torch.Size([4, 1, 2])
+    """
+    if policies.ndim != 4 or policies.shape[1:3] != episodes.shape:
+        raise ValueError(
+            f"policies must be [P, K, T, n] with [K, T] = {tuple(episodes.shape)}, got {tuple(policies.shape)}."
+        )
+    if horizon is None and not gamma < 1.0:
+        raise ValueError("without a horizon the values are discounted: gamma must be < 1 (or give the horizon).")
+    if not 0.0 < gamma <= 1.0:
+        raise ValueError(f"gamma must lie in (0, 1], got {gamma}.")
+    if int(fits) != fits or fits < 1:
+        raise ValueError(f"fits must be an integer >= 1, got {fits!r}.")
+    num_policies, n = policies.shape[0], policies.shape[-1]
+    count = num_policies * int(fits)
+    observation_keys = list(observation_keys)
+    policies = policies.repeat_interleave(int(fits), 0)  # member p·fits + f: policy p, fit f
+    per_step = policies.movedim(0, 2)  # [K, T, P·fits, n]
+    reward, terminated = _reward_and_ends(episodes, policies[0], valid, reward, bootstrap_truncated)
+    data = _transitions(episodes, observation_keys, per_step, actions, valid, reward, terminated)
+    target_policy = data.get(("next", "target_policy"))  # [N, P, n]
+    data = data.exclude(("next", "target_policy")).unsqueeze(1).expand(data.shape[0], count).contiguous()
+    data.set(("next", "target_policy"), target_policy)
+    replay = TensorDictReplayBuffer(
+        storage=LazyTensorStorage(data.shape[0]),
+        batch_size=min(batch_size, data.shape[0]),
+        transform=RandomStepsToGo(horizon) if horizon is not None else None,
+    )
+    replay.extend(data)
+    with torch.random.fork_rng(devices=[]):
+        torch.manual_seed(seed)
+        network = policy_value_ensemble(
+            observation_keys,
+            _observation_size(episodes, observation_keys),
+            n,
+            count,
+            horizon=horizon,
+            num_cells=num_cells,
+            depth=depth,
+        )
+    loss = FittedQEvaluationLoss(network, gamma=gamma)
+    _fit_policy_value(
+        loss,
+        replay,
+        batch_size=min(batch_size, data.shape[0]),
+        updates=updates,
+        lr=lr,
+        target_update_interval=target_update_interval,
+        seed=seed,
+    )
+    with torch.no_grad():
+        first = episodes[:, 0].select(*observation_keys).unsqueeze(1).expand(episodes.shape[0], count).contiguous()
+        if horizon is not None:
+            first.set(STEPS_TO_GO, torch.ones(*first.shape, 1))
+        values = network(first).get("action_value")  # [K, P, n]
+    start = policies[:, :, 0].movedim(0, 1).to(values.dtype)  # [K, P, n]
+    return torch.where(start > 0, start * values, 0.0).sum(-1).T.reshape(num_policies, int(fits), -1)
