@@ -299,7 +299,8 @@ def test_predicted_selection_chooses_the_most_wishful_candidate_within_budget(tr
         apply_overrides(trained_run, ["fusion.calibration.retention_estimator=lstd"])
     with pytest.raises(ConfigError, match="needs retention_estimator=joint"):
         apply_overrides(
-            trained_run, ["fusion.calibration.retention_estimator=task_copy", "fusion.calibration.prediction_horizon=20"]
+            trained_run,
+            ["fusion.calibration.retention_estimator=task_copy", "fusion.calibration.prediction_horizon=20"],
         )
 
 

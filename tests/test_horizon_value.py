@@ -95,12 +95,17 @@ def test_bad_input_is_named():
         fitted_policy_values(episodes, policies, action, valid)
     with pytest.raises(ValueError, match="fits"):
         fitted_policy_values(episodes, policies, action, valid, horizon=3, fits=0)
-    pixels = episodes.clone()
-    pixels.set("observation", torch.zeros(3, 3, 2, 4, 4))
-    with pytest.raises(ValueError, match="vector observations"):
-        fitted_policy_values(pixels, policies, action, valid, horizon=3)
-    with pytest.raises(KeyError, match="no observation 'state'"):
+    with pytest.raises(KeyError, match="stored episodes have no .*state"):
         fitted_policy_values(episodes, policies, action, valid, horizon=3, observation_keys=["state"])
+
+
+def test_image_and_integer_observations_are_flattened_to_floats():
+    episodes, action, valid = _episodes()
+    frames = episodes.clone()
+    for key in ("observation", ("next", "observation")):
+        frames.set(key, (frames.get(key) * 255).to(torch.uint8).reshape(3, 3, 1, 2, 1))
+    values = fitted_policy_values(frames, _stacked(episodes), action, valid, horizon=3, updates=5)
+    assert values.shape == (len(POLICIES), 1, 3) and torch.isfinite(values).all()
 
 
 def test_estimates_over_several_fits_widen_the_interval():

@@ -19,7 +19,7 @@ from torch import nn
 from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
 from torchrl.envs.transforms import Transform
 
-from torchrl_fusion.calibration.policy_value import _fit_policy_value, _reward_and_ends, _transitions
+from torchrl_fusion.calibration.policy_value import _fit_policy_value, _next_key, _reward_and_ends, _transitions
 from torchrl_fusion.objectives.fitted_q import FittedQEvaluationLoss
 
 __all__ = ["IndependentMLPs", "RandomStepsToGo", "fitted_policy_values", "policy_value_ensemble"]
@@ -146,7 +146,8 @@ def policy_value_ensemble(
     ``[*B, P, n]`` (member ``p`` on slice ``p``).
 
     Args:
-        observation_keys (list of NestedKey): the vector observations read (concatenated, ``observation_size`` in all).
+        observation_keys (list of NestedKey): the observations read, each ``[*B, P, d_i]`` (concatenated,
+            ``observation_size`` in all).
         observation_size (int): their total size per step.
         num_actions (int): ``n``.
         num_policies (int): ``P``.
@@ -173,21 +174,26 @@ def policy_value_ensemble(
     return TensorDictModule(network, in_keys=keys, out_keys=["action_value"])
 
 
-def _observation_size(episodes: TensorDictBase, observation_keys) -> int:
+def _flat_observations(episodes: TensorDictBase, observation_keys: list) -> tuple[TensorDictBase, int]:
+    """The entries the fit reads, each observation flattened to ``[K, T, d]`` floats, and their total size ``d``."""
+    keys = [
+        *observation_keys,
+        *[_next_key(key) for key in observation_keys],
+        ("next", "reward"),
+        ("next", "terminated"),
+    ]
+    missing = [key for key in keys if episodes.get(key, None) is None]
+    if missing:
+        raise KeyError(
+            f"the stored episodes have no {missing} (their keys: {sorted(map(str, episodes.keys(True, True)))})."
+        )
+    flat = episodes.select(*keys)
     size = 0
     for key in observation_keys:
-        value = episodes.get(key, None)
-        if value is None:
-            raise KeyError(
-                f"the stored episodes have no observation {key!r} (their keys: {sorted(map(str, episodes.keys()))})."
-            )
-        if value.ndim != 3:
-            raise ValueError(
-                f"the joint value networks read vector observations ([K, T, d]); {key!r} is {tuple(value.shape)}. "
-                f"Evaluate such policies one at a time from the task network (fitted_policy_value)."
-            )
-        size += value.shape[-1]
-    return size
+        for entry in (key, _next_key(key)):
+            flat.set(entry, flat.get(entry).reshape(*episodes.shape, -1).to(torch.get_default_dtype()))
+        size += flat.get(key).shape[-1]
+    return flat, size
 
 
 def fitted_policy_values(
@@ -225,7 +231,9 @@ def fitted_policy_values(
         valid (torch.Tensor): ``[K, T]``, the stored (unpadded) steps.
 
     Keyword Args:
-        observation_keys (sequence of NestedKey): the vector observations the value networks read.
+        observation_keys (sequence of NestedKey): the observations the value networks read (each flattened per step
+            and concatenated; for large images a convolutional value network, as
+            :func:`~torchrl_fusion.calibration.fitted_policy_value` trains from the task's, suits better).
         horizon (int, optional): ``H`` (the evaluation's step limit). Defaults to none: discounted values.
         gamma (float, optional): the discount. Defaults to 1 (needs ``horizon``).
         reward, bootstrap_truncated: as :func:`~torchrl_fusion.calibration.fitted_policy_value`.
@@ -263,6 +271,7 @@ def fitted_policy_values(
     num_policies, n = policies.shape[0], policies.shape[-1]
     count = num_policies * int(fits)
     observation_keys = list(observation_keys)
+    episodes, observation_size = _flat_observations(episodes, observation_keys)
     policies = policies.repeat_interleave(int(fits), 0)  # member p·fits + f: policy p, fit f
     per_step = policies.movedim(0, 2)  # [K, T, P·fits, n]
     reward, terminated = _reward_and_ends(episodes, policies[0], valid, reward, bootstrap_truncated)
@@ -280,7 +289,7 @@ def fitted_policy_values(
         torch.manual_seed(seed)
         network = policy_value_ensemble(
             observation_keys,
-            _observation_size(episodes, observation_keys),
+            observation_size,
             n,
             count,
             horizon=horizon,

@@ -88,7 +88,7 @@ def predicted_front(
         fitting (dict, optional): passed to the retention estimator (``updates`` …; ``horizon`` for ``"joint"``).
         estimator (str, optional): how the retention is estimated. ``"joint"`` (default): one
             :func:`~torchrl_fusion.calibration.fitted_policy_values` for every candidate and the reference at once
-            (small networks trained from scratch, ``fitting["fits"]`` each; vector observations only), discounted by
+            (small networks trained from scratch on flattened observations, ``fitting["fits"]`` each), discounted by
             ``gamma``, or within ``fitting["horizon"]`` steps when given. ``"task_copy"``: one
             :func:`~torchrl_fusion.calibration.fitted_policy_value` per candidate, each from a copy of the task's
             Q-network (any observation; about 25 times slower on the grid).

@@ -330,7 +330,7 @@ class CalibrationRules:
     # The predicted retention's discount (null: the task's γ; 1 with prediction_horizon).
     prediction_gamma: Optional[float] = None
     # "joint": every candidate and the task's greedy policy in one fitted Q evaluation (calibration.fitted_policy_values:
-    # small networks from scratch, prediction_fits each; vector observations). "task_copy": one fit per candidate from a
+    # small networks from scratch on flattened observations, prediction_fits each). "task_copy": one fit per candidate from a
     # copy of the task's Q-network (any observation; ~25x slower). results/prediction/ compares them.
     retention_estimator: str = "joint"
     prediction_fits: int = 3
