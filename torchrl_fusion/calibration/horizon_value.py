@@ -280,8 +280,7 @@ def fitted_policy_values(
     data = data.exclude(("next", "target_policy")).unsqueeze(1).expand(data.shape[0], count).contiguous()
     data.set(("next", "target_policy"), target_policy)
     replay = TensorDictReplayBuffer(
-        storage=LazyTensorStorage(data.shape[0]),
-        batch_size=min(batch_size, data.shape[0]),
+        storage=LazyTensorStorage(data.shape[0]),  # _fit_policy_value sizes each draw
         transform=RandomStepsToGo(horizon) if horizon is not None else None,
     )
     replay.extend(data)

@@ -158,7 +158,7 @@ def fitted_policy_value(
     reward, terminated = _reward_and_ends(episodes, policy, valid, reward, bootstrap_truncated)
     network = copy.deepcopy(value_network)
     data = _transitions(episodes, list(network.in_keys), policy, actions, valid, reward, terminated)
-    replay = TensorDictReplayBuffer(storage=LazyTensorStorage(data.numel()), batch_size=min(batch_size, data.numel()))
+    replay = TensorDictReplayBuffer(storage=LazyTensorStorage(data.numel()))  # _fit_policy_value sizes each draw
     replay.extend(data)
     loss = FittedQEvaluationLoss(network, gamma=gamma)
     _fit_policy_value(
