@@ -5,7 +5,8 @@ Usage: python recipes/tune_fusion.py CONFIG --seed 500 --seeds 2 --episodes 100
                                      [--baselines dqn rudder] [--out FILE.json] [--backend local|ray [--threads T]]
 
 CONFIG is a run's YAML (e.g. ``results/pong_table5/preference.yaml``); its checkpoints are read, nothing is written
-into its run directory except a calibration cache when a grid point leaves a setting null (calibrated). The tuning
+into its run directory except caches: ``calibration.json`` when a grid point leaves a setting null (calibrated), and
+``checkpoints/intent_continuation.pt`` with ``fusion.intent_values=task_continuation``. The tuning
 seeds ``--seed … --seed + --seeds − 1`` must not overlap the config's own ``evaluate`` seeds (the reported ones):
 a setting chosen on the seeds it is reported on would be a result tuned by interaction on the test sample. Prints
 one markdown row per grid point (and per baseline): every metric's mean over the seeds with its 95 % interval.
