@@ -18,7 +18,9 @@ from torchrl_fusion.data import TrajectoryStorage, read_score_file
 from torchrl_fusion.envs import GridNavigationEnv
 from torchrl_fusion.envs.registrations import grid, highway, pong
 from torchrl_fusion.labelling import LabelStore, build_labelling, labelling_queue
-from torchrl_fusion.pipeline import load_config, train_intent
+from torchrl_fusion.labelling.app import MAX_BODY_BYTES, SECURITY_HEADERS, TOKEN_HEADER
+from torchrl_fusion.labelling.labels import LabelsDamaged
+from torchrl_fusion.pipeline import ConfigError, load_config, train_intent
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -48,10 +50,21 @@ def test_every_built_in_env_draws_its_stored_steps():
     assert highway().render(highway_steps).shape == (3, 96, 450, 3)
 
 
+def _page_token(client) -> str:
+    return __import__("re").search(r'name="labelling-token" content="([^"]+)"', client.get("/").text).group(1)
+
+
+def _page_client(app) -> TestClient:
+    """A client as the page is one: on the loopback Host, with the page's write token."""
+    client = TestClient(app, base_url="http://127.0.0.1:8000")
+    client.headers[TOKEN_HEADER] = _page_token(client)
+    return client
+
+
 def test_scores_are_checked_stored_per_annotator_and_merged_for_train_intent(grid_run):
     config, run_dir = grid_run
     app, store = build_labelling(config)
-    client = TestClient(app)
+    client = _page_client(app)
     assert store.queue == labelling_queue(torch.arange(12), 10, config["intent"]["seed"])
     state = client.get("/api/state", params={"annotator": "ada"}).json()
     assert state["next"] == store.queue[0] and (state["done"], state["total"]) == (0, 10)
@@ -99,6 +112,112 @@ def test_scores_are_checked_stored_per_annotator_and_merged_for_train_intent(gri
         {**config, "intent": {**config["intent"], "episodes": 5, "score_file": str(run_dir / "labels" / "scores.json")}}
     )
     assert summary["labelled_episodes"] == 5
+
+
+def test_the_app_refuses_other_hosts_origins_and_untokened_or_oversized_writes(grid_run):
+    """DNS rebinding (another Host), cross-site writes (text/plain from another origin, no token), huge or deeply
+    nested bodies and numbers too large for a float: each a 4xx naming the problem, nothing written."""
+    config, run_dir = grid_run
+    app, store = build_labelling(config)
+    client = _page_client(app)
+    page = client.get("/")
+    for header, value in SECURITY_HEADERS.items():
+        assert page.headers[header] == value
+    assert "script-src 'self'" in page.headers["Content-Security-Policy"] and "<script>" not in page.text
+    assert client.get("/page.js").status_code == 200 and client.get("/page.css").status_code == 200
+    rebound = TestClient(app, base_url="http://evil.example:8000")
+    assert rebound.get("/api/state").status_code == 400 and rebound.get("/").status_code == 400
+    label = {"annotator": "mallory", "episode_id": store.queue[0], "score": 0.5}
+    attacks = [
+        ({"content": json.dumps(label), "headers": {"Content-Type": "text/plain"}}, 415, "Content-Type"),
+        ({"json": label, "headers": {"Origin": "http://evil.example"}}, 403, "labelling page itself"),
+        ({"json": label, "headers": {TOKEN_HEADER: "guessed"}}, 403, "write token"),
+        ({"content": b"[" * 5000, "headers": {"Content-Type": "application/json"}}, 413, "larger than"),
+        ({"content": b"[" * 2000 + b"]" * 2000, "headers": {"Content-Type": "application/json"}}, 400, "JSON"),
+        ({"json": {**label, "score": 10**400}}, 422, "finite number"),
+        ({"json": {**label, "episode_id": 10**400}}, 404, "not in the labelling queue"),
+        ({"json": {**label, "annotator": "x" * 5000}}, 413, "larger than"),
+    ]
+    for request, status, message in attacks:
+        answer = client.post("/api/labels", **request)
+        assert answer.status_code == status and message in answer.json()["error"], (request, answer.text)
+    assert MAX_BODY_BYTES < 5000
+    assert client.get(f"/api/episodes/{'9' * 5000}.gif").status_code == 400
+    assert client.get("/api/state", params={"annotator": "x" * 100}).status_code == 422
+    assert not (run_dir / "labels" / "labels.json").exists()
+    # The page's own write (same origin, the token) goes through.
+    same_origin = client.post("/api/labels", json=label, headers={"Origin": "http://127.0.0.1:8000"})
+    assert same_origin.status_code == 200
+    # Another server's token does not write here.
+    other, _ = build_labelling(config)
+    assert (
+        client.post("/api/labels", json=label, headers={TOKEN_HEADER: _page_token(_page_client(other))}).status_code
+        == 403
+    )
+
+
+def test_a_damaged_labels_file_is_named_not_a_500(grid_run):
+    config, run_dir = grid_run
+    app, store = build_labelling(config)
+    client = _page_client(app)
+    assert (
+        client.post("/api/labels", json={"annotator": "ada", "episode_id": store.queue[0], "score": 0.5}).status_code
+        == 200
+    )
+    (run_dir / "labels" / "labels.json").write_text('{"ada": {"3": "high"')
+    answer = client.get("/api/state", params={"annotator": "ada"})
+    assert answer.status_code == 503 and "labels.json is damaged" in answer.json()["error"]
+    with pytest.raises(ConfigError, match="labels.json is damaged"):
+        build_labelling(config)
+    for payload in ("[1, 2]", '{"ada": [1]}', '{"ada": {"x": 0.5}}', '{"ada": {"3": Infinity}}'):
+        (run_dir / "labels" / "labels.json").write_text(payload)
+        with pytest.raises(LabelsDamaged, match="move it away"):
+            LabelStore(run_dir / "labels", store.queue, (0.0, 1.0)).labels()
+
+
+def test_agreement_is_kept_per_pair_as_scores_arrive(tmp_path):
+    """The running sums give what a full recount gives, through rescoring, skips and another process's write."""
+    store = LabelStore(tmp_path, list(range(6)), (0.0, 1.0))
+    scores = {"ada": [0.1, 0.4, 0.9, 0.3, 0.7], "bob": [0.2, 0.5, 0.7, None, 0.9], "cy": [0.9, 0.1, 0.5, 0.5, 0.5]}
+    for name, values in scores.items():
+        for episode, score in enumerate(values):
+            store.record(name, episode, score)
+    store.record("ada", 2, 0.2)  # rescored
+    store.record("bob", 4, None)  # rescored as a skip
+    incremental = store.agreement()
+    recount = LabelStore(tmp_path, list(range(6)), (0.0, 1.0)).agreement()
+    assert [p["annotators"] for p in incremental["pairs"]] == [p["annotators"] for p in recount["pairs"]]
+    for a, b in zip(incremental["pairs"], recount["pairs"]):
+        assert a["episodes"] == b["episodes"] and a["mean_abs_difference"] == pytest.approx(b["mean_abs_difference"])
+        assert a.get("pearson") == pytest.approx(b.get("pearson"))
+    ada_bob = incremental["pairs"][0]
+    assert ada_bob["annotators"] == ["ada", "bob"] and ada_bob["episodes"] == 3  # episodes 0, 1, 2
+    x, y = torch.tensor([0.1, 0.4, 0.2], dtype=torch.float64), torch.tensor([0.2, 0.5, 0.7], dtype=torch.float64)
+    assert ada_bob["pearson"] == pytest.approx(float(torch.corrcoef(torch.stack([x, y]))[0, 1]))
+    # A second store (another process) writes: this one reads the file again and recounts.
+    LabelStore(tmp_path, list(range(6)), (0.0, 1.0)).record("dee", 0, 0.3)
+    assert "dee" in store.agreement()["annotators"]
+    # A killed writer's temporary is cleaned up; a live one's is left alone.
+    dead = subprocess.Popen([sys.executable, "-c", "pass"])
+    dead.wait()
+    (tmp_path / f".labels.json.{dead.pid}.1.tmp").write_text("{")
+    (tmp_path / f".labels.json.{os.getpid()}.1.tmp").write_text("{")
+    LabelStore(tmp_path, list(range(6)), (0.0, 1.0))
+    assert not (tmp_path / f".labels.json.{dead.pid}.1.tmp").exists()
+    assert (tmp_path / f".labels.json.{os.getpid()}.1.tmp").exists()
+
+
+def test_a_server_on_every_interface_needs_its_host_names():
+    with pytest.raises(ConfigError, match="label.allowed_hosts"):
+        load_config("quickstart", ["label.host=0.0.0.0"])
+    with pytest.raises(ConfigError, match="without scheme or port"):
+        load_config("quickstart", ["label.host=0.0.0.0", "label.allowed_hosts=[http://box:80]"])
+    from torchrl_fusion.labelling.serve import allowed_hosts
+
+    assert allowed_hosts(load_config("quickstart", [])["label"]) == ["127.0.0.1", "localhost"]
+    assert allowed_hosts(load_config("quickstart", ["label.host=0.0.0.0", "label.allowed_hosts=[box]"])["label"]) == [
+        "box"
+    ]
 
 
 def test_concurrent_writers_lose_nothing(tmp_path):
@@ -194,6 +313,7 @@ def test_label_five_episodes_in_a_real_browser_and_restart(grid_run, tmp_path):
         "--disable-sync",
         f"--user-data-dir={tmp_path / 'chromium'}",
         "--window-size=900,900",
+        "--host-resolver-rules=MAP evil.example 127.0.0.1",  # a DNS-rebinding name for the Host check
     ):
         options.add_argument(flag)
     server = start_server()
@@ -232,7 +352,9 @@ def test_label_five_episodes_in_a_real_browser_and_restart(grid_run, tmp_path):
         first = labelling_queue(torch.arange(12), 10, config["intent"]["seed"])[0]
         driver.execute_async_script(
             "const done = arguments[arguments.length - 1];"
-            "fetch('/api/labels', {method: 'POST', headers: {'Content-Type': 'application/json'},"
+            "const token = document.querySelector('meta[name=\"labelling-token\"]').content;"
+            "fetch('/api/labels', {method: 'POST', headers: {'Content-Type': 'application/json',"
+            " 'X-Labelling-Token': token},"
             " body: JSON.stringify({annotator: arguments[0], episode_id: arguments[1], score: 0.5})}).then(done);",
             hostile,
             int(first),
@@ -242,6 +364,42 @@ def test_label_five_episodes_in_a_real_browser_and_restart(grid_run, tmp_path):
         wait.until(lambda d: hostile in d.find_element(By.ID, "agreement").text)
         assert driver.execute_script("return window.__xss") is None
         assert not driver.find_elements(By.CSS_SELECTOR, "#agreement img")
+        # A page of another origin tries to write scores: a "simple" text/plain POST (no preflight) and a JSON one.
+        attacker_port = _free_port()
+        (tmp_path / "attack").mkdir()
+        (tmp_path / "attack" / "index.html").write_text(
+            "<script>const label = JSON.stringify({annotator: 'mallory', episode_id: %d, score: 1});"
+            "Promise.allSettled(["
+            "fetch('http://127.0.0.1:%d/api/labels', {method: 'POST', mode: 'no-cors',"
+            " headers: {'Content-Type': 'text/plain'}, body: label}),"
+            "fetch('http://127.0.0.1:%d/api/labels', {method: 'POST', headers: {'Content-Type': 'application/json'},"
+            " body: label})]).then(() => { document.title = 'sent'; });</script>" % (int(first), port, port)
+        )
+        attacker = subprocess.Popen(
+            [sys.executable, "-m", "http.server", str(attacker_port), "--bind", "127.0.0.1"],
+            cwd=tmp_path / "attack",
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.DEVNULL,
+        )
+        try:
+            deadline = time.time() + 30
+            while True:
+                try:
+                    socket.create_connection(("127.0.0.1", attacker_port), timeout=1).close()
+                    break
+                except OSError:
+                    assert time.time() < deadline
+                    time.sleep(0.2)
+            driver.get(f"http://127.0.0.1:{attacker_port}/")
+            wait.until(lambda d: d.title == "sent")
+        finally:
+            attacker.terminate()
+            attacker.wait(timeout=30)
+        assert "mallory" not in json.loads((run_dir / "labels" / "labels.json").read_text())
+        # DNS rebinding: a name that resolves to this machine is not a Host the server answers to.
+        driver.get(f"http://evil.example:{port}/")
+        assert "Invalid host header" in driver.find_element(By.TAG_NAME, "body").text
+        assert not driver.find_elements(By.ID, "annotator")
     finally:
         driver.quit()
         server.terminate()

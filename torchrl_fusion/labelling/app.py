@@ -1,23 +1,61 @@
 """A local web app over a run's stored episodes: a person watches each one and scores it (Starlette + uvicorn).
 
 Everything the page needs is served by the app itself (no CDN): it works offline.
+
+It is a web service on the annotator's machine, so it defends what a browser lets other sites do to one:
+
+- **Host allow-list** (Starlette's ``TrustedHostMiddleware``): a request whose ``Host`` is not one the server was
+  started for (a DNS-rebinding page, ``Host: evil.example``) gets a 400 and sees nothing.
+- **Writes only from the page**: ``POST /api/labels`` needs ``Content-Type: application/json``, the per-server token
+  the page carries (``X-Labelling-Token``), and an ``Origin``, when the browser sends one, equal to the server's own.
+  A page of another origin can neither send such a request without a CORS preflight (which is not answered) nor read
+  the token.
+- **Nothing the page shows is parsed as HTML**, and a strict Content-Security-Policy (scripts and styles from the app's
+  own files only) stops an injected script from running even if it were.
+- **Bounded requests**: a body over 4 KiB gets a 413, nesting or numbers Python cannot hold a 400 or 422 — every bad
+  request a 4xx whose ``error`` names the problem, never a 500.
 """
 
 from __future__ import annotations
 
 import functools
+import json
+import secrets
 from pathlib import Path
 
 from starlette.applications import Starlette
+from starlette.middleware import Middleware
+from starlette.middleware.trustedhost import TrustedHostMiddleware
 from starlette.requests import Request
 from starlette.responses import HTMLResponse, JSONResponse, Response
 from starlette.routing import Route
 
 from torchrl_fusion.data import TrajectoryStorage
 from torchrl_fusion.envs.render import replay_gif
-from torchrl_fusion.labelling.labels import LabelStore
+from torchrl_fusion.labelling.labels import LabelsDamaged, LabelStore
 
-__all__ = ["episode_gif", "make_app"]
+__all__ = ["LOCAL_HOSTS", "MAX_BODY_BYTES", "TOKEN_HEADER", "episode_gif", "make_app"]
+
+LOCAL_HOSTS = ("127.0.0.1", "localhost")
+"""The ``Host`` names a server bound to the loopback interface answers to."""
+
+MAX_BODY_BYTES = 4096
+"""The largest ``POST /api/labels`` body (a label is under 200 bytes)."""
+
+TOKEN_HEADER = "X-Labelling-Token"
+
+SECURITY_HEADERS = {
+    "Content-Security-Policy": (
+        "default-src 'none'; script-src 'self'; style-src 'self'; img-src 'self'; connect-src 'self'; "
+        "base-uri 'none'; form-action 'none'; frame-ancestors 'none'"
+    ),
+    "X-Content-Type-Options": "nosniff",
+    "X-Frame-Options": "DENY",
+    "Referrer-Policy": "no-referrer",
+    "Cache-Control": "no-store",
+}
+
+_STATIC = Path(__file__).parent
 
 
 def episode_gif(storage: TrajectoryStorage, episode_id: int, render, max_frames: int = 300) -> bytes:
@@ -26,14 +64,74 @@ def episode_gif(storage: TrajectoryStorage, episode_id: int, render, max_frames:
     return replay_gif(episode[episode["mask"]], render, max_frames)
 
 
-def make_app(storage: TrajectoryStorage, store: LabelStore, render, *, title: str, max_frames: int = 300) -> Starlette:
-    """The app: ``GET /`` the page, ``GET /api/state?annotator=NAME``, ``GET /api/episodes/{id}.gif``,
-    ``POST /api/labels`` (``{"annotator", "episode_id", "score"}``, ``score: null`` to skip).
+class _SecurityHeaders:
+    """ASGI middleware: :data:`SECURITY_HEADERS` on every response."""
 
-    A bad request (unknown episode, score out of range or not finite, no annotator) gets a 4xx answer whose
-    ``error`` names the problem, and changes nothing.
+    def __init__(self, app) -> None:
+        self.app = app
+        self.headers = [(k.lower().encode(), v.encode()) for k, v in SECURITY_HEADERS.items()]
+
+    async def __call__(self, scope, receive, send):
+        if scope["type"] != "http":
+            return await self.app(scope, receive, send)
+
+        async def send_with_headers(message):
+            if message["type"] == "http.response.start":
+                message = {**message, "headers": [*message.get("headers", []), *self.headers]}
+            await send(message)
+
+        await self.app(scope, receive, send_with_headers)
+
+
+def _error(message: str, status: int) -> JSONResponse:
+    return JSONResponse({"error": message}, status_code=status)
+
+
+async def _bounded_body(request: Request) -> bytes | None:
+    """The body, or ``None`` once it passes :data:`MAX_BODY_BYTES` (read no further)."""
+    declared = request.headers.get("content-length", "")
+    if declared.isdigit() and int(declared) > MAX_BODY_BYTES:
+        return None
+    body = b""
+    async for chunk in request.stream():
+        body += chunk
+        if len(body) > MAX_BODY_BYTES:
+            return None
+    return body
+
+
+def make_app(
+    storage: TrajectoryStorage,
+    store: LabelStore,
+    render,
+    *,
+    title: str,
+    max_frames: int = 300,
+    allowed_hosts=LOCAL_HOSTS,
+    token: str | None = None,
+) -> Starlette:
+    """The app: ``GET /`` the page (and its ``/page.js``, ``/page.css``), ``GET /api/state?annotator=NAME``,
+    ``GET /api/episodes/{id}.gif``, ``POST /api/labels`` (``{"annotator", "episode_id", "score"}``, ``score: null``
+    to skip; JSON, with the page's token in ``X-Labelling-Token``).
+
+    A bad request (unknown episode, score out of range or not finite, no annotator, no token, another origin, too
+    large) gets a 4xx answer whose ``error`` names the problem, and changes nothing.
+
+    Args:
+        storage (TrajectoryStorage): the stored episodes (read only).
+        store (LabelStore): where the scores go.
+        render: steps → ``[T, H, W, 3]`` uint8 frames (the registration's).
+
+    Keyword Args:
+        title (str): the page's heading.
+        max_frames (int, optional): longer episodes are shown every k-th step. Defaults to 300.
+        allowed_hosts (sequence of str, optional): the ``Host`` names served (without the port). Defaults to
+            :data:`LOCAL_HOSTS`.
+        token (str, optional): the write token the page carries. Defaults to a fresh random one per app.
     """
+    token = token if token is not None else secrets.token_urlsafe(24)
     gif = functools.lru_cache(maxsize=64)(lambda episode_id: episode_gif(storage, episode_id, render, max_frames))
+    page_html = (_STATIC / "page.html").read_text().replace("{{TOKEN}}", token)
 
     def state(annotator: str) -> dict:
         done, total = store.progress(annotator) if annotator else (0, len(store.queue))
@@ -49,42 +147,66 @@ def make_app(storage: TrajectoryStorage, store: LabelStore, render, *, title: st
         }
 
     async def page(request: Request) -> HTMLResponse:
-        return HTMLResponse(PAGE)
+        return HTMLResponse(page_html)
+
+    async def script(request: Request) -> Response:
+        return Response((_STATIC / "page.js").read_text(), media_type="text/javascript")
+
+    async def style(request: Request) -> Response:
+        return Response((_STATIC / "page.css").read_text(), media_type="text/css")
 
     async def get_state(request: Request) -> JSONResponse:
-        return JSONResponse(state(request.query_params.get("annotator", "").strip()))
+        annotator = request.query_params.get("annotator", "").strip()
+        if len(annotator) > 64:
+            return _error("the annotator must be a name of 1 to 64 characters.", 422)
+        try:
+            return JSONResponse(state(annotator))
+        except LabelsDamaged as err:
+            return _error(str(err), 503)
 
     async def get_gif(request: Request) -> Response:
-        try:
-            episode_id = int(request.path_params["episode_id"])
-        except ValueError:
-            return JSONResponse({"error": f"not an episode id: {request.path_params['episode_id']!r}"}, status_code=400)
+        text = request.path_params["episode_id"]
+        if not (text.isdigit() and len(text) <= 18):
+            return _error(f"not an episode id: {text[:40]!r}", 400)
+        episode_id = int(text)
         if episode_id not in store.queue:
-            return JSONResponse({"error": f"episode {episode_id} is not in the labelling queue."}, status_code=404)
+            return _error(f"episode {episode_id} is not in the labelling queue.", 404)
         return Response(gif(episode_id), media_type="image/gif")
 
     async def post_label(request: Request) -> JSONResponse:
+        if request.headers.get("content-type", "").split(";")[0].strip().lower() != "application/json":
+            return _error("labels are posted as JSON (Content-Type: application/json).", 415)
+        origin = request.headers.get("origin")
+        if origin is not None and origin != f"{request.url.scheme}://{request.headers.get('host', '')}":
+            return _error(f"a label may only be posted from the labelling page itself, not from {origin[:80]!r}.", 403)
+        if not secrets.compare_digest(request.headers.get(TOKEN_HEADER, ""), token):
+            return _error(f"the request lacks the page's write token ({TOKEN_HEADER}); reload the page.", 403)
+        raw = await _bounded_body(request)
+        if raw is None:
+            return _error(f"the body is larger than {MAX_BODY_BYTES} bytes.", 413)
         try:
-            body = await request.json()
-        except ValueError:
-            return JSONResponse({"error": "the body must be JSON"}, status_code=400)
+            body = json.loads(raw)
+        except (ValueError, RecursionError) as err:  # malformed, too deeply nested, or an integer too long to read
+            return _error(f"the body must be a JSON object: {str(err)[:120]}", 400)
         if not isinstance(body, dict) or not {"annotator", "episode_id", "score"} <= set(body):
-            return JSONResponse({"error": "expected {annotator, episode_id, score}"}, status_code=400)
+            return _error("expected {annotator, episode_id, score}", 400)
         try:
             store.record(body["annotator"], body["episode_id"], body["score"])
         except KeyError as err:
-            return JSONResponse({"error": str(err.args[0])}, status_code=404)
+            return _error(str(err.args[0]), 404)
+        except LabelsDamaged as err:
+            return _error(str(err), 503)
         except ValueError as err:
-            return JSONResponse({"error": str(err)}, status_code=422)
+            return _error(str(err), 422)
         return JSONResponse(state(body["annotator"].strip()))
 
     routes = [
         Route("/", page),
+        Route("/page.js", script),
+        Route("/page.css", style),
         Route("/api/state", get_state),
         Route("/api/episodes/{episode_id}.gif", get_gif),
         Route("/api/labels", post_label, methods=["POST"]),
     ]
-    return Starlette(routes=routes)
-
-
-PAGE = (Path(__file__).parent / "page.html").read_text()
+    middleware = [Middleware(_SecurityHeaders), Middleware(TrustedHostMiddleware, allowed_hosts=list(allowed_hosts))]
+    return Starlette(routes=routes, middleware=middleware)

@@ -4,13 +4,22 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from torchrl_fusion.labelling.app import make_app
-from torchrl_fusion.labelling.labels import SCORES_FILE, LabelStore, labelling_queue
-from torchrl_fusion.pipeline.config import episodes_to_label
+from torchrl_fusion.labelling.app import LOCAL_HOSTS, make_app
+from torchrl_fusion.labelling.labels import SCORES_FILE, LabelsDamaged, LabelStore, labelling_queue
+from torchrl_fusion.pipeline.config import ConfigError, episodes_to_label
 from torchrl_fusion.pipeline.factories import registration, wish_name
 from torchrl_fusion.pipeline.run import RunDirectory
 
-__all__ = ["build_labelling", "serve_labelling"]
+__all__ = ["allowed_hosts", "build_labelling", "serve_labelling"]
+
+
+def allowed_hosts(label: dict) -> list[str]:
+    """The ``Host`` names the app answers to: ``label.allowed_hosts``, else the loopback names for a loopback
+    ``label.host`` and the host itself otherwise."""
+    if label.get("allowed_hosts"):
+        return list(label["allowed_hosts"])
+    host = label["host"]
+    return list(LOCAL_HOSTS) if host in (*LOCAL_HOSTS, "::1") else [host]
 
 
 def build_labelling(config: dict):
@@ -32,8 +41,15 @@ def build_labelling(config: dict):
     store = LabelStore(
         run.path / "labels", queue, (label["score_min"], label["score_max"]), binary=intent["feedback"] == "binary"
     )
+    try:
+        store.labels()  # a damaged labels.json is refused here, naming the file, rather than at the first request
+    except LabelsDamaged as err:
+        raise ConfigError(str(err)) from None
     title = f"{reg.name}: {wish_name(config)} ({intent['feedback']} feedback) — {run.path}"
-    return make_app(storage, store, reg.render, title=title, max_frames=label["max_frames"]), store
+    app = make_app(
+        storage, store, reg.render, title=title, max_frames=label["max_frames"], allowed_hosts=allowed_hosts(label)
+    )
+    return app, store
 
 
 def serve_labelling(config: dict) -> None:

@@ -452,12 +452,19 @@ class EvaluateConfig:
         _positive("evaluate", seeds=self.seeds, episodes=self.episodes, num_envs=self.num_envs)
 
 
+ALL_INTERFACES = ("0.0.0.0", "::", "")
+"""``label.host`` values that bind every network interface."""
+
+
 @dataclass
 class LabelConfig:
     """The labelling app (``recipes/label.py``): a person scores stored episodes in a browser."""
 
     host: str = "127.0.0.1"
     port: int = 8000
+    # The Host names the app answers to (DNS-rebinding defence); null: 127.0.0.1 and localhost for a loopback host, the
+    # host itself otherwise. Required when host serves every interface (0.0.0.0): the names annotators will type.
+    allowed_hosts: Optional[List[str]] = None
     episodes: Optional[int] = None  # the queue's length; null: intent.episodes (the intent stage's draw, in its order)
     score_min: float = 0.0  # the graded slider's range (binary feedback scores 0 = bad, 1 = good)
     score_max: float = 1.0
@@ -469,6 +476,14 @@ class LabelConfig:
             raise ConfigError(f"label.score_min = {self.score_min} must be below label.score_max = {self.score_max}.")
         if not 0 <= self.port <= 65535:
             raise ConfigError(f"label.port must lie in [0, 65535], got {self.port}.")
+        if self.allowed_hosts is None and self.host in ALL_INTERFACES:
+            raise ConfigError(
+                f"label.host={self.host} serves every interface: list the names annotators will open it by in "
+                f"label.allowed_hosts (e.g. [my-machine.local, 192.168.1.20]); requests for any other Host are refused."
+            )
+        for name in self.allowed_hosts or ():
+            if not isinstance(name, str) or not name or any(c in name for c in "/:@ "):
+                raise ConfigError(f"label.allowed_hosts holds {name!r}; give host names without scheme or port.")
         _positive("label", max_frames=self.max_frames)
         if self.episodes is not None:
             _positive("label", episodes=self.episodes)
