@@ -286,3 +286,24 @@ def test_score_files(tmp_path):
         storage.set_scores([5], [1.0])
     with pytest.raises(KeyError, match="no scores named 'missing'"):
         storage.scores("missing")
+
+
+def test_a_reader_during_the_first_extend_deletes_nothing(tmp_path):
+    """A reader (train_intent, the labelling app, calibration) that opens the run's storage while train_task is inside
+    its first extend — memmaps written, nothing committed — must neither delete them nor read them as episodes."""
+    from torchrl_fusion.pipeline import load_config
+    from torchrl_fusion.pipeline.run import RunDirectory
+
+    path = tmp_path / "run" / "trajectories"
+    writer = TrajectoryStorage(10_000, path)  # the index commits 0 episodes
+    writer.extend(GridNavigationEnv(start=None, target=None, seed=0).rollout(25))  # the first batch ...
+    index = json.loads((path / "trajectories.json").read_text())
+    (path / "trajectories.json").write_text(json.dumps({**index, "num_steps": 0, "num_episodes": 0}))  # ... uncommitted
+    written = sorted(p.name for p in (path / "storage").iterdir())
+    assert len(TrajectoryStorage.load(path)) == 0  # a reader of its own run's storage
+    with pytest.raises(FileNotFoundError, match="no committed episode yet"):
+        RunDirectory(load_config("quickstart", [f"run.dir={tmp_path / 'run'}"])).open_trajectories()
+    assert sorted(p.name for p in (path / "storage").iterdir()) == written  # nothing deleted
+    # The writer, holding its lock, removes what a killed first extend left.
+    TrajectoryStorage.load(path, repair=True)
+    assert not (path / "storage").exists()

@@ -188,7 +188,7 @@ def make_frames(num_envs, seed):
     return Frames([num_envs])
 
 
-def frames():
+def frames() -> EnvRegistration:
     return EnvRegistration(
         "frames",
         make_frames,

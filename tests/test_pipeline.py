@@ -297,8 +297,14 @@ def test_config_errors(tmp_path):
     ]:
         with pytest.raises(ConfigError, match=message):
             load_config("quickstart", [override])
-        with pytest.raises(ConfigError, match=message):
+        applied = "fusion.t_mx is not a setting; did you mean fusion.t_max" if "t_mx" in override else message
+        with pytest.raises(ConfigError, match=applied):
             apply_overrides(load_config("quickstart"), [override])
+    # A key added with + is refused too (hydra would add it), with the nearest keys of its section.
+    with pytest.raises(ConfigError, match=r"task.total_frame is not a setting; did you mean task.total_frames\?"):
+        load_config("quickstart", ["+task.total_frame=100"])
+    with pytest.raises(ConfigError, match=r"did you mean fusion.t_max"):
+        load_config("quickstart", ["fusion.t_mx=99"])
 
 
 def test_recipes_print_one_line_and_exit_non_zero_on_a_bad_config(tmp_path):

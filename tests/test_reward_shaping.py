@@ -48,7 +48,7 @@ def test_bad_terms_and_configs_are_named():
         RewardShaping(lambda td: td["observation"])(_transitions())
     with pytest.raises(ValueError, match="task.shaping must be null or a node with a _target_"):
         make_reward_shaping(load_config("config", ["env=pong", "task.shaping=5"]))
-    with pytest.raises(ValueError, match="task.shaping: cannot instantiate 'nope.Nope'"):
+    with pytest.raises(ValueError, match="task.shaping: cannot import 'nope.Nope': .*No module named 'nope'"):
         make_reward_shaping(load_config("config", ["env=pong", "task.shaping._target_=nope.Nope"]))
     shaping = make_reward_shaping(load_config("config", ["env=pong"]), weight=0.5)  # MORL's α·r_env part
     assert isinstance(shaping, RewardShaping) and shaping.scale == pytest.approx(0.05)

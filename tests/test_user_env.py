@@ -88,7 +88,7 @@ def make_corridor(num_envs: int, seed: int) -> Corridor:
     return Corridor([num_envs], seed)
 
 
-def steps_on_the_left(episodes, valid):
+def steps_on_the_left(episodes, valid) -> torch.Tensor:
     """The user's own episode scoring function: steps left of the centre."""
     return (episodes["next", "left_half"].squeeze(-1) & valid).float().sum(-1)
 

@@ -6,7 +6,9 @@ and what is allowed, so that a bad configuration fails at the line that caused i
 
 from __future__ import annotations
 
+import inspect
 import math
+import typing
 
 import torch
 
@@ -66,3 +68,24 @@ def check_action_mask(mask: torch.Tensor, num_actions: int, name: str = "action_
         index = tuple(int(i) for i in empty.nonzero()[0])
         raise ValueError(f"{name} has no legal action in row {index} (shape {tuple(mask.shape)}).")
     return mask
+
+
+def builds(target, kinds: tuple) -> bool:
+    """Whether ``target`` is a class among ``kinds`` (subclasses included) or a Python function annotated to return
+    one.
+
+    Examples:
+        >>> def make() -> torch.nn.Linear:
+        ...     return torch.nn.Linear(1, 1)
+        >>> builds(make, (torch.nn.Module,)), builds(torch.nn.Linear, (torch.nn.Module,)), builds(open, (object,))
+        (True, True, False)
+    """
+    if inspect.isclass(target):
+        return issubclass(target, kinds)
+    if inspect.isfunction(target) or inspect.ismethod(target):
+        try:
+            result = typing.get_type_hints(target).get("return")
+        except Exception:  # an annotation that does not resolve: treat as none
+            return False
+        return inspect.isclass(result) and issubclass(result, kinds)
+    return False

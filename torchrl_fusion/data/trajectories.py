@@ -257,13 +257,19 @@ class TrajectoryStorage:
 
     # -- persistence ----------------------------------------------------------------------------
     @classmethod
-    def load(cls, path: str | os.PathLike, max_steps: int | None = None, *, writable: bool = True) -> TrajectoryStorage:
+    def load(
+        cls, path: str | os.PathLike, max_steps: int | None = None, *, writable: bool = True, repair: bool = False
+    ) -> TrajectoryStorage:
         """Opens a storage written by another process (or before a crash or a kill).
 
         Reads ``trajectories.json`` and the memmaps it lists, nothing else (no pickle); a missing or truncated file,
         an index that does not match the stored episodes, or scores of episodes that are not stored are errors
         naming the file. ``writable=False`` (another run's storage, read through ``run.inherit``): nothing is ever
         written to ``path``; scores set on it stay in memory, and :meth:`extend` is an error.
+
+        ``repair=True`` is for the storage's writer only, holding its run's lock (``train_task``): the files of a
+        first extend that was killed before its commit are then deleted. Without it nothing is deleted — a reader
+        that opens the storage while its writer is inside its first extend must not remove the files being written.
         """
         path = Path(path)
         info = path / _INFO_FILE
@@ -288,7 +294,7 @@ class TrajectoryStorage:
         self._scores = {}
         self._fields = index.get("fields")
         if num_steps == 0:
-            if self.writable:  # a first extend killed before its commit left nothing committed
+            if self.writable and repair:  # a first extend killed before its commit left nothing committed
                 shutil.rmtree(path / "storage", ignore_errors=True)
             self._fields = None
             self.buffer = ReplayBuffer(storage=LazyMemmapStorage(stored_max, scratch_dir=path / "storage"))

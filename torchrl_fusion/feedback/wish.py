@@ -4,13 +4,24 @@ from __future__ import annotations
 
 import importlib
 from dataclasses import dataclass
-from typing import Callable, Mapping, Sequence
+from typing import Callable, Mapping, Protocol, Sequence, runtime_checkable
 
 import torch
 from tensordict import TensorDictBase
 from tensordict.utils import NestedKey
 
-__all__ = ["MODES", "WishTerm", "SignalWish", "EpisodeScoreWish", "as_wish"]
+from torchrl_fusion._checks import builds
+
+__all__ = ["MODES", "Wish", "WishTerm", "SignalWish", "EpisodeScoreWish", "as_wish"]
+
+
+@runtime_checkable
+class Wish(Protocol):
+    """What a wish is to the library: anything with ``episode_scores(episodes [B, T], mask_key) → scores [B]``
+    (:class:`SignalWish`, :class:`EpisodeScoreWish`, or a user's class)."""
+
+    def episode_scores(self, episodes: TensorDictBase, mask_key: NestedKey = "mask") -> torch.Tensor: ...
+
 
 # The paper's three wishes over the ``in_desired`` / ``in_undesired`` signals.
 MODES = {
@@ -113,11 +124,19 @@ class SignalWish:
 
 
 def _import(path: str):
+    """The scoring function an import path names: a Python function annotated to return a tensor (a path read from a
+    config is not trusted to name anything else — ``os.system`` would be called with the episodes)."""
     module, _, name = path.rpartition(".")
     try:
-        return getattr(importlib.import_module(module), name)
+        function = getattr(importlib.import_module(module), name)
     except (ImportError, AttributeError, ValueError) as err:
         raise ValueError(f"cannot import the episode scoring function {path!r}: {err}") from None
+    if not builds(function, (torch.Tensor,)):
+        raise ValueError(
+            f"the episode scoring function {path!r} must be a Python function annotated to return a tensor: "
+            f"def {name}(episodes, valid) -> torch.Tensor."
+        )
+    return function
 
 
 class EpisodeScoreWish:

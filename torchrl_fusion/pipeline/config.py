@@ -19,6 +19,8 @@ Examples:
 
 from __future__ import annotations
 
+import dataclasses
+import difflib
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -30,7 +32,7 @@ from hydra.core.config_store import ConfigStore
 from hydra.core.global_hydra import GlobalHydra
 from hydra.errors import HydraException
 from omegaconf import MISSING, OmegaConf
-from omegaconf.errors import OmegaConfBaseException
+from omegaconf.errors import ConfigAttributeError, ConfigKeyError, OmegaConfBaseException
 
 from torchrl_fusion.calibration import DEFAULT_RULES
 
@@ -544,13 +546,53 @@ def validate(config) -> dict:
     """
     try:
         schema = OmegaConf.structured(PipelineConfig)
-        merged = OmegaConf.merge(schema, config)
+        # As plain containers: a DictConfig that hydra composed carries flags that let `+section.new_key` through
+        # the schema's merge; a plain dict does not.
+        plain = OmegaConf.to_container(config, resolve=False) if OmegaConf.is_config(config) else config
+        merged = OmegaConf.merge(schema, plain)
         OmegaConf.to_object(merged)  # runs every section's __post_init__ checks
         return OmegaConf.to_container(merged, resolve=True)
     except ConfigError:
         raise
+    except ConfigKeyError as err:
+        raise ConfigError(_unknown_key(err)) from None
     except (OmegaConfBaseException, HydraException, ValueError) as err:
         raise ConfigError(_one_line(err)) from None
+
+
+def _nearest_keys(err: ConfigKeyError | ConfigAttributeError) -> tuple[str, str]:
+    """``(full_key, hint)`` of an unknown key: the hint names the nearest keys of its section
+    (``"; did you mean task.total_frames?"``), or lists the section's keys."""
+    full_key = str(getattr(err, "full_key", "") or getattr(err, "key", "") or "")
+    section, _, key = full_key.rpartition(".")
+    node = PipelineConfig
+    for part in section.split(".") if section else ():
+        fields = {f.name: f for f in dataclasses.fields(node)} if dataclasses.is_dataclass(node) else {}
+        factory = fields[part].default_factory if part in fields else dataclasses.MISSING
+        default = factory() if factory is not dataclasses.MISSING else None
+        node = type(default) if dataclasses.is_dataclass(default) else None
+        if node is None:
+            break
+    names = [f.name for f in dataclasses.fields(node)] if node is not None and dataclasses.is_dataclass(node) else []
+    close = difflib.get_close_matches(key, names, n=3, cutoff=0.6)
+    where = f"{section}." if section else ""
+    if close:
+        return full_key, f"; did you mean {', '.join(where + c for c in close)}?"
+    return full_key, f"; {section or 'the config'} has {names}" if names else ""
+
+
+def _unknown_key(err: ConfigKeyError) -> str:
+    """``task.total_frame is not a setting; did you mean task.total_frames? ...``"""
+    full_key, hint = _nearest_keys(err)
+    return f"{full_key} is not a setting{hint} (keys added with + are refused: the schema names every key)"
+
+
+def _key_error_in(err: BaseException) -> ConfigKeyError | ConfigAttributeError | None:
+    while err is not None:
+        if isinstance(err, (ConfigKeyError, ConfigAttributeError)):
+            return err
+        err = err.__cause__ or err.__context__
+    return None
 
 
 def load_config(name: str | Path = "config", overrides: Sequence[str] = ()) -> dict:
@@ -589,7 +631,8 @@ def load_config(name: str | Path = "config", overrides: Sequence[str] = ()) -> d
                 config_name=config_name, overrides=[*overrides, f"hydra.searchpath=[{','.join(search)}]"]
             )
     except (OmegaConfBaseException, HydraException) as err:
-        raise ConfigError(_one_line(err)) from None
+        unknown = _key_error_in(err)
+        raise ConfigError(_one_line(err) + (_nearest_keys(unknown)[1] if unknown is not None else "")) from None
     finally:
         GlobalHydra.instance().clear()
     composed = (

@@ -102,7 +102,7 @@ def episode_metrics(config: dict, episodes: list[TensorDictBase]) -> list[dict[s
 def _fusion_operator(config: dict) -> str | FusionOperator:
     operator = config["fusion"]["operator"]
     if isinstance(operator, dict):  # a user's operator: {_target_: mypkg.MyOperator, **kwargs}
-        return build(operator, "fusion.operator")
+        return build(operator, "fusion.operator", kinds=(FusionOperator,))
     if operator not in FUSION_OPERATORS:
         raise ConfigError(
             f"fusion.operator = {operator!r} is not a registered operator ({sorted(FUSION_OPERATORS)}); "

@@ -18,11 +18,12 @@ from torchrl.envs import Compose, EnvBase, InitTracker, TransformedEnv
 from torchrl.envs.utils import ExplorationType
 from torchrl.modules import MLP, QValueActor
 
-from torchrl_fusion.envs.registration import EnvRegistration
+from torchrl_fusion.envs.registration import EnvRegistration, IntentFeatures
 from torchrl_fusion.evaluation import collect_episodes
-from torchrl_fusion.feedback import SimulatedHuman, as_wish
+from torchrl_fusion.feedback import SimulatedHuman, Wish, as_wish
 from torchrl_fusion.modules import VAE, ConstantTemperatureSchedule, IntentKeys, IntentLSTM
 from torchrl_fusion.pipeline.config import ConfigError
+from torchrl_fusion.pipeline.targets import check_targets
 from torchrl_fusion.transforms import DynamicTemperature, IntentWindow, RewardShaping
 
 __all__ = [
@@ -50,9 +51,11 @@ __all__ = [
 ]
 
 
-def build(node, what: str, *args, **kwargs):
-    """``hydra.utils.instantiate(node, *args, **kwargs)`` into plain Python containers, with an error naming the
-    setting when the target cannot be imported or called."""
+def build(node, what: str, *args, kinds: tuple, **kwargs):
+    """``hydra.utils.instantiate(node, *args, **kwargs)`` into plain Python containers, once every ``_target_`` in
+    ``node`` is known to build ``kinds`` (:func:`~torchrl_fusion.pipeline.targets.check_targets`: the configs' trust
+    boundary), with an error naming the setting when the target cannot be imported or called."""
+    check_targets(node, what, kinds)
     try:
         return instantiate(node, *args, _convert_="all", **kwargs)
     except InstantiationException as err:
@@ -62,7 +65,7 @@ def build(node, what: str, *args, **kwargs):
 
 @functools.lru_cache(maxsize=16)
 def _registration(node: str) -> EnvRegistration:
-    registration = build(json.loads(node), "env.registration")
+    registration = build(json.loads(node), "env.registration", kinds=(EnvRegistration,))
     if not isinstance(registration, EnvRegistration):
         raise ConfigError(
             f"env.registration's _target_ must return an EnvRegistration, got {type(registration).__name__}."
@@ -115,6 +118,7 @@ def make_q_network(config: dict) -> nn.Module:
         return build(
             config["task"]["network"],
             "task.network",
+            kinds=(nn.Module,),
             num_actions=reg.num_actions,
             observation_shape=tuple(reg.observation_shape),
         )
@@ -170,7 +174,11 @@ def make_intent_model(config: dict, vae: VAE | None = None) -> IntentLSTM:
             keys=IntentKeys(observation=reg.probe().observation_key),
             **common,
         )
-    spec = build(features, "intent.features") if isinstance(features, dict) else reg.features(features)
+    spec = (
+        build(features, "intent.features", kinds=(IntentFeatures,))
+        if isinstance(features, dict)
+        else reg.features(features)
+    )
     return IntentLSTM(
         spec.num_features,
         reg.num_actions,
@@ -182,7 +190,7 @@ def make_intent_model(config: dict, vae: VAE | None = None) -> IntentLSTM:
 
 def make_intent_loss(config: dict, model: IntentLSTM):
     """The loss module of ``intent.loss`` (a ``_target_``, default ``RUDDERLoss``), given the model as first argument."""
-    return build(config["intent"]["loss"], "intent.loss", model)
+    return build(config["intent"]["loss"], "intent.loss", model, kinds=(nn.Module,))
 
 
 # Keys of an ``intent.wish`` node that describe the wish rather than build it: they are never signals or arguments.
@@ -212,7 +220,7 @@ def make_wish(config: dict):
             )
         wish = dict(reg.wishes[intent["mode"]])
     elif isinstance(wish, dict) and "_target_" in wish:
-        wish = build(wish, "intent.wish")
+        wish = build(wish, "intent.wish", kinds=(Wish,))
     elif isinstance(wish, dict) and set(wish) == {"terms"}:
         wish = wish["terms"]
     try:
@@ -382,7 +390,7 @@ def make_reward_shaping(config: dict, weight: float = 1.0) -> RewardShaping | No
         return None
     if not isinstance(shaping, dict) or "_target_" not in shaping:
         raise ConfigError(f"task.shaping must be null or a node with a _target_ (a RewardShaping), got {shaping!r}.")
-    transform = build(shaping, "task.shaping")
+    transform = build(shaping, "task.shaping", kinds=(RewardShaping,))
     if not isinstance(transform, RewardShaping):
         raise ConfigError(f"task.shaping's _target_ must build a RewardShaping, got {type(transform).__name__}.")
     transform.scale *= weight

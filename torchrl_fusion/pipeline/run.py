@@ -197,10 +197,21 @@ class RunDirectory:
         return self._resolve("trajectories/trajectories.json").parent
 
     def open_trajectories(self):
-        """The trajectory storage this run reads; an inherited run's is opened read-only (writes go to run.dir only)."""
+        """The trajectory storage this run reads; an inherited run's is opened read-only (writes go to run.dir only).
+
+        Raises:
+            FileNotFoundError: there is no storage, or it holds no committed episode yet (``train_task`` is writing
+                its first batch, or was stopped before it): the message says which.
+        """
         from torchrl_fusion.data import TrajectoryStorage
 
-        return TrajectoryStorage.load(self.trajectories, writable=self.trajectories == self.own_trajectories)
+        storage = TrajectoryStorage.load(self.trajectories, writable=self.trajectories == self.own_trajectories)
+        if len(storage) == 0:
+            raise FileNotFoundError(
+                f"the trajectory storage {self.trajectories} holds no committed episode yet: train_task is writing its "
+                f"first batch, or was stopped before it. Run (or wait for) train_task, then try again."
+            )
+        return storage
 
     @contextlib.contextmanager
     def lock(self, stage: str):

@@ -174,7 +174,7 @@ def train_task(config: dict) -> dict:
     frames, iteration, summary = 0, 0, {}
     ignored = _RESUME_IGNORED
     if (run.own_trajectories / "trajectories.json").exists():  # resuming: the storage on disk is the source of truth
-        storage = TrajectoryStorage.load(run.own_trajectories)
+        storage = TrajectoryStorage.load(run.own_trajectories, repair=True)  # this stage holds the run's task lock
         if checkpoint.exists():
             payload = run.load_checkpoint("task", with_config=True)
             _compatible(payload["config"], config, ignored)
