@@ -91,6 +91,17 @@ def test_an_interrupted_evaluation_resumes_from_its_finished_units(tiny_run):
         "{torn"
     )  # a torn journal entry is run again
     assert len(EvaluationPlan(config).units()) == len(units) - 3
+    # A finished entry whose metric turned NaN (or lost its result) is not trusted: that unit runs again.
+    finished = root / "resumed" / "evaluation" / "units" / f"{units[0].args[1]}_seed{100 + units[0].args[2]}.json"
+    kept = finished.read_text()
+    entry = json.loads(kept)
+    for damaged in (
+        {**entry, "result": {**entry["result"], "metrics": {k: float("nan") for k in entry["result"]["metrics"]}}},
+        {"inputs": entry["inputs"]},
+    ):
+        finished.write_text(json.dumps(damaged))
+        assert units[0].key in [unit.key for unit in EvaluationPlan(config).units()]
+    finished.write_text(kept)
     run_plans([again])
     assert _same_evaluation(json.loads((root / "resumed" / "evaluation" / "results.json").read_text()), local)
     assert not (root / "resumed" / "evaluation" / "units").exists()  # results.json holds it all

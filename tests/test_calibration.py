@@ -202,7 +202,7 @@ def trained_run(tmp_path_factory):
     return config
 
 
-def test_pipeline_calibration_steps_no_env_and_is_cached(trained_run, monkeypatch):
+def test_pipeline_calibration_steps_no_env_and_is_cached(trained_run, monkeypatch, capsys):
     from torchrl_fusion.envs import GridNavigationEnv
 
     steps = []
@@ -230,6 +230,13 @@ def test_pipeline_calibration_steps_no_env_and_is_cached(trained_run, monkeypatc
     finally:
         hidden.rename(storage)
     assert calibrate_run(other_rules)["settings"]["t_task"] < payload["settings"]["t_task"]  # lower entropy: colder
+    # A cached file whose settings are damaged (missing, NaN) is not trusted: recomputed from the storage.
+    calibrate_run(trained_run)
+    for damage in ({"settings": {**payload["settings"], "t_min": float("nan")}}, {"settings": None}):
+        path.write_text(json.dumps({**json.loads(path.read_text()), **damage}))
+        capsys.readouterr()
+        assert calibrate_run(trained_run)["settings"] == payload["settings"]
+        assert "settings are missing or not finite numbers; recomputing" in capsys.readouterr().out
 
 
 def test_explicit_settings_win_and_calibrate_false_means_the_papers(trained_run):

@@ -18,6 +18,7 @@ from __future__ import annotations
 import copy
 import hashlib
 import json
+import math
 import os
 import time
 from dataclasses import asdict
@@ -111,8 +112,15 @@ def _read_cached(run, inputs: dict) -> dict | None:
                 saved = json.loads(path.read_text())
             except (OSError, ValueError):
                 continue  # unreadable: recompute (and rewrite it below)
-            if isinstance(saved, dict) and saved.get("inputs") == inputs:
-                return saved
+            if not (isinstance(saved, dict) and saved.get("inputs") == inputs):
+                continue
+            settings = saved.get("settings")
+            if not isinstance(settings, dict) or not all(
+                isinstance(settings.get(k), (int, float)) and math.isfinite(settings[k]) for k in FUSION_SETTINGS
+            ):
+                print(f"[calibrate] {path}: its settings are missing or not finite numbers; recomputing.", flush=True)
+                continue
+            return saved
     return None
 
 

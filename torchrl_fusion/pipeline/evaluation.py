@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import json
+import math
 import shutil
 import time
 from pathlib import Path
@@ -301,6 +302,34 @@ def episode_inputs(config: dict, method: str) -> dict:
     return json.loads(json.dumps(inputs))
 
 
+def _finite_numbers(value) -> bool:
+    """Whether every number in ``value`` (nested dicts and lists) is a finite int or float."""
+    if isinstance(value, bool):
+        return True
+    if isinstance(value, (int, float)):
+        return math.isfinite(value)
+    if isinstance(value, dict):
+        return all(_finite_numbers(v) for v in value.values())
+    if isinstance(value, list):
+        return all(_finite_numbers(v) for v in value)
+    return isinstance(value, str) or value is None
+
+
+def _journal_problem(saved) -> str | None:
+    """What is wrong with an evaluation journal entry (``evaluation/units/*.json``), or None: it must hold the unit's
+    ``inputs`` and a ``result`` whose ``metrics`` are finite numbers."""
+    if not isinstance(saved, dict) or not {"inputs", "result"} <= set(saved):
+        return "not a journal entry (no inputs and result)"
+    metrics = saved["result"].get("metrics") if isinstance(saved["result"], dict) else None
+    if not isinstance(metrics, dict) or not metrics:
+        return "its result has no metrics"
+    if not all(isinstance(v, (int, float)) and not isinstance(v, bool) for v in metrics.values()):
+        return "a metric is not a number"
+    if not _finite_numbers(saved["result"]):
+        return "a metric or trace is NaN or infinite"
+    return None
+
+
 def evaluation_unit(config: dict, method: str, seed_index: int) -> dict:
     """One unit of an evaluation: ``method`` on seed ``evaluate.seed + seed_index``, ``evaluate.episodes`` episodes.
 
@@ -401,7 +430,11 @@ class EvaluationPlan:
                 saved = json.loads(path.read_text())
             except (OSError, ValueError):
                 continue  # not run yet, or torn by a crash: run it (again)
-            if saved.get("inputs") == self.inputs[method]:
+            problem = _journal_problem(saved)
+            if problem is not None:
+                print(f"[evaluate] {path}: {problem}; the unit runs again.", flush=True)
+                continue
+            if saved["inputs"] == self.inputs[method]:
                 self.done[method, index] = saved["result"]
 
     def _unit_path(self, method: str, seed_index: int) -> Path:
