@@ -146,6 +146,10 @@ class TestPolicyFusion:
                     ValueError, match=rf"'{key}' contains a non-finite value \({value}\) at index \(3, 1\)"
                 ):
                     PolicyFusion(1.0)(bad)
+            bad = td.clone()
+            bad[key] = bad[key] > 0  # a boolean tensor is no action value (it used to be fused as 0 / 1)
+            with pytest.raises(TypeError, match=rf"'{key}' must hold real numbers, got a torch.bool tensor"):
+                PolicyFusion(1.0)(bad)
         bad = td.clone()
         bad["action_mask"][7] = False
         with pytest.raises(ValueError, match=r"no legal action in row \(7,\)"):

@@ -36,7 +36,10 @@ def check_finite_float(value: float, name: str) -> float:
 
 
 def check_finite_tensor(tensor: torch.Tensor, name: str) -> None:
-    """Raises ``ValueError`` naming the first non-finite entry of ``tensor``."""
+    """Raises ``ValueError`` naming the first non-finite entry of ``tensor`` (a ``TypeError`` if it does not hold
+    real numbers: a boolean or complex tensor is no action value)."""
+    if tensor.dtype == torch.bool or tensor.is_complex():
+        raise TypeError(f"{name} must hold real numbers, got a {tensor.dtype} tensor of shape {tuple(tensor.shape)}.")
     bad = ~torch.isfinite(tensor)
     if bad.any():
         index = tuple(int(i) for i in bad.nonzero()[0])

@@ -160,11 +160,12 @@ def read_score_file(path: str | os.PathLike) -> dict[int, float]:
     if path.suffix.lower() == ".json":
 
         def pairs(items):
-            keys = [key for key, _ in items]
-            duplicate = next((key for key in keys if keys.count(key) > 1), None)
-            if duplicate is not None:
+            mapping = dict(items)
+            if len(mapping) != len(items):  # a set of seen keys finds the first repeat in one pass
+                seen = set()
+                duplicate = next(key for key, _ in items if key in seen or seen.add(key))
                 raise ValueError(f"{path}: duplicate key {duplicate!r}.")
-            return dict(items)
+            return mapping
 
         try:
             payload = json.loads(path.read_text(), object_pairs_hook=pairs, parse_constant=lambda name: name)
