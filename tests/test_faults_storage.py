@@ -307,3 +307,30 @@ def test_a_reader_during_the_first_extend_deletes_nothing(tmp_path):
     # The writer, holding its lock, removes what a killed first extend left.
     TrajectoryStorage.load(path, repair=True)
     assert not (path / "storage").exists()
+
+
+def test_changed_committed_content_is_named_by_field_and_episodes(tmp_path):
+    """Zeroed observations, a NaN or an action of 99 in a committed memmap (sizes unchanged) used to load as data:
+    each extend's CRC-32s in the index name the file and the episodes whose content changed."""
+    path = _stored(tmp_path)
+    index = json.loads((path / "trajectories.json").read_text())
+    assert [segment["episodes"] for segment in index["checksums"]] == [[i, i] for i in range(len(index["checksums"]))]
+    for field, dtype, change in [
+        ("observation", torch.float32, lambda values, row: values[row].zero_()),
+        ("observation", torch.float32, lambda values, row: values[row].fill_(float("nan"))),
+        ("action", torch.int64, lambda values, row: values[row].fill_(99)),
+    ]:
+        file = path / "storage" / f"{field}.memmap"
+        good = file.read_bytes()
+        values = torch.from_file(str(file), shared=True, size=len(good) // dtype.itemsize, dtype=dtype)
+        row = index["checksums"][1]["steps"][0]  # the first step of episode 1
+        width = values.numel() // index["max_steps"]
+        change(values.view(index["max_steps"], width), row)
+        with pytest.raises(ValueError, match=rf"damaged: {file} does not hold what was written for episodes 1–1"):
+            TrajectoryStorage.load(path, writable=False)
+        file.write_bytes(good)
+    TrajectoryStorage.load(path)  # restored: loads
+    # A storage written before the checksums (no "checksums" in its index) still loads, unverified.
+    del index["checksums"]
+    (path / "trajectories.json").write_text(json.dumps(index))
+    assert len(TrajectoryStorage.load(path, writable=False)) == 3

@@ -6,6 +6,7 @@ import csv
 import json
 import os
 import shutil
+import zlib
 from pathlib import Path
 
 import torch
@@ -55,6 +56,15 @@ def _field_dtype(name, where: Path) -> torch.dtype:
     if not isinstance(dtype, torch.dtype):
         raise ValueError(f"{where}: {name!r} is not a torch dtype.")
     return dtype
+
+
+def _checksum(tensor: torch.Tensor) -> str:
+    """CRC-32 of a tensor's bytes (its dtype's layout, row-major), as 8 hex digits."""
+    return format(zlib.crc32(tensor.contiguous().reshape(-1).view(torch.uint8).numpy()), "08x")
+
+
+def _segment_checksums(steps: TensorDictBase, fields) -> dict[str, str]:
+    return {field: _checksum(steps.get(tuple(field.split("/")))) for field in fields}
 
 
 def _open_memmaps(root: Path, fields, max_steps: int, where: Path) -> TensorDict:
@@ -238,6 +248,7 @@ class TrajectoryStorage:
         self._fields: dict[str, dict] | None = None  # field -> {"dtype", "shape"}, fixed by the first extend
         self._starts = self._lengths = self._ids = torch.zeros(0, dtype=torch.long)
         self._scores: dict[str, dict[int, float]] = {}
+        self._checksums: list[dict] = []  # per committed extend: its steps, episodes and each field's CRC-32
         if self.path is None:
             self.buffer = ReplayBuffer(storage=LazyTensorStorage(self.max_steps))
             return
@@ -294,6 +305,7 @@ class TrajectoryStorage:
         self._starts = self._lengths = self._ids = torch.zeros(0, dtype=torch.long)
         self._scores = {}
         self._fields = index.get("fields")
+        self._checksums = index.get("checksums", [])
         if num_steps == 0:
             if self.writable and repair:  # a first extend killed before its commit left nothing committed
                 shutil.rmtree(path / "storage", ignore_errors=True)
@@ -308,6 +320,7 @@ class TrajectoryStorage:
             self.buffer.writer.load_state_dict({"_cursor": num_steps, "_write_count": num_steps})
             self._rebuild_index(steps.get(EPISODE_KEY)[:num_steps].clone())
             self._check_committed(steps, num_steps, num_episodes, path / "storage")
+            self._verify_checksums(steps, num_steps, info)
         scores = path / _SCORES_FILE
         if scores.exists():
             self._scores = _parse_scores(_read_json(scores), scores, self._ids)
@@ -341,6 +354,30 @@ class TrajectoryStorage:
         if problem is not None:
             raise ValueError(f"the trajectory storage is damaged: {problem}. Restore it from a copy or recollect it.")
 
+    def _verify_checksums(self, steps: TensorDictBase, num_steps: int, info: Path) -> None:
+        """Each committed extend's content against the CRC-32s its commit recorded (a storage written before they
+        were recorded has none, and is read unverified)."""
+        if not isinstance(self._checksums, list):
+            raise ValueError(f"{info}: 'checksums' must be a list, got {type(self._checksums).__name__}.")
+        for segment in self._checksums:
+            try:
+                start, end = (int(v) for v in segment["steps"])
+                first, last = (int(v) for v in segment["episodes"])
+                recorded = dict(segment["fields"])
+            except (KeyError, TypeError, ValueError):
+                raise ValueError(f"{info}: a checksum entry is damaged: {str(segment)[:120]}.") from None
+            if not 0 <= start < end <= num_steps:
+                raise ValueError(f"{info}: a checksum covers steps {start}–{end}, beyond the {num_steps} committed.")
+            for field, digest in recorded.items():
+                if field not in self._fields:
+                    raise ValueError(f"{info}: a checksum names the field {field!r}, which the index does not list.")
+                if _checksum(steps.get(tuple(field.split("/")))[start:end]) != digest:
+                    raise ValueError(
+                        f"the trajectory storage is damaged: {self.path / 'storage' / (field + '.memmap')} does not "
+                        f"hold what was written for episodes {first}–{last} (steps {start}–{end - 1}): its CRC-32 "
+                        f"differs from the one {info} recorded. Restore the file or regenerate the run's storage."
+                    )
+
     def _commit(self) -> None:
         """Replaces the index atomically: the one write that makes an extend durable."""
         if self.path is None or not self.writable:
@@ -353,6 +390,7 @@ class TrajectoryStorage:
                 "num_steps": self.num_steps,
                 "num_episodes": len(self),
                 "fields": self._fields,
+                "checksums": self._checksums,
             },
         )
 
@@ -440,6 +478,15 @@ class TrajectoryStorage:
         self._starts = torch.cat([self._starts, starts + offset])
         self._lengths = torch.cat([self._lengths, lengths])
         self._ids = torch.cat([self._ids, new_ids])
+        if self.path is not None:  # what load verifies; the cost follows what this extend wrote
+            self._checksums = [
+                *self._checksums,
+                {
+                    "steps": [offset, offset + flat.shape[0]],
+                    "episodes": [int(new_ids[0]), int(new_ids[-1])],
+                    "fields": _segment_checksums(flat, fields),
+                },
+            ]
         self._commit()  # ... then the index that commits them
         return new_ids
 
