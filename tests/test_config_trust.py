@@ -95,3 +95,30 @@ def test_the_built_in_and_annotated_targets_still_build():
             ],
         )
     )
+
+
+@pytest.mark.parametrize(
+    "override, message",
+    [
+        ("run.logger=tensorboard", "needs the 'tensorboard' package"),
+        ("run.inherit=[/nonexistent/run]", "run.inherit names /nonexistent/run, which is not a directory"),
+        ("intent.score_file=/nonexistent/scores.json", "intent.score_file names /nonexistent/scores.json"),
+        ("intent.updates=5", "train_intent reads the episodes train_task stored"),
+    ],
+)
+def test_a_stage_refuses_missing_inputs_in_one_line_before_writing(tmp_path, capsys, override, message):
+    """Each was a traceback (and left checkpoints/ and logs/ behind) before."""
+    from omegaconf import OmegaConf
+
+    from torchrl_fusion.pipeline import load_config
+    from torchrl_fusion.pipeline.cli import run_stage
+
+    if override.startswith("run.logger") and __import__("importlib").util.find_spec("tensorboard") is not None:
+        pytest.skip("tensorboard is installed here")
+    config = load_config("quickstart", [f"run.dir={tmp_path / 'run'}", override])
+    with pytest.raises(SystemExit) as exit_:
+        run_stage("train_intent", OmegaConf.create(config))
+    assert exit_.value.code == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("error: ") and message in err and "Traceback" not in err and len(err.splitlines()) == 1
+    assert not (tmp_path / "run").exists()

@@ -86,6 +86,7 @@ def preflight(config: dict) -> None:
     from torchrl_fusion.pipeline.evaluation import _fusion_operator, table_columns
     from torchrl_fusion.pipeline.factories import make_reward_shaping, make_simulated_human, registration
 
+    _check_paths_and_logger(config)
     reg = registration(config)
     if not config["intent"]["score_file"]:
         make_simulated_human(config)
@@ -100,6 +101,51 @@ def preflight(config: dict) -> None:
     table_columns(config)
 
 
+_LOGGER_MODULES = {"tensorboard": "tensorboard", "wandb": "wandb", "mlflow": "mlflow"}
+"""The package each optional torchrl logger needs."""
+
+
+def _check_paths_and_logger(config: dict) -> None:
+    """The files and packages a config names exist, before a stage writes anything: inherited runs, the user's score
+    file, and the logger's package."""
+    import importlib.util
+    from pathlib import Path
+
+    for path in config["run"]["inherit"] or []:
+        if not Path(path).is_dir():
+            raise ConfigError(f"run.inherit names {path}, which is not a directory (train that run first).")
+    score_file = config["intent"]["score_file"]
+    if score_file and not Path(score_file).is_file():
+        raise ConfigError(f"intent.score_file names {score_file}, which does not exist (write it, or label episodes).")
+    module = _LOGGER_MODULES.get(config["run"]["logger"])
+    if module is not None and importlib.util.find_spec(module) is None:
+        raise ConfigError(
+            f"run.logger={config['run']['logger']} needs the {module!r} package, which is not installed "
+            f"(pip install {module}, or run.logger=csv)."
+        )
+
+
+def _stage_inputs(stage: str, config: dict) -> None:
+    """What ``stage`` reads from earlier stages is there (in ``run.dir`` or a ``run.inherit`` run), before it writes."""
+    from pathlib import Path
+
+    if stage not in ("train_intent", "train_morl", "label"):
+        return
+    roots = [Path(config["run"]["dir"]), *map(Path, config["run"]["inherit"] or [])]
+    if not any((root / "trajectories" / "trajectories.json").exists() for root in roots):
+        raise ConfigError(
+            f"{stage} reads the episodes train_task stored, and neither run.dir ({roots[0]}) nor run.inherit holds a "
+            f"trajectory storage: run train_task first, or inherit a run that did."
+        )
+
+
+def _debug() -> bool:
+    """Whether a user's error should show its traceback too (``HYDRA_FULL_ERROR=1`` or ``TORCHRL_FUSION_DEBUG=1``)."""
+    import os
+
+    return os.environ.get("HYDRA_FULL_ERROR") == "1" or os.environ.get("TORCHRL_FUSION_DEBUG") == "1"
+
+
 def run_stage(stage: str, cfg) -> dict:
     """Validates ``cfg`` (as hydra composed it) and runs ``stage`` on it; a :class:`ConfigError` exits with status 2."""
     if stage not in STAGES:
@@ -111,7 +157,14 @@ def run_stage(stage: str, cfg) -> dict:
 
             torch.set_num_threads(config["run"]["threads"])
         preflight(config)
+        _stage_inputs(stage, config)
         return _stage(stage, config)
     except (ConfigError, RunDirectoryInUse) as err:  # refused before anything is written
         print(f"error: {err}", file=sys.stderr)
+        sys.exit(2)
+    except (FileNotFoundError, FileExistsError, PermissionError, IsADirectoryError, BrokenPipeError) as err:
+        # A file the user must provide, fix or free (its message names it); a bug still shows its traceback.
+        if _debug():
+            raise
+        print(f"error: {err} (TORCHRL_FUSION_DEBUG=1 shows the traceback)", file=sys.stderr)
         sys.exit(2)
