@@ -175,6 +175,11 @@ class TaskConfig:
             storage_steps=self.storage_steps,
         )
         _non_negative("task", learning_starts=self.learning_starts)
+        if self.storage_steps < self.total_frames:
+            raise ConfigError(
+                f"task.storage_steps = {self.storage_steps} cannot hold the task stage's {self.total_frames} frames "
+                f"(task.total_frames; every collected step is stored): raise it, with room for one more batch."
+            )
         if not 0.0 <= self.gamma <= 1.0:
             raise ConfigError(f"task.gamma must lie in [0, 1], got {self.gamma}.")
         for name in ("eps_init", "eps_end"):
