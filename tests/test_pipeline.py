@@ -412,6 +412,22 @@ def test_corrupt_or_missing_checkpoints_fail_clearly(tmp_path):
         load_task_actor(config)
 
 
+def test_a_damaged_checkpoint_met_by_an_evaluation_unit_is_one_line(tmp_path, capsys):
+    """It reached the user as a traceback through the backend's UnitFailed before."""
+    from omegaconf import OmegaConf
+
+    from torchrl_fusion.pipeline.cli import run_stage
+
+    config = load_config("quickstart", [f"run.dir={tmp_path}", "evaluate.methods=[dqn]", "evaluate.seeds=1"])
+    (tmp_path / "checkpoints").mkdir(parents=True)
+    (tmp_path / "checkpoints" / "task.pt").write_bytes(b"PK\x03\x04half a zip")
+    with pytest.raises(SystemExit) as exit_:
+        run_stage("evaluate", OmegaConf.create(config))
+    err = capsys.readouterr().err.strip().splitlines()[-1]
+    assert exit_.value.code == 2 and err.startswith("error: ") and "task.pt is not a readable" in err
+    assert "retrain the 'task' stage or restore the file" in err
+
+
 def test_same_seed_same_results_bit_for_bit(tmp_path):
     tables = []
     for name in ("a", "b"):

@@ -19,7 +19,7 @@ import sys
 import time
 
 from torchrl_fusion.pipeline.config import CONFIG_SEARCH_PATH, ConfigError, validate
-from torchrl_fusion.pipeline.run import RunDirectoryInUse
+from torchrl_fusion.pipeline.run import CheckpointDamaged, RunDirectoryInUse
 
 __all__ = ["CONFIG_PATH", "STAGES", "preflight", "run_stage"]
 
@@ -139,6 +139,17 @@ def _stage_inputs(stage: str, config: dict) -> None:
         )
 
 
+_USER_FILE_ERRORS = (
+    FileNotFoundError,
+    FileExistsError,
+    PermissionError,
+    IsADirectoryError,
+    BrokenPipeError,
+    CheckpointDamaged,
+)
+"""Errors about a file the user must provide, fix or free: one line, exit 2."""
+
+
 def _debug() -> bool:
     """Whether a user's error should show its traceback too (``HYDRA_FULL_ERROR=1`` or ``TORCHRL_FUSION_DEBUG=1``)."""
     import os
@@ -162,9 +173,12 @@ def run_stage(stage: str, cfg) -> dict:
     except (ConfigError, RunDirectoryInUse) as err:  # refused before anything is written
         print(f"error: {err}", file=sys.stderr)
         sys.exit(2)
-    except (FileNotFoundError, FileExistsError, PermissionError, IsADirectoryError, BrokenPipeError) as err:
-        # A file the user must provide, fix or free (its message names it); a bug still shows its traceback.
-        if _debug():
+    except Exception as err:
+        # A file the user must provide, fix or free (its message names it), also when a work unit met it; a bug
+        # still shows its traceback.
+        cause = err.__cause__ if type(err).__name__ == "UnitFailed" and err.__cause__ is not None else err
+        if _debug() or not isinstance(cause, _USER_FILE_ERRORS):
             raise
-        print(f"error: {err} (TORCHRL_FUSION_DEBUG=1 shows the traceback)", file=sys.stderr)
+        where = f"{str(err).split(' failed:')[0]}: " if cause is not err else ""
+        print(f"error: {where}{cause} (TORCHRL_FUSION_DEBUG=1 shows the traceback)", file=sys.stderr)
         sys.exit(2)

@@ -136,6 +136,10 @@ class RunDirectoryInUse(RuntimeError):
     """Another process holds the stage's lock on this run directory (see :meth:`RunDirectory.lock`)."""
 
 
+class CheckpointDamaged(ValueError):
+    """A checkpoint file that does not load, or is another stage's (the message names the file)."""
+
+
 def locked_stage(stage: str):
     """Decorates a stage function ``f(config, ...)``: it runs holding :meth:`RunDirectory.lock` for ``stage``."""
 
@@ -304,11 +308,13 @@ class RunDirectory:
             # weights_only: tensors, containers and numbers only — a checkpoint is never a way to run code.
             payload = torch.load(path, weights_only=True)
         except Exception as err:  # a truncated or foreign file
-            raise ValueError(
-                f"{path} is not a readable torchrl_fusion checkpoint ({type(err).__name__}: {err})."
+            reason = " ".join(str(err).split())[:200]
+            raise CheckpointDamaged(
+                f"{path} is not a readable torchrl_fusion checkpoint ({type(err).__name__}: {reason}); retrain "
+                f"the {stage!r} stage or restore the file."
             ) from None
         if not isinstance(payload, dict) or payload.get("stage") != stage:
-            raise ValueError(f"{path} is not a {stage!r} checkpoint.")
+            raise CheckpointDamaged(f"{path} is not a {stage!r} checkpoint.")
         payload["config"] = upgrade_legacy_config(payload.get("config", {}))
         saved, current = payload.get("env_interface"), env_interface(self.config)
         if saved is not None and saved != current:
