@@ -2,210 +2,35 @@
 
 from __future__ import annotations
 
-import csv
-import json
 import os
 import shutil
-import zlib
 from pathlib import Path
 
 import torch
-from tensordict import MemoryMappedTensor, TensorDict, TensorDictBase
+from tensordict import TensorDict, TensorDictBase
 from torchrl.data import LazyMemmapStorage, LazyTensorStorage, ReplayBuffer, TensorStorage
 
-from torchrl_fusion._checks import check_finite_float
 from torchrl_fusion._io import atomic_write_json as _atomic_write_json
+from torchrl_fusion.data.score_files import _parse_scores, read_score_file
+from torchrl_fusion.data.storage_files import (
+    EPISODE_KEY,
+    INFO_FILE,
+    STEP_KEY,
+    _checksum,
+    _count,
+    _legacy_index,
+    _open_memmaps,
+    _read_json,
+    _segment_checksums,
+)
 
 __all__ = ["TrajectoryStorage", "read_score_file", "resize_trajectories"]
 
-EPISODE_KEY = "episode_id"
-STEP_KEY = "step"
 _SCORES_FILE = "scores.json"
-_INFO_FILE = "trajectories.json"
+_INFO_FILE = INFO_FILE
 
 
 _FORMAT = 2  # 1: torchrl's storage metadata (before the index); read and upgraded on load
-
-
-def _read_json(path: Path):
-    try:
-        return json.loads(path.read_text())
-    except (json.JSONDecodeError, UnicodeDecodeError) as err:
-        raise ValueError(
-            f"{path} is not valid JSON ({err}); the storage writes it atomically, so it was damaged or "
-            f"edited outside torchrl_fusion."
-        ) from None
-
-
-def _count(index: dict, key: str, where: Path, minimum: int = 0) -> int:
-    value = index.get(key)
-    if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
-        raise ValueError(f"{where}: {key!r} must be an integer >= {minimum}, got {value!r}.")
-    return value
-
-
-def _field_file(root: Path, field: str, where: Path) -> Path:
-    parts = field.split("/")
-    if any(not part or part.startswith(".") for part in parts):
-        raise ValueError(f"{where}: {field!r} is not a storage field name.")
-    return root.joinpath(*parts[:-1], parts[-1] + ".memmap")
-
-
-def _field_dtype(name, where: Path) -> torch.dtype:
-    dtype = getattr(torch, str(name).removeprefix("torch."), None)
-    if not isinstance(dtype, torch.dtype):
-        raise ValueError(f"{where}: {name!r} is not a torch dtype.")
-    return dtype
-
-
-def _checksum(tensor: torch.Tensor) -> str:
-    """CRC-32 of a tensor's bytes (its dtype's layout, row-major), as 8 hex digits."""
-    return format(zlib.crc32(tensor.contiguous().reshape(-1).view(torch.uint8).numpy()), "08x")
-
-
-def _segment_checksums(steps: TensorDictBase, fields) -> dict[str, str]:
-    return {field: _checksum(steps.get(tuple(field.split("/")))) for field in fields}
-
-
-def _open_memmaps(root: Path, fields, max_steps: int, where: Path) -> TensorDict:
-    """The committed fields' memmaps as one ``[max_steps]`` TensorDict, each file's size checked first."""
-    if not isinstance(fields, dict) or not fields:
-        raise ValueError(f"{where}: the index commits steps but lists no fields.")
-    steps = TensorDict(batch_size=[max_steps])
-    for field, spec in fields.items():
-        file = _field_file(root, field, where)
-        dtype = _field_dtype(spec.get("dtype"), where)
-        shape = torch.Size([max_steps, *spec.get("shape", [])])
-        expected = shape.numel() * dtype.itemsize
-        if not file.exists():
-            raise FileNotFoundError(
-                f"the trajectory storage is damaged: {file} is missing (the index {where} lists it)."
-            )
-        size = file.stat().st_size
-        if size != expected:
-            raise ValueError(
-                f"the trajectory storage is damaged: {file} has {size} bytes, but {tuple(shape)} {dtype} "
-                f"(the index {where}) takes {expected}{' — truncated' if size < expected else ''}."
-            )
-        steps.set(tuple(field.split("/")), MemoryMappedTensor.from_filename(file, dtype, shape))
-    return steps
-
-
-def _legacy_index(path: Path, info: dict) -> dict:
-    """The index of a format-1 storage, read from torchrl's JSON metadata (``storage_metadata.json``, ``meta.json``)."""
-    root = path / "storage"
-    if not (root / "storage_metadata.json").exists():
-        return {"format": 1, "max_steps": info.get("max_steps"), "num_steps": 0, "num_episodes": 0, "fields": None}
-    num_steps = _read_json(root / "storage_metadata.json").get("len")
-    fields = {}
-
-    def visit(folder: Path, prefix: str) -> None:
-        for key, entry in _read_json(folder / "meta.json").items():
-            if isinstance(entry, dict) and entry.get("type") == "TensorDict":
-                visit(folder / key, f"{prefix}{key}/")
-            elif isinstance(entry, dict) and "dtype" in entry:
-                fields[prefix + key] = {"dtype": entry["dtype"], "shape": list(entry["shape"][1:])}
-
-    visit(root, "")
-    episode_ids = _open_memmaps(
-        root, {EPISODE_KEY: fields.get(EPISODE_KEY, {})}, info.get("max_steps"), path / _INFO_FILE
-    ).get(EPISODE_KEY)[:num_steps]
-    num_episodes = int(episode_ids[-1]) + 1 if num_steps else 0
-    return {
-        "format": 1,
-        "max_steps": info.get("max_steps"),
-        "num_steps": num_steps,
-        "num_episodes": num_episodes,
-        "fields": fields,
-    }
-
-
-def _parse_scores(payload, where: Path, stored_ids: torch.Tensor) -> dict[str, dict[int, float]]:
-    if not isinstance(payload, dict) or not all(isinstance(v, dict) for v in payload.values()):
-        raise ValueError(f"{where}: expected {{name: {{episode id: score}}}}.")
-    scores = {}
-    for name, values in payload.items():
-        table = {
-            _episode_id(k, f"{name!r} key {k!r}", where): _score(v, f"{name!r} key {k!r}", where, from_text=False)
-            for k, v in values.items()
-        }
-        unknown = sorted(set(table) - set(stored_ids.tolist()))
-        if unknown:
-            raise ValueError(f"{where}: scores {name!r} of episodes {unknown[:5]} that the storage does not hold.")
-        scores[name] = table
-    return scores
-
-
-def _episode_id(value, where: str, path: Path) -> int:
-    text = str(value).strip() if value is not None else ""
-    if isinstance(value, bool) or not text.lstrip("-").isdigit():
-        raise ValueError(f"{path}: {where}: the episode id must be an integer, got {value!r}.")
-    return int(text)
-
-
-def _score(value, where: str, path: Path, *, from_text: bool) -> float:
-    # JSON scores must be numbers (not true/false, not "2.5"); CSV fields are text and must parse as one.
-    if isinstance(value, bool) or value is None or (not from_text and not isinstance(value, (int, float))):
-        raise ValueError(f"{path}: {where}: the score must be a number, got {value!r}.")
-    return check_finite_float(value, f"{path}: {where}: the score")
-
-
-def read_score_file(path: str | os.PathLike) -> dict[int, float]:
-    """Reads a user's scores: a CSV with columns ``episode_id,score`` or a JSON object ``{"<id>": score}``.
-
-    Every entry is checked: an integer episode id, a finite number as the score (JSON: a number, not a string or a
-    boolean), no duplicate id (JSON: no duplicate key), no extra or missing CSV field. A bad entry is a ``ValueError``
-    naming the row (CSV, 1-based after the header) or the key (JSON).
-    """
-    path = Path(path)
-    if not path.exists():
-        raise FileNotFoundError(f"score file {path} does not exist.")
-    scores: dict[int, float] = {}
-
-    def add(episode_id: int, score: float, where: str) -> None:
-        if episode_id in scores:
-            raise ValueError(f"{path}: {where}: duplicate episode id {episode_id}.")
-        scores[episode_id] = score
-
-    if path.suffix.lower() == ".json":
-
-        def pairs(items):
-            mapping = dict(items)
-            if len(mapping) != len(items):  # a set of seen keys finds the first repeat in one pass
-                seen = set()
-                duplicate = next(key for key, _ in items if key in seen or seen.add(key))
-                raise ValueError(f"{path}: duplicate key {duplicate!r}.")
-            return mapping
-
-        try:
-            payload = json.loads(path.read_text(), object_pairs_hook=pairs, parse_constant=lambda name: name)
-        except json.JSONDecodeError as err:
-            raise ValueError(f"{path}: not valid JSON ({err}).") from None
-        if not isinstance(payload, dict):
-            raise ValueError(f"{path}: expected a JSON object mapping episode ids to scores.")
-        for key, value in payload.items():
-            where = f"key {key!r}"
-            add(_episode_id(key, where, path), _score(value, where, path, from_text=False), where)
-    else:
-        with open(path, newline="") as f:
-            reader = csv.DictReader(f)
-            if reader.fieldnames is None or not {"episode_id", "score"} <= set(reader.fieldnames):
-                raise ValueError(
-                    f"{path}: the CSV header must name the columns 'episode_id' and 'score', got {reader.fieldnames}."
-                )
-            for row_number, row in enumerate(reader, start=1):
-                where = f"row {row_number}"
-                if row.get(None) is not None or None in row.values():
-                    raise ValueError(
-                        f"{path}: {where}: expected {len(reader.fieldnames)} fields "
-                        f"({', '.join(reader.fieldnames)}), got {row.get(None) and 'more' or 'fewer'}."
-                    )
-                add(
-                    _episode_id(row["episode_id"], where, path),
-                    _score(row["score"], where, path, from_text=True),
-                    where,
-                )
-    return scores
 
 
 class TrajectoryStorage:
