@@ -19,8 +19,6 @@ Examples:
 
 from __future__ import annotations
 
-import dataclasses
-import difflib
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -32,9 +30,10 @@ from hydra.core.config_store import ConfigStore
 from hydra.core.global_hydra import GlobalHydra
 from hydra.errors import HydraException
 from omegaconf import MISSING, OmegaConf
-from omegaconf.errors import ConfigAttributeError, ConfigKeyError, OmegaConfBaseException
+from omegaconf.errors import ConfigKeyError, OmegaConfBaseException
 
 from torchrl_fusion.calibration import DEFAULT_RULES
+from torchrl_fusion.pipeline.config_messages import key_error_in, nearest_keys, one_line, unknown_key
 
 __all__ = [
     "CONFIG_DIR",
@@ -525,24 +524,6 @@ class PipelineConfig:
 ConfigStore.instance().store(name="pipeline_schema", node=PipelineConfig)
 
 
-def _one_line(err: BaseException) -> str:
-    """Hydra / OmegaConf errors as one line: the messages of the error chain, with the key and the file they name."""
-    parts = []
-    while err is not None:
-        lines = []
-        for line in str(err).splitlines():
-            line = line.strip()
-            if line.startswith("Config search path"):
-                break
-            if line and "$VALUE" not in line and not line.startswith(("reference_type", "object_type", "To append")):
-                lines.append(line.split(" To append to your config")[0])
-        text = " ".join(lines)
-        if text and text not in parts:
-            parts.append(text)
-        err = err.__cause__ or err.__context__
-    return " — ".join(parts)
-
-
 def validate(config) -> dict:
     """A composed config (``DictConfig`` or dict) checked against :class:`PipelineConfig`, as a plain dict.
 
@@ -560,44 +541,9 @@ def validate(config) -> dict:
     except ConfigError:
         raise
     except ConfigKeyError as err:
-        raise ConfigError(_unknown_key(err)) from None
+        raise ConfigError(unknown_key(err, PipelineConfig)) from None
     except (OmegaConfBaseException, HydraException, ValueError) as err:
-        raise ConfigError(_one_line(err)) from None
-
-
-def _nearest_keys(err: ConfigKeyError | ConfigAttributeError) -> tuple[str, str]:
-    """``(full_key, hint)`` of an unknown key: the hint names the nearest keys of its section
-    (``"; did you mean task.total_frames?"``), or lists the section's keys."""
-    full_key = str(getattr(err, "full_key", "") or getattr(err, "key", "") or "")
-    section, _, key = full_key.rpartition(".")
-    node = PipelineConfig
-    for part in section.split(".") if section else ():
-        fields = {f.name: f for f in dataclasses.fields(node)} if dataclasses.is_dataclass(node) else {}
-        factory = fields[part].default_factory if part in fields else dataclasses.MISSING
-        default = factory() if factory is not dataclasses.MISSING else None
-        node = type(default) if dataclasses.is_dataclass(default) else None
-        if node is None:
-            break
-    names = [f.name for f in dataclasses.fields(node)] if node is not None and dataclasses.is_dataclass(node) else []
-    close = difflib.get_close_matches(key, names, n=3, cutoff=0.6)
-    where = f"{section}." if section else ""
-    if close:
-        return full_key, f"; did you mean {', '.join(where + c for c in close)}?"
-    return full_key, f"; {section or 'the config'} has {names}" if names else ""
-
-
-def _unknown_key(err: ConfigKeyError) -> str:
-    """``task.total_frame is not a setting; did you mean task.total_frames? ...``"""
-    full_key, hint = _nearest_keys(err)
-    return f"{full_key} is not a setting{hint} (keys added with + are refused: the schema names every key)"
-
-
-def _key_error_in(err: BaseException) -> ConfigKeyError | ConfigAttributeError | None:
-    while err is not None:
-        if isinstance(err, (ConfigKeyError, ConfigAttributeError)):
-            return err
-        err = err.__cause__ or err.__context__
-    return None
+        raise ConfigError(one_line(err)) from None
 
 
 def load_config(name: str | Path = "config", overrides: Sequence[str] = ()) -> dict:
@@ -636,8 +582,10 @@ def load_config(name: str | Path = "config", overrides: Sequence[str] = ()) -> d
                 config_name=config_name, overrides=[*overrides, f"hydra.searchpath=[{','.join(search)}]"]
             )
     except (OmegaConfBaseException, HydraException) as err:
-        unknown = _key_error_in(err)
-        raise ConfigError(_one_line(err) + (_nearest_keys(unknown)[1] if unknown is not None else "")) from None
+        unknown = key_error_in(err)
+        raise ConfigError(
+            one_line(err) + (nearest_keys(unknown, PipelineConfig)[1] if unknown is not None else "")
+        ) from None
     finally:
         GlobalHydra.instance().clear()
     composed = (
