@@ -287,3 +287,26 @@ def test_the_acrobot_example_records_an_action_signal_and_judges_a_named_episode
     assert torch.equal(steps["next", "no_torque"].reshape(-1), steps["action"].reshape(-1) == 1)
     assert wish_label(config) == "wish 'idle'" and "idle percent" in summary["table"]
     assert any("above -30)" in line for line in summary["pattern"])  # the registration's floor for 30-step episodes
+
+
+def test_the_cliffwalking_example_registers_its_one_hot_cell_and_edge_signal(monkeypatch):
+    """The example's env passes torchrl's spec check, its observation is the one-hot cell and ``on_edge`` marks the
+    cells right above the cliff (the DQN's shortest path: up, then ten steps along the edge)."""
+    from torchrl.envs.utils import check_env_specs
+
+    repo = Path(__file__).resolve().parents[1]
+    monkeypatch.syspath_prepend(str(repo / "examples"))
+    from cliffwalking_wish.registration import EDGE
+
+    config = load_config(repo / "examples" / "cliffwalking_wish" / "configs" / "cliffwalking.yaml", ["run.dir=unused"])
+    env = registration(config).make_env(2, 0)
+    check_env_specs(env)
+    td = env.reset()
+    assert td["observation"].shape == (2, 48) and torch.equal(td["observation"].argmax(-1), torch.tensor([36, 36]))
+    shortest = [0] + [1] * 11 + [2]  # up, right × 11, down (CliffWalking's actions: 0 up, 1 right, 2 down, 3 left)
+    cells, edge = [], []
+    for action in shortest:
+        td = env.step(td.set("action", torch.full((2,), action)))["next"]
+        cells.append(int(td["observation"][0].argmax()))
+        edge.append(bool(td["on_edge"][0]))
+    assert cells[-1] == 47 and sum(edge) == len([c for c in cells if c in EDGE]) == 10
