@@ -115,3 +115,25 @@ def test_train_task_and_train_intent_resume_after_sigkill(tmp_path):
     resumed = load_state(run / "checkpoints" / "intent.pt")["model"]
     uninterrupted = load_state(reference / "checkpoints" / "intent.pt")["model"]
     assert all(torch.equal(resumed[k], uninterrupted[k]) for k in uninterrupted)
+
+
+@pytest.mark.slow
+def test_ctrl_c_stops_a_stage_with_exit_130_and_says_how_to_resume(tmp_path):
+    """SIGINT (Ctrl-C) during train_task: exit status 130, one line saying what is kept and that the same command
+    resumes, no traceback; the same command then finishes the stage."""
+    run = tmp_path / "run"
+    args = ["task.total_frames=2400", "task.eval_every=5", "task.learning_starts=200", "task.eval_episodes=2"]
+    process = subprocess.Popen(recipe("train_task", run, *args), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    deadline = time.time() + 240
+    while not (run / "trajectories" / "trajectories.json").exists() or not _stored_beyond_checkpoint(run):
+        assert process.poll() is None and time.time() < deadline, "train_task ended before it could be interrupted"
+        time.sleep(0.05)
+    process.send_signal(signal.SIGINT)
+    _, stderr = process.communicate(timeout=120)
+    stderr = stderr.decode()
+    assert process.returncode == 130, stderr[-2000:]
+    assert "interrupted: train_task stopped" in stderr and "Run the same command again to resume" in stderr
+    assert "Traceback" not in stderr, stderr[-2000:]
+    resumed = subprocess.run(recipe("train_task", run, *args), capture_output=True, text=True, timeout=600)
+    assert resumed.returncode == 0, resumed.stderr[-2000:]
+    assert load_state(run / "checkpoints" / "task.pt")["complete"]

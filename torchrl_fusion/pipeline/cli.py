@@ -173,6 +173,17 @@ def run_stage(stage: str, cfg) -> dict:
     except (ConfigError, RunDirectoryInUse) as err:  # refused before anything is written
         print(f"error: {err}", file=sys.stderr)
         sys.exit(2)
+    except KeyboardInterrupt:
+        # Every stage keeps what it finished (checkpoints, stored episodes, journal entries): the same command resumes.
+        if _debug():
+            raise
+        where = cfg.get("run", {}).get("dir", "run.dir") if hasattr(cfg, "get") else "run.dir"
+        print(
+            f"\ninterrupted: {stage} stopped; what it finished is kept in {where}. Run the same command again to "
+            f"resume.",
+            file=sys.stderr,
+        )
+        sys.exit(130)
     except Exception as err:
         # A file the user must provide, fix or free (its message names it), also when a work unit met it; a bug
         # still shows its traceback.
