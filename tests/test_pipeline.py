@@ -567,3 +567,28 @@ def test_finished_stages_are_not_run_again_and_missing_trajectories_are_named(tm
     shutil.rmtree(tmp_path / "trajectories")
     with pytest.raises(FileNotFoundError, match="complete task checkpoint but its trajectory storage .* is missing"):
         train_task(config)
+
+
+def test_ctrl_c_masked_by_a_librarys_cleanup_still_stops_with_130(tmp_path, capsys, monkeypatch):
+    """A Ctrl-C that lands inside a context manager whose exit raises another error (tensordict's ``to_module`` did,
+    in CI) is still an interruption: exit 130 and the one line, not a traceback."""
+    from omegaconf import OmegaConf
+
+    from torchrl_fusion.pipeline import cli
+
+    def interrupted_in_cleanup(stage, config):
+        try:
+            raise KeyboardInterrupt
+        except KeyboardInterrupt:
+            raise RuntimeError("Converting a tensordict to boolean value is not permitted")  # noqa: B904
+
+    monkeypatch.setattr(cli, "_stage", interrupted_in_cleanup)
+    monkeypatch.setattr(cli, "_stage_inputs", lambda stage, config: None)
+    config = load_config("quickstart", [f"run.dir={tmp_path}"])
+    with pytest.raises(SystemExit) as exit_:
+        cli.run_stage("train_task", OmegaConf.create(config))
+    assert exit_.value.code == 130
+    assert "interrupted: train_task stopped" in capsys.readouterr().err
+    monkeypatch.setattr(cli, "_stage", lambda stage, config: (_ for _ in ()).throw(RuntimeError("a bug")))
+    with pytest.raises(RuntimeError, match="a bug"):  # a bug keeps its traceback
+        cli.run_stage("train_task", OmegaConf.create(config))

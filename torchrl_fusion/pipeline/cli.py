@@ -150,6 +150,30 @@ _USER_FILE_ERRORS = (
 """Errors about a file the user must provide, fix or free: one line, exit 2."""
 
 
+def _raised_by_an_interrupt(err: BaseException) -> bool:
+    """Whether ``err`` was raised while a ``KeyboardInterrupt`` was being handled (somewhere in its chain)."""
+    seen = set()
+    while err is not None and id(err) not in seen:
+        if isinstance(err, KeyboardInterrupt):
+            return True
+        seen.add(id(err))
+        err = err.__cause__ or err.__context__
+    return False
+
+
+def _stop_interrupted(stage: str, cfg) -> None:
+    """Ctrl-C: every stage keeps what it finished (checkpoints, stored episodes, journal entries), so the same
+    command resumes; say so in one line and exit with 130, as a shell does."""
+    if _debug():
+        raise
+    where = cfg.get("run", {}).get("dir", "run.dir") if hasattr(cfg, "get") else "run.dir"
+    print(
+        f"\ninterrupted: {stage} stopped; what it finished is kept in {where}. Run the same command again to resume.",
+        file=sys.stderr,
+    )
+    sys.exit(130)
+
+
 def _debug() -> bool:
     """Whether a user's error should show its traceback too (``HYDRA_FULL_ERROR=1`` or ``TORCHRL_FUSION_DEBUG=1``)."""
     import os
@@ -174,17 +198,10 @@ def run_stage(stage: str, cfg) -> dict:
         print(f"error: {err}", file=sys.stderr)
         sys.exit(2)
     except KeyboardInterrupt:
-        # Every stage keeps what it finished (checkpoints, stored episodes, journal entries): the same command resumes.
-        if _debug():
-            raise
-        where = cfg.get("run", {}).get("dir", "run.dir") if hasattr(cfg, "get") else "run.dir"
-        print(
-            f"\ninterrupted: {stage} stopped; what it finished is kept in {where}. Run the same command again to "
-            f"resume.",
-            file=sys.stderr,
-        )
-        sys.exit(130)
+        _stop_interrupted(stage, cfg)
     except Exception as err:
+        if _raised_by_an_interrupt(err) and not _debug():
+            _stop_interrupted(stage, cfg)  # Ctrl-C landed in a library's cleanup, which raised something else
         # A file the user must provide, fix or free (its message names it), also when a work unit met it; a bug
         # still shows its traceback.
         cause = err.__cause__ if type(err).__name__ == "UnitFailed" and err.__cause__ is not None else err
