@@ -81,22 +81,52 @@ def _open_memmaps(root: Path, fields, max_steps: int, where: Path) -> TensorDict
     return steps
 
 
+def torchrl_memmap_fields(root: Path) -> tuple[dict[str, dict], int]:
+    """The leaves of a TensorDict that tensordict's ``memmap`` wrote at ``root`` (as torchrl's memmap storages and
+    ``ReplayBuffer.dumps`` lay them out), from its ``meta.json`` files only: ``field → {"dtype", "shape"}`` (the
+    shape without the batch dimensions) and the leading (capacity) dimension (1 for a TensorDict without batch
+    dimensions, e.g. a module's parameters).
+
+    An entry that is neither a tensor nor a plain ``TensorDict`` (non-tensor data, a tensorclass, a nested tensor:
+    what tensordict may pickle or import to rebuild) is refused with an error naming it: nothing is unpickled.
+    """
+    fields: dict[str, dict] = {}
+    top = _read_json(root / "meta.json")
+    if not isinstance(top, dict) or not isinstance(top.get("shape"), list) or len(top["shape"]) > 1:
+        raise ValueError(f"{root / 'meta.json'} does not describe a memory-mapped TensorDict of at most 1 batch dim.")
+    batch_dims = len(top["shape"])
+
+    def visit(folder: Path, prefix: str, meta: dict) -> None:
+        kind = meta.get("_type", "")
+        if kind and "tensordict._td.TensorDict" not in kind:
+            raise ValueError(
+                f"{folder / 'meta.json'} holds a {kind} (not a plain TensorDict); rebuilding it would import or "
+                f"unpickle code, so it is not read."
+            )
+        for key, entry in meta.items():
+            if key in ("shape", "device", "_type") or not isinstance(entry, dict):
+                continue
+            if entry.get("type") == "TensorDict":
+                visit(folder / key, f"{prefix}{key}/", _read_json(folder / key / "meta.json"))
+            elif "dtype" in entry and "shape" in entry and not entry.get("is_nested", False):
+                fields[prefix + key] = {"dtype": entry["dtype"], "shape": list(entry["shape"][batch_dims:])}
+            else:
+                raise ValueError(
+                    f"{folder / 'meta.json'}: the entry {prefix + key!r} is not a tensor (type "
+                    f"{entry.get('type', entry.get('_type', '?'))}); only tensors are read, nothing is unpickled."
+                )
+
+    visit(root, "", top)
+    return fields, int(top["shape"][0]) if batch_dims else 1
+
+
 def _legacy_index(path: Path, info: dict) -> dict:
     """The index of a format-1 storage, read from torchrl's JSON metadata (``storage_metadata.json``, ``meta.json``)."""
     root = path / "storage"
     if not (root / "storage_metadata.json").exists():
         return {"format": 1, "max_steps": info.get("max_steps"), "num_steps": 0, "num_episodes": 0, "fields": None}
     num_steps = _read_json(root / "storage_metadata.json").get("len")
-    fields = {}
-
-    def visit(folder: Path, prefix: str) -> None:
-        for key, entry in _read_json(folder / "meta.json").items():
-            if isinstance(entry, dict) and entry.get("type") == "TensorDict":
-                visit(folder / key, f"{prefix}{key}/")
-            elif isinstance(entry, dict) and "dtype" in entry:
-                fields[prefix + key] = {"dtype": entry["dtype"], "shape": list(entry["shape"][1:])}
-
-    visit(root, "")
+    fields, _ = torchrl_memmap_fields(root)
     episode_ids = _open_memmaps(
         root, {EPISODE_KEY: fields.get(EPISODE_KEY, {})}, info.get("max_steps"), path / INFO_FILE
     ).get(EPISODE_KEY)[:num_steps]

@@ -127,6 +127,26 @@ class EnvConfig:
         _positive("env", num_envs=self.num_envs, num_workers=self.num_workers)
 
 
+EPISODE_FORMATS = ("replay_buffer", "minari")
+
+
+@dataclass
+class EpisodeSource:
+    """Where an imported policy's episodes are (``task.episodes``; :mod:`torchrl_fusion.interop`)."""
+
+    format: str = ""  # "replay_buffer": a torchrl ReplayBuffer.dumps directory; "minari": a local Minari dataset
+    path: Optional[str] = None  # the dumps directory, or the Minari datasets directory (default: Minari's own)
+    dataset_id: Optional[str] = None  # the Minari dataset's id ("namespace/name-v0")
+
+    def __post_init__(self):
+        if self.format not in EPISODE_FORMATS:
+            raise ConfigError(f"task.episodes.format must be one of {list(EPISODE_FORMATS)}, got {self.format!r}.")
+        if self.format == "replay_buffer" and not self.path:
+            raise ConfigError("task.episodes.format=replay_buffer needs task.episodes.path (the dumps directory).")
+        if self.format == "minari" and not self.dataset_id:
+            raise ConfigError("task.episodes.format=minari needs task.episodes.dataset_id.")
+
+
 @dataclass
 class TaskConfig:
     """The task DQN (torchrl ``DQNLoss``, double DQN, hard target updates, ε-greedy)."""
@@ -155,9 +175,31 @@ class TaskConfig:
     eval_every: int = 25
     eval_episodes: int = 16
     storage_steps: int = 1000000
+    # A policy trained elsewhere, personalised instead of training a DQN (README, "Bring your own policy"): a state
+    # dict file (torch.save, read with weights_only) of a QValueActor or of its network (task.network / task.hidden
+    # build the same architecture), or a TensorDict.from_module(actor).memmap directory; task.episodes are its episodes.
+    policy: Optional[str] = None
+    policy_sha256: Optional[str] = None  # pins task.policy: a file with another SHA-256 is refused
+    # {format: replay_buffer, path: ...} or {format: minari, dataset_id: ..., path: ...} (EpisodeSource); a plain
+    # node (hydra cannot assign a mapping to a structured node that is null), checked in __post_init__.
+    episodes: Any = None
 
     def __post_init__(self):
         _seed("task", seed=self.seed)
+        if (self.policy is None) != (self.episodes is None):
+            raise ConfigError(
+                "task.policy and task.episodes go together: an imported policy is personalised from its own episodes "
+                "(the ones the user scores); give both, or neither to train the task DQN."
+            )
+        if self.policy_sha256 is not None and self.policy is None:
+            raise ConfigError("task.policy_sha256 pins task.policy, which is not set.")
+        if self.episodes is not None:
+            if not isinstance(self.episodes, dict):
+                raise ConfigError(f"task.episodes must be a mapping (EpisodeSource), got {self.episodes!r}.")
+            unknown = sorted(set(self.episodes) - {"format", "path", "dataset_id"})
+            if unknown:
+                raise ConfigError(f"task.episodes has no {unknown}; its keys: format, path, dataset_id.")
+            EpisodeSource(**self.episodes)
         _positive(
             "task",
             total_frames=self.total_frames,

@@ -15,7 +15,6 @@ from tqdm.auto import tqdm
 from torchrl_fusion.data import TrajectoryStorage, resize_trajectories
 from torchrl_fusion.pipeline.factories import (
     action_spec,
-    greedy_episodes,
     make_collector,
     make_qvalue_actor,
     make_reward_shaping,
@@ -28,6 +27,7 @@ from torchrl_fusion.pipeline.run import (
     locked_stage,
     seed_everything,
 )
+from torchrl_fusion.pipeline.task_import import greedy_evaluation, import_task_policy
 
 __all__ = ["train_task", "load_task_actor", "make_dqn_loss", "dqn_update_loop", "episode_returns"]
 
@@ -73,12 +73,6 @@ def load_task_actor(config: dict, stage: str = "task"):
     actor = make_qvalue_actor(config)
     load_state_dict_checked(actor, RunDirectory(config).load_trained(stage)["actor"], stage)
     return actor
-
-
-def _greedy_evaluation(config: dict, actor, episodes: int, seed: int) -> dict:
-    found = greedy_episodes(config, actor, episodes=episodes, seed=seed, num_envs=config["env"]["num_envs"])
-    returns = torch.tensor([episode.get(("next", "reward")).float().sum().item() for episode in found])
-    return {"eval_return": float(returns.mean()), "eval_episode_length": sum(e.numel() for e in found) / len(found)}
 
 
 def _compatible(saved: dict, current: dict, sections: dict) -> None:
@@ -137,6 +131,9 @@ def train_task(config: dict) -> dict:
     checkpoint's size), and deletes the progress one. A finished run is not retrained; asked for more frames, it
     continues from ``task.pt``'s weights with a fresh optimiser and the target network synced to them.
     ``task.resume=false`` deletes the run's task checkpoints and trajectories and starts over.
+
+    With ``task.policy`` (and ``task.episodes``) nothing is trained: a policy trained elsewhere and its episodes are
+    imported (:func:`~torchrl_fusion.pipeline.task_import.import_task_policy`).
     """
     task = config["task"]
     seed_everything(task["seed"])
@@ -146,6 +143,8 @@ def train_task(config: dict) -> dict:
         checkpoint.unlink(missing_ok=True)
         progress_checkpoint.unlink(missing_ok=True)
         shutil.rmtree(run.own_trajectories, ignore_errors=True)
+    if task["policy"] is not None:  # a policy trained elsewhere: imported with its episodes, nothing trained
+        return import_task_policy(config, run)
     inherited = _inherited_task(run, config)
     if inherited is not None:
         return inherited
@@ -263,7 +262,7 @@ def train_task(config: dict) -> dict:
                     )
                     collector.update_policy_weights_()  # workers act with the new weights (and ε)
                 if iteration % task["eval_every"] == 0:
-                    greedy = _greedy_evaluation(config, actor, task["eval_episodes"], seed=task["seed"] + 1000)
+                    greedy = greedy_evaluation(config, actor, task["eval_episodes"], seed=task["seed"] + 1000)
                     metrics.update(greedy)
                     last_greedy = {"greedy_return": greedy["eval_return"], "at_frame": frames}
                     save_progress()
@@ -277,7 +276,7 @@ def train_task(config: dict) -> dict:
         finally:
             progress.close()
             collector.shutdown()
-    summary.update(_greedy_evaluation(config, actor, task["eval_episodes"], seed=task["seed"] + 1000))
+    summary.update(greedy_evaluation(config, actor, task["eval_episodes"], seed=task["seed"] + 1000))
     summary.update({"frames": frames, "stored_episodes": len(storage)})
     print(
         f"[train_task] greedy policy at frame {frames}: return {summary['eval_return']:.4g} over "
