@@ -3,6 +3,8 @@ trips), bad input named, and a DQN trained by a plain torchrl script (written he
 
 import json
 import shutil
+import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -126,6 +128,9 @@ def test_bad_episodes_are_refused_with_the_reason(tmp_path):
     scored.set("score", torch.arange(steps.shape[0]).float())
     with pytest.raises(ValueError, match="changes within an episode"):
         import_episodes(scored, registration)
+    pytest.importorskip("minari")
+    with pytest.raises(FileNotFoundError, match="nothing is downloaded"):
+        read_minari("user/absent-v0", tmp_path / "no_datasets")
     import_episodes(steps, registration, tmp_path / "taken")
     with pytest.raises(FileExistsError, match="already holds"):
         import_episodes(steps, registration, tmp_path / "taken")
@@ -262,6 +267,14 @@ def test_the_task_stage_imports_a_minari_dataset_and_pins_the_policy(tmp_path, s
     assert summary["stored_episodes"] == len(scored)
     stored = TrajectoryStorage.load(tmp_path / "run" / "trajectories")
     assert stored.scores("imported") == scored.scores("score")
+    # ... and back out through the recipe, with those scores.
+    subprocess.run(
+        [sys.executable, str(REPO / "recipes" / "export_episodes.py"), str(tmp_path / "run"), "replay_buffer",
+         str(tmp_path / "exported")],
+        check=True, capture_output=True, cwd=REPO,
+    )  # fmt: skip
+    again = import_episodes(read_replay_buffer(tmp_path / "exported"), grid(**GRID))
+    assert again.scores("score") == scored.scores("score") and again.num_steps == scored.num_steps
     with pytest.raises(ValueError, match="not task.policy_sha256"):
         train_task(load_config("config", [f"run.dir={tmp_path / 'pinned'}", *base, "task.policy_sha256=" + "0" * 64]))
     with pytest.raises(ConfigError, match="task.policy and task.episodes go together"):
@@ -269,3 +282,24 @@ def test_the_task_stage_imports_a_minari_dataset_and_pins_the_policy(tmp_path, s
     with pytest.raises(ConfigError, match="needs task.episodes.dataset_id"):
         load_config("config", [*base[:-1], "task.episodes={format: minari}"])
     shutil.rmtree(tmp_path / "run")
+
+
+def test_the_python_api_personalises_the_plain_dqn_and_the_fused_actor_runs_in_a_torchrl_collector(tmp_path):
+    from torchrl_fusion.personalise import Personalisation
+
+    _train_plain_torchrl_dqn(tmp_path / "user", frames=400)
+    run = Personalisation(
+        tmp_path / "run",
+        registration={"_target_": "torchrl_fusion.envs.registrations.grid", "start": None},
+        wish="preference",
+        policy=tmp_path / "user" / "dqn.pt",
+        episodes={"format": "replay_buffer", "path": str(tmp_path / "user" / "replay_buffer")},
+        overrides=["task.hidden=[32]", "task.eval_episodes=2", "intent.episodes=all", "intent.updates=10"],
+    )
+    assert run.task()["stored_episodes"] > 0 and run.intent()["labelled_episodes"] > 0
+    actor, transforms = run.fused_actor()
+    assert "DynamicTemperature" in repr(transforms)
+    collector = Collector(run.make_env(num_envs=2, seed=0), actor, frames_per_batch=40, total_frames=40)
+    batch = next(iter(collector))
+    collector.shutdown()
+    assert batch["action"].shape == (2, 20) and (batch["next", "intent_temperature"] > 0).all()

@@ -415,6 +415,11 @@ class TrajectoryStorage:
             )
         self.set_scores(ids, torch.tensor(list(table.values())), name)
 
+    @property
+    def score_names(self) -> list[str]:
+        """The names of the stored score sets (``scores(name)`` reads one)."""
+        return sorted(name for name, table in self._scores.items() if table)
+
     def scores(self, name: str = "score") -> dict[int, float]:
         if name not in self._scores:
             raise KeyError(f"no scores named {name!r}; stored score sets: {sorted(self._scores)}.")

@@ -89,8 +89,13 @@ def read_minari(dataset_id: str, root: str | os.PathLike | None = None, *, obser
     with _datasets_root(root):
         try:
             dataset = minari.load_dataset(dataset_id, download=False)
-        except (FileNotFoundError, ValueError) as err:
-            raise FileNotFoundError(f"{source} cannot be opened: {err}") from None
+        except FileNotFoundError:
+            where = root if root is not None else os.environ.get("MINARI_DATASETS_PATH", "~/.minari/datasets")
+            raise FileNotFoundError(
+                f"{source} is not there: no {Path(where) / dataset_id} (local datasets only; nothing is downloaded)."
+            ) from None
+        except ValueError as err:
+            raise ValueError(f"{source} cannot be opened: {err}") from None
     columns: dict = {}
     for episode in dataset.iterate_episodes():
         steps = len(episode.rewards)

@@ -39,8 +39,11 @@ def _by_trajectory(steps: TensorDictBase, key: NestedKey) -> TensorDictBase:
     ids = steps.get(key).reshape(-1)
     order = torch.sort(ids, stable=True).indices
     steps = steps[order]
+    done = steps.get(("next", "done"), steps.get(("next", "terminated"), None))
+    if done is None:
+        return steps  # no done flag: to_stored_steps names what is missing
     # A trajectory that never ends (still running when the buffer was saved) would run into the next one.
-    ids, done = ids[order], steps.get(("next", "done"), steps.get(("next", "terminated"))).reshape(-1).bool()
+    ids, done = ids[order], done.reshape(-1).bool()
     last = torch.ones_like(done)
     last[:-1] = ids[1:] != ids[:-1]
     unfinished = last & ~done
