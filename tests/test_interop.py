@@ -303,3 +303,5 @@ def test_the_python_api_personalises_the_plain_dqn_and_the_fused_actor_runs_in_a
     batch = next(iter(collector))
     collector.shutdown()
     assert batch["action"].shape == (2, 20) and (batch["next", "intent_temperature"] > 0).all()
+    evaluation = run.evaluate(["evaluate.methods=[dqn,dynamic]", "evaluate.seeds=1", "evaluate.episodes=2"])
+    assert "| dynamic |" in evaluation["table"] and any("retention" in line for line in evaluation["verdict"])

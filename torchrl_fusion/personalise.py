@@ -17,11 +17,12 @@ from torchrl.envs import Compose, EnvBase
 
 from torchrl_fusion.pipeline import apply_overrides, load_config, validate
 from torchrl_fusion.pipeline.calibration import resolve_fusion
-from torchrl_fusion.pipeline.evaluation import build_actor, evaluate, markdown_table, static_temperature
+from torchrl_fusion.pipeline.evaluation import build_actor, evaluate, static_temperature
 from torchrl_fusion.pipeline.factories import build_env, fusion_transforms, uses_vae
 from torchrl_fusion.pipeline.intent import load_intent_model, train_intent, train_vae
 from torchrl_fusion.pipeline.morl import train_morl
 from torchrl_fusion.pipeline.task import load_task_actor, train_task
+from torchrl_fusion.pipeline.verdicts import verdict_block
 
 __all__ = ["Personalisation"]
 
@@ -62,7 +63,8 @@ class Personalisation:
             actor, transforms = run.fused_actor()          # calibrated from the stored episodes
             env = run.make_env(num_envs=8, seed=0)         # the env with those transforms
             collector = Collector(env, actor, frames_per_batch=800, total_frames=8000)
-            print(run.evaluate()["table"])                 # every method, intervals and verdict
+            evaluation = run.evaluate()                    # every method on the env
+            print(evaluation["table"], *evaluation["verdict"], sep="\n")  # the table, the verdict with intervals
     """
 
     def __init__(
@@ -136,9 +138,10 @@ class Personalisation:
         return build_env(config, num_envs, seed, fusion_state=state)
 
     def evaluate(self, overrides: Sequence[str] = ()) -> dict:
-        """Every method of ``evaluate.methods`` on the env (``evaluate.seeds`` × ``evaluate.episodes``, written to
-        ``evaluation/`` as ``recipes/evaluate.py`` writes it): ``{"results": method → metric → stats, "table":
-        the markdown table}``."""
+        """Every method of ``evaluate.methods`` on the env (``evaluate.seeds`` × ``evaluate.episodes``), written to
+        ``evaluation/`` as ``recipes/evaluate.py`` writes it: the evaluation's payload (``"results"``: method →
+        metric → statistics, ``"table"``: the markdown table, the fusion settings, …) and ``"verdict"``, the lines
+        of the verdict block with 95 % intervals."""
         config = apply_overrides(self.config, overrides) if overrides else copy.deepcopy(self.config)
-        results = evaluate(config)
-        return {"results": results, "table": markdown_table(config, results)}
+        result = evaluate(config)
+        return {**result, "verdict": verdict_block(config, result)}

@@ -32,11 +32,7 @@ FRAMES, NUM_ENVS, MAX_STEPS, SEED = 20_000, 8, 200, 0
 
 def make_env():
     return SerialEnv(
-        NUM_ENVS,
-        [
-            lambda i=i: GymEnv("CartPole-v1", max_episode_steps=MAX_STEPS, categorical_action_encoding=True)
-            for i in range(NUM_ENVS)
-        ],
+        NUM_ENVS, lambda: GymEnv("CartPole-v1", max_episode_steps=MAX_STEPS, categorical_action_encoding=True)
     )
 
 
