@@ -122,6 +122,8 @@ def test_bad_episodes_are_refused_with_the_reason(tmp_path):
     wrong["action"] = wrong["action"] + 4  # the grid has 4 actions
     with pytest.raises(ValueError, match="another action space"):
         import_episodes(wrong, registration)
+    with pytest.raises(ValueError, match=r"'observation' has shape \(2, 2\) per step, the env's spec \(4,\)"):
+        import_episodes(steps.clone().set("observation", steps["observation"].reshape(-1, 2, 2)), registration)
     with pytest.raises(ValueError, match=r"lacks 'in_desired'"):  # the grid's env computes it: not recomputable
         import_episodes(steps.exclude("in_desired", ("next", "in_desired")), registration)
     scored = steps.clone()

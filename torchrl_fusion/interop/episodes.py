@@ -117,7 +117,8 @@ def _actions(action: torch.Tensor, layout: StepLayout, source: str) -> torch.Ten
 
 def _cast(value: torch.Tensor, dtype: torch.dtype, shape: torch.Size, what: str, source: str) -> torch.Tensor:
     if tuple(value.shape[1:]) != tuple(shape):
-        if value.shape[1:].numel() == shape.numel():
+        squeezed = lambda dims: [d for d in dims if d != 1]  # noqa: E731
+        if squeezed(value.shape[1:]) == squeezed(shape):  # a flat per-step signal for a [1]-shaped spec, and back
             value = value.reshape(value.shape[0], *shape)
         else:
             raise ValueError(
@@ -179,7 +180,9 @@ def to_stored_steps(steps: TensorDictBase, registration: EnvRegistration, *, sou
     stored = TensorDict(batch_size=[end])
     stored.set("action", _actions(steps.get("action"), layout, source))
     reward = steps.get(("next", "reward")).reshape(end, -1)
-    stored.set(("next", "reward"), reward[:, :1].float() if reward.shape[-1] == 1 else reward.float())
+    if reward.shape[-1] != 1:
+        raise ValueError(f"{source}: {reward.shape[-1]} rewards per step; the task policy's reward is one number.")
+    stored.set(("next", "reward"), reward.float())
     flags = {"done": done, "terminated": terminated, "truncated": truncated}
     for name, value in flags.items():
         stored.set(("next", name), value.reshape(end, 1))
