@@ -13,7 +13,7 @@ from torchrl_fusion.feedback.wish import EpisodeScoreWish, SignalWish, as_wish
 
 __all__ = ["FEEDBACK_TYPES", "FeedbackNoise", "SimulatedHuman", "snippets"]
 
-FEEDBACK_TYPES = ("graded", "binary")
+FEEDBACK_TYPES = ("graded", "binary", "pairwise")
 
 
 @dataclass(frozen=True)
@@ -54,6 +54,9 @@ class SimulatedHuman:
     undesired step, ``mixed`` both. Highway's conflict experiment adds a term −1 per step above a speed limit
     (``SignalWish([..., {"signal": "speed", "above": 25.0, "weight": -1.0}])``).
 
+    Pairwise feedback (:meth:`compare`) answers "which of these two episodes is closer to what you want": the one with
+    the larger graded score, or "equal" (0.5) when the scores tie.
+
     Binary feedback keeps only whether the behaviour was substantial: ``sign(score)`` if
     ``|score| >= binary_fraction · length``, else 0 — for ``preference`` exactly the paper's "1 if the
     preferred states fill at least 25 % of the trajectory, 0 otherwise"; for a wish of negative terms only
@@ -65,7 +68,7 @@ class SimulatedHuman:
             mapping, or a wish object.
 
     Keyword Args:
-        feedback (str, optional): ``"graded"`` (default) or ``"binary"``.
+        feedback (str, optional): ``"graded"`` (default), ``"binary"`` or ``"pairwise"`` (answers :meth:`compare`).
         binary_fraction (float, optional): the binary threshold as a fraction of the length. Defaults to 0.25.
         noise (FeedbackNoise, optional): imperfect feedback; none by default.
         mask_key (NestedKey, optional): the validity mask of padded episodes. Defaults to ``"mask"``.
@@ -78,6 +81,8 @@ class SimulatedHuman:
         tensor([1.])
         >>> SimulatedHuman({"in_undesired": -2.0}, feedback="binary").score(steps)[0]
         tensor([-1.])
+        >>> SimulatedHuman("preference", feedback="pairwise").compare(steps, steps[:, :1])[0]  # 2 desired steps vs 1
+        tensor([1.])
     """
 
     def __init__(
@@ -114,6 +119,11 @@ class SimulatedHuman:
             episodes (TensorDictBase): with the signals at ``("next", key)`` and, if padded, the mask.
             generator (torch.Generator, optional): randomness of the noise models.
         """
+        if self.feedback == "pairwise":
+            raise ValueError("pairwise feedback compares two episodes: call compare(first, second), not score().")
+        return self._scores(episodes, generator)
+
+    def _graded(self, episodes: TensorDictBase) -> torch.Tensor:
         if episodes.ndim != 2:
             raise ValueError(f"expected [B, T] episodes, got batch size {tuple(episodes.batch_size)}.")
         score = self.wish.episode_scores(episodes, self.mask_key)
@@ -122,6 +132,37 @@ class SimulatedHuman:
             raise ValueError(
                 f"the wish {self.wish!r} scored episode row {row} as {score[row].item()}; scores must be finite."
             )
+        return score
+
+    def compare(
+        self, first: TensorDictBase, second: TensorDictBase, generator: torch.Generator | None = None
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """Answers ``[B]`` pairs of padded episodes ``[B, T]`` (the two may be padded to other lengths): the
+        probability that the first is preferred — 1, 0, or 0.5 when their graded scores tie — and the mask ``[B]`` of
+        answered pairs.
+
+        Noise (:class:`FeedbackNoise`): ``score_std`` perturbs each episode's graded score before the comparison,
+        ``flip_probability`` turns an answer ``y`` into ``1 − y``, ``skip_probability`` leaves a pair unanswered
+        (NaN).
+        """
+        if first.shape[0] != second.shape[0]:
+            raise ValueError(f"compare takes pairs: {first.shape[0]} first episodes but {second.shape[0]} second ones.")
+        a, b = self._graded(first), self._graded(second)
+        n = a.shape[0]
+        noise = self.noise
+        if noise.score_std > 0:
+            a = a + noise.score_std * torch.randn(n, generator=generator)
+            b = b + noise.score_std * torch.randn(n, generator=generator)
+        answer = (a > b).float() + 0.5 * (a == b).float()
+        if noise.flip_probability > 0:
+            answer = torch.where(torch.rand(n, generator=generator) < noise.flip_probability, 1.0 - answer, answer)
+        answered = torch.ones(n, dtype=torch.bool)
+        if noise.skip_probability > 0:
+            answered = torch.rand(n, generator=generator) >= noise.skip_probability
+        return torch.where(answered, answer, float("nan")), answered
+
+    def _scores(self, episodes: TensorDictBase, generator: torch.Generator | None) -> tuple[torch.Tensor, torch.Tensor]:
+        score = self._graded(episodes)
         if self.feedback == "binary":
             score = torch.where(score.abs() >= self.binary_fraction * self._lengths(episodes), torch.sign(score), 0.0)
         labelled = torch.ones_like(score, dtype=torch.bool)

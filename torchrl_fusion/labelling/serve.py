@@ -26,6 +26,11 @@ def build_labelling(config: dict):
     """``(app, store)`` for ``config``'s run: the queue is the intent stage's draw (``intent.seed``, ``label.episodes``
     or ``intent.episodes`` long) from the run's trajectory storage (its own or an inherited run's, read only); the
     scores go to ``run.dir/labels/`` — ``scores.json`` there is the file to give ``intent.score_file``."""
+    if config["intent"]["feedback"] == "pairwise":
+        raise ConfigError(
+            "the labelling app scores episodes one at a time (graded or binary); pairwise comparisons come from the "
+            "simulated user only so far: set intent.feedback=graded or binary to label."
+        )
     run = RunDirectory(config)
     storage = run.open_trajectories()
     reg = registration(config)

@@ -9,6 +9,7 @@ from torchrl_fusion.objectives.optim import (
     make_optimizer,
     optimisation_step,
 )
+from torchrl_fusion.objectives.preference import BradleyTerryLoss
 from torchrl_fusion.objectives.rudder import RUDDERLoss
 from torchrl_fusion.objectives.vae import VAELoss
 
@@ -16,6 +17,7 @@ __all__ = [
     "RUDDER_AUTHORS_CODE",
     "RUDDER_PAPER",
     "VAE_PAPER",
+    "BradleyTerryLoss",
     "FittedQEvaluationLoss",
     "OptimConfig",
     "RUDDERLoss",

@@ -116,14 +116,12 @@ class RUDDERLoss(LossModule):
         extra = [model_in.observation, model_in.action] if model_in is not None else []
         return [*extra, self.tensor_keys.mask, self.tensor_keys.score]
 
-    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
+    def _predictions(
+        self, tensordict: TensorDictBase
+    ) -> tuple[TensorDictBase, torch.Tensor, torch.Tensor, torch.Tensor]:
+        """The model run in sequence mode on ``[B, T]`` episodes: ``(output, value [B, T], lookahead [B, T],
+        mask [B, T])`` — for a causal model, the steps after the batch's longest episode cut first."""
         keys = self.tensor_keys
-        if tensordict.ndim != 2:
-            raise ValueError(
-                f"RUDDERLoss expects a [B, T] tensordict of episodes, got batch size {tuple(tensordict.batch_size)}."
-            )
-        if tensordict.batch_size.numel() == 0:
-            raise ValueError(f"RUDDERLoss got an empty batch (batch size {tuple(tensordict.batch_size)}).")
         given_mask = tensordict.get(keys.mask, None)
         causal = getattr(self.intent_model, "is_causal", False)
         if (
@@ -144,6 +142,40 @@ class RUDDERLoss(LossModule):
         lookahead = tensordict.get(keys.lookahead).squeeze(-1)
         mask = tensordict.get(keys.mask, None)
         mask = torch.ones_like(value, dtype=torch.bool) if mask is None else mask.reshape(value.shape)
+        return tensordict, value, lookahead, mask
+
+    def _credit_terms(
+        self, target: torch.Tensor, value: torch.Tensor, lookahead: torch.Tensor, valid: torch.Tensor
+    ) -> tuple[torch.Tensor, torch.Tensor]:
+        """``(L_c, L_e)``, unweighted: every valid step's prediction against the episode's ``target`` ``[B]``, and
+        the look-ahead head against the prediction ``δ`` steps later."""
+        lengths = valid.sum(-1)
+        loss_continuous = (((target.unsqueeze(-1) - value).square() * valid).sum(-1) / lengths).mean()
+        delta = self.delta
+        if value.shape[-1] > delta:
+            target_valid = valid[:, delta:]  # step t + δ is valid, hence t too
+            count = target_valid.sum(-1)
+            per_episode = ((value[:, delta:] - lookahead[:, :-delta]).square() * target_valid).sum(-1)
+            eligible = count > 0
+            loss_lookahead = (per_episode[eligible] / count[eligible]).mean() if eligible.any() else value.sum() * 0
+        else:
+            loss_lookahead = value.sum() * 0
+        return loss_continuous, loss_lookahead
+
+    @staticmethod
+    def _final(value: torch.Tensor, valid: torch.Tensor) -> torch.Tensor:
+        """Each episode's prediction at its last valid step, ``Q̃_H`` ``[B]``."""
+        return value.gather(-1, (valid.sum(-1).long() - 1).clamp_min(0).unsqueeze(-1)).squeeze(-1)
+
+    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
+        keys = self.tensor_keys
+        if tensordict.ndim != 2:
+            raise ValueError(
+                f"RUDDERLoss expects a [B, T] tensordict of episodes, got batch size {tuple(tensordict.batch_size)}."
+            )
+        if tensordict.batch_size.numel() == 0:
+            raise ValueError(f"RUDDERLoss got an empty batch (batch size {tuple(tensordict.batch_size)}).")
+        tensordict, value, lookahead, mask = self._predictions(tensordict)
         score = tensordict.get(keys.score).reshape(value.shape).to(value.dtype)
         if not bool(torch.isfinite(score[mask]).all()):
             row = int((~torch.isfinite(score) & mask).any(-1).nonzero()[0])
@@ -158,22 +190,9 @@ class RUDDERLoss(LossModule):
             )
         score = score[:, 0]
         valid = mask.to(value.dtype)
-        lengths = valid.sum(-1)
-
-        final = value.gather(-1, (lengths.long() - 1).clamp_min(0).unsqueeze(-1)).squeeze(-1)
+        final = self._final(value, valid)
         loss_main = (score - final).square().mean()
-        loss_continuous = (((score.unsqueeze(-1) - value).square() * valid).sum(-1) / lengths).mean()
-
-        delta = self.delta
-        if value.shape[-1] > delta:
-            target_valid = valid[:, delta:]  # step t + δ is valid, hence t too
-            count = target_valid.sum(-1)
-            per_episode = ((value[:, delta:] - lookahead[:, :-delta]).square() * target_valid).sum(-1)
-            eligible = count > 0
-            loss_lookahead = (per_episode[eligible] / count[eligible]).mean() if eligible.any() else value.sum() * 0
-        else:
-            loss_lookahead = value.sum() * 0
-
+        loss_continuous, loss_lookahead = self._credit_terms(score, value, lookahead, valid)
         return TensorDict(
             {
                 "loss_main": self.main_weight * loss_main,

@@ -257,7 +257,8 @@ class IntentConfig:
     episodes: Any = 2000
     mode: str = "preference"  # a wish the env registration names (the paper's: preference | avoidance | mixed)
     wish: Any = None  # instead of the mode's: {signal: weight}, a term list, or a _target_ (e.g. an EpisodeScoreWish)
-    feedback: str = "graded"  # graded | binary
+    feedback: str = "graded"  # graded | binary | pairwise (which of two episodes is closer to the wish)
+    pairs: int = 300  # pairwise: how many pairs of the intent.episodes drawn are compared (BradleyTerryLoss learns)
     snippet_length: Optional[int] = None  # train on random snippets of this many steps (Pong: 50)
     features: Any = "observation"  # a featuriser the registration names, "vae" (pixels), or a _target_
     score_file: Optional[str] = None  # a real user's scores: CSV episode_id,score or JSON {"id": score}
@@ -285,8 +286,14 @@ class IntentConfig:
             batch_size=self.batch_size,
             lr=self.lr,
             checkpoint_every=self.checkpoint_every,
+            pairs=self.pairs,
         )
         _non_negative("intent", weight_decay=self.weight_decay)
+        if self.feedback == "pairwise" and (self.score_file or self.snippet_length):
+            raise ConfigError(
+                "intent.feedback=pairwise compares whole stored episodes drawn for the simulated user: it takes no "
+                "intent.score_file (scores, not comparisons) and no intent.snippet_length."
+            )
         if self.feedback not in FEEDBACK_TYPES:
             raise ConfigError(f"intent.feedback must be one of {FEEDBACK_TYPES}, got {self.feedback!r}.")
         if self.snippet_length is not None:

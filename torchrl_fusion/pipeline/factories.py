@@ -188,9 +188,19 @@ def make_intent_model(config: dict, vae: VAE | None = None) -> IntentLSTM:
     )
 
 
+_SCORE_LOSS = "torchrl_fusion.objectives.RUDDERLoss"
+_PAIR_LOSS = "torchrl_fusion.objectives.BradleyTerryLoss"
+
+
 def make_intent_loss(config: dict, model: IntentLSTM):
-    """The loss module of ``intent.loss`` (a ``_target_``, default ``RUDDERLoss``), given the model as first argument."""
-    return build(config["intent"]["loss"], "intent.loss", model, kinds=(nn.Module,))
+    """The loss module of ``intent.loss`` (a ``_target_``, default ``RUDDERLoss``), given the model as first argument.
+
+    Pairwise feedback (``intent.feedback=pairwise``) learns from pairs, not scores: the default ``RUDDERLoss`` is
+    then :class:`~torchrl_fusion.objectives.BradleyTerryLoss` with the same keyword arguments."""
+    node = dict(config["intent"]["loss"])
+    if config["intent"]["feedback"] == "pairwise" and node.get("_target_") == _SCORE_LOSS:
+        node["_target_"] = _PAIR_LOSS
+    return build(node, "intent.loss", model, kinds=(nn.Module,))
 
 
 # Keys of an ``intent.wish`` node that describe the wish rather than build it: they are never signals or arguments.

@@ -25,7 +25,7 @@ from torchrl_fusion.pipeline.factories import (  # noqa: E402
 )
 from torchrl_fusion.pipeline.run import RunDirectory, load_state_dict_checked, locked_stage, seed_everything  # noqa: E402
 
-__all__ = ["train_vae", "train_intent", "load_intent_model", "load_vae", "label_episodes"]
+__all__ = ["train_vae", "train_intent", "load_intent_model", "load_vae", "label_episodes", "label_pairs"]
 
 
 def _optim_config(section: dict) -> OptimConfig:
@@ -90,6 +90,8 @@ def label_episodes(config: dict, storage: TrajectoryStorage, generator: torch.Ge
         episodes = storage.sample_episodes(count, generator=generator, scored="user")
         episodes.set("score", episodes.get("user"))
         return episodes
+    if intent["feedback"] == "pairwise":
+        return label_pairs(config, storage, generator)[0]
     human = make_simulated_human(config)
     episodes = storage.sample_episodes(episodes_to_label(intent["episodes"], len(storage)), generator=generator)
     if intent["snippet_length"]:
@@ -101,6 +103,37 @@ def label_episodes(config: dict, storage: TrajectoryStorage, generator: torch.Ge
     episodes = episodes[labelled]
     episodes.set("score", score[labelled].unsqueeze(-1).expand(episodes.shape).clone())
     return episodes
+
+
+def label_pairs(config: dict, storage: TrajectoryStorage, generator: torch.Generator) -> tuple[TensorDict, TensorDict]:
+    """Pairwise feedback: ``intent.pairs`` pairs of distinct episodes among ``intent.episodes`` drawn, answered by the
+    simulated user (:meth:`~torchrl_fusion.feedback.SimulatedHuman.compare`).
+
+    Returns ``(episodes, pairs)``: the compared episodes ``[K, T]`` with ``"score"``, each one's share of its
+    comparisons won (a tie counts half) — the per-episode score the calibration reads —, and the answered pairs
+    ``[P, 2, T]`` with ``"preference"`` (``y`` for the first episode, ``1 − y`` for the second), what
+    :class:`~torchrl_fusion.objectives.BradleyTerryLoss` learns from.
+    """
+    intent = config["intent"]
+    drawn = storage.sample_episodes(episodes_to_label(intent["episodes"], len(storage)), generator=generator)
+    if drawn.shape[0] < 2:
+        raise ConfigError(f"intent.feedback=pairwise needs at least 2 episodes to compare; {drawn.shape[0]} drawn.")
+    first = torch.randint(drawn.shape[0], (intent["pairs"],), generator=generator)
+    # The second of each pair is another episode: an offset of 1 .. K-1 from the first.
+    second = (first + 1 + torch.randint(drawn.shape[0] - 1, (intent["pairs"],), generator=generator)) % drawn.shape[0]
+    preference, answered = make_simulated_human(config).compare(drawn[first], drawn[second], generator)
+    first, second, preference = first[answered], second[answered], preference[answered]
+    compared = torch.unique(torch.cat([first, second]))
+    won = torch.zeros(drawn.shape[0]).index_add_(0, first, preference).index_add_(0, second, 1 - preference)
+    played = torch.zeros(drawn.shape[0]).index_add_(0, torch.cat([first, second]), torch.ones(2 * first.numel()))
+    remap = torch.full((drawn.shape[0],), -1, dtype=torch.long)
+    remap[compared] = torch.arange(compared.numel())
+    episodes = drawn[compared]
+    episodes.set("score", (won / played.clamp_min(1))[compared].unsqueeze(-1).expand(episodes.shape).clone())
+    pairs = episodes.exclude("score")[torch.stack([remap[first], remap[second]], -1)]  # [P, 2, T]
+    both = torch.stack([preference, 1 - preference], -1)
+    pairs.set("preference", both.unsqueeze(-1).expand(pairs.shape).clone())
+    return episodes, pairs
 
 
 _FEATURISER = "feature_extractor."  # the prefix of the featuriser's entries in the intent model's state dict
@@ -180,7 +213,9 @@ def train_intent(config: dict) -> dict:
         episodes_to_label(intent["episodes"], len(storage))
     run.save_config("intent")
     generator = torch.Generator().manual_seed(intent["seed"])
-    data = label_episodes(config, storage, generator)
+    pairwise = intent["feedback"] == "pairwise"
+    # Pairwise feedback trains on the answered pairs [P, 2, T]; the other feedback types on scored episodes [K, T].
+    data = label_pairs(config, storage, generator)[1] if pairwise else label_episodes(config, storage, generator)
     model = make_intent_model(config, load_vae(config))
     if model.featuriser_is_frozen:  # the VAE's encoder: its features of the labelled episodes, once, not per update
         data = model.cache_features(data).exclude(model.keys.observation)
@@ -240,13 +275,24 @@ def train_intent(config: dict) -> dict:
     if history:
         _plot_losses(history, run.path / "intent_loss.png")
     final = history[-1] if history else {}
-    summary = {
-        "intent_loss": final.get("loss", float("nan")),
-        "final_prediction_mae": final.get("final_prediction_mae", float("nan")),
-        "labelled_episodes": int(data.shape[0]),
-        "score_mean": float(data["score"][:, 0].mean()),
-    }
-    published = {"model": _published_state(model), "labelled_episodes": int(data.shape[0]), "summary": summary}
+    labelled = int(torch.unique(data["episode_id"][..., 0]).numel()) if pairwise else int(data.shape[0])
+    summary = {"intent_loss": final.get("loss", float("nan")), "labelled_episodes": labelled}
+    if pairwise:
+        summary.update(
+            {
+                "pairs": int(data.shape[0]),
+                "pair_accuracy": final.get("pair_accuracy", float("nan")),
+                "preference_mean": float(data["preference"][:, 0, 0].mean()),
+            }
+        )
+    else:
+        summary.update(
+            {
+                "final_prediction_mae": final.get("final_prediction_mae", float("nan")),
+                "score_mean": float(data["score"][:, 0].mean()),
+            }
+        )
+    published = {"model": _published_state(model), "labelled_episodes": labelled, "summary": summary}
     if model.featuriser_is_frozen:  # which VAE's features it learned on: a retrained VAE must not slip in
         published["featuriser_sha256"] = _featuriser_digest(run)
     run.save_checkpoint("intent", published)

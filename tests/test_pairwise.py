@@ -1,0 +1,121 @@
+"""Pairwise feedback: the Bradley-Terry loss against a hand computation, the simulated user's answers and noise
+rates, and the intent stage learning from pairs through calibration and evaluation."""
+
+import json
+import math
+
+import pytest
+import torch
+from tensordict import TensorDict
+from torch import nn
+
+from torchrl_fusion.feedback import FeedbackNoise, SimulatedHuman
+from torchrl_fusion.objectives import BradleyTerryLoss
+from torchrl_fusion.pipeline import load_config, run_pipeline
+from torchrl_fusion.pipeline.config import ConfigError
+
+
+class Echo(nn.Module):
+    """A stand-in intent model: its prediction at every step is the step's first observation feature; its look-ahead
+    head predicts 0."""
+
+    def forward(self, tensordict):
+        value = tensordict["observation"][..., :1]
+        tensordict.set("intent_value", value)
+        tensordict.set("intent_value_lookahead", torch.zeros_like(value))
+        return tensordict
+
+
+def _pairs(first_values, second_values, preference, steps=3):
+    observation = torch.tensor([first_values, second_values]).T  # [P, 2]
+    observation = observation[:, :, None, None].expand(len(preference), 2, steps, 1)
+    preference = torch.tensor(preference)
+    return TensorDict(
+        {
+            "observation": observation.clone(),
+            "mask": torch.ones(len(preference), 2, steps, dtype=torch.bool),
+            "preference": torch.stack([preference, 1 - preference], -1)[..., None].expand(-1, -1, steps).clone(),
+        },
+        [len(preference), 2, steps],
+    )
+
+
+def test_bradley_terry_loss_matches_a_hand_computation():
+    loss = BradleyTerryLoss(Echo(), delta=1)
+    # Pair 0: A predicts 2, B 0.5, the user prefers A. Pair 1: A 0, B 1, the user finds them equal.
+    out = loss(_pairs([2.0, 0.0], [0.5, 1.0], [1.0, 0.5]))
+    softplus = lambda x: math.log1p(math.exp(x))  # noqa: E731  (−log σ(x) = softplus(−x))
+    expected_main = (softplus(-1.5) + 0.5 * softplus(1.0) + 0.5 * softplus(-1.0)) / 2
+    assert out["loss_main"].item() == pytest.approx(expected_main, rel=1e-6)
+    assert out["loss_continuous"].item() == pytest.approx(0.0, abs=1e-7)  # constant predictions: no credit error
+    assert out["loss_lookahead"].item() == pytest.approx(0.1 * (4 + 0.25 + 0 + 1) / 4, rel=1e-6)
+    assert out["loss_anchor"].item() == pytest.approx(0.01 * (4 + 0.25 + 0 + 1) / 4, rel=1e-6)
+    assert out["pair_accuracy"].item() == 1.0 and out["preference_mean"].item() == 0.75
+
+
+def test_bradley_terry_loss_refuses_what_is_not_pairs():
+    loss = BradleyTerryLoss(Echo())
+    with pytest.raises(ValueError, match=r"expects a \[B, 2, T\] tensordict"):
+        loss(_pairs([1.0], [0.0], [1.0]).reshape(2, 3))
+    bad = _pairs([1.0], [0.0], [1.0])
+    bad["preference"][:, 1] = 0.7
+    with pytest.raises(ValueError, match="must add up to 1"):
+        loss(bad)
+
+
+def _episodes(desired_steps, length=4):
+    desired = torch.arange(length).unsqueeze(0) < torch.tensor(desired_steps).unsqueeze(-1)
+    n = len(desired_steps)
+    return TensorDict(
+        {"next": {"in_desired": desired.unsqueeze(-1)}, "mask": torch.ones(n, length, dtype=torch.bool)}, [n, length]
+    )
+
+
+def test_the_simulated_user_prefers_the_higher_score_and_its_noise_keeps_its_rates():
+    human = SimulatedHuman("preference", feedback="pairwise")
+    answer, answered = human.compare(_episodes([3, 1, 2]), _episodes([1, 3, 2]))
+    assert answer.tolist() == [1.0, 0.0, 0.5] and answered.all()
+    with pytest.raises(ValueError, match="call compare"):
+        human.score(_episodes([1]))
+    n = 20_000
+    first, second = _episodes([3] * n), _episodes([0] * n)
+    noisy = SimulatedHuman(
+        "preference", feedback="pairwise", noise=FeedbackNoise(flip_probability=0.2, skip_probability=0.1)
+    )
+    answer, answered = noisy.compare(first, second, torch.Generator().manual_seed(0))
+    assert answered.float().mean().item() == pytest.approx(0.9, abs=0.01)
+    assert (answer[answered] == 0).float().mean().item() == pytest.approx(0.2, abs=0.01)
+
+
+def test_pairwise_feedback_runs_the_pipeline_and_is_refused_with_scores(tmp_path):
+    overrides = [
+        f"run.dir={tmp_path}",
+        "task.total_frames=800",
+        "task.frames_per_batch=80",
+        "task.learning_starts=100",
+        "task.eval_every=5",
+        "task.eval_episodes=4",
+        "task.hidden=[32]",
+        "intent.feedback=pairwise",
+        "intent.episodes=30",
+        "intent.pairs=40",
+        "intent.updates=10",
+        "evaluate.methods=[dqn,rudder,dynamic]",
+        "evaluate.seeds=1",
+        "evaluate.episodes=4",
+        "evaluate.num_envs=4",
+    ]
+    summary = run_pipeline(load_config("config", overrides), log=lambda *_: None)
+    assert summary["train_intent"]["pairs"] == 40 and 0 < summary["train_intent"]["labelled_episodes"] <= 30
+    results = json.loads((tmp_path / "evaluation" / "results.json").read_text())
+    assert set(results["results"]) == {"dqn", "rudder", "dynamic"}
+    assert results["fusion_sources"]["t_min"] == "calibrated"  # the calibration read the pairs' win rates
+    with pytest.raises(ConfigError, match="takes no intent.score_file"):
+        load_config("config", ["intent.feedback=pairwise", "intent.score_file=scores.csv"])
+
+
+def test_the_labelling_app_refuses_pairwise_feedback_in_one_line(tmp_path):
+    from torchrl_fusion.labelling import build_labelling
+
+    with pytest.raises(ConfigError, match="scores episodes one at a time"):
+        build_labelling(load_config("config", [f"run.dir={tmp_path}", "intent.feedback=pairwise"]))
