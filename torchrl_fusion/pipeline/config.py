@@ -43,6 +43,7 @@ __all__ = [
     "PAPER_FUSION",
     "PipelineConfig",
     "apply_overrides",
+    "DEFAULT_PAIRS",
     "episodes_to_label",
     "load_config",
     "save_config",
@@ -53,6 +54,7 @@ CONFIG_DIR = Path(__file__).resolve().parents[1] / "configs"
 CONFIG_SEARCH_PATH = "pkg://torchrl_fusion.configs"
 METHODS = ("dqn", "rudder", "morl", "static", "dynamic", "product", "mixture", "entropy_threshold", "entropy_weighted")
 LOGGERS = ("csv", "tensorboard", "wandb")
+DEFAULT_PAIRS = 300  # intent.pairs when null: comparisons a person can answer in a sitting
 BACKENDS = ("local", "ray")
 
 
@@ -258,7 +260,9 @@ class IntentConfig:
     mode: str = "preference"  # a wish the env registration names (the paper's: preference | avoidance | mixed)
     wish: Any = None  # instead of the mode's: {signal: weight}, a term list, or a _target_ (e.g. an EpisodeScoreWish)
     feedback: str = "graded"  # graded | binary | pairwise (which of two episodes is closer to the wish)
-    pairs: int = 300  # pairwise: how many pairs of the intent.episodes drawn are compared (BradleyTerryLoss learns)
+    # pairwise: how many pairs of the intent.episodes drawn are compared (BradleyTerryLoss learns); null: 300. Null,
+    # not 300, so that configs saved before pairwise feedback existed compare equal to today's.
+    pairs: Optional[int] = None
     snippet_length: Optional[int] = None  # train on random snippets of this many steps (Pong: 50)
     features: Any = "observation"  # a featuriser the registration names, "vae" (pixels), or a _target_
     score_file: Optional[str] = None  # a real user's scores: CSV episode_id,score or JSON {"id": score}
@@ -286,8 +290,11 @@ class IntentConfig:
             batch_size=self.batch_size,
             lr=self.lr,
             checkpoint_every=self.checkpoint_every,
-            pairs=self.pairs,
         )
+        if self.pairs is not None:
+            _positive("intent", pairs=self.pairs)
+            if self.feedback != "pairwise":
+                raise ConfigError(f"intent.pairs = {self.pairs} counts comparisons: it needs intent.feedback=pairwise.")
         _non_negative("intent", weight_decay=self.weight_decay)
         if self.feedback == "pairwise" and (self.score_file or self.snippet_length):
             raise ConfigError(

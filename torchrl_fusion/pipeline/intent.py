@@ -15,7 +15,7 @@ from torchrl_fusion.feedback import snippets  # noqa: E402
 from torchrl_fusion.modules import VAE, IntentLSTM  # noqa: E402
 from torchrl_fusion.objectives import OptimConfig, VAELoss, make_optimizer, optimisation_step  # noqa: E402
 from torchrl_fusion.pipeline.calibration import _sha256  # noqa: E402
-from torchrl_fusion.pipeline.config import ConfigError, episodes_to_label  # noqa: E402
+from torchrl_fusion.pipeline.config import DEFAULT_PAIRS, ConfigError, episodes_to_label  # noqa: E402
 from torchrl_fusion.pipeline.factories import (  # noqa: E402
     make_intent_loss,
     make_intent_model,
@@ -106,7 +106,7 @@ def label_episodes(config: dict, storage: TrajectoryStorage, generator: torch.Ge
 
 
 def label_pairs(config: dict, storage: TrajectoryStorage, generator: torch.Generator) -> tuple[TensorDict, TensorDict]:
-    """Pairwise feedback: ``intent.pairs`` pairs of distinct episodes among ``intent.episodes`` drawn, answered by the
+    """Pairwise feedback: ``intent.pairs`` (null: :data:`~torchrl_fusion.pipeline.config.DEFAULT_PAIRS`) pairs of distinct episodes among ``intent.episodes`` drawn, answered by the
     simulated user (:meth:`~torchrl_fusion.feedback.SimulatedHuman.compare`).
 
     Returns ``(episodes, pairs)``: the compared episodes ``[K, T]`` with ``"score"``, each one's share of its
@@ -115,12 +115,13 @@ def label_pairs(config: dict, storage: TrajectoryStorage, generator: torch.Gener
     :class:`~torchrl_fusion.objectives.BradleyTerryLoss` learns from.
     """
     intent = config["intent"]
+    count = intent["pairs"] or DEFAULT_PAIRS
     drawn = storage.sample_episodes(episodes_to_label(intent["episodes"], len(storage)), generator=generator)
     if drawn.shape[0] < 2:
         raise ConfigError(f"intent.feedback=pairwise needs at least 2 episodes to compare; {drawn.shape[0]} drawn.")
-    first = torch.randint(drawn.shape[0], (intent["pairs"],), generator=generator)
+    first = torch.randint(drawn.shape[0], (count,), generator=generator)
     # The second of each pair is another episode: an offset of 1 .. K-1 from the first.
-    second = (first + 1 + torch.randint(drawn.shape[0] - 1, (intent["pairs"],), generator=generator)) % drawn.shape[0]
+    second = (first + 1 + torch.randint(drawn.shape[0] - 1, (count,), generator=generator)) % drawn.shape[0]
     preference, answered = make_simulated_human(config).compare(drawn[first], drawn[second], generator)
     first, second, preference = first[answered], second[answered], preference[answered]
     compared = torch.unique(torch.cat([first, second]))
