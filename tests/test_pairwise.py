@@ -119,3 +119,15 @@ def test_the_labelling_app_refuses_pairwise_feedback_in_one_line(tmp_path):
 
     with pytest.raises(ConfigError, match="scores episodes one at a time"):
         build_labelling(load_config("config", [f"run.dir={tmp_path}", "intent.feedback=pairwise"]))
+
+
+def test_the_simulated_users_noise_is_a_setting_checked_like_the_others():
+    from torchrl_fusion.pipeline.factories import make_simulated_human
+
+    config = load_config("config", ["intent.feedback=binary", "intent.noise={flip_probability: 0.2}"])
+    assert make_simulated_human(config).noise == FeedbackNoise(flip_probability=0.2)
+    assert make_simulated_human(load_config("config")).noise == FeedbackNoise()  # null: a noise-free user
+    with pytest.raises(ConfigError, match="flip_probability must lie in"):
+        load_config("config", ["intent.noise={flip_probability: 1.5}"])
+    with pytest.raises(ConfigError, match="intent.noise"):
+        load_config("config", ["intent.noise={flips: 0.2}"])

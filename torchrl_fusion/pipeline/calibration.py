@@ -93,11 +93,11 @@ def _inputs(config: dict, run) -> dict:
         inputs["rules"] = {k: v for k, v in inputs["rules"].items() if k not in _SELECTION_KEYS}
     else:
         inputs["fusion_operator"] = config["fusion"]["operator"]
-    # intent.pairs only when set (pairwise feedback): calibrations written before it existed keep their inputs.
+    # intent.pairs and intent.noise only when set: calibrations written before they existed keep their inputs.
     inputs["intent"] = {
         k: v
         for k, v in config["intent"].items()
-        if k not in ("updates", "resume", "checkpoint_every") and not (k == "pairs" and v is None)
+        if k not in ("updates", "resume", "checkpoint_every") and not (k in ("pairs", "noise") and v is None)
     }
     if config["fusion"]["intent_values"] != "rudder":  # only then: earlier calibrations keep their inputs
         inputs["intent_values"] = config["fusion"]["intent_values"]

@@ -266,6 +266,9 @@ class IntentConfig:
     snippet_length: Optional[int] = None  # train on random snippets of this many steps (Pong: 50)
     features: Any = "observation"  # a featuriser the registration names, "vae" (pixels), or a _target_
     score_file: Optional[str] = None  # a real user's scores: CSV episode_id,score or JSON {"id": score}
+    # The simulated user's errors, for robustness studies: {flip_probability, score_std, skip_probability}
+    # (FeedbackNoise; each 0 when left out). Null (no noise), not a node of zeros, so that earlier configs compare equal.
+    noise: Any = None
     hidden_size: int = 64
     updates: int = 3000
     batch_size: int = 64
@@ -291,6 +294,15 @@ class IntentConfig:
             lr=self.lr,
             checkpoint_every=self.checkpoint_every,
         )
+        if self.noise is not None:
+            from torchrl_fusion.feedback import FeedbackNoise
+
+            if not isinstance(self.noise, dict):
+                raise ConfigError(f"intent.noise must be a mapping (FeedbackNoise's fields), got {self.noise!r}.")
+            try:
+                FeedbackNoise(**self.noise)
+            except (TypeError, ValueError) as err:
+                raise ConfigError(f"intent.noise: {err}") from None
         if self.pairs is not None:
             _positive("intent", pairs=self.pairs)
             if self.feedback != "pairwise":

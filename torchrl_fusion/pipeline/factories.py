@@ -20,7 +20,7 @@ from torchrl.modules import MLP, QValueActor
 
 from torchrl_fusion.envs.registration import EnvRegistration, IntentFeatures
 from torchrl_fusion.evaluation import collect_episodes
-from torchrl_fusion.feedback import SimulatedHuman, Wish, as_wish
+from torchrl_fusion.feedback import FeedbackNoise, SimulatedHuman, Wish, as_wish
 from torchrl_fusion.modules import VAE, ConstantTemperatureSchedule, IntentKeys, IntentLSTM
 from torchrl_fusion.pipeline.config import ConfigError
 from torchrl_fusion.pipeline.targets import check_targets
@@ -286,8 +286,13 @@ def measures_wish_score(config: dict) -> bool:
 
 
 def make_simulated_human(config: dict) -> SimulatedHuman:
-    """The simulated user of ``intent``: its wish (:func:`make_wish`) and feedback."""
-    return SimulatedHuman(make_wish(config), feedback=config["intent"]["feedback"])
+    """The simulated user of ``intent``: its wish (:func:`make_wish`), feedback and noise (``intent.noise``)."""
+    noise = config["intent"].get("noise")
+    return SimulatedHuman(
+        make_wish(config),
+        feedback=config["intent"]["feedback"],
+        noise=FeedbackNoise(**noise) if noise else None,
+    )
 
 
 def intent_window(config: dict) -> int | None:

@@ -96,7 +96,7 @@ def label_episodes(config: dict, storage: TrajectoryStorage, generator: torch.Ge
     episodes = storage.sample_episodes(episodes_to_label(intent["episodes"], len(storage)), generator=generator)
     if intent["snippet_length"]:
         episodes = snippets(episodes, intent["snippet_length"], generator=generator)
-    score, labelled = human.score(episodes)
+    score, labelled = human.score(episodes, generator)  # the generator draws the noise, if any
     if not intent["snippet_length"]:
         ids = episodes["episode_id"][:, 0]
         storage.set_scores(ids[labelled], score[labelled], name=f"{intent['mode']}_{intent['feedback']}")
