@@ -80,7 +80,8 @@ def label_episodes(config: dict, storage: TrajectoryStorage, generator: torch.Ge
 
     With ``intent.snippet_length`` (Pong), each episode contributes one random snippet scored on its own steps.
     With ``intent.score_file``, the scores come from that file instead (a real user's, by episode id; see
-    :func:`torchrl_fusion.data.read_score_file`) and only the scored episodes are sampled.
+    :func:`torchrl_fusion.data.read_score_file`) and only the scored episodes are sampled. With pairwise feedback,
+    the compared episodes with their share of comparisons won as score (:func:`label_pairs`).
     """
     intent = config["intent"]
     score_file = intent["score_file"]
