@@ -107,6 +107,28 @@ def training_throughput(batch: int = 256, steps: int = 50, repeats: int = 7) -> 
     return out
 
 
+def _full_batch(batch: int, steps: int) -> TensorDict:
+    generator = torch.Generator().manual_seed(0)
+    return TensorDict(
+        {
+            "observation": torch.randn(batch, steps, 6, generator=generator),
+            "action": torch.randint(3, (batch, steps), generator=generator),
+            "mask": torch.ones(batch, steps, dtype=torch.bool),
+            "score": torch.randn(batch, 1, generator=generator).expand(batch, steps).clone(),
+        },
+        [batch, steps],
+    )
+
+
+class _ParallelScanLSTM(IntentLSTM):
+    """A stand-in with the recurrence replaced by a cumulative sum (one parallel kernel, not a model): what the update
+    costs around the scan."""
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.cell.scan = lambda cell_input, initial=None: cell_input.cumsum(1)
+
+
 def update_cost_by_length(lengths=(50, 100, 200, 500, 1000), batch: int = 64, repeats: int = 5) -> dict:
     """Milliseconds per ``RUDDERLoss`` update on ``batch`` padded episodes, against the padded length ``T``, with the
     loss cutting the batch's trailing padding (the current loss) and without (``is_causal = False`` on the model, as
@@ -118,16 +140,8 @@ def update_cost_by_length(lengths=(50, 100, 200, 500, 1000), batch: int = 64, re
     """
     out = {}
     for steps in lengths:
-        generator = torch.Generator().manual_seed(0)
-        full = TensorDict(
-            {
-                "observation": torch.randn(batch, steps, 6, generator=generator),
-                "action": torch.randint(3, (batch, steps), generator=generator),
-                "mask": torch.ones(batch, steps, dtype=torch.bool),
-                "score": torch.randn(batch, 1, generator=generator).expand(batch, steps).clone(),
-            },
-            [batch, steps],
-        )
+        full = _full_batch(batch, steps)
+        generator = torch.Generator().manual_seed(1)
         ends = {
             "full": torch.full((batch,), steps),
             "varied": torch.randint(max(2, steps // 10), steps + 1, (batch,), generator=generator).index_fill(
@@ -154,6 +168,43 @@ def update_cost_by_length(lengths=(50, 100, 200, 500, 1000), batch: int = 64, re
     return out
 
 
+def update_floor(batch: int = 64, steps: int = 500, repeats: int = 7) -> dict:
+    """What bounds one exact ``RUDDERLoss`` update on ``batch`` full ``steps``-step episodes, in milliseconds:
+
+    - ``update_ms``: the update as it runs;
+    - ``around_scan_ms``: the same update with the recurrence replaced by a parallel cumulative sum — the embedding,
+      FiLM, heads, losses, backward and Adam step that any exact update runs too;
+    - ``recurrence_matmuls_ms``: the matrix products the recurrence cannot avoid, one ``[batch, H] × [H, H]`` per step
+      forward (the gate reads the previous state) and one per step backward (the state's gradient goes through it),
+      each waiting for the one before — nothing else of the scan;
+    - ``floor_ms``: the sum of the two, a lower bound on any exact update of this model on this machine, however its
+      scan is written or compiled; ``best_speedup``: ``update_ms / floor_ms``.
+    """
+    data = _full_batch(batch, steps)
+    out = {"batch": batch, "steps": steps}
+    for name, cls in (("update_ms", IntentLSTM), ("around_scan_ms", _ParallelScanLSTM)):
+        torch.manual_seed(0)
+        model = cls(6, 3)
+        loss = RUDDERLoss(model)
+        optimizer = make_optimizer(model.parameters(), RUDDER_AUTHORS_CODE)
+        seconds = median_seconds(
+            lambda: optimisation_step(loss, data, optimizer, RUDDER_AUTHORS_CODE), repeats=repeats, inner=1
+        )
+        out[name] = 1e3 * seconds
+    hidden = IntentLSTM(6, 3).hidden_size
+    state, weight = torch.randn(batch, hidden), torch.randn(hidden, hidden) * 0.1
+
+    def chained_matmuls():
+        x = state
+        for _ in range(2 * steps):
+            x = torch.mm(x, weight)
+
+    out["recurrence_matmuls_ms"] = 1e3 * median_seconds(chained_matmuls, repeats=repeats)
+    out["floor_ms"] = out["around_scan_ms"] + out["recurrence_matmuls_ms"]
+    out["best_speedup"] = out["update_ms"] / out["floor_ms"]
+    return out
+
+
 def main() -> None:
     """``python -m benchmarks.bench_intent``: :func:`update_cost_by_length`, printed and written to
     ``benchmarks/intent_by_length.json`` with the machine it ran on."""
@@ -166,9 +217,16 @@ def main() -> None:
             f"T={steps:<5} full {row['full_cut_ms']:7.1f} ms   varied {row['varied_cut_ms']:7.1f} ms   "
             f"short {row['short_cut_ms']:7.1f} ms (padding run: {row['short_uncut_ms']:.1f} ms, x{row['short_speedup']:.2f})"
         )
+    floor = update_floor()
+    print(
+        f"full 64 x 500: update {floor['update_ms']:.1f} ms; around the scan {floor['around_scan_ms']:.1f} ms + the "
+        f"recurrence's chained matmuls {floor['recurrence_matmuls_ms']:.1f} ms = floor {floor['floor_ms']:.1f} ms "
+        f"(at best x{floor['best_speedup']:.2f} for an exact update)"
+    )
     machine = machine_description()
     out = Path(__file__).with_name("intent_by_length.json")
-    out.write_text(json.dumps({"machine": machine, "torch": torch.__version__, "results": results}, indent=2))
+    payload = {"machine": machine, "torch": torch.__version__, "results": results, "floor_64x500": floor}
+    out.write_text(json.dumps(payload, indent=2))
     print(f"wrote {out}")
 
 

@@ -103,7 +103,8 @@ def main() -> None:
         + (
             "the most wish-following candidate that keeps it is chosen."
             if within
-            else "no candidate keeps it; the one with the highest predicted retention is chosen."
+            else "no candidate keeps it with confidence (its interval's lower end); the one giving the intent the least say "
+            "(the rules' own) is chosen."
         )
     )
     if args.png:

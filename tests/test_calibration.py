@@ -217,7 +217,9 @@ def test_pipeline_calibration_steps_no_env_and_is_cached(trained_run, monkeypatc
         "intent_sha256",
         "rules",
         "intent",
+        "fusion_operator",  # the default selection replays the operator along the stored episodes
     }
+    assert saved["selection"]["select"] == "predicted"
     # Reused without the storage while the checkpoints are unchanged; recomputed (and refused without it) otherwise.
     storage = Path(trained_run["run"]["dir"], "trajectories")
     hidden = storage.with_name("trajectories_hidden")
@@ -264,8 +266,9 @@ def test_evaluation_reports_the_calibrated_settings(trained_run):
 
 
 def test_predicted_selection_chooses_the_most_wishful_candidate_within_budget(trained_run):
-    """``fusion.calibration.select=predicted``: the front of candidate settings is stored with what each predicts;
-    the chosen one has the largest predicted intent gain among those whose predicted retention meets the budget."""
+    """``fusion.calibration.select=predicted`` (the default): the front of candidate settings is stored with what each
+    predicts; the chosen one has the largest predicted intent gain among those whose predicted retention keeps the
+    budget at its interval's lower end, else it is the rules' own setting."""
     from torchrl_fusion.calibration import CANDIDATE_QUANTILES
 
     config = apply_overrides(
@@ -284,17 +287,23 @@ def test_predicted_selection_chooses_the_most_wishful_candidate_within_budget(tr
     assert len(front) == len(CANDIDATE_QUANTILES["intent_decides"]) * len(CANDIDATE_QUANTILES["task_decides"])
     chosen = front[selection["chosen"]]
     assert payload["settings"] == chosen["settings"]
-    within = [c for c in front if c["retention"] is not None and c["retention"] >= 0.5]
+    within = [c for c in front if c["retention"] is not None and c["retention_interval"][0] >= 0.5]
     assert selection["within_budget"] == bool(within)
+    # The rules' own setting is one of the candidates.
+    by_rules = apply_overrides(trained_run, ["fusion.calibration.select=rules"])
+    rules = calibrate_run(by_rules)["settings"]
+    assert any(c["settings"] == pytest.approx(rules) for c in front)
     if within:
         assert chosen["intent_gain"] == max(c["intent_gain"] for c in within)
-    # The rules' own setting is one of the candidates.
-    rules = calibrate_run(trained_run)["settings"]
-    assert any(c["settings"] == pytest.approx(rules) for c in front)
+    else:
+        assert chosen["settings"] == pytest.approx(rules)
+    # A budget nothing keeps: the rules' own setting, said so.
+    strict = calibrate_run(apply_overrides(config, ["fusion.calibration.retention_budget=1.5"]))
+    assert strict["settings"] == pytest.approx(rules) and strict["selection"]["within_budget"] is False
     # Its inputs differ from the rules' (a cached rules calibration is not reused for it, nor the reverse).
     assert (
         payload["inputs"]["rules"]["select"] == "predicted"
-        and "select" not in calibrate_run(trained_run)["inputs"]["rules"]
+        and "select" not in calibrate_run(by_rules)["inputs"]["rules"]
     )
     with pytest.raises(ConfigError, match="fusion.calibration.select"):
         apply_overrides(trained_run, ["fusion.calibration.select=best"])

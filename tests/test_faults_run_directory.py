@@ -39,6 +39,8 @@ TINY = [
     "evaluate.episodes=4",
     "evaluate.num_envs=4",
     "evaluate.methods=[dqn,dynamic]",
+    # The predicted front's fitted Q evaluation at a test's scale (3000 updates by default: ~20 s a calibration).
+    "fusion.calibration.fitted_updates=60",
 ]
 
 

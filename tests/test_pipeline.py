@@ -38,6 +38,8 @@ TINY_GRID = [
     "evaluate.seeds=2",
     "evaluate.episodes=4",
     "evaluate.num_envs=4",
+    # The predicted front's fitted Q evaluation at a test's scale (3000 updates by default: ~20 s a calibration).
+    "fusion.calibration.fitted_updates=60",
 ]
 
 
@@ -134,7 +136,7 @@ class HalfGeometric(FusionOperator):
 
 
 @uses_grid_run
-def test_loss_and_fusion_operator_come_from_the_config(grid_run, tmp_path):
+def test_loss_and_fusion_operator_come_from_the_config(grid_run, tmp_path, capsys):
     config, _ = grid_run
     # Its own run dir (task policy and trajectories inherited), so the shared run's intent model stays as trained.
     config = apply_overrides(
@@ -153,6 +155,8 @@ def test_loss_and_fusion_operator_come_from_the_config(grid_run, tmp_path):
     assert ScaledRUDDERLoss.calls == 3
     evaluate(config)
     assert HalfGeometric.calls > 0
+    # The predicted front replays registered operators only: a user's one is calibrated by the rules, said so.
+    assert "the calibration rules' own setting is used" in capsys.readouterr().out
 
 
 class OwnLoss(torch.nn.Module):

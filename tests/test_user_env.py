@@ -121,6 +121,7 @@ TINY = [
     "fusion.t_task=0.5",
     "fusion.t_min=0.5",
     "fusion.t_max=2.0",
+    "fusion.calibration.fitted_updates=60",  # the predicted front at a test's scale
 ]
 
 

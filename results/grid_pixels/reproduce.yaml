@@ -39,25 +39,27 @@ runs:
       static: {undesired_visits: 0.005 ± 0.005, score: 1.000 ± 0.000}
       dynamic: {undesired_visits: 0.006 ± 0.005, score: 1.000 ± 0.000}
   # The same checkpoints with every fusion setting calibrated from the stored episodes (fusion.calibrate, no value
-  # chosen by running the env); calibration.json in each run dir records what was measured and chosen.
+  # chosen by running the env); calibration.json in each run dir records what was measured and chosen. Chosen by the
+  # rules' own setting (fusion.calibration.select=rules), not by prediction: the predicted front reads the stored
+  # episodes, and this table's storage (≈ 300 MB) is not committed nor regenerated yet.
   - name: preference_calibrated
-    label: Preference (calibrated from stored data)
+    label: Preference (calibrated from stored data, the rules' setting)
     base: preference.yaml
     baselines_from: preference
     overrides: [fusion.t_task=null, fusion.t_min=null, fusion.t_max=null, fusion.eta=null, fusion.slope=null,
-                'evaluate.methods=[static,dynamic]']
+                fusion.calibration.select=rules, 'evaluate.methods=[static,dynamic]']
     paper: *preference
   - name: mixed_calibrated
-    label: Mixed (calibrated from stored data)
+    label: Mixed (calibrated from stored data, the rules' setting)
     base: mixed.yaml
     baselines_from: mixed
     overrides: [fusion.t_task=null, fusion.t_min=null, fusion.t_max=null, fusion.eta=null, fusion.slope=null,
-                'evaluate.methods=[static,dynamic]']
+                fusion.calibration.select=rules, 'evaluate.methods=[static,dynamic]']
     paper: *mixed
   - name: avoidance_calibrated
-    label: Avoidance (calibrated from stored data)
+    label: Avoidance (calibrated from stored data, the rules' setting)
     base: avoidance.yaml
     baselines_from: avoidance
     overrides: [fusion.t_task=null, fusion.t_min=null, fusion.t_max=null, fusion.eta=null, fusion.slope=null,
-                'evaluate.methods=[static,dynamic]']
+                fusion.calibration.select=rules, 'evaluate.methods=[static,dynamic]']
     paper: *avoidance

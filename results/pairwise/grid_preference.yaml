@@ -17,5 +17,8 @@ fusion:
   t_max: null
   eta: null
   slope: null
+  # Measured with the calibration rules' own setting, before select: predicted became the default.
+  calibration:
+    select: rules
 evaluate:
   methods: [dqn, rudder, static, dynamic]

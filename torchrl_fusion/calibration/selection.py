@@ -173,20 +173,30 @@ def _retention_estimates(
 
 
 def choose_by_prediction(front: list[CandidatePrediction], budget: float = 0.95) -> tuple[CandidatePrediction, bool]:
-    """The candidate with the largest predicted intent gain among those whose predicted retention is at least
-    ``budget``; where none is, the one with the highest predicted retention.
+    """The candidate with the largest predicted intent gain among those whose predicted retention keeps ``budget``
+    with confidence — the lower end of its 95 % interval at least ``budget``; where none does, the candidate that gives
+    the intent the least say (the lowest ``intent_decides``, then the highest ``task_decides``: the rules' own setting
+    among :data:`CANDIDATE_QUANTILES`).
+
+    The interval's lower end, not the point estimate, so that a prediction too uncertain to rank the candidates (Pong's
+    50-step snippets of 1000-step games: intervals as wide as ``[0.57, 10.4]``) falls back to the cautious setting
+    instead of choosing on noise. Both the bound and the fallback were set on the tuning fronts of
+    ``results/prediction/README.md`` (grid and Highway, seeds 900–901), where they choose as the point estimate did.
 
     Returns:
         ``(chosen, within_budget)``.
 
     Examples:
-        >>> def c(gain, kept):
-        ...     return CandidatePrediction({}, {}, gain, 0.0, kept, (kept, kept))
-        >>> chosen, ok = choose_by_prediction([c(0.1, 0.99), c(0.3, 0.96), c(0.5, 0.8)], budget=0.95)
+        >>> def c(gain, kept, low=None, intent_decides=0.5, task_decides=0.75):
+        ...     low = kept if low is None else low
+        ...     quantiles = {"intent_decides": intent_decides, "task_decides": task_decides}
+        ...     return CandidatePrediction({}, quantiles, gain, 0.0, kept, (low, kept))
+        >>> chosen, ok = choose_by_prediction([c(0.1, 0.99), c(0.3, 0.96, 0.955, 0.9), c(0.5, 0.8, 0.7, 0.9, 0.5)])
         >>> chosen.intent_gain, ok
         (0.3, True)
-        >>> choose_by_prediction([c(0.1, 0.7), c(0.3, 0.9)], budget=0.95)[0].retention
-        0.9
+        >>> chosen, ok = choose_by_prediction([c(0.1, 0.99, 0.9), c(0.3, 1.4, 0.6, 0.9)])  # too uncertain: the cautious one
+        >>> chosen.intent_gain, ok
+        (0.1, False)
     """
     if not front:
         raise ValueError("choose_by_prediction got no candidate.")
@@ -195,7 +205,7 @@ def choose_by_prediction(front: list[CandidatePrediction], budget: float = 0.95)
     defined = [c for c in front if c.retention is not None]
     if not defined:
         raise ValueError("no candidate has a defined predicted retention (the reference's predicted return is 0).")
-    within = [c for c in defined if c.retention >= budget]
+    within = [c for c in defined if c.retention_interval[0] >= budget]
     if within:
         return max(within, key=lambda c: c.intent_gain), True
-    return max(defined, key=lambda c: c.retention), False
+    return min(front, key=lambda c: (c.quantiles["intent_decides"], -c.quantiles["task_decides"])), False

@@ -7,10 +7,12 @@ to ``run.dir/calibration.json``, which later evaluations reuse while its inputs 
 section, the rules) are unchanged, so a run directory published without its trajectory storage still evaluates.
 ``fusion.calibrate: false``: a null setting is the paper's (:data:`~torchrl_fusion.pipeline.config.PAPER_FUSION`).
 
-``fusion.calibration.select: predicted`` chooses instead among the rules at other quantiles
+``fusion.calibration.select: predicted`` (the default) chooses among the rules at other quantiles
 (:func:`~torchrl_fusion.calibration.predicted_front`): the candidate with the largest predicted intent gain whose
-fitted-Q predicted retention is at least ``fusion.calibration.retention_budget``; ``calibration.json`` then holds the
-whole predicted front and which candidate was chosen (minutes on a 2-core CPU: one fitted Q evaluation per candidate).
+fitted-Q predicted retention keeps ``fusion.calibration.retention_budget`` at its 95 % interval's lower end, else the
+rules' own setting (:func:`~torchrl_fusion.calibration.choose_by_prediction`); ``calibration.json`` then holds the
+whole predicted front and which candidate was chosen (20–60 s on a 2-core CPU: one joint fitted Q evaluation).
+``select: rules`` keeps the rules' own setting without a prediction.
 """
 
 from __future__ import annotations
@@ -68,8 +70,12 @@ _SELECTION_KEYS = (
 
 
 def _rules(config: dict) -> dict:
-    """``fusion.calibration`` with its defaults (a config written before ``select`` existed reads as ``rules``)."""
-    return {**asdict(CalibrationRules()), **config["fusion"]["calibration"]}
+    """``fusion.calibration`` with the schema's defaults filled in, and the selection it can make: a user's fusion
+    operator (a ``_target_``) cannot be replayed along the stored episodes, so ``predicted`` then reads as ``rules``."""
+    rules = {**asdict(CalibrationRules()), **config["fusion"]["calibration"]}
+    if rules["select"] == "predicted" and not isinstance(config["fusion"]["operator"], str):
+        rules["select"] = "rules"
+    return rules
 
 
 def _sha256(path: Path) -> str:
@@ -288,6 +294,12 @@ def calibrate_run(config: dict) -> dict:
     rules = _rules(config)
     selection = {key: rules.pop(key) for key in _SELECTION_KEYS}
     select, budget, updates = selection["select"], selection["retention_budget"], selection["fitted_updates"]
+    if select != config["fusion"]["calibration"].get("select", select):
+        print(
+            "[calibrate] fusion.operator is a user's operator, which the predicted front cannot replay: "
+            "the calibration rules' own setting is used (fusion.calibration.select=rules).",
+            flush=True,
+        )
     common = dict(action_space=registration(config).action_space, intent_window=intent_window(config))
     calibration: FusionCalibration = calibrate_fusion(episodes, task_module, intent, **common, **rules)
     payload = {

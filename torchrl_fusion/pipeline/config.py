@@ -396,9 +396,10 @@ class CalibrationRules:
     task_decides: float = DEFAULT_RULES["task_decides"]
     slope_factor: float = DEFAULT_RULES["slope_factor"]
     eta_rule: str = DEFAULT_RULES["eta_rule"]  # zero | midpoint
-    # "rules": the setting above. "predicted": among the rules at other quantiles (calibration.CANDIDATE_QUANTILES),
-    # the one with the largest predicted intent gain whose fitted-Q predicted retention is >= retention_budget.
-    select: str = "rules"
+    # "predicted" (the default): among the rules at other quantiles (calibration.CANDIDATE_QUANTILES), the one with the
+    # largest predicted intent gain whose fitted-Q predicted retention keeps retention_budget at its interval's lower
+    # end, else the rules' own (calibration.choose_by_prediction). "rules": the rules' own setting above.
+    select: str = "predicted"
     retention_budget: float = 0.95
     fitted_updates: int = 3000  # the fitted Q evaluation's updates (calibration.fitted_policy_value(s))
     # The predicted retention's discount (null: the task's γ; 1 with prediction_horizon).

@@ -49,7 +49,7 @@ from torchrl_fusion.pipeline.intent import train_intent, train_vae
 from torchrl_fusion.pipeline.morl import train_morl
 from torchrl_fusion.pipeline.run import RunDirectory
 from torchrl_fusion.pipeline.task import train_task
-from torchrl_fusion.pipeline.verdicts import target_verdict
+from torchrl_fusion.pipeline.verdicts import adherence_difference, target_verdict
 
 __all__ = [
     "RESULTS_DIR",
@@ -423,17 +423,22 @@ def render_calibration(results_dir: str | Path = RESULTS_DIR) -> str:
         "(the methods share their seeds), mean [95 % t-interval over seeds]. Targets: retention ≥ 0.95 (or the",
         "registration's absolute score floor) and gap closed ≥ 0.90 (or its adherence floor). A verdict is **met** when the",
         "interval's lower end clears the target, **missed** when its upper end does not, **open** otherwise.",
+        "A calibrated row says how its setting was chosen from the stored episodes (`fusion.calibration.select`):",
+        "*predicted* — the predicted front's most wish-following candidate whose predicted retention keeps the 0.95",
+        "budget at its interval's lower end; *predicted: none within budget, the rules'* — no candidate did, so the",
+        "rules' own setting; *rules* — the rules' own setting, not predicted.",
         "",
         "| Table / row | Fusion settings | Seeds × episodes | Score: retention (target) | Adherence (target) | Verdict |",
         "|---|---|---|---|---|---|",
     ]
-    counts = {}
+    counts, pairs = {}, []
     for folder in manifest["tables"]:
         table = yaml.safe_load((results_dir / folder / "reproduce.yaml").read_text())
         runs = expand_sweeps(table)
         for spec in runs:
             if not spec.get("baselines_from"):
                 continue
+            pair = {}
             for run_spec in (next(r for r in runs if r["name"] == spec["baselines_from"]), spec):
                 config, _ = run_config(results_dir, folder, run_spec)
                 path = Path(config["run"]["dir"]) / "evaluation" / "results.json"
@@ -444,6 +449,8 @@ def render_calibration(results_dir: str | Path = RESULTS_DIR) -> str:
                     results_dir, folder, table, run_spec, json.loads(path.read_text()), config
                 )
                 variant = _settings_source(evaluated.get("fusion_sources"))
+                if variant == "calibrated":
+                    variant += f" ({_selection(evaluated)})"
                 if evaluated["stale"]:
                     lines.append(
                         f"| {folder}/{run_spec['name']} | {variant} | — | {_stale_text(evaluated['stale'])} | | stale |"
@@ -455,7 +462,8 @@ def render_calibration(results_dir: str | Path = RESULTS_DIR) -> str:
                     continue
                 score_cell, verdict = check["score"].rsplit(" — ", 1)[0], check["verdict"]
                 adherence = [part.rsplit(" — ", 1)[0] for part in check["adherence"]]
-                counts.setdefault(variant, {"met": 0, "open": 0, "missed": 0})[verdict] += 1
+                counts.setdefault(variant.split(" (")[0], {"met": 0, "open": 0, "missed": 0})[verdict] += 1
+                pair[run_spec is spec] = (config, evaluated)
                 fusion = evaluated.get("fusion") or config["fusion"]
                 settings = ", ".join(f"{k} {fusion[k]:.3g}" for k in ("t_task", "t_min", "t_max", "eta", "slope"))
                 scale = evaluated.get("scale", "").replace(" seeds × ", " × ").replace(" episodes", "")
@@ -463,6 +471,8 @@ def render_calibration(results_dir: str | Path = RESULTS_DIR) -> str:
                     f"| {folder}/{spec['baselines_from']} | {variant}: {settings} | {scale} | {score_cell} | "
                     f"{'; '.join(adherence) or '—'} | {verdict} |"
                 )
+            if len(pair) == 2:
+                pairs.append((f"{folder}/{spec['baselines_from']}", pair[True][0], pair[False][1], pair[True][1]))
     lines += [
         "",
         "Rows per verdict: "
@@ -470,8 +480,53 @@ def render_calibration(results_dir: str | Path = RESULTS_DIR) -> str:
             f"{variant} {c['met']} met, {c['open']} open, {c['missed']} missed" for variant, c in counts.items()
         )
         + ".",
+        *_pair_lines(pairs),
     ]
     return "\n".join(lines) + "\n"
+
+
+def _selection(evaluated: dict) -> str:
+    """How a calibrated row's settings were chosen: ``predicted`` (within the budget or not) or ``rules``."""
+    selection = (evaluated.get("calibration") or {}).get("selection")
+    if not selection or selection.get("select") != "predicted":
+        return "rules"
+    return "predicted" if selection.get("within_budget") else "predicted: none within budget, the rules'"
+
+
+def _pair_lines(pairs: list) -> list[str]:
+    """Calibrated against hand-tuned adherence, pair by pair: dynamic's per-seed difference in the wish's direction."""
+    if not pairs:
+        return []
+    lines = [
+        "",
+        "## Does the calibrated row follow the wish as well as the hand-tuned one?",
+        "",
+        "Calibrated − hand-tuned adherence of dynamic fusion, per seed in the wish's direction (positive: the calibrated",
+        "setting follows the wish more), mean [95 % t-interval over the seeds both evaluated]. **At least as well**: the",
+        "mean is ≥ 0 in every adherence column; **less**: an interval lies below 0.",
+        "",
+        "| Table / row | Adherence: calibrated − hand-tuned | Verdict |",
+        "|---|---|---|",
+    ]
+    at_least = less = 0
+    for name, config, hand, calibrated in pairs:
+        differences = adherence_difference(config, hand, calibrated)
+        if not differences:
+            lines.append(f"| {name} | no common seeds or adherence columns | — |")
+            continue
+        cells = "; ".join(f"{m} {v:+.3f} [{lo:+.3f}, {hi:+.3f}]" for m, (v, lo, hi) in differences.items())
+        as_well = all(v >= 0 for v, _, _ in differences.values())
+        worse = any(hi == hi and hi < 0 for _, _, hi in differences.values())
+        at_least += as_well
+        less += worse
+        lines.append(
+            f"| {name} | {cells} | {'at least as well' if as_well else 'less'}{' (interval below 0)' if worse else ''} |"
+        )
+    lines += [
+        "",
+        f"Calibrated at least as well as hand-tuned in {at_least} of {len(pairs)} pairs; clearly less in {less}.",
+    ]
+    return lines
 
 
 def _training_summary(run_dir: Path) -> str:

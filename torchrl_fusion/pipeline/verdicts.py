@@ -13,6 +13,7 @@ from torchrl_fusion.pipeline.evaluation import metric_directions
 from torchrl_fusion.pipeline.factories import wish_name, wish_targets
 
 __all__ = [
+    "adherence_difference",
     "interval",
     "rank_correlation",
     "pattern_check",
@@ -248,6 +249,29 @@ def row_measures(config: dict, evaluated: dict, target: dict | None = None) -> d
                 "value": _interval(gains),
                 "why": f"{best} adheres less than DQN: gap undefined",
             }
+    return out
+
+
+def adherence_difference(config: dict, reference: dict, candidate: dict) -> dict[str, tuple[float, float, float]]:
+    """How much more ``candidate``'s dynamic row follows the wish than ``reference``'s (two evaluations of the same
+    checkpoints and seeds under other fusion settings: calibrated against hand-tuned), per adherence column of the
+    wish's target: the per-seed difference in the wish's direction (positive: ``candidate`` adheres more), mean and
+    95 % interval over the seeds both evaluated. A column either did not record is left out.
+    """
+    target = wish_targets(config, default=False) or {}
+    directions = metric_directions(config)
+    seeds = [s for s in candidate.get("seeds", []) if s in set(reference.get("seeds", []))]
+    by_seed = {
+        name: dict(zip(evaluated.get("seeds", []), evaluated["per_seed"]["dynamic"]))
+        for name, evaluated in (("reference", reference), ("candidate", candidate))
+    }
+    out = {}
+    for metric in target.get("adherence", {}):
+        rows = [(by_seed["reference"][s], by_seed["candidate"][s]) for s in seeds]
+        if metric not in directions or not rows or not all(metric in r and metric in c for r, c in rows):
+            continue
+        sign = 1 if directions[metric] else -1
+        out[metric] = interval([sign * (c[metric] - r[metric]) for r, c in rows])
     return out
 
 
