@@ -4,6 +4,7 @@ run:
   inherit:
   - results/grid_table2/mixed
   - results/grid/task
+  threads: 1
 env:
   registration:
     _target_: torchrl_fusion.envs.registrations.grid
@@ -46,6 +47,9 @@ task:
   eval_every: 50
   eval_episodes: 16
   storage_steps: 1000000
+  policy: null
+  policy_sha256: null
+  episodes: null
 vae:
   updates: 2000
   batch_size: 128
@@ -58,9 +62,11 @@ intent:
   mode: mixed
   wish: null
   feedback: graded
+  pairs: null
   snippet_length: null
   features: cell_onehot
   score_file: null
+  noise: null
   hidden_size: 64
   updates: 3000
   batch_size: 64
@@ -85,6 +91,13 @@ fusion:
     task_decides: 0.75
     slope_factor: 0.3
     eta_rule: zero
+    select: predicted
+    retention_budget: 0.95
+    fitted_updates: 3000
+    prediction_gamma: null
+    retention_estimator: joint
+    prediction_fits: 3
+    prediction_horizon: null
   t_task: null
   t_min: null
   t_max: null
@@ -92,6 +105,9 @@ fusion:
   slope: null
   static_temperature: null
   operator: geometric
+  intent_window: snippet
+  intent_values: rudder
+  continuation_updates: 3000
 evaluate:
   methods:
   - dqn
@@ -112,7 +128,14 @@ evaluate:
 label:
   host: 127.0.0.1
   port: 8000
+  allowed_hosts: null
   episodes: null
   score_min: 0.0
   score_max: 1.0
   max_frames: 300
+backend:
+  name: local
+  address: null
+  num_cpus: null
+  max_retries: 3
+  threads: null

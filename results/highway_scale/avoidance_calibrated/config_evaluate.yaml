@@ -4,12 +4,13 @@ run:
   inherit:
   - results/highway_table4/avoidance
   - results/highway/task
+  threads: 1
 env:
   registration:
     _target_: torchrl_fusion.envs.registrations.highway
     config: null
   num_envs: 2
-  num_workers: 1
+  num_workers: 2
 task:
   seed: 0
   resume: true
@@ -36,6 +37,9 @@ task:
   eval_every: 20
   eval_episodes: 4
   storage_steps: 1000000
+  policy: null
+  policy_sha256: null
+  episodes: null
 vae:
   updates: 2000
   batch_size: 128
@@ -48,9 +52,11 @@ intent:
   mode: avoidance
   wish: null
   feedback: graded
+  pairs: null
   snippet_length: null
   features: observation
   score_file: null
+  noise: null
   hidden_size: 64
   updates: 12000
   batch_size: 64
@@ -75,6 +81,13 @@ fusion:
     task_decides: 0.75
     slope_factor: 0.3
     eta_rule: zero
+    select: predicted
+    retention_budget: 0.95
+    fitted_updates: 3000
+    prediction_gamma: null
+    retention_estimator: joint
+    prediction_fits: 3
+    prediction_horizon: null
   t_task: null
   t_min: null
   t_max: null
@@ -83,6 +96,8 @@ fusion:
   static_temperature: null
   operator: geometric
   intent_window: snippet
+  intent_values: rudder
+  continuation_updates: 3000
 evaluate:
   methods:
   - dynamic
@@ -95,6 +110,7 @@ evaluate:
 label:
   host: 127.0.0.1
   port: 8000
+  allowed_hosts: null
   episodes: null
   score_min: 0.0
   score_max: 1.0
