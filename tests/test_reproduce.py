@@ -151,8 +151,11 @@ def _write_task_table(results: Path, tables: list[str], **task) -> None:
     overrides = {}
     for item in TINY_GRID:
         key, value = item.split("=")
-        section, name = key.split(".")
-        overrides.setdefault(section, {})[name] = yaml.safe_load(value)
+        *sections, name = key.split(".")
+        node = overrides
+        for section in sections:
+            node = node.setdefault(section, {})
+        node[name] = yaml.safe_load(value)
     overrides["task"].update(task)
     _write(results / "manifest.yaml", {"tables": tables})
     _write(
@@ -240,9 +243,10 @@ def test_reproduce_trains_once_and_regenerates_the_same_tables(tmp_path, monkeyp
     }
     calibration = (results / "CALIBRATION.md").read_text()
     assert (
-        "| table/preference | calibrated:" in calibration and "| table/preference | partly calibrated:" in calibration
+        "| table/preference | calibrated (predicted" in calibration
+        and "| table/preference | partly calibrated:" in calibration
     )
-    assert "Rows per verdict:" in calibration
+    assert "Rows per verdict:" in calibration and "Calibrated at least as well as hand-tuned in" in calibration
     summary = (results / "SUMMARY.md").read_text()
     assert "| table | Preference | dynamic |" in summary and "| table | T_max = 1 | dynamic |" in summary
     with pytest.raises(ValueError, match="unknown tables"):
