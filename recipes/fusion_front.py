@@ -84,18 +84,24 @@ def main() -> None:
         + (f"within {horizon} steps, " if horizon else "")
         + f"discounted at γ = {prediction_gamma_of(config):g}\n"
     )
+    fitted = rules["adherence_estimator"] == "fitted"
     print(
-        "| intent_decides | task_decides | T_φ | T_min | T_max | m | predicted intent gain | overturned | "
-        "predicted retention [95 % bootstrap] | |"
+        "| intent_decides | task_decides | T_φ | T_min | T_max | m | predicted intent gain | "
+        + ("fitted intent value [95 % bootstrap] | " if fitted else "")
+        + "overturned | predicted retention [95 % bootstrap] | |"
     )
-    print("|---|---|---|---|---|---|---|---|---|---|")
+    print("|---|---|---|---|---|---|---|---|---|---|" + ("---|" if fitted else ""))
     for candidate in front:
         s, q = candidate.settings, candidate.quantiles
         low, high = candidate.retention_interval
         mark = "**chosen**" if candidate is chosen else ""
+        value = ""
+        if fitted:
+            v_low, v_high = candidate.intent_value_interval
+            value = f"{candidate.intent_value:.4g} [{v_low:.4g}, {v_high:.4g}] | "
         print(
             f"| {q['intent_decides']:g} | {q['task_decides']:g} | {s['t_task']:.4g} | {s['t_min']:.4g} | "
-            f"{s['t_max']:.4g} | {s['slope']:.4g} | {candidate.intent_gain:.4g} | {candidate.overturned:.3f} | "
+            f"{s['t_max']:.4g} | {s['slope']:.4g} | {candidate.intent_gain:.4g} | {value}{candidate.overturned:.3f} | "
             f"{candidate.retention:.3f} [{low:.3f}, {high:.3f}] | {mark} |"
         )
     print(

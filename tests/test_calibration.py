@@ -336,6 +336,40 @@ def test_predicted_selection_by_each_retention_estimator(trained_run):
         assert selection["retention_estimator"] == ("joint" if horizon else "task_copy")
 
 
+def test_predicted_selection_by_the_fitted_intent_value(trained_run):
+    """``adherence_estimator=fitted``: every candidate gets the fitted-Q value of r' following it (against the task's
+    greedy policy) with an interval, and the choice within the budget maximises that instead of the first-order gain."""
+    config = apply_overrides(
+        trained_run,
+        [
+            "fusion.calibration.fitted_updates=40",
+            "fusion.calibration.adherence_estimator=fitted",
+            "fusion.calibration.retention_budget=0.1",
+        ],
+    )
+    payload = calibrate_run(config)
+    selection = payload["selection"]
+    assert (
+        selection["adherence_estimator"] == "fitted" and payload["inputs"]["rules"]["adherence_estimator"] == "fitted"
+    )
+    front = selection["front"]
+    for candidate in front:
+        low, high = candidate["intent_value_interval"]
+        assert low <= candidate["intent_value"] <= high
+    within = [c for c in front if c["retention_interval"][0] >= 0.1]
+    if within:
+        assert front[selection["chosen"]]["intent_value"] == max(c["intent_value"] for c in within)
+    # The default (first order) keeps the inputs earlier predictions were cached under.
+    assert "adherence_estimator" not in calibrate_run(trained_run)["inputs"]["rules"]
+    with pytest.raises(ConfigError, match="adherence_estimator must be one of"):
+        apply_overrides(trained_run, ["fusion.calibration.adherence_estimator=exact"])
+    with pytest.raises(ConfigError, match="adherence_estimator=fitted needs retention_estimator=joint"):
+        apply_overrides(
+            trained_run,
+            ["fusion.calibration.adherence_estimator=fitted", "fusion.calibration.retention_estimator=task_copy"],
+        )
+
+
 def test_evaluation_prints_the_predicted_beside_the_measured_retention(trained_run, tmp_path):
     from torchrl_fusion.pipeline import evaluate
     from torchrl_fusion.pipeline.verdicts import verdict_block

@@ -28,6 +28,7 @@ from torchrl_fusion.calibration.prediction import (
     shifted_intent_reward,
 )
 from torchrl_fusion.calibration.selection import (
+    ADHERENCE_ESTIMATORS,
     CANDIDATE_QUANTILES,
     CandidatePrediction,
     choose_by_prediction,
@@ -42,6 +43,7 @@ from torchrl_fusion.calibration.temperatures import (
 )
 
 __all__ = [
+    "ADHERENCE_ESTIMATORS",
     "CANDIDATE_QUANTILES",
     "CandidatePrediction",
     "ContinuationIntent",

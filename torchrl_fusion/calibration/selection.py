@@ -5,7 +5,10 @@ Candidates are the rules of :func:`~torchrl_fusion.calibration.calibrate_fusion`
 conflict states the intent wins at* ``T_min`` (``intent_decides``) and *in how many the task keeps its action at*
 ``T_max`` (``task_decides``) — so every candidate is scale-free like the rules' own setting, which is one of them.
 Each is scored by the first-order intent gain (:func:`~torchrl_fusion.calibration.predict_greedy_fusion`) and the
-fitted-Q retention (:func:`~torchrl_fusion.calibration.predict_retention`).
+fitted-Q retention (:func:`~torchrl_fusion.calibration.predict_retention`); with ``adherence="fitted"`` also by the
+intent reward ``r'`` it collects *following* the setting, by the same joint fitted Q evaluation
+(:func:`~torchrl_fusion.calibration.fitted_policy_values` with ``r'`` as the reward), which accounts for where the
+fused actions lead — the first-order gain trusts ``Q'`` one step at a time.
 """
 
 from __future__ import annotations
@@ -20,12 +23,18 @@ from tqdm import tqdm
 
 from torchrl_fusion.calibration.horizon_value import fitted_policy_values
 from torchrl_fusion.calibration.policy_value import PolicyValueEstimate, greedy_probabilities, predict_retention
-from torchrl_fusion.calibration.prediction import predict_greedy_fusion, replay_fused_log_prob
+from torchrl_fusion.calibration.prediction import predict_greedy_fusion, replay_fused_log_prob, shifted_intent_reward
 from torchrl_fusion.calibration.temperatures import DEFAULT_RULES, calibrate_fusion, stored_action_values
 from torchrl_fusion.modules.actions import action_to_index
 from torchrl_fusion.modules.keys import FusionKeys
 
-__all__ = ["CANDIDATE_QUANTILES", "CandidatePrediction", "choose_by_prediction", "predicted_front"]
+__all__ = [
+    "ADHERENCE_ESTIMATORS",
+    "CANDIDATE_QUANTILES",
+    "CandidatePrediction",
+    "choose_by_prediction",
+    "predicted_front",
+]
 
 CANDIDATE_QUANTILES = {"intent_decides": (0.5, 0.75, 0.9), "task_decides": (0.75, 0.5)}
 """The candidates' quantiles (their product: 6 settings, the rules' default ``(0.5, 0.75)`` among them)."""
@@ -42,6 +51,9 @@ class CandidatePrediction:
         overturned (float): the share of stored steps where the greedy fused action is not the task's.
         retention (float): the fitted-Q retention of the greedy fused policy (``None`` where undefined).
         retention_interval (tuple): its 95 % bootstrap interval over the stored episodes.
+        intent_value (float, optional): with ``adherence="fitted"``, the fitted-Q value of ``r'`` following the
+            candidate minus following the task's greedy policy, at the stored episodes' first states (units of ``Q'``).
+        intent_value_interval (tuple, optional): its 95 % bootstrap interval over the stored episodes.
     """
 
     settings: dict
@@ -50,6 +62,13 @@ class CandidatePrediction:
     overturned: float
     retention: float | None
     retention_interval: tuple[float, float]
+    intent_value: float | None = None
+    intent_value_interval: tuple[float, float] | None = None
+
+    @property
+    def adherence(self) -> float:
+        """What the selection maximises: :attr:`intent_value` where it was fitted, else :attr:`intent_gain`."""
+        return self.intent_gain if self.intent_value is None else self.intent_value
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -69,6 +88,7 @@ def predicted_front(
     progress: bool = True,
     fitting: dict | None = None,
     estimator: str = "joint",
+    adherence: str = "first_order",
     **rules,
 ) -> list[CandidatePrediction]:
     """Every candidate setting with its predicted intent gain and retention (no environment step).
@@ -92,8 +112,15 @@ def predicted_front(
             ``gamma``, or within ``fitting["horizon"]`` steps when given. ``"task_copy"``: one
             :func:`~torchrl_fusion.calibration.fitted_policy_value` per candidate, each from a copy of the task's
             Q-network (any observation; about 25 times slower on the grid).
+        adherence (str, optional): ``"first_order"`` (default): the candidates are ranked by the first-order intent
+            gain. ``"fitted"`` (joint estimator only): also by :attr:`CandidatePrediction.intent_value`, ``r'`` valued
+            by one more joint fit (the same policies, ``r'`` as the reward), and ranked by that.
         **rules: the other rule constants (``task_entropy``, ``slope_factor``, ``eta_rule``).
     """
+    if adherence not in ADHERENCE_ESTIMATORS:
+        raise ValueError(f"adherence must be one of {list(ADHERENCE_ESTIMATORS)}, got {adherence!r}.")
+    if adherence == "fitted" and estimator != "joint":
+        raise ValueError("adherence='fitted' needs the joint estimator (estimator='joint').")
     quantiles = {**CANDIDATE_QUANTILES, **(quantiles or {})}
     unknown = set(quantiles) - set(CANDIDATE_QUANTILES)
     if unknown:
@@ -123,9 +150,23 @@ def predicted_front(
         candidates.append(
             (settings, {"intent_decides": intent_decides, "task_decides": task_decides}, first_order, log_prob)
         )
+    log_probs = [c[3] for c in candidates]
     estimates = _retention_estimates(
-        episodes, task_module, [c[3] for c in candidates], q, legal, actions, valid, gamma, estimator, fitting, progress
+        episodes, task_module, log_probs, q, legal, actions, valid, gamma, estimator, fitting, progress
     )
+    intent_values = [(None, None)] * len(candidates)
+    if adherence == "fitted":
+        values = fitted_policy_values(
+            episodes,
+            _greedy_policies(log_probs, q, legal),
+            actions,
+            valid,
+            observation_keys=list(task_module.in_keys),
+            gamma=gamma,
+            reward=shifted_intent_reward(qi, legal, valid, actions),
+            **dict(fitting or {}),
+        ).mean(1)  # [P + 1, K]: each policy's r' value per stored episode, over the fits
+        intent_values = [_mean_interval(v - values[-1]) for v in values[:-1]]
     return [
         CandidatePrediction(
             settings=settings,
@@ -134,9 +175,31 @@ def predicted_front(
             overturned=first_order.overturned,
             retention=estimate.retention(),
             retention_interval=estimate.retention_interval(),
+            intent_value=value,
+            intent_value_interval=interval,
         )
-        for (settings, quantiles_of, first_order, _), estimate in zip(candidates, estimates)
+        for (settings, quantiles_of, first_order, _), estimate, (value, interval) in zip(
+            candidates, estimates, intent_values
+        )
     ]
+
+
+ADHERENCE_ESTIMATORS = ("first_order", "fitted")
+"""What :func:`predicted_front`'s ``adherence`` may name."""
+
+
+def _greedy_policies(log_probs, q, legal) -> torch.Tensor:
+    """``[P + 1, K, T, n]``: each candidate's greedy fused policy, then the task's greedy policy (the reference)."""
+    return torch.stack([greedy_probabilities(lp, legal) for lp in log_probs] + [greedy_probabilities(q, legal)])
+
+
+def _mean_interval(per_episode: torch.Tensor, draws: int = 1000, seed: int = 0) -> tuple[float, tuple[float, float]]:
+    """The mean over stored episodes and a 95 % bootstrap interval of it (the episodes resampled)."""
+    generator = torch.Generator().manual_seed(seed)
+    rows = torch.randint(per_episode.numel(), (draws, per_episode.numel()), generator=generator)
+    means = per_episode.double()[rows].mean(-1)
+    low, high = torch.quantile(means, torch.tensor([0.025, 0.975], dtype=torch.float64))
+    return float(per_episode.double().mean()), (float(low), float(high))
 
 
 def _retention_estimates(
@@ -146,7 +209,7 @@ def _retention_estimates(
     fitting = dict(fitting or {})
     if estimator == "joint":
         # Every candidate and the reference in one fit: P small value networks trained side by side.
-        policies = torch.stack([greedy_probabilities(lp, legal) for lp in log_probs] + [greedy_probabilities(q, legal)])
+        policies = _greedy_policies(log_probs, q, legal)
         values = fitted_policy_values(
             episodes, policies, actions, valid, observation_keys=list(task_module.in_keys), gamma=gamma, **fitting
         )
@@ -173,7 +236,8 @@ def _retention_estimates(
 
 
 def choose_by_prediction(front: list[CandidatePrediction], budget: float = 0.95) -> tuple[CandidatePrediction, bool]:
-    """The candidate with the largest predicted intent gain among those whose predicted retention keeps ``budget``
+    """The candidate with the largest predicted adherence (:attr:`CandidatePrediction.adherence`: the fitted intent
+    value where there is one, else the first-order intent gain) among those whose predicted retention keeps ``budget``
     with confidence — the lower end of its 95 % interval at least ``budget``; where none does, the candidate that gives
     the intent the least say (the lowest ``intent_decides``, then the highest ``task_decides``: the rules' own setting
     among :data:`CANDIDATE_QUANTILES`).
@@ -207,5 +271,5 @@ def choose_by_prediction(front: list[CandidatePrediction], budget: float = 0.95)
         raise ValueError("no candidate has a defined predicted retention (the reference's predicted return is 0).")
     within = [c for c in defined if c.retention_interval[0] >= budget]
     if within:
-        return max(within, key=lambda c: c.intent_gain), True
+        return max(within, key=lambda c: c.adherence), True
     return min(front, key=lambda c: (c.quantiles["intent_decides"], -c.quantiles["task_decides"])), False

@@ -66,6 +66,7 @@ _SELECTION_KEYS = (
     "retention_estimator",
     "prediction_fits",
     "prediction_horizon",
+    "adherence_estimator",
 )
 
 
@@ -99,6 +100,9 @@ def _inputs(config: dict, run) -> dict:
         inputs["rules"] = {k: v for k, v in inputs["rules"].items() if k not in _SELECTION_KEYS}
     else:
         inputs["fusion_operator"] = config["fusion"]["operator"]
+        # The default adherence estimator is left out: predictions made before it existed keep their inputs.
+        if inputs["rules"]["adherence_estimator"] == "first_order":
+            del inputs["rules"]["adherence_estimator"]
     # intent.pairs and intent.noise only when set: calibrations written before they existed keep their inputs.
     inputs["intent"] = {
         k: v
@@ -253,6 +257,7 @@ def predicted_choice(config: dict, episodes, task_module, intent, budget: float,
         intent_window=intent_window(config),
         fusion=operator,
         estimator=_rules(config)["retention_estimator"],
+        adherence=_rules(config)["adherence_estimator"],
         fitting=_fitting(config, updates),
         **rules,
     )
@@ -318,6 +323,7 @@ def calibrate_run(config: dict) -> dict:
             "prediction_gamma": prediction_gamma_of(config),
             "retention_estimator": selection["retention_estimator"],
             "prediction_horizon": selection["prediction_horizon"],
+            "adherence_estimator": selection["adherence_estimator"],
             "within_budget": within,
             "chosen": front.index(chosen),
             "front": [candidate.to_dict() for candidate in front],

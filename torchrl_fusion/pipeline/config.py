@@ -32,7 +32,7 @@ from hydra.errors import HydraException
 from omegaconf import MISSING, OmegaConf
 from omegaconf.errors import ConfigKeyError, OmegaConfBaseException
 
-from torchrl_fusion.calibration import DEFAULT_RULES
+from torchrl_fusion.calibration import ADHERENCE_ESTIMATORS, DEFAULT_RULES
 from torchrl_fusion.pipeline.config_messages import key_error_in, nearest_keys, one_line, unknown_key
 
 __all__ = [
@@ -410,6 +410,9 @@ class CalibrationRules:
     retention_estimator: str = "joint"
     prediction_fits: int = 3
     prediction_horizon: Optional[int] = None  # joint: the return within this many steps instead of the discounted one
+    # How a candidate's adherence is predicted: "first_order" (Q' one step at a time along the stored states) or
+    # "fitted" (r' valued following the candidate, by one more joint fitted Q evaluation; joint estimator only).
+    adherence_estimator: str = "first_order"
 
     def __post_init__(self):
         if self.select not in SELECTIONS:
@@ -423,6 +426,13 @@ class CalibrationRules:
                 f"fusion.calibration.retention_estimator must be one of {list(RETENTION_ESTIMATORS)}, got "
                 f"{self.retention_estimator!r}."
             )
+        if self.adherence_estimator not in ADHERENCE_ESTIMATORS:
+            raise ConfigError(
+                f"fusion.calibration.adherence_estimator must be one of {list(ADHERENCE_ESTIMATORS)}, got "
+                f"{self.adherence_estimator!r}."
+            )
+        if self.adherence_estimator == "fitted" and self.retention_estimator != "joint":
+            raise ConfigError("fusion.calibration.adherence_estimator=fitted needs retention_estimator=joint.")
         if self.prediction_horizon is not None:
             _positive("fusion.calibration", prediction_horizon=self.prediction_horizon)
             if self.retention_estimator != "joint":
