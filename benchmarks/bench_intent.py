@@ -91,17 +91,21 @@ class PerStepLoopLSTM(IntentLSTM):
         return tensordict
 
 
+def _seconds_per_update(model: IntentLSTM, data: TensorDict, repeats: int, inner: int = 1) -> float:
+    """Median seconds of one ``RUDDERLoss`` update of ``model`` on ``data`` (the authors' optimiser settings)."""
+    loss = RUDDERLoss(model)
+    optimizer = make_optimizer(model.parameters(), RUDDER_AUTHORS_CODE)
+    return median_seconds(
+        lambda: optimisation_step(loss, data, optimizer, RUDDER_AUTHORS_CODE), repeats=repeats, inner=inner
+    )
+
+
 def training_throughput(batch: int = 256, steps: int = 50, repeats: int = 7) -> dict:
     episodes = marker_episodes(batch, min_length=steps, max_length=steps, generator=torch.Generator().manual_seed(0))
     out = {}
     for name, cls in [("ours", IntentLSTM), ("per_step_loop", PerStepLoopLSTM)]:
         torch.manual_seed(0)
-        model = cls(8, 4)
-        loss = RUDDERLoss(model)
-        optimizer = make_optimizer(model.parameters(), RUDDER_AUTHORS_CODE)
-        seconds = median_seconds(
-            lambda: optimisation_step(loss, episodes, optimizer, RUDDER_AUTHORS_CODE), repeats=repeats, inner=3
-        )
+        seconds = _seconds_per_update(cls(8, 4), episodes, repeats, inner=3)
         out[name] = {"ms_per_update": 1e3 * seconds, "trajectory_steps_per_s": batch * steps / seconds}
     out["speedup"] = out["per_step_loop"]["ms_per_update"] / out["ours"]["ms_per_update"]
     return out
@@ -157,12 +161,7 @@ def update_cost_by_length(lengths=(50, 100, 200, 500, 1000), batch: int = 64, re
                 torch.manual_seed(0)
                 model = IntentLSTM(6, 3)
                 model.is_causal = causal
-                loss = RUDDERLoss(model)
-                optimizer = make_optimizer(model.parameters(), RUDDER_AUTHORS_CODE)
-                seconds = median_seconds(
-                    lambda: optimisation_step(loss, data, optimizer, RUDDER_AUTHORS_CODE), repeats=repeats, inner=1
-                )
-                row[f"{name}_{version}_ms"] = 1e3 * seconds
+                row[f"{name}_{version}_ms"] = 1e3 * _seconds_per_update(model, data, repeats)
             row[f"{name}_speedup"] = row[f"{name}_uncut_ms"] / row[f"{name}_cut_ms"]
         out[steps] = row
     return out
@@ -184,13 +183,7 @@ def update_floor(batch: int = 64, steps: int = 500, repeats: int = 7) -> dict:
     out = {"batch": batch, "steps": steps}
     for name, cls in (("update_ms", IntentLSTM), ("around_scan_ms", _ParallelScanLSTM)):
         torch.manual_seed(0)
-        model = cls(6, 3)
-        loss = RUDDERLoss(model)
-        optimizer = make_optimizer(model.parameters(), RUDDER_AUTHORS_CODE)
-        seconds = median_seconds(
-            lambda: optimisation_step(loss, data, optimizer, RUDDER_AUTHORS_CODE), repeats=repeats, inner=1
-        )
-        out[name] = 1e3 * seconds
+        out[name] = 1e3 * _seconds_per_update(cls(6, 3), data, repeats)
     hidden = IntentLSTM(6, 3).hidden_size
     state, weight = torch.randn(batch, hidden), torch.randn(hidden, hidden) * 0.1
 
