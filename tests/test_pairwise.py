@@ -7,6 +7,7 @@ import math
 import pytest
 import torch
 from tensordict import TensorDict
+from test_user_env import TINY
 from torch import nn
 
 from torchrl_fusion.feedback import FeedbackNoise, SimulatedHuman
@@ -88,22 +89,15 @@ def test_the_simulated_user_prefers_the_higher_score_and_its_noise_keeps_its_rat
 
 
 def test_pairwise_feedback_runs_the_pipeline_and_is_refused_with_scores(tmp_path):
+    # The user-env tests' tiny scale, every fusion setting left to the calibration (which reads the pairs' win rates).
+    tiny = [o for o in TINY if not o.startswith(("fusion.t_", "intent.episodes="))]
     overrides = [
         f"run.dir={tmp_path}",
-        "task.total_frames=800",
-        "task.frames_per_batch=80",
-        "task.learning_starts=100",
-        "task.eval_every=5",
-        "task.eval_episodes=4",
-        "task.hidden=[32]",
+        *tiny,
         "intent.feedback=pairwise",
         "intent.episodes=30",
         "intent.pairs=40",
-        "intent.updates=10",
         "evaluate.methods=[dqn,rudder,dynamic]",
-        "evaluate.seeds=1",
-        "evaluate.episodes=4",
-        "evaluate.num_envs=4",
     ]
     summary = run_pipeline(load_config("config", overrides), log=lambda *_: None)
     assert summary["train_intent"]["pairs"] == 40 and 0 < summary["train_intent"]["labelled_episodes"] <= 30
