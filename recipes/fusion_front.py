@@ -6,10 +6,11 @@ Usage: python recipes/fusion_front.py CONFIG [--budget 0.95] [--updates 3000] [-
 CONFIG is a run's YAML (e.g. ``results/grid_table2/preference.yaml``); its task and intent checkpoints and its
 trajectory storage are read, no environment is stepped and nothing is written into the run. Every candidate
 (:data:`torchrl_fusion.calibration.CANDIDATE_QUANTILES`: the calibration rules at other quantiles) gets its predicted
-intent gain (first order) and task retention (fitted Q evaluation, ``fusion.calibration.retention_estimator``: by
-default every candidate and the task's greedy policy in one joint fit, 3 fits each; with a 95 % bootstrap interval over
-the stored episodes and the fits); the one ``fusion.calibration.select=predicted`` would choose at ``--budget`` is
-marked. This is what to
+intent gain (first order), its fitted intent value (``fusion.calibration.adherence_estimator=fitted``, the default: the
+intent reward r' valued following it) and task retention (fitted Q evaluation,
+``fusion.calibration.retention_estimator``: by default every candidate and the task's greedy policy in one joint fit,
+3 fits each; with a 95 % bootstrap interval over the stored episodes and the fits); the one
+``fusion.calibration.select=predicted`` would choose at ``--budget`` is marked. This is what to
 look at before running anything: if no candidate keeps the budget, or the chosen one gains little over the rules'
 own (``intent_decides 0.5, task_decides 0.75``), set the temperatures by hand or label more episodes.
 """
@@ -21,6 +22,7 @@ from pathlib import Path
 
 from torchrl_fusion.pipeline import load_config
 from torchrl_fusion.pipeline.calibration import calibration_inputs, predicted_choice, prediction_gamma_of
+from torchrl_fusion.pipeline.cli import recipe_main
 
 
 def _plot(front, chosen, budget: float, title: str, path: Path) -> None:
@@ -123,6 +125,7 @@ def main() -> None:
             "chosen": front.index(chosen),
             "seconds": round(seconds, 1),
             "retention_estimator": rules["retention_estimator"],
+            "adherence_estimator": rules["adherence_estimator"],
             "prediction_horizon": horizon,
             "prediction_gamma": prediction_gamma_of(config),
             "front": [c.to_dict() for c in front],
@@ -131,4 +134,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    recipe_main(main)

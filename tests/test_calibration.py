@@ -267,8 +267,8 @@ def test_evaluation_reports_the_calibrated_settings(trained_run):
 
 def test_predicted_selection_chooses_the_most_wishful_candidate_within_budget(trained_run):
     """``fusion.calibration.select=predicted`` (the default): the front of candidate settings is stored with what each
-    predicts; the chosen one has the largest predicted intent gain among those whose predicted retention keeps the
-    budget at its interval's lower end, else it is the rules' own setting."""
+    predicts; the chosen one has the largest predicted adherence (the fitted intent value, by default) among those
+    whose predicted retention keeps the budget at its interval's lower end, else it is the rules' own setting."""
     from torchrl_fusion.calibration import CANDIDATE_QUANTILES
 
     config = apply_overrides(
@@ -294,7 +294,7 @@ def test_predicted_selection_chooses_the_most_wishful_candidate_within_budget(tr
     rules = calibrate_run(by_rules)["settings"]
     assert any(c["settings"] == pytest.approx(rules) for c in front)
     if within:
-        assert chosen["intent_gain"] == max(c["intent_gain"] for c in within)
+        assert chosen["intent_value"] == max(c["intent_value"] for c in within)
     else:
         assert chosen["settings"] == pytest.approx(rules)
     # A budget nothing keeps: the rules' own setting, said so.
@@ -316,14 +316,18 @@ def test_predicted_selection_chooses_the_most_wishful_candidate_within_budget(tr
     with pytest.raises(ConfigError, match="needs retention_estimator=joint"):
         apply_overrides(
             trained_run,
-            ["fusion.calibration.retention_estimator=task_copy", "fusion.calibration.prediction_horizon=20"],
+            [
+                "fusion.calibration.retention_estimator=task_copy",
+                "fusion.calibration.adherence_estimator=first_order",
+                "fusion.calibration.prediction_horizon=20",
+            ],
         )
 
 
 def test_predicted_selection_by_each_retention_estimator(trained_run):
     """Both estimators give every candidate a retention; the joint one, within a horizon, is undiscounted."""
     for overrides in (
-        ["fusion.calibration.retention_estimator=task_copy"],
+        ["fusion.calibration.retention_estimator=task_copy", "fusion.calibration.adherence_estimator=first_order"],
         ["fusion.calibration.prediction_horizon=20", "fusion.calibration.prediction_fits=2"],
     ):
         config = apply_overrides(
@@ -337,7 +341,7 @@ def test_predicted_selection_by_each_retention_estimator(trained_run):
 
 
 def test_predicted_selection_by_the_fitted_intent_value(trained_run):
-    """``adherence_estimator=fitted``: every candidate gets the fitted-Q value of r' following it (against the task's
+    """``adherence_estimator=fitted`` (the default): every candidate gets the fitted-Q value of r' following it (against the task's
     greedy policy) with an interval, and the choice within the budget maximises that instead of the first-order gain."""
     config = apply_overrides(
         trained_run,
@@ -359,15 +363,13 @@ def test_predicted_selection_by_the_fitted_intent_value(trained_run):
     within = [c for c in front if c["retention_interval"][0] >= 0.1]
     if within:
         assert front[selection["chosen"]]["intent_value"] == max(c["intent_value"] for c in within)
-    # The default (first order) keeps the inputs earlier predictions were cached under.
-    assert "adherence_estimator" not in calibrate_run(trained_run)["inputs"]["rules"]
+    # First order keeps the inputs earlier predictions (all first order) were cached under.
+    first_order = apply_overrides(trained_run, ["fusion.calibration.adherence_estimator=first_order"])
+    assert "adherence_estimator" not in calibrate_run(first_order)["inputs"]["rules"]
     with pytest.raises(ConfigError, match="adherence_estimator must be one of"):
         apply_overrides(trained_run, ["fusion.calibration.adherence_estimator=exact"])
-    with pytest.raises(ConfigError, match="adherence_estimator=fitted needs retention_estimator=joint"):
-        apply_overrides(
-            trained_run,
-            ["fusion.calibration.adherence_estimator=fitted", "fusion.calibration.retention_estimator=task_copy"],
-        )
+    with pytest.raises(ConfigError, match="set fusion.calibration.adherence_estimator=first_order"):
+        apply_overrides(trained_run, ["fusion.calibration.retention_estimator=task_copy"])
 
 
 def test_evaluation_prints_the_predicted_beside_the_measured_retention(trained_run, tmp_path):

@@ -5,8 +5,8 @@ Candidates are the rules of :func:`~torchrl_fusion.calibration.calibrate_fusion`
 conflict states the intent wins at* ``T_min`` (``intent_decides``) and *in how many the task keeps its action at*
 ``T_max`` (``task_decides``) — so every candidate is scale-free like the rules' own setting, which is one of them.
 Each is scored by the first-order intent gain (:func:`~torchrl_fusion.calibration.predict_greedy_fusion`) and the
-fitted-Q retention (:func:`~torchrl_fusion.calibration.predict_retention`); with ``adherence="fitted"`` also by the
-intent reward ``r'`` it collects *following* the setting, by the same joint fitted Q evaluation
+fitted-Q retention (:func:`~torchrl_fusion.calibration.predict_retention`); with ``adherence="fitted"`` (the
+default) also by the intent reward ``r'`` it collects *following* the setting, by the same joint fitted Q evaluation
 (:func:`~torchrl_fusion.calibration.fitted_policy_values` with ``r'`` as the reward), which accounts for where the
 fused actions lead — the first-order gain trusts ``Q'`` one step at a time.
 """
@@ -88,7 +88,7 @@ def predicted_front(
     progress: bool = True,
     fitting: dict | None = None,
     estimator: str = "joint",
-    adherence: str = "first_order",
+    adherence: str = "fitted",
     **rules,
 ) -> list[CandidatePrediction]:
     """Every candidate setting with its predicted intent gain and retention (no environment step).
@@ -112,15 +112,15 @@ def predicted_front(
             ``gamma``, or within ``fitting["horizon"]`` steps when given. ``"task_copy"``: one
             :func:`~torchrl_fusion.calibration.fitted_policy_value` per candidate, each from a copy of the task's
             Q-network (any observation; about 25 times slower on the grid).
-        adherence (str, optional): ``"first_order"`` (default): the candidates are ranked by the first-order intent
-            gain. ``"fitted"`` (joint estimator only): also by :attr:`CandidatePrediction.intent_value`, ``r'`` valued
-            by one more joint fit (the same policies, ``r'`` as the reward), and ranked by that.
+        adherence (str, optional): ``"fitted"`` (default; joint estimator only): the candidates are ranked by
+            :attr:`CandidatePrediction.intent_value`, ``r'`` valued by one more joint fit (the same policies, ``r'`` as
+            the reward). ``"first_order"``: by the first-order intent gain (needed with ``estimator="task_copy"``).
         **rules: the other rule constants (``task_entropy``, ``slope_factor``, ``eta_rule``).
     """
     if adherence not in ADHERENCE_ESTIMATORS:
         raise ValueError(f"adherence must be one of {list(ADHERENCE_ESTIMATORS)}, got {adherence!r}.")
     if adherence == "fitted" and estimator != "joint":
-        raise ValueError("adherence='fitted' needs the joint estimator (estimator='joint').")
+        raise ValueError("adherence='fitted' (the default) needs estimator='joint'; pass adherence='first_order'.")
     quantiles = {**CANDIDATE_QUANTILES, **(quantiles or {})}
     unknown = set(quantiles) - set(CANDIDATE_QUANTILES)
     if unknown:

@@ -100,7 +100,8 @@ def _inputs(config: dict, run) -> dict:
         inputs["rules"] = {k: v for k, v in inputs["rules"].items() if k not in _SELECTION_KEYS}
     else:
         inputs["fusion_operator"] = config["fusion"]["operator"]
-        # The default adherence estimator is left out: predictions made before it existed keep their inputs.
+        # The first-order adherence estimator is left out: predictions made before the fitted one existed (all first
+        # order) keep their inputs, and are recomputed under the fitted default.
         if inputs["rules"]["adherence_estimator"] == "first_order":
             del inputs["rules"]["adherence_estimator"]
     # intent.pairs and intent.noise only when set: calibrations written before they existed keep their inputs.

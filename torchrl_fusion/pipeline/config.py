@@ -410,9 +410,10 @@ class CalibrationRules:
     retention_estimator: str = "joint"
     prediction_fits: int = 3
     prediction_horizon: Optional[int] = None  # joint: the return within this many steps instead of the discounted one
-    # How a candidate's adherence is predicted: "first_order" (Q' one step at a time along the stored states) or
-    # "fitted" (r' valued following the candidate, by one more joint fitted Q evaluation; joint estimator only).
-    adherence_estimator: str = "first_order"
+    # How a candidate's adherence is predicted: "fitted" (the default: r' valued following the candidate, by one more
+    # joint fitted Q evaluation; joint estimator only) or "first_order" (Q' one step at a time along the stored states).
+    # Chosen on tuning fronts (results/prediction/README.md): it ranks the measured candidates better on 6 of 7.
+    adherence_estimator: str = "fitted"
 
     def __post_init__(self):
         if self.select not in SELECTIONS:
@@ -432,7 +433,10 @@ class CalibrationRules:
                 f"{self.adherence_estimator!r}."
             )
         if self.adherence_estimator == "fitted" and self.retention_estimator != "joint":
-            raise ConfigError("fusion.calibration.adherence_estimator=fitted needs retention_estimator=joint.")
+            raise ConfigError(
+                "fusion.calibration.adherence_estimator=fitted (the default) needs retention_estimator=joint; with "
+                f"retention_estimator={self.retention_estimator} set fusion.calibration.adherence_estimator=first_order."
+            )
         if self.prediction_horizon is not None:
             _positive("fusion.calibration", prediction_horizon=self.prediction_horizon)
             if self.retention_estimator != "joint":

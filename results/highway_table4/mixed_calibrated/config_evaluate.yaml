@@ -88,6 +88,7 @@ fusion:
     retention_estimator: joint
     prediction_fits: 3
     prediction_horizon: null
+    adherence_estimator: fitted
   t_task: null
   t_min: null
   t_max: null
