@@ -21,6 +21,7 @@ import yaml
 from torchrl_fusion.data import TrajectoryStorage
 from torchrl_fusion.interop import export_minari, export_replay_buffer
 from torchrl_fusion.pipeline import validate
+from torchrl_fusion.pipeline.cli import recipe_main
 from torchrl_fusion.pipeline.factories import registration
 
 
@@ -52,4 +53,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    recipe_main(main)

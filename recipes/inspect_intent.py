@@ -26,6 +26,7 @@ import torch
 
 from torchrl_fusion.calibration import stored_action_values
 from torchrl_fusion.pipeline import load_config
+from torchrl_fusion.pipeline.cli import recipe_main
 from torchrl_fusion.pipeline.factories import intent_window
 from torchrl_fusion.pipeline.intent import load_intent_model
 from torchrl_fusion.pipeline.run import RunDirectory
@@ -142,4 +143,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    recipe_main(main)

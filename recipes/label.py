@@ -7,15 +7,11 @@ The queue is the intent stage's draw; every score is written at once to ``run.di
 :mod:`torchrl_fusion.labelling`).
 """
 
-import hydra
+from torchrl_fusion.pipeline.cli import stage_main
 
-from torchrl_fusion.pipeline.cli import CONFIG_PATH, run_stage
-
-
-@hydra.main(config_path=CONFIG_PATH, config_name="config", version_base=None)
-def main(cfg) -> None:
-    run_stage("label", cfg)
-
+# hydra.main over the package's configs, running cli.run_stage; what Hydra itself would call from the composed config
+# (its callbacks, logging factories) is checked before Hydra runs.
+main = stage_main("label")
 
 if __name__ == "__main__":
     main()

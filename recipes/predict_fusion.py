@@ -37,6 +37,7 @@ from torchrl_fusion.calibration import (
     stored_action_values,
 )
 from torchrl_fusion.modules.actions import action_to_index
+from torchrl_fusion.pipeline.cli import recipe_main
 from torchrl_fusion.pipeline.evaluation import metric_directions, wish_label
 from torchrl_fusion.pipeline.factories import intent_window, registration, wish_name, wish_targets
 from torchrl_fusion.pipeline.intent import label_episodes, load_intent_model
@@ -242,4 +243,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    recipe_main(main)

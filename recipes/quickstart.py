@@ -3,15 +3,11 @@
 Usage: python recipes/quickstart.py [section.key=value ...]   (config: torchrl_fusion/configs/quickstart.yaml)
 """
 
-import hydra
+from torchrl_fusion.pipeline.cli import stage_main
 
-from torchrl_fusion.pipeline.cli import CONFIG_PATH, run_stage
-
-
-@hydra.main(config_path=CONFIG_PATH, config_name="quickstart", version_base=None)
-def main(cfg) -> None:
-    run_stage("quickstart", cfg)
-
+# hydra.main over the package's configs, running cli.run_stage; what Hydra itself would call from the composed config
+# (its callbacks, logging factories) is checked before Hydra runs.
+main = stage_main("quickstart", config_name="quickstart")
 
 if __name__ == "__main__":
     main()

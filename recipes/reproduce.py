@@ -16,9 +16,11 @@ import time
 from pathlib import Path
 
 from torchrl_fusion.backends import make_backend
+from torchrl_fusion.pipeline.cli import recipe_main
 from torchrl_fusion.pipeline.reproduce import regenerate_trajectories, reproduce
 
-if __name__ == "__main__":
+
+def main() -> None:
     parser = argparse.ArgumentParser(prog="recipes/reproduce.py", description=__doc__.splitlines()[0])
     parser.add_argument("--only", nargs="+", help="table folders of results/ (or FOLDER/RUN) to process (default: all)")
     parser.add_argument("--train", action="store_true", help="train the stages a run has no checkpoint for")
@@ -63,3 +65,7 @@ if __name__ == "__main__":
         )
         reproduce(args.only, train=args.train, evaluate_runs=not args.no_evaluate, overrides=args.set, backend=backend)
     print(f"reproduce: {time.perf_counter() - start:.0f} s")
+
+
+if __name__ == "__main__":
+    recipe_main(main)

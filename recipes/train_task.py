@@ -4,15 +4,11 @@ Usage: python recipes/train_task.py [--config-name config|quickstart] [env=grid|
 (hydra: `--help` lists the config, `-m` runs a sweep; see torchrl_fusion/pipeline/cli.py).
 """
 
-import hydra
+from torchrl_fusion.pipeline.cli import stage_main
 
-from torchrl_fusion.pipeline.cli import CONFIG_PATH, run_stage
-
-
-@hydra.main(config_path=CONFIG_PATH, config_name="config", version_base=None)
-def main(cfg) -> None:
-    run_stage("train_task", cfg)
-
+# hydra.main over the package's configs, running cli.run_stage; what Hydra itself would call from the composed config
+# (its callbacks, logging factories) is checked before Hydra runs.
+main = stage_main("train_task")
 
 if __name__ == "__main__":
     main()

@@ -21,6 +21,7 @@ from pathlib import Path
 from torchrl_fusion.backends import WorkUnit, make_backend
 from torchrl_fusion.pipeline import load_config
 from torchrl_fusion.pipeline.calibration import resolve_fusion
+from torchrl_fusion.pipeline.cli import recipe_main
 from torchrl_fusion.pipeline.evaluation import evaluation_unit
 from torchrl_fusion.pipeline.verdicts import interval as _interval
 
@@ -100,4 +101,4 @@ def main() -> None:
 
 
 if __name__ == "__main__":
-    main()
+    recipe_main(main)

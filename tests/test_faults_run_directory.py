@@ -262,3 +262,60 @@ def test_one_writer_per_stage_and_no_writes_to_an_inherited_run(tmp_path):
     assert (parent / "trajectories" / "scores.json").read_bytes() == scores_before
     with pytest.raises(ValueError, match="opened read-only"):
         run.open_trajectories().extend(GridNavigationEnv().rollout(25, break_when_any_done=True))
+
+
+def _refusal(config: dict, stage: str, capsys) -> str:
+    """The one line ``stage`` prints when it refuses ``config`` (exit 2, no traceback)."""
+    from omegaconf import OmegaConf
+
+    from torchrl_fusion.pipeline.cli import run_stage
+
+    with pytest.raises(SystemExit) as exit_:
+        run_stage(stage, OmegaConf.create(config))
+    err = capsys.readouterr().err.strip()
+    assert exit_.value.code == 2 and "Traceback" not in err and len(err.splitlines()) == 1, err
+    assert err.startswith("error: ")
+    return err
+
+
+@pytest.mark.parametrize(
+    "damage, message",
+    [
+        ('{"0": NaN}', "the score must be a number, got 'NaN'"),
+        ('{"0": 1, "0": 2}', "duplicate key '0'"),
+        ('{"99999": 1.0}', "unknown episode ids [99999]"),
+    ],
+)
+def test_a_bad_score_file_is_one_line_naming_it(tiny_run, tmp_path, capsys, damage, message):
+    """Found by ``benchmarks/probe_faults.py``: the score file's checks named the problem, but as a traceback."""
+    config, _ = tiny_run
+    scores = tmp_path / "scores.json"
+    scores.write_text(damage)
+    user = load_config("quickstart", [f"run.dir={config['run']['dir']}", *TINY, f"intent.score_file={scores}"])
+    err = _refusal(user, "train_intent", capsys)
+    assert str(scores) in err and message in err
+
+
+@pytest.mark.parametrize("field, value", [("observation", 0.0), ("action", 99)])
+def test_damaged_stored_content_is_one_line_naming_the_field(tiny_run, tmp_path, capsys, field, value):
+    """A storage whose committed content changed (its checksum) is refused by the stage as one line naming the file."""
+    import shutil
+
+    config, run_dir = tiny_run
+    copy = tmp_path / "run"
+    shutil.copytree(run_dir, copy)
+    memmap = copy / "trajectories" / "storage" / f"{field}.memmap"
+    dtype = torch.float32 if field == "observation" else torch.int64
+    data = torch.from_file(str(memmap), shared=True, size=memmap.stat().st_size // dtype.itemsize, dtype=dtype)
+    data[:16] = value
+    damaged = load_config("quickstart", [f"run.dir={copy}", *TINY, "intent.resume=false"])
+    err = _refusal(damaged, "train_intent", capsys)
+    assert field in err and "episodes" in err
+
+
+def test_a_run_inheriting_itself_is_refused(tiny_run, capsys):
+    config, run_dir = tiny_run
+    err = _refusal(
+        load_config("quickstart", [f"run.dir={run_dir}", *TINY, f"run.inherit=[{run_dir}]"]), "evaluate", capsys
+    )
+    assert "run.inherit names run.dir itself" in err

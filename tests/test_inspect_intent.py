@@ -1,6 +1,7 @@
 """recipes/inspect_intent.py: greedy action shares and danger gaps along stored episodes, no env step."""
 
 import json
+import re
 import runpy
 import sys
 
@@ -13,6 +14,16 @@ GRID_RUN = "results/grid_table2/preference.yaml"  # committed checkpoints and th
 def run_recipe(monkeypatch, *args):
     monkeypatch.setattr(sys, "argv", [RECIPE, *args])
     runpy.run_path(RECIPE, run_name="__main__")
+
+
+def refused(monkeypatch, capsys, *args) -> str:
+    """The recipe's refusal: exit status 2 and one ``error: ...`` line (what it says)."""
+    capsys.readouterr()
+    with pytest.raises(SystemExit) as exit_:
+        run_recipe(monkeypatch, *args)
+    err = capsys.readouterr().err.strip()
+    assert exit_.value.code == 2 and err.startswith("error: ") and len(err.splitlines()) == 1, err
+    return err
 
 
 def test_shares_and_gaps_on_the_committed_grid_run(monkeypatch, tmp_path, capsys):
@@ -32,16 +43,19 @@ def test_shares_and_gaps_on_the_committed_grid_run(monkeypatch, tmp_path, capsys
     assert "| all (" in capsys.readouterr().out
 
 
-def test_an_event_needs_two_actions_to_compare(monkeypatch):
-    with pytest.raises(SystemExit, match="--event needs --compare"):
-        run_recipe(monkeypatch, GRID_RUN, "--event", "in_desired")
-    with pytest.raises(SystemExit, match="actions are 0…3 here"):
-        run_recipe(monkeypatch, GRID_RUN, "--episodes", "5", "--event", "in_desired", "--compare", "0,7")
-    with pytest.raises(SystemExit, match="--compare takes two action indices"):
-        run_recipe(monkeypatch, GRID_RUN, "--event", "in_desired", "--compare", "3")
+def test_an_event_needs_two_actions_to_compare(monkeypatch, capsys):
+    assert re.search("--event needs --compare", refused(monkeypatch, capsys, GRID_RUN, "--event", "in_desired"))
+    assert re.search(
+        "actions are 0…3 here",
+        refused(monkeypatch, capsys, GRID_RUN, "--episodes", "5", "--event", "in_desired", "--compare", "0,7"),
+    )
+    assert re.search(
+        "--compare takes two action indices",
+        refused(monkeypatch, capsys, GRID_RUN, "--event", "in_desired", "--compare", "3"),
+    )
 
 
-def test_steps_split_on_a_stored_value_above_a_threshold(monkeypatch, tmp_path):
+def test_steps_split_on_a_stored_value_above_a_threshold(monkeypatch, tmp_path, capsys):
     out = tmp_path / "inspect.json"
     run_recipe(monkeypatch, GRID_RUN, "--episodes", "50", "--above", "step=3", "--compare", "0,1", "--out", str(out))
     report = json.loads(out.read_text())
@@ -50,5 +64,6 @@ def test_steps_split_on_a_stored_value_above_a_threshold(monkeypatch, tmp_path):
     assert above["n"] + rest["n"] == report["steps"] and above["n"] > 0 and rest["n"] > 0
     shares = {r["steps"]: r["n"] for r in report["shares"] if r["who"] == "stored"}
     assert shares["step > 3"] == above["n"] and shares["step ≤ 3"] == rest["n"]
-    with pytest.raises(SystemExit, match="--above takes KEY=VALUE with a number VALUE"):
-        run_recipe(monkeypatch, GRID_RUN, "--above", "step=fast")
+    assert re.search(
+        "--above takes KEY=VALUE with a number VALUE", refused(monkeypatch, capsys, GRID_RUN, "--above", "step=fast")
+    )

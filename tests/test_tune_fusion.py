@@ -1,6 +1,7 @@
 """recipes/tune_fusion.py: fusion settings over a grid, on tuning seeds only."""
 
 import json
+import re
 import runpy
 import sys
 
@@ -15,16 +16,28 @@ def run_recipe(monkeypatch, *args):
     runpy.run_path(RECIPE, run_name="__main__")
 
 
-def test_refuses_tuning_seeds_that_are_reported(monkeypatch):
-    with pytest.raises(
-        SystemExit, match=r"tuning seeds 108…110 overlap the seeds .* reports \(100…109\): \[108, 109\]"
-    ):
-        run_recipe(monkeypatch, GRID_RUN, "--seed", "108", "--seeds", "3")
+def refused(monkeypatch, capsys, *args) -> str:
+    """The recipe's refusal: exit status 2 and one ``error: ...`` line (what it says)."""
+    capsys.readouterr()
+    with pytest.raises(SystemExit) as exit_:
+        run_recipe(monkeypatch, *args)
+    err = capsys.readouterr().err.strip()
+    assert exit_.value.code == 2 and err.startswith("error: ") and len(err.splitlines()) == 1, err
+    return err
 
 
-def test_refuses_a_malformed_grid(monkeypatch):
-    with pytest.raises(SystemExit, match="--grid entries are SECTION.KEY=V1,V2"):
-        run_recipe(monkeypatch, GRID_RUN, "--seed", "900", "--grid", "fusion.t_max")
+def test_refuses_tuning_seeds_that_are_reported(monkeypatch, capsys):
+    assert re.search(
+        r"tuning seeds 108…110 overlap the seeds .* reports \(100…109\): \[108, 109\]",
+        refused(monkeypatch, capsys, GRID_RUN, "--seed", "108", "--seeds", "3"),
+    )
+
+
+def test_refuses_a_malformed_grid(monkeypatch, capsys):
+    assert re.search(
+        "--grid entries are SECTION.KEY=V1,V2",
+        refused(monkeypatch, capsys, GRID_RUN, "--seed", "900", "--grid", "fusion.t_max"),
+    )
 
 
 def test_a_grid_on_the_committed_grid_run(monkeypatch, tmp_path, capsys):

@@ -14,21 +14,18 @@ __all__ = ["main"]
 
 
 def main() -> None:
-    import hydra
-
-    from torchrl_fusion.pipeline.cli import CONFIG_PATH, STAGES, run_stage
+    from torchrl_fusion.pipeline.cli import STAGES, stage_main
 
     if len(sys.argv) < 2 or sys.argv[1] not in STAGES:
-        print(f"usage: python -m torchrl_fusion {{{','.join(STAGES)}}} [section.key=value ...]", file=sys.stderr)
+        given = repr(sys.argv[1]) if len(sys.argv) > 1 else "none"
+        print(
+            f"error: the first argument is the stage (got {given}): python -m torchrl_fusion "
+            f"{{{','.join(STAGES)}}} [section.key=value ...]",
+            file=sys.stderr,
+        )
         sys.exit(2)
     stage = sys.argv.pop(1)
-    config_name = "quickstart" if stage == "quickstart" else "config"
-
-    @hydra.main(config_path=CONFIG_PATH, config_name=config_name, version_base=None)
-    def run(cfg) -> None:
-        run_stage(stage, cfg)
-
-    run()
+    stage_main(stage, config_name="quickstart" if stage == "quickstart" else "config")()
 
 
 if __name__ == "__main__":

@@ -11,12 +11,17 @@ import torch
 
 from torchrl_fusion._checks import check_finite_float
 
-__all__ = ["read_score_file"]
+__all__ = ["ScoreFileError", "read_score_file"]
+
+
+class ScoreFileError(ValueError):
+    """A score file (a user's, or the ``scores.json`` beside a storage) that cannot be read as scores of stored
+    episodes; the message names the file, the row or key and what is wrong."""
 
 
 def _parse_scores(payload, where: Path, stored_ids: torch.Tensor) -> dict[str, dict[int, float]]:
     if not isinstance(payload, dict) or not all(isinstance(v, dict) for v in payload.values()):
-        raise ValueError(f"{where}: expected {{name: {{episode id: score}}}}.")
+        raise ScoreFileError(f"{where}: expected {{name: {{episode id: score}}}}.")
     scores = {}
     for name, values in payload.items():
         table = {
@@ -25,7 +30,7 @@ def _parse_scores(payload, where: Path, stored_ids: torch.Tensor) -> dict[str, d
         }
         unknown = sorted(set(table) - set(stored_ids.tolist()))
         if unknown:
-            raise ValueError(f"{where}: scores {name!r} of episodes {unknown[:5]} that the storage does not hold.")
+            raise ScoreFileError(f"{where}: scores {name!r} of episodes {unknown[:5]} that the storage does not hold.")
         scores[name] = table
     return scores
 
@@ -33,15 +38,18 @@ def _parse_scores(payload, where: Path, stored_ids: torch.Tensor) -> dict[str, d
 def _episode_id(value, where: str, path: Path) -> int:
     text = str(value).strip() if value is not None else ""
     if isinstance(value, bool) or not text.lstrip("-").isdigit():
-        raise ValueError(f"{path}: {where}: the episode id must be an integer, got {value!r}.")
+        raise ScoreFileError(f"{path}: {where}: the episode id must be an integer, got {value!r}.")
     return int(text)
 
 
 def _score(value, where: str, path: Path, *, from_text: bool) -> float:
     # JSON scores must be numbers (not true/false, not "2.5"); CSV fields are text and must parse as one.
     if isinstance(value, bool) or value is None or (not from_text and not isinstance(value, (int, float))):
-        raise ValueError(f"{path}: {where}: the score must be a number, got {value!r}.")
-    return check_finite_float(value, f"{path}: {where}: the score")
+        raise ScoreFileError(f"{path}: {where}: the score must be a number, got {value!r}.")
+    try:
+        return check_finite_float(value, f"{path}: {where}: the score")
+    except ValueError as err:
+        raise ScoreFileError(str(err)) from None
 
 
 def read_score_file(path: str | os.PathLike) -> dict[int, float]:
@@ -58,7 +66,7 @@ def read_score_file(path: str | os.PathLike) -> dict[int, float]:
 
     def add(episode_id: int, score: float, where: str) -> None:
         if episode_id in scores:
-            raise ValueError(f"{path}: {where}: duplicate episode id {episode_id}.")
+            raise ScoreFileError(f"{path}: {where}: duplicate episode id {episode_id}.")
         scores[episode_id] = score
 
     if path.suffix.lower() == ".json":
@@ -68,15 +76,15 @@ def read_score_file(path: str | os.PathLike) -> dict[int, float]:
             if len(mapping) != len(items):  # a set of seen keys finds the first repeat in one pass
                 seen = set()
                 duplicate = next(key for key, _ in items if key in seen or seen.add(key))
-                raise ValueError(f"{path}: duplicate key {duplicate!r}.")
+                raise ScoreFileError(f"{path}: duplicate key {duplicate!r}.")
             return mapping
 
         try:
             payload = json.loads(path.read_text(), object_pairs_hook=pairs, parse_constant=lambda name: name)
         except json.JSONDecodeError as err:
-            raise ValueError(f"{path}: not valid JSON ({err}).") from None
+            raise ScoreFileError(f"{path}: not valid JSON ({err}).") from None
         if not isinstance(payload, dict):
-            raise ValueError(f"{path}: expected a JSON object mapping episode ids to scores.")
+            raise ScoreFileError(f"{path}: expected a JSON object mapping episode ids to scores.")
         for key, value in payload.items():
             where = f"key {key!r}"
             add(_episode_id(key, where, path), _score(value, where, path, from_text=False), where)
@@ -84,13 +92,13 @@ def read_score_file(path: str | os.PathLike) -> dict[int, float]:
         with open(path, newline="") as f:
             reader = csv.DictReader(f)
             if reader.fieldnames is None or not {"episode_id", "score"} <= set(reader.fieldnames):
-                raise ValueError(
+                raise ScoreFileError(
                     f"{path}: the CSV header must name the columns 'episode_id' and 'score', got {reader.fieldnames}."
                 )
             for row_number, row in enumerate(reader, start=1):
                 where = f"row {row_number}"
                 if row.get(None) is not None or None in row.values():
-                    raise ValueError(
+                    raise ScoreFileError(
                         f"{path}: {where}: expected {len(reader.fieldnames)} fields "
                         f"({', '.join(reader.fieldnames)}), got {row.get(None) and 'more' or 'fewer'}."
                     )

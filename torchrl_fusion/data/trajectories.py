@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import os
 import shutil
 from pathlib import Path
@@ -11,7 +12,7 @@ from tensordict import TensorDict, TensorDictBase
 from torchrl.data import LazyMemmapStorage, LazyTensorStorage, ReplayBuffer, TensorStorage
 
 from torchrl_fusion._io import atomic_write_json as _atomic_write_json
-from torchrl_fusion.data.score_files import _parse_scores, read_score_file
+from torchrl_fusion.data.score_files import ScoreFileError, _parse_scores, read_score_file
 from torchrl_fusion.data.storage_files import (
     EPISODE_KEY,
     INFO_FILE,
@@ -24,7 +25,29 @@ from torchrl_fusion.data.storage_files import (
     _segment_checksums,
 )
 
-__all__ = ["TrajectoryStorage", "read_score_file", "resize_trajectories"]
+__all__ = ["StorageDamaged", "TrajectoryStorage", "read_score_file", "resize_trajectories"]
+
+
+class StorageDamaged(ValueError):
+    """A trajectory storage on disk that cannot be read as it was written: a damaged or hand-edited index, a missing
+    or truncated memmap, committed content whose checksum differs, scores of episodes it does not hold. The message
+    names the file (and, for a checksum, the field and the episodes)."""
+
+
+def _named_damage(load):
+    """Every ``ValueError`` met while opening a storage is about its files: raise it as :class:`StorageDamaged`."""
+
+    @functools.wraps(load)
+    def opened(*args, **kwargs):
+        try:
+            return load(*args, **kwargs)
+        except (StorageDamaged, ScoreFileError):
+            raise
+        except ValueError as err:
+            raise StorageDamaged(str(err)) from err
+
+    return opened
+
 
 _SCORES_FILE = "scores.json"
 _INFO_FILE = INFO_FILE
@@ -94,6 +117,7 @@ class TrajectoryStorage:
 
     # -- persistence ----------------------------------------------------------------------------
     @classmethod
+    @_named_damage
     def load(
         cls, path: str | os.PathLike, max_steps: int | None = None, *, writable: bool = True, repair: bool = False
     ) -> TrajectoryStorage:
@@ -410,7 +434,7 @@ class TrajectoryStorage:
         ids = torch.tensor(list(table), dtype=torch.long)
         known = torch.isin(ids, self._ids)
         if not known.all():
-            raise ValueError(
+            raise ScoreFileError(
                 f"{path}: unknown episode ids {ids[~known][:5].tolist()} (the storage holds ids 0..{len(self) - 1})."
             )
         self.set_scores(ids, torch.tensor(list(table.values())), name)

@@ -1,6 +1,7 @@
 """The recipes' entry: a hydra-composed config, validated, then one stage (or the whole pipeline) run on it.
 
-Each recipe in ``recipes/`` is a ``@hydra.main`` script over the package's configs (``pkg://torchrl_fusion.configs``)::
+Each recipe in ``recipes/`` is a ``hydra.main`` script over the package's configs (``pkg://torchrl_fusion.configs``),
+made by :func:`stage_main`::
 
     python recipes/train_task.py env=highway fusion.t_max=2
     python recipes/evaluate.py --config-name quickstart run.dir=runs/mine
@@ -9,7 +10,9 @@ Each recipe in ``recipes/`` is a ``@hydra.main`` script over the package's confi
 
 A config that cannot run (an unknown key, a value of the wrong type or out of range, a target that cannot be
 built) prints one line naming the setting and exits with status 2, without a traceback; so does a stage whose run
-directory another process is writing (:class:`~torchrl_fusion.pipeline.run.RunDirectoryInUse`).
+directory another process is writing (:class:`~torchrl_fusion.pipeline.run.RunDirectoryInUse`). What Hydra itself
+would call from the config's ``hydra`` node (callbacks, logging factories) is checked before Hydra runs
+(:func:`~torchrl_fusion.pipeline.targets.check_hydra_node`).
 """
 
 from __future__ import annotations
@@ -18,10 +21,11 @@ import json
 import sys
 import time
 
+from torchrl_fusion.data import ScoreFileError, StorageDamaged
 from torchrl_fusion.pipeline.config import CONFIG_SEARCH_PATH, ConfigError, validate
 from torchrl_fusion.pipeline.run import CheckpointDamaged, RunDirectoryInUse
 
-__all__ = ["CONFIG_PATH", "STAGES", "preflight", "run_stage"]
+__all__ = ["CONFIG_PATH", "STAGES", "preflight", "recipe_main", "run_stage", "stage_main"]
 
 CONFIG_PATH = CONFIG_SEARCH_PATH
 STAGES = ("train_task", "train_vae", "train_intent", "train_morl", "evaluate", "quickstart", "label")
@@ -83,11 +87,19 @@ def preflight(config: dict) -> None:
     """Builds what every stage will build from ``config`` — the env registration (its specs probed), the user's wish,
     the intent featuriser, the reward shaping, the fusion operator and the table's columns — before anything is written
     to ``run.dir``, so that a config that cannot run fails at once with a :class:`ConfigError` naming the setting."""
+    from torch import nn
+
+    from torchrl_fusion.envs.registration import IntentFeatures
     from torchrl_fusion.pipeline.evaluation import _fusion_operator, table_columns
     from torchrl_fusion.pipeline.factories import make_reward_shaping, make_simulated_human, registration
+    from torchrl_fusion.pipeline.targets import check_targets
 
     _check_paths_and_logger(config)
     reg = registration(config)
+    try:  # one env of one sub-environment, never stepped: its arguments (grid sizes, ...) are checked by building it
+        reg.probe()
+    except (ValueError, TypeError) as err:
+        raise ConfigError(f"env.registration: {err}") from None
     if not config["intent"]["score_file"]:
         make_simulated_human(config)
     features = config["intent"]["features"]
@@ -96,6 +108,14 @@ def preflight(config: dict) -> None:
             reg.features(features)
         except ValueError as err:
             raise ConfigError(str(err)) from None
+    # The slots a later stage builds are checked now too, without calling anything.
+    for node, what, kinds in (
+        (features, "intent.features", (IntentFeatures,)),
+        (config["intent"]["loss"], "intent.loss", (nn.Module,)),
+        (config["task"].get("network"), "task.network", (nn.Module,)),
+    ):
+        if isinstance(node, dict):
+            check_targets(node, what, kinds)
     make_reward_shaping(config)
     _fusion_operator(config)
     table_columns(config)
@@ -112,6 +132,8 @@ def _check_paths_and_logger(config: dict) -> None:
     from pathlib import Path
 
     for path in config["run"]["inherit"] or []:
+        if Path(path).resolve() == Path(config["run"]["dir"]).resolve():
+            raise ConfigError(f"run.inherit names run.dir itself ({path}): a run inherits from other runs.")
         if not Path(path).is_dir():
             raise ConfigError(f"run.inherit names {path}, which is not a directory (train that run first).")
     score_file = config["intent"]["score_file"]
@@ -144,10 +166,14 @@ _USER_FILE_ERRORS = (
     FileExistsError,
     PermissionError,
     IsADirectoryError,
+    NotADirectoryError,
     BrokenPipeError,
     CheckpointDamaged,
+    StorageDamaged,
+    ScoreFileError,
+    ConfigError,  # met inside a work unit (a checkpoint trained with other settings)
 )
-"""Errors about a file the user must provide, fix or free: one line, exit 2."""
+"""Errors about a setting or a file the user must provide, fix or free: one line, exit 2."""
 
 
 def _raised_by_an_interrupt(err: BaseException) -> bool:
@@ -202,11 +228,150 @@ def run_stage(stage: str, cfg) -> dict:
     except Exception as err:
         if _raised_by_an_interrupt(err) and not _debug():
             _stop_interrupted(stage, cfg)  # Ctrl-C landed in a library's cleanup, which raised something else
-        # A file the user must provide, fix or free (its message names it), also when a work unit met it; a bug
-        # still shows its traceback.
-        cause = err.__cause__ if type(err).__name__ == "UnitFailed" and err.__cause__ is not None else err
-        if _debug() or not isinstance(cause, _USER_FILE_ERRORS):
+        _exit_if_users(err)
+        raise
+
+
+def _exit_if_users(err: BaseException) -> None:
+    """A setting or a file the user must provide, fix or free (:data:`_USER_FILE_ERRORS`; its message names it),
+    also when a work unit met it: one line and exit 2. Otherwise (a bug, which keeps its traceback) it returns."""
+    cause = err.__cause__ if type(err).__name__ == "UnitFailed" and err.__cause__ is not None else err
+    if _debug() or not isinstance(cause, _USER_FILE_ERRORS):
+        return
+    where = f"{str(err).split(' failed:')[0]}: " if cause is not err else ""
+    print(f"error: {where}{cause} (TORCHRL_FUSION_DEBUG=1 shows the traceback)", file=sys.stderr)
+    sys.exit(2)
+
+
+def recipe_main(main) -> None:
+    """Runs an argparse recipe's ``main`` (``recipes/fusion_front.py``, ``tune_fusion.py`` …) as :func:`run_stage`
+    runs a stage: a config refused, a file missing or damaged — the user's to fix — and the recipe's own refusals
+    (``raise SystemExit("...")``) end as one ``error: ...`` line with exit status 2; Ctrl-C as one line with 130; a
+    bug keeps its traceback.
+
+    Examples:
+        >>> def main():
+        ...     raise SystemExit("--seeds must be >= 1.")
+        >>> recipe_main(main)  # doctest: +SKIP
+        error: --seeds must be >= 1.
+    """
+    try:
+        main()
+    except SystemExit as err:
+        if not isinstance(err.code, str):
             raise
-        where = f"{str(err).split(' failed:')[0]}: " if cause is not err else ""
-        print(f"error: {where}{cause} (TORCHRL_FUSION_DEBUG=1 shows the traceback)", file=sys.stderr)
+        print(f"error: {err.code.removeprefix('error: ')}", file=sys.stderr)
         sys.exit(2)
+    except KeyboardInterrupt:
+        if _debug():
+            raise
+        print("\ninterrupted.", file=sys.stderr)
+        sys.exit(130)
+    except Exception as err:
+        _exit_if_users(err)
+        raise
+
+
+def _checked_values(node):
+    """The ``_target_``, ``()`` and ``class`` entries of a composed Hydra node, each resolved, in the node's shape
+    (nothing else is resolved: Hydra's own interpolations, ``${hydra:runtime...}``, are only set once it runs)."""
+    from omegaconf import DictConfig, ListConfig
+
+    if isinstance(node, ListConfig):
+        return [_checked_values(node._get_node(i)) for i in range(len(node))]
+    if not isinstance(node, DictConfig) or node._is_none():
+        return None
+    values = {}
+    for key in node.keys():
+        if key in ("_target_", "()", "class"):
+            try:
+                values[key] = node[key]
+            except Exception as err:  # an interpolation that does not resolve
+                raise ConfigError(f"{node._get_full_key(key)}: cannot be resolved to check it ({err}).") from None
+        else:
+            values[key] = _checked_values(node._get_node(key))
+    return values
+
+
+def _check_hydra_node(argv, config_name: str, calling_file: str) -> None:
+    """Composes the config as ``hydra.main`` will (its argument parser, config search path, ``--config-dir`` and run
+    mode, as ``hydra._internal.utils._run_hydra`` does in hydra-core 1.3) and checks what Hydra would call from its
+    ``hydra`` node. A config Hydra cannot compose (an override that does not parse or merge, a missing config) is
+    refused here in one line, as :func:`~torchrl_fusion.pipeline.load_config` refuses it."""
+    import os
+
+    import yaml
+    from hydra._internal.hydra import Hydra
+    from hydra._internal.utils import create_automatic_config_search_path, get_args_parser
+    from hydra.core.config_search_path import SearchPathQuery
+    from hydra.core.global_hydra import GlobalHydra
+    from hydra.errors import HydraException
+    from hydra.types import RunMode
+    from omegaconf.errors import OmegaConfBaseException
+
+    from torchrl_fusion.pipeline.config import composition_error
+    from torchrl_fusion.pipeline.targets import check_hydra_node
+
+    try:
+        args = get_args_parser().parse_args(argv)
+    except SystemExit:  # hydra.main prints its own usage error
+        return
+    search_path = create_automatic_config_search_path(calling_file, None, args.config_path or CONFIG_PATH)
+    if args.config_dir is not None:
+        search_path.prepend("command-line", f"file://{os.path.abspath(args.config_dir)}", SearchPathQuery("schema"))
+    GlobalHydra.instance().clear()
+    try:
+        composed = Hydra.create_main_hydra2(task_name="check", config_search_path=search_path).compose_config(
+            config_name=args.config_name or config_name,
+            overrides=args.overrides,
+            run_mode=RunMode.MULTIRUN if args.multirun else RunMode.RUN,
+            with_log_configuration=False,
+        )
+    except (OmegaConfBaseException, HydraException, yaml.YAMLError) as err:  # hydra.main: several lines or a traceback
+        raise composition_error(err) from None
+    finally:
+        GlobalHydra.instance().clear()
+    check_hydra_node(
+        {
+            section: _checked_values(composed.hydra._get_node(section))
+            for section in ("callbacks", "job_logging", "hydra_logging")
+            if section in composed.hydra
+        }
+    )
+
+
+def stage_main(stage: str, config_name: str = "config"):
+    """The command line of a stage recipe: ``hydra.main`` over the package's configs, calling :func:`run_stage`.
+
+    Hydra instantiates ``hydra.callbacks`` and configures logging from ``hydra.job_logging`` before the task
+    function runs, so the config is composed and those are checked first
+    (:func:`~torchrl_fusion.pipeline.targets.check_hydra_node`): a YAML passed with ``--config-dir`` whose ``hydra``
+    node names ``builtins.open`` is refused in one line (exit 2) instead of being called.
+
+    Args:
+        stage (str): one of :data:`STAGES`.
+        config_name (str, optional): the config used without ``--config-name``. Defaults to ``"config"``.
+
+    Examples:
+        >>> main = stage_main("train_task")  # in recipes/train_task.py; main() reads sys.argv
+    """
+    import hydra
+
+    if stage not in STAGES:
+        raise ValueError(f"unknown stage {stage!r}; choose from {STAGES}.")
+
+    def task(cfg) -> None:
+        run_stage(stage, cfg)
+
+    task.__module__ = "__main__"  # hydra names the job after the calling script
+    hydra_main = hydra.main(config_path=CONFIG_PATH, config_name=config_name, version_base=None)(task)
+
+    def main() -> None:
+        try:
+            _check_hydra_node(sys.argv[1:], config_name, sys.argv[0])
+        except ConfigError as err:
+            print(f"error: {err}", file=sys.stderr)
+            sys.exit(2)
+        hydra_main()
+
+    return main

@@ -43,6 +43,7 @@ __all__ = [
     "PAPER_FUSION",
     "PipelineConfig",
     "apply_overrides",
+    "composition_error",
     "DEFAULT_PAIRS",
     "episodes_to_label",
     "load_config",
@@ -629,6 +630,13 @@ def validate(config) -> dict:
         raise ConfigError(one_line(err)) from None
 
 
+def composition_error(err: BaseException) -> ConfigError:
+    """Hydra's error composing a config (an override that does not parse or merge, a config group option or file
+    that does not exist) as one line, with the nearest keys for an unknown one."""
+    unknown = key_error_in(err)
+    return ConfigError(one_line(err) + (nearest_keys(unknown, PipelineConfig)[1] if unknown is not None else ""))
+
+
 def load_config(name: str | Path = "config", overrides: Sequence[str] = ()) -> dict:
     """Composes a config with hydra (``name`` in :mod:`torchrl_fusion.configs`, or a YAML path) and validates it.
 
@@ -664,11 +672,8 @@ def load_config(name: str | Path = "config", overrides: Sequence[str] = ()) -> d
             composed = compose(
                 config_name=config_name, overrides=[*overrides, f"hydra.searchpath=[{','.join(search)}]"]
             )
-    except (OmegaConfBaseException, HydraException) as err:
-        unknown = key_error_in(err)
-        raise ConfigError(
-            one_line(err) + (nearest_keys(unknown, PipelineConfig)[1] if unknown is not None else "")
-        ) from None
+    except (OmegaConfBaseException, HydraException, yaml.YAMLError) as err:  # YAML: e.g. a !!python tag, refused
+        raise composition_error(err) from None
     finally:
         GlobalHydra.instance().clear()
     composed = (

@@ -31,7 +31,7 @@ import yaml
 from torchrl_fusion._io import atomic_write_json
 from torchrl_fusion.backends import LocalBackend, WorkUnit
 from torchrl_fusion.data import resize_trajectories
-from torchrl_fusion.pipeline.config import METHODS, load_config
+from torchrl_fusion.pipeline.config import METHODS, ConfigError, load_config
 from torchrl_fusion.pipeline.evaluation import (
     FUSION_FREE_CHECKPOINTS,
     EvaluationPlan,
@@ -715,7 +715,7 @@ def reproduce(
         for item in only:  # "folder" or "folder/run"
             folder, _, run_name = item.partition("/")
             if folder not in folders:
-                raise ValueError(f"unknown tables [{folder!r}]; {manifest_path} lists {folders}.")
+                raise ConfigError(f"unknown tables [{folder!r}]; {manifest_path} lists {folders}.")
             if run_name:
                 if selected.get(folder, set()) is not None:
                     selected.setdefault(folder, set()).add(run_name)

@@ -15,7 +15,7 @@ import torch
 from torchrl.record.loggers.csv import CSVLogger
 
 import torchrl_fusion
-from torchrl_fusion.pipeline.config import save_config
+from torchrl_fusion.pipeline.config import ConfigError, save_config
 
 __all__ = [
     "RunDirectory",
@@ -357,7 +357,7 @@ class RunDirectory:
         payload = self.load_checkpoint(stage, with_config=True)
         changed = config_changes(payload["config"], self.config, stage)
         if changed:
-            raise ValueError(
+            raise ConfigError(
                 f"{self.find_checkpoint(stage)} was trained with a different {stage!r} config (changed: {changed}); "
                 f"train this run's own {stage!r} stage, or use the checkpoint's settings."
             )

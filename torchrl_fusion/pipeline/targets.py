@@ -13,6 +13,12 @@ plug-in slots — ``env.registration``, ``task.network``, ``task.shaping``, ``in
 Inside a node, a nested ``_target_`` may also build a tensor or a module (a shaping term, a featuriser's network).
 Builtins, C functions and unannotated functions are refused, with a message saying what to annotate. Importing the
 module a path names still runs that module's top-level code: name modules you trust.
+
+Hydra itself calls two things a config's own ``hydra`` node names before a stage starts: its callbacks
+(``hydra.callbacks.<name>._target_``) and the logging factories of ``hydra.job_logging`` / ``hydra.hydra_logging``
+(``()`` and ``class``, which :func:`logging.config.dictConfig` calls). :func:`check_hydra_node` holds them to the same
+rule — a Hydra ``Callback`` class, a logging ``Handler``/``Formatter``/``Filter`` class — and the stage recipes run it
+before Hydra does (:func:`torchrl_fusion.pipeline.cli.stage_main`).
 """
 
 from __future__ import annotations
@@ -23,7 +29,7 @@ from hydra.utils import get_object
 from torchrl_fusion._checks import builds
 from torchrl_fusion.pipeline.config import ConfigError
 
-__all__ = ["NESTED_RESULTS", "check_targets"]
+__all__ = ["NESTED_RESULTS", "check_hydra_node", "check_targets"]
 
 NESTED_RESULTS = (torch.Tensor, torch.nn.Module)
 """What a nested ``_target_`` may build besides its slot's type."""
@@ -31,6 +37,23 @@ NESTED_RESULTS = (torch.Tensor, torch.nn.Module)
 
 def _name(kinds) -> str:
     return " or ".join(kind.__name__ for kind in kinds)
+
+
+def _resolve(path, where: str, kinds: tuple):
+    """The object ``path`` names, imported (not called), if it builds ``kinds``; else a ``ConfigError``."""
+    if not isinstance(path, str):
+        raise ConfigError(f"{where} must be an import path string, got {path!r}.")
+    try:
+        target = get_object(path.removeprefix("ext://"))
+    except Exception as err:  # ImportError, AttributeError, ValueError …
+        raise ConfigError(f"{where}: cannot import {path!r}: {' '.join(str(err).split())[:300]}") from None
+    if not builds(target, kinds):
+        raise ConfigError(
+            f"{where}: {path!r} is not allowed here. A _target_ must be a class deriving from "
+            f"{_name(kinds)}, or a Python function annotated to return one (def f(...) -> "
+            f"{kinds[0].__name__}); nothing else is called from a config."
+        )
+    return target
 
 
 def check_targets(node, what: str, kinds: tuple) -> None:
@@ -46,19 +69,7 @@ def check_targets(node, what: str, kinds: tuple) -> None:
     def visit(value, where: str, allowed: tuple) -> None:
         if isinstance(value, dict):
             if "_target_" in value:
-                path = value["_target_"]
-                if not isinstance(path, str):
-                    raise ConfigError(f"{where}._target_ must be an import path string, got {path!r}.")
-                try:
-                    target = get_object(path)
-                except Exception as err:  # ImportError, AttributeError, ValueError …
-                    raise ConfigError(f"{where}: cannot import {path!r}: {' '.join(str(err).split())[:300]}") from None
-                if not builds(target, allowed):
-                    raise ConfigError(
-                        f"{where}: {path!r} is not allowed here. A _target_ must be a class deriving from "
-                        f"{_name(allowed)}, or a Python function annotated to return one (def f(...) -> "
-                        f"{allowed[0].__name__}); nothing else is called from a config."
-                    )
+                _resolve(value["_target_"], where, allowed)
             for key, child in value.items():
                 if key != "_target_":
                     visit(child, f"{where}.{key}", (*kinds, *NESTED_RESULTS))
@@ -67,3 +78,45 @@ def check_targets(node, what: str, kinds: tuple) -> None:
                 visit(child, f"{where}[{i}]", (*kinds, *NESTED_RESULTS))
 
     visit(node, what, tuple(kinds))
+
+
+def check_hydra_node(hydra: dict | None) -> None:
+    """Refuses (``ConfigError``) what Hydra would call from a composed config's ``hydra`` node that is not what that
+    place builds, before Hydra calls it: a callback that is not a Hydra ``Callback`` class (nested ``_target_`` entries
+    as in :func:`check_targets`), a logging ``()`` factory or ``class`` that is not a logging ``Handler``,
+    ``Formatter`` or ``Filter`` class.
+
+    Args:
+        hydra (dict or None): the ``hydra`` node, resolved (``OmegaConf.to_container(..., resolve=True)``).
+
+    Examples:
+        >>> check_hydra_node({"callbacks": {"log": {"_target_": "hydra.experimental.callbacks.LogJobReturnCallback"}}})
+        >>> check_hydra_node({"job_logging": {"version": 1, "handlers": {"x": {"()": "builtins.open", "file": "f"}}}})
+        Traceback (most recent call last):
+            ...
+        torchrl_fusion.pipeline.config.ConfigError: hydra.job_logging.handlers.x.(): 'builtins.open' is not allowed here...
+    """
+    import logging
+
+    from hydra.experimental.callback import Callback
+
+    hydra = hydra or {}
+    for name, callback in (hydra.get("callbacks") or {}).items():
+        check_targets(callback, f"hydra.callbacks.{name}", (Callback,))
+        if isinstance(callback, dict) and "_target_" not in callback:
+            raise ConfigError(f"hydra.callbacks.{name} names no _target_ (a Hydra Callback class).")
+    factories = (logging.Handler, logging.Formatter, logging.Filter)
+
+    def visit(value, where: str) -> None:
+        if isinstance(value, dict):
+            for key in ("()", "class"):
+                if key in value:
+                    _resolve(value[key], f"{where}.{key}", factories)
+            for key, child in value.items():
+                visit(child, f"{where}.{key}")
+        elif isinstance(value, (list, tuple)):
+            for i, child in enumerate(value):
+                visit(child, f"{where}[{i}]")
+
+    for section in ("job_logging", "hydra_logging"):
+        visit(hydra.get(section), f"hydra.{section}")
