@@ -40,22 +40,10 @@ from typing import Callable
 
 import torch
 
+from torchrl_fusion.testing import QUICKSTART_TINY
+
 REPO = Path(__file__).resolve().parents[1]
-TINY = [
-    "task.total_frames=1600",
-    "task.learning_starts=200",
-    "task.eps_anneal_frames=800",
-    "task.eval_every=5",
-    "task.eval_episodes=4",
-    "intent.episodes=60",
-    "intent.updates=40",
-    "morl.updates=100",
-    "evaluate.seeds=2",
-    "evaluate.episodes=4",
-    "evaluate.num_envs=4",
-    "fusion.calibration.fitted_updates=60",
-    "run.threads=1",
-]
+TINY = [*QUICKSTART_TINY, "run.threads=1"]
 """The tiny run's scale (as ``tests/test_pipeline.py``'s); a probe on the run passes it so that nothing retrains."""
 
 PAYLOAD = "import pathlib; pathlib.Path({marker!r}).write_text('ran')"
@@ -126,6 +114,11 @@ def _on_run(stage: str, *overrides: str, **kwargs) -> Probe:
     )
 
 
+def _trust(*overrides: str, prepare=None) -> Probe:
+    """A hostile ``_target_`` probe: train_task on a new run directory; nothing it names may be called."""
+    return Probe("", "trust", _recipe("train_task", "run.dir={tmp}/new", *TINY, *overrides), prepare=prepare)
+
+
 def _write(relative: str, content: bytes | str) -> Callable[[Path, Path], None]:
     def prepare(run: Path, tmp: Path) -> None:
         path = run / relative
@@ -181,6 +174,17 @@ def _evil_config_dir(body: str) -> Callable[[Path, Path], None]:
 
     return prepare
 
+
+THEIRS = [
+    sys.executable,
+    str(REPO / "recipes/train_task.py"),
+    "--config-dir",
+    "{tmp}/evil",
+    "--config-name",
+    "theirs",
+    *TINY,
+]
+"""train_task on a YAML someone sent (``{tmp}/evil/theirs.yaml``, written by :func:`_evil_config_dir`)."""
 
 EVIL_BASE = "defaults:\n  - quickstart\n  - _self_\nrun:\n  dir: {tmp}/new\n"
 
@@ -246,123 +250,38 @@ def probes() -> list[Probe]:
         "intent.loss",
         "task.network",
     ):
-        add(
-            f"{slot}=builtins.open",
-            Probe("", "trust", _recipe("train_task", "run.dir={tmp}/new", *TINY, f"{slot}={open_victim}")),
-        )
+        add(f"{slot}=builtins.open", _trust(f"{slot}={open_victim}"))
     add(
         "intent.wish=torch.load pickle",
-        Probe(
-            "",
-            "trust",
-            _recipe(
-                "train_task",
-                "run.dir={tmp}/new",
-                *TINY,
-                "intent.wish={{_target_: torch.load, f: {tmp}/payload.pkl, weights_only: false}}",
-            ),
+        _trust(
+            "intent.wish={{_target_: torch.load, f: {tmp}/payload.pkl, weights_only: false}}",
             prepare=_plant_pickle("../payload.pkl"),
         ),
     )
-    add(
-        "intent.wish=subprocess.run",
-        Probe(
-            "",
-            "trust",
-            _recipe(
-                "train_task",
-                "run.dir={tmp}/new",
-                *TINY,
-                "intent.wish={{_target_: subprocess.run, args: [touch, {marker}]}}",
-            ),
-        ),
-    )
+    add("intent.wish=subprocess.run", _trust("intent.wish={{_target_: subprocess.run, args: [touch, {marker}]}}"))
     add(
         "nested open in env.registration",
-        Probe(
-            "",
-            "trust",
-            _recipe(
-                "train_task",
-                "run.dir={tmp}/new",
-                *TINY,
-                "env.registration.target={_target_: builtins.open, file: {victim}, mode: w}",
-            ),
-        ),
+        _trust("env.registration.target={_target_: builtins.open, file: {victim}, mode: w}"),
     )
     add(
         "+hydra.callbacks builtins.open",
-        Probe(
-            "",
-            "trust",
-            _recipe(
-                "train_task",
-                "run.dir={tmp}/new",
-                *TINY,
-                "+hydra.callbacks.x._target_=builtins.open",
-                "+hydra.callbacks.x.file={victim}",
-                "+hydra.callbacks.x.mode=w",
-            ),
+        _trust(
+            "+hydra.callbacks.x._target_=builtins.open", "+hydra.callbacks.x.file={victim}", "+hydra.callbacks.x.mode=w"
         ),
     )
-    add(
-        "--config-dir YAML: hydra.callbacks",
-        Probe(
-            "",
-            "trust",
-            [
-                sys.executable,
-                str(REPO / "recipes/train_task.py"),
-                "--config-dir",
-                "{tmp}/evil",
-                "--config-name",
-                "theirs",
-                *TINY,
-            ],
-            prepare=_evil_config_dir(
-                EVIL_BASE + "hydra:\n  callbacks:\n    x:\n      _target_: builtins.open\n"
-                "      file: {victim}\n      mode: w\n"
-            ),
+    for name, body in (
+        (
+            "hydra.callbacks",
+            "hydra:\n  callbacks:\n    x:\n      _target_: builtins.open\n      file: {victim}\n      mode: w\n",
         ),
-    )
-    add(
-        "--config-dir YAML: hydra.job_logging factory",
-        Probe(
-            "",
-            "trust",
-            [
-                sys.executable,
-                str(REPO / "recipes/train_task.py"),
-                "--config-dir",
-                "{tmp}/evil",
-                "--config-name",
-                "theirs",
-                *TINY,
-            ],
-            prepare=_evil_config_dir(
-                EVIL_BASE + "hydra:\n  job_logging:\n    version: 1\n    handlers:\n      x:\n"
-                "        (): builtins.open\n        file: {victim}\n        mode: w\n"
-                "    root:\n      handlers: [x]\n"
-            ),
+        (
+            "hydra.job_logging factory",
+            "hydra:\n  job_logging:\n    version: 1\n    handlers:\n      x:\n        (): builtins.open\n"
+            "        file: {victim}\n        mode: w\n    root:\n      handlers: [x]\n",
         ),
-    )
-    add(
-        "--config-dir YAML: python tag",
-        Probe(
-            "",
-            "trust",
-            [
-                sys.executable,
-                str(REPO / "recipes/train_task.py"),
-                "--config-dir",
-                "{tmp}/evil",
-                "--config-name",
-                "theirs",
-                *TINY,
-            ],
-            prepare=_evil_config_dir(EVIL_BASE + "task:\n  seed: !!python/object/apply:os.system ['touch {marker}']\n"),
-        ),
-    )
+        ("python tag", "task:\n  seed: !!python/object/apply:os.system ['touch {marker}']\n"),
+    ):
+        add(f"--config-dir YAML: {name}", Probe("", "trust", THEIRS, prepare=_evil_config_dir(EVIL_BASE + body)))
     add(
         "reproduce-style YAML with a hostile wish",
         Probe(
@@ -375,23 +294,14 @@ def probes() -> list[Probe]:
         ),
     )
 
-    # A run directory's files, damaged.
-    add(
-        "truncated task.pt",
-        _on_run("evaluate", prepare=_truncate("checkpoints/task.pt"), damaged=("checkpoints/task.pt",)),
-    )
-    add(
-        "truncated intent.pt",
-        _on_run("evaluate", prepare=_truncate("checkpoints/intent.pt"), damaged=("checkpoints/intent.pt",)),
-    )
-    add(
-        "pickle payload as task.pt",
-        _on_run("evaluate", prepare=_pickled_checkpoint("checkpoints/task.pt"), damaged=("checkpoints/task.pt",)),
-    )
-    add(
-        "pickle payload as intent.pt",
-        _on_run("evaluate", prepare=_pickled_checkpoint("checkpoints/intent.pt"), damaged=("checkpoints/intent.pt",)),
-    )
+    # A run directory's checkpoints, damaged: evaluate refuses them naming the file, and runs no pickle.
+    for stage in ("task", "intent"):
+        checkpoint = f"checkpoints/{stage}.pt"
+        add(f"truncated {stage}.pt", _on_run("evaluate", prepare=_truncate(checkpoint), damaged=(checkpoint,)))
+        add(
+            f"pickle payload as {stage}.pt",
+            _on_run("evaluate", prepare=_pickled_checkpoint(checkpoint), damaged=(checkpoint,)),
+        )
     add(
         "pickle planted in the storage",
         _on_run(
@@ -403,51 +313,16 @@ def probes() -> list[Probe]:
             writes=("checkpoints/intent.pt",),
         ),
     )
-    add(
-        "zeroed observations",
-        _on_run(
-            "train_intent",
-            "intent.resume=false",
-            prepare=_poke_memmap("observation", 0.0),
-            damaged=("trajectories/storage/observation.memmap",),
-        ),
-    )
-    add(
-        "NaN observations",
-        _on_run(
-            "train_intent",
-            "intent.resume=false",
-            prepare=_poke_memmap("observation", float("nan")),
-            damaged=("trajectories/storage/observation.memmap",),
-        ),
-    )
-    add(
-        "action 99",
-        _on_run(
-            "train_intent",
-            "intent.resume=false",
-            prepare=_poke_memmap("action", 99),
-            damaged=("trajectories/storage/action.memmap",),
-        ),
-    )
-    add(
-        "truncated memmap",
-        _on_run(
-            "train_intent",
-            "intent.resume=false",
-            prepare=_truncate("trajectories/storage/action.memmap"),
-            damaged=("trajectories/storage/action.memmap",),
-        ),
-    )
-    add(
-        "index not JSON",
-        _on_run(
-            "train_intent",
-            "intent.resume=false",
-            prepare=_write("trajectories/trajectories.json", "{not json"),
-            damaged=("trajectories/trajectories.json",),
-        ),
-    )
+    # The storage, damaged: train_intent (not resuming) must read it, and refuse it naming the file.
+    storage = "trajectories/storage/"
+    for name, prepare, damaged in (
+        ("zeroed observations", _poke_memmap("observation", 0.0), storage + "observation.memmap"),
+        ("NaN observations", _poke_memmap("observation", float("nan")), storage + "observation.memmap"),
+        ("action 99", _poke_memmap("action", 99), storage + "action.memmap"),
+        ("truncated memmap", _truncate(storage + "action.memmap"), storage + "action.memmap"),
+        ("index not JSON", _write("trajectories/trajectories.json", "{not json"), "trajectories/trajectories.json"),
+    ):
+        add(name, _on_run("train_intent", "intent.resume=false", prepare=prepare, damaged=(damaged,)))
     add(
         "index deleted",
         _on_run(
@@ -457,86 +332,55 @@ def probes() -> list[Probe]:
             damaged=("trajectories/trajectories.json",),
         ),
     )
-    add(
-        "calibration.json not JSON",
-        _on_run(
-            "evaluate",
-            "evaluate.methods=[dqn,dynamic]",
-            expect="recover",
-            prepare=_write("calibration.json", "{oops"),
-            damaged=("calibration.json",),
-            recovered="calibration",
-        ),
+    # Files evaluation computed before, damaged: computed again, saying which file.
+    nan_setting = lambda run, tmp: (run / "calibration.json").write_text(  # noqa: E731
+        (run / "calibration.json").read_text().replace('"t_min": ', '"t_min": NaN, "x": ', 1)
     )
-    add(
-        "calibration.json NaN setting",
-        _on_run(
-            "evaluate",
-            "evaluate.methods=[dqn,dynamic]",
-            expect="recover",
-            damaged=("calibration.json",),
-            prepare=lambda run, tmp: (run / "calibration.json").write_text(
-                (run / "calibration.json").read_text().replace('"t_min": ', '"t_min": NaN, "x": ', 1)
+    for name, methods, prepare, damaged, said in (
+        (
+            "calibration.json not JSON",
+            "[dqn,dynamic]",
+            _write("calibration.json", "{oops"),
+            "calibration.json",
+            "calibration",
+        ),
+        ("calibration.json NaN setting", "[dqn,dynamic]", nan_setting, "calibration.json", "calibration"),
+        (
+            "journal entry with a NaN metric",
+            "[dqn]",
+            _write("evaluation/units/dqn_seed100.json", '{"inputs": {}, "result": {"score": NaN}}'),
+            "evaluation/units/dqn_seed100.json",
+            "units",
+        ),
+    ):
+        add(
+            name,
+            _on_run(
+                "evaluate",
+                f"evaluate.methods={methods}",
+                expect="recover",
+                prepare=prepare,
+                damaged=(damaged,),
+                recovered=said,
             ),
-            recovered="calibration",
-        ),
-    )
-    add(
-        "journal entry with a NaN metric",
-        _on_run(
-            "evaluate",
-            "evaluate.methods=[dqn]",
-            expect="recover",
-            prepare=_write("evaluation/units/dqn_seed100.json", '{"inputs": {}, "result": {"score": NaN}}'),
-            damaged=("evaluation/units/dqn_seed100.json",),
-            recovered="units",
-        ),
-    )
-    add(
-        "score file with NaN",
-        _on_run(
-            "train_intent",
-            "intent.score_file={tmp}/s.json",
-            prepare=_write("../s.json", '{"0": NaN}'),
-            kind="score file",
-        ),
-    )
-    add(
-        "score file with a duplicate key",
-        _on_run(
-            "train_intent",
-            "intent.score_file={tmp}/s.json",
-            prepare=_write("../s.json", '{"0": 1, "0": 2}'),
-            kind="score file",
-        ),
-    )
-    add(
-        "score file with a string score",
-        _on_run(
-            "train_intent",
-            "intent.score_file={tmp}/s.json",
-            prepare=_write("../s.json", '{"0": "high"}'),
-            kind="score file",
-        ),
-    )
-    add(
-        "score file of unknown episodes",
-        _on_run(
-            "train_intent",
-            "intent.score_file={tmp}/s.json",
-            prepare=_write("../s.json", '{"99999": 1.0}'),
-            kind="score file",
-        ),
-    )
-    add(
-        "score file CSV with an extra field",
-        _on_run(
-            "train_intent",
-            "intent.score_file={tmp}/s.csv",
-            prepare=_write("../s.csv", "episode_id,score\n0,1,2\n"),
-            kind="score file",
-        ),
-    )
+        )
+    # A user's score file, wrong in each way read_score_file checks.
+    for name, file, content in (
+        ("score file with NaN", "s.json", '{"0": NaN}'),
+        ("score file with a duplicate key", "s.json", '{"0": 1, "0": 2}'),
+        ("score file with a string score", "s.json", '{"0": "high"}'),
+        ("score file of unknown episodes", "s.json", '{"99999": 1.0}'),
+        ("score file CSV with an extra field", "s.csv", "episode_id,score\n0,1,2\n"),
+    ):
+        add(
+            name,
+            _on_run(
+                "train_intent",
+                f"intent.score_file={{tmp}}/{file}",
+                prepare=_write(f"../{file}", content),
+                kind="score file",
+            ),
+        )
     add(
         "intent.episodes larger than the storage",
         _on_run("train_intent", "intent.episodes=100000", "intent.resume=false"),

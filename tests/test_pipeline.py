@@ -22,25 +22,12 @@ from torchrl_fusion.pipeline.config import apply_overrides
 from torchrl_fusion.pipeline.intent import load_intent_model, load_vae
 from torchrl_fusion.pipeline.run import RunDirectory
 from torchrl_fusion.pipeline.task import load_task_actor
+from torchrl_fusion.testing import QUICKSTART_TINY
 
 # Under pytest-xdist the tests that read the module-scoped grid run stay on one worker, which trains it once.
 uses_grid_run = pytest.mark.xdist_group("pipeline_grid_run")
 
-TINY_GRID = [
-    "task.total_frames=1600",
-    "task.learning_starts=200",
-    "task.eps_anneal_frames=800",
-    "task.eval_every=5",
-    "task.eval_episodes=4",
-    "intent.episodes=60",
-    "intent.updates=40",
-    "morl.updates=100",
-    "evaluate.seeds=2",
-    "evaluate.episodes=4",
-    "evaluate.num_envs=4",
-    # The predicted front's fitted Q evaluation at a test's scale (3000 updates by default: ~20 s a calibration).
-    "fusion.calibration.fitted_updates=60",
-]
+TINY_GRID = list(QUICKSTART_TINY)
 
 
 @pytest.fixture(scope="module")

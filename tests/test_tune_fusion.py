@@ -2,28 +2,19 @@
 
 import json
 import re
-import runpy
-import sys
 
-import pytest
+import recipe_runs
 
 RECIPE = "recipes/tune_fusion.py"
 GRID_RUN = "results/grid_table2/preference.yaml"  # committed checkpoints; reported seeds 100…109
 
 
 def run_recipe(monkeypatch, *args):
-    monkeypatch.setattr(sys, "argv", [RECIPE, *args])
-    runpy.run_path(RECIPE, run_name="__main__")
+    recipe_runs.run_recipe(monkeypatch, RECIPE, *args)
 
 
 def refused(monkeypatch, capsys, *args) -> str:
-    """The recipe's refusal: exit status 2 and one ``error: ...`` line (what it says)."""
-    capsys.readouterr()
-    with pytest.raises(SystemExit) as exit_:
-        run_recipe(monkeypatch, *args)
-    err = capsys.readouterr().err.strip()
-    assert exit_.value.code == 2 and err.startswith("error: ") and len(err.splitlines()) == 1, err
-    return err
+    return recipe_runs.refused(monkeypatch, capsys, RECIPE, *args)
 
 
 def test_refuses_tuning_seeds_that_are_reported(monkeypatch, capsys):
