@@ -17,8 +17,8 @@ happen, and its outcome is one of
 and every probe is checked for what must never happen: **code executed** (a payload created its marker file or a
 victim file changed), **data lost** (a checkpoint, the trajectory storage or the score file of the run changed or
 vanished, other than the file the probe damaged), and **written before refusing** (a config-level refusal that left
-anything in its new ``run.dir``). A measurement of the project's refusals, not a test: CI does not run it (about ten
-minutes on 2 cores beside other jobs); the tests in ``tests/test_faults_*.py``, ``tests/test_config_trust.py`` and
+anything in its new ``run.dir``). A measurement of the project's refusals, not a test: CI does not run it (about seven
+minutes on 2 cores); the tests in ``tests/test_faults_*.py``, ``tests/test_config_trust.py`` and
 ``tests/test_labelling.py`` assert the cases one by one.
 """
 
