@@ -4,8 +4,9 @@ Usage: python -m benchmarks.bench_front [--out benchmarks/front.json]
 
 For the committed grid (Table 2, mixed) and Pong (Table 5) runs: the seconds of
 :func:`torchrl_fusion.pipeline.calibration.predicted_choice` (six candidate settings calibrated, replayed, and their
-retention predicted) with the joint estimator at 1 and 3 fits per policy, after the inputs are loaded. One run each:
-a measurement, not a test.
+retention predicted) with the joint estimator at 1 and 3 fits per policy, after the inputs are loaded, with the
+default fitted adherence (one more joint fit, of r') and, at 3 fits, with the first-order one. One run each: a
+measurement, not a test.
 """
 
 from __future__ import annotations
@@ -24,9 +25,12 @@ from torchrl_fusion.pipeline.calibration import calibration_inputs, predicted_ch
 RUNS = {"grid mixed": "results/grid_table2/mixed.yaml", "pong table 5": "results/pong_table5/preference.yaml"}
 
 
-def front_seconds(config_path: str, fits: int) -> dict:
+def front_seconds(config_path: str, fits: int, adherence: str = "fitted") -> dict:
     """Seconds to compute the predicted front of ``config_path``'s run with ``fits`` fits per policy."""
-    config = load_config(Path(config_path), [f"fusion.calibration.prediction_fits={fits}"])
+    config = load_config(
+        Path(config_path),
+        [f"fusion.calibration.prediction_fits={fits}", f"fusion.calibration.adherence_estimator={adherence}"],
+    )
     _, episodes, task_module, intent = calibration_inputs(config)
     rules = config["fusion"]["calibration"]
     started = time.perf_counter()
@@ -38,6 +42,7 @@ def front_seconds(config_path: str, fits: int) -> dict:
         "transitions": int(episodes.get("mask").sum()),
         "candidates": len(front),
         "fits": fits,
+        "adherence": adherence,
         "updates": rules["fitted_updates"],
     }
 
@@ -48,10 +53,13 @@ def main() -> None:
     args = parser.parse_args()
     results = {}
     for name, path in RUNS.items():
-        for fits in (1, 3):
-            row = results[f"{name}, {fits} fit{'s' if fits > 1 else ''}"] = front_seconds(path, fits)
+        for fits, adherence in ((1, "fitted"), (3, "fitted"), (3, "first_order")):
+            label = f"{name}, {fits} fit{'s' if fits > 1 else ''}" + (
+                ", first-order adherence" if adherence != "fitted" else ""
+            )
+            row = results[label] = front_seconds(path, fits, adherence)
             print(
-                f"{name:<13} fits {fits}: {row['seconds']:6.1f} s ({row['transitions']} stored transitions, "
+                f"{label:<45}: {row['seconds']:6.1f} s ({row['transitions']} stored transitions, "
                 f"{row['candidates']} candidates + the reference, {row['updates']} updates; target < 10 s)",
                 flush=True,
             )
