@@ -25,7 +25,8 @@ from torchrl_fusion.pipeline.calibration import calibration_inputs, predicted_ch
 from torchrl_fusion.pipeline.cli import recipe_main
 
 
-def _plot(front, chosen, budget: float, title: str, path: Path) -> None:
+def _plot(front, chosen, budget: float, title: str, path: Path, fitted: bool) -> None:
+    """Retention against what the selection maximises (:attr:`CandidatePrediction.adherence`)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -36,7 +37,7 @@ def _plot(front, chosen, budget: float, title: str, path: Path) -> None:
         low, high = candidate.retention_interval
         marker = "*" if candidate is chosen else "o"
         axis.errorbar(
-            candidate.intent_gain,
+            candidate.adherence,
             candidate.retention,
             yerr=[[candidate.retention - low], [high - candidate.retention]],
             fmt=marker,
@@ -47,13 +48,17 @@ def _plot(front, chosen, budget: float, title: str, path: Path) -> None:
         q = candidate.quantiles
         axis.annotate(
             f"{q['intent_decides']:g}/{q['task_decides']:g}",
-            (candidate.intent_gain, candidate.retention),
+            (candidate.adherence, candidate.retention),
             textcoords="offset points",
             xytext=(5, 4),
             fontsize=7,
         )
     axis.axhline(budget, color="grey", linestyle="--", linewidth=1, label=f"retention budget {budget:g}")
-    axis.set_xlabel("predicted intent gain (first order, units of Q')")
+    axis.set_xlabel(
+        "predicted intent value (r' following the setting, fitted Q)"
+        if fitted
+        else "predicted intent gain (first order, Q')"
+    )
     axis.set_ylabel("predicted task retention (fitted Q evaluation)")
     axis.set_title(title, fontsize=9)
     axis.legend(fontsize=8, loc="lower left")
@@ -116,7 +121,7 @@ def main() -> None:
         )
     )
     if args.png:
-        _plot(front, chosen, budget, f"{args.config} ({episodes.shape[0]} stored episodes)", args.png)
+        _plot(front, chosen, budget, f"{args.config} ({episodes.shape[0]} stored episodes)", args.png, fitted)
         print(f"front plotted to {args.png}")
     if args.json:
         payload = {
