@@ -5,10 +5,11 @@ Usage: python recipes/evaluate.py [--config-name config|quickstart] [env=grid|po
 """
 
 from torchrl_fusion.pipeline.cli import stage_main
+from torchrl_fusion.pipeline.stages import EVALUATE
 
-# hydra.main over the package's configs, running cli.run_stage; what Hydra itself would call from the composed config
-# (its callbacks, logging factories) is checked before Hydra runs.
-main = stage_main("evaluate")
+# hydra.main over the package's configs, running the stage on the validated config; what Hydra itself would call
+# from the composed config (its callbacks, logging factories) is checked before Hydra runs.
+main = stage_main(EVALUATE)
 
 if __name__ == "__main__":
     main()

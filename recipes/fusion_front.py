@@ -27,12 +27,10 @@ from torchrl_fusion.pipeline.cli import recipe_main
 
 def _plot(front, chosen, budget: float, title: str, path: Path, fitted: bool) -> None:
     """Retention against what the selection maximises (:attr:`CandidatePrediction.adherence`)."""
-    import matplotlib
+    from matplotlib.figure import Figure  # no pyplot: no backend or global figure state
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    figure, axis = plt.subplots(figsize=(6, 4.2))
+    figure = Figure(figsize=(6, 4.2))
+    axis = figure.subplots()
     for candidate in front:
         low, high = candidate.retention_interval
         marker = "*" if candidate is chosen else "o"
@@ -64,7 +62,6 @@ def _plot(front, chosen, budget: float, title: str, path: Path, fitted: bool) ->
     axis.legend(fontsize=8, loc="lower left")
     figure.tight_layout()
     figure.savefig(path, dpi=120)
-    plt.close(figure)
 
 
 def main() -> None:

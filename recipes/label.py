@@ -7,11 +7,12 @@ The queue is the intent stage's draw; every score is written at once to ``run.di
 :mod:`torchrl_fusion.labelling`).
 """
 
+from torchrl_fusion.labelling import LABEL
 from torchrl_fusion.pipeline.cli import stage_main
 
-# hydra.main over the package's configs, running cli.run_stage; what Hydra itself would call from the composed config
-# (its callbacks, logging factories) is checked before Hydra runs.
-main = stage_main("label")
+# hydra.main over the package's configs, running the stage on the validated config; what Hydra itself would call
+# from the composed config (its callbacks, logging factories) is checked before Hydra runs.
+main = stage_main(LABEL)
 
 if __name__ == "__main__":
     main()

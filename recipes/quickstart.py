@@ -4,10 +4,11 @@ Usage: python recipes/quickstart.py [section.key=value ...]   (config: torchrl_f
 """
 
 from torchrl_fusion.pipeline.cli import stage_main
+from torchrl_fusion.pipeline.stages import QUICKSTART
 
-# hydra.main over the package's configs, running cli.run_stage; what Hydra itself would call from the composed config
-# (its callbacks, logging factories) is checked before Hydra runs.
-main = stage_main("quickstart", config_name="quickstart")
+# hydra.main over the package's configs, running the stage on the validated config; what Hydra itself would call
+# from the composed config (its callbacks, logging factories) is checked before Hydra runs.
+main = stage_main(QUICKSTART, config_name="quickstart")
 
 if __name__ == "__main__":
     main()

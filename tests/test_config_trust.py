@@ -117,12 +117,13 @@ def test_a_stage_refuses_missing_inputs_in_one_line_before_writing(tmp_path, cap
 
     from torchrl_fusion.pipeline import load_config
     from torchrl_fusion.pipeline.cli import run_stage
+    from torchrl_fusion.pipeline.stages import TRAIN_INTENT
 
     if override.startswith("run.logger") and __import__("importlib").util.find_spec("tensorboard") is not None:
         pytest.skip("tensorboard is installed here")
     config = load_config("quickstart", [f"run.dir={tmp_path / 'run'}", override])
     with pytest.raises(SystemExit) as exit_:
-        run_stage("train_intent", OmegaConf.create(config))
+        run_stage(TRAIN_INTENT, OmegaConf.create(config))
     assert exit_.value.code == 2
     err = capsys.readouterr().err.strip()
     assert err.startswith("error: ") and message in err and "Traceback" not in err and len(err.splitlines()) == 1

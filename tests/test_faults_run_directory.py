@@ -268,10 +268,11 @@ def _refusal(config: dict, stage: str, capsys) -> str:
     """The one line ``stage`` prints when it refuses ``config`` (exit 2, no traceback)."""
     from omegaconf import OmegaConf
 
+    from torchrl_fusion.pipeline import stages
     from torchrl_fusion.pipeline.cli import run_stage
 
     with pytest.raises(SystemExit) as exit_:
-        run_stage(stage, OmegaConf.create(config))
+        run_stage(getattr(stages, stage.upper()), OmegaConf.create(config))
     err = capsys.readouterr().err.strip()
     assert exit_.value.code == 2 and "Traceback" not in err and len(err.splitlines()) == 1, err
     assert err.startswith("error: ")

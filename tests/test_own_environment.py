@@ -18,6 +18,7 @@ from torchrl_fusion.pipeline.cli import run_stage
 from torchrl_fusion.pipeline.config import ConfigError, apply_overrides
 from torchrl_fusion.pipeline.evaluation import evaluate, wish_label
 from torchrl_fusion.pipeline.factories import make_q_network, make_wish, registration, wish_name, wish_targets
+from torchrl_fusion.pipeline.stages import EVALUATE
 from torchrl_fusion.pipeline.verdicts import pattern_check, retention, target_verdict, verdict_block
 
 CORRIDOR = [
@@ -222,7 +223,7 @@ def test_evaluate_prints_the_verdict_block(corridor_task, tmp_path, capsys):
     )
     train_intent(child)
     capsys.readouterr()
-    run_stage("evaluate", OmegaConf.create(child))
+    run_stage(EVALUATE, OmegaConf.create(child))
     out = capsys.readouterr().out
     assert "Verdict on this run (95 % t-intervals over seeds):" in out
     assert "- dynamic keeps the task: retention" in out and "- target for the wish (preference):" in out

@@ -408,12 +408,13 @@ def test_a_damaged_checkpoint_met_by_an_evaluation_unit_is_one_line(tmp_path, ca
     from omegaconf import OmegaConf
 
     from torchrl_fusion.pipeline.cli import run_stage
+    from torchrl_fusion.pipeline.stages import EVALUATE
 
     config = load_config("quickstart", [f"run.dir={tmp_path}", "evaluate.methods=[dqn]", "evaluate.seeds=1"])
     (tmp_path / "checkpoints").mkdir(parents=True)
     (tmp_path / "checkpoints" / "task.pt").write_bytes(b"PK\x03\x04half a zip")
     with pytest.raises(SystemExit) as exit_:
-        run_stage("evaluate", OmegaConf.create(config))
+        run_stage(EVALUATE, OmegaConf.create(config))
     err = capsys.readouterr().err.strip().splitlines()[-1]
     assert exit_.value.code == 2 and err.startswith("error: ") and "task.pt is not a readable" in err
     assert "retrain the 'task' stage or restore the file" in err
@@ -567,19 +568,17 @@ def test_ctrl_c_masked_by_a_librarys_cleanup_still_stops_with_130(tmp_path, caps
 
     from torchrl_fusion.pipeline import cli
 
-    def interrupted_in_cleanup(stage, config):
+    def interrupted_in_cleanup(config):
         try:
             raise KeyboardInterrupt
         except KeyboardInterrupt:
             raise RuntimeError("Converting a tensordict to boolean value is not permitted")  # noqa: B904
 
-    monkeypatch.setattr(cli, "_stage", interrupted_in_cleanup)
-    monkeypatch.setattr(cli, "_stage_inputs", lambda stage, config: None)
     config = load_config("quickstart", [f"run.dir={tmp_path}"])
     with pytest.raises(SystemExit) as exit_:
-        cli.run_stage("train_task", OmegaConf.create(config))
+        cli.run_stage(cli.Stage("train_task", interrupted_in_cleanup), OmegaConf.create(config))
     assert exit_.value.code == 130
     assert "interrupted: train_task stopped" in capsys.readouterr().err
-    monkeypatch.setattr(cli, "_stage", lambda stage, config: (_ for _ in ()).throw(RuntimeError("a bug")))
+    buggy = cli.Stage("train_task", lambda config: (_ for _ in ()).throw(RuntimeError("a bug")))
     with pytest.raises(RuntimeError, match="a bug"):  # a bug keeps its traceback
-        cli.run_stage("train_task", OmegaConf.create(config))
+        cli.run_stage(buggy, OmegaConf.create(config))

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import hashlib
 import os
 from pathlib import Path
 
@@ -10,25 +9,17 @@ import torch
 from tensordict import TensorDict
 from torch import nn
 
+from torchrl_fusion._io import sha256_of
 from torchrl_fusion.data.storage_files import _open_memmaps, torchrl_memmap_fields
 
 __all__ = ["load_policy_weights", "policy_sha256"]
 
 
 def policy_sha256(path: str | os.PathLike) -> str:
-    """SHA-256 of a weights file, or of a directory's files (each file's relative path and bytes, sorted by path)."""
-    path = Path(path)
-    if not path.exists():
+    """SHA-256 of a weights file, or of a directory's files (:func:`~torchrl_fusion._io.sha256_of`)."""
+    if not Path(path).exists():
         raise FileNotFoundError(f"no task policy at {path}.")
-    digest = hashlib.sha256()
-    files = [path] if path.is_file() else sorted(p for p in path.rglob("*") if p.is_file())
-    for file in files:
-        if path.is_dir():
-            digest.update(str(file.relative_to(path)).encode() + b"\0")
-        with open(file, "rb") as handle:
-            for block in iter(lambda: handle.read(1 << 20), b""):
-                digest.update(block)
-    return digest.hexdigest()
+    return sha256_of(path)
 
 
 def _memmap_params(path: Path) -> dict[str, torch.Tensor]:

@@ -2,6 +2,6 @@
 
 from torchrl_fusion.labelling.app import episode_gif, make_app
 from torchrl_fusion.labelling.labels import LabelStore, labelling_queue
-from torchrl_fusion.labelling.serve import build_labelling, serve_labelling
+from torchrl_fusion.labelling.serve import LABEL, build_labelling, serve_labelling
 
-__all__ = ["LabelStore", "build_labelling", "episode_gif", "labelling_queue", "make_app", "serve_labelling"]
+__all__ = ["LABEL", "LabelStore", "build_labelling", "episode_gif", "labelling_queue", "make_app", "serve_labelling"]

@@ -6,6 +6,7 @@ from pathlib import Path
 
 from torchrl_fusion.labelling.app import LOCAL_HOSTS, make_app
 from torchrl_fusion.labelling.labels import SCORES_FILE, LabelsDamaged, LabelStore, labelling_queue
+from torchrl_fusion.pipeline.cli import Stage
 from torchrl_fusion.pipeline.config import ConfigError, episodes_to_label
 from torchrl_fusion.pipeline.factories import registration, wish_name
 from torchrl_fusion.pipeline.run import RunDirectory
@@ -71,3 +72,11 @@ def serve_labelling(config: dict) -> None:
             flush=True,
         )
         uvicorn.run(app, host=config["label"]["host"], port=config["label"]["port"], log_level="warning")
+
+
+def _served(config: dict, result) -> None:
+    """The server's own lines said everything (where the scores went, how to train on them)."""
+
+
+LABEL = Stage("label", serve_labelling, report=_served, reads_episodes=True)
+"""The labelling app as a recipe's stage (``recipes/label.py``, ``python -m torchrl_fusion label``)."""

@@ -18,16 +18,15 @@ whole predicted front and which candidate was chosen (20–60 s on a 2-core CPU:
 from __future__ import annotations
 
 import copy
-import hashlib
 import json
 import math
 import os
 import time
 from dataclasses import asdict
-from pathlib import Path
 
 import torch
 
+from torchrl_fusion._io import sha256_of
 from torchrl_fusion.calibration import (
     ContinuationIntent,
     FusionCalibration,
@@ -44,6 +43,9 @@ from torchrl_fusion.pipeline.config import (
     episodes_to_label,
 )
 from torchrl_fusion.pipeline.factories import intent_window, registration
+from torchrl_fusion.pipeline.intent import label_episodes, load_intent_model
+from torchrl_fusion.pipeline.run import RunDirectory, load_state_dict_checked
+from torchrl_fusion.pipeline.task import load_task_actor
 
 __all__ = [
     "CALIBRATION_FILE",
@@ -79,14 +81,6 @@ def _rules(config: dict) -> dict:
     return rules
 
 
-def _sha256(path: Path) -> str:
-    digest = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            digest.update(block)
-    return digest.hexdigest()
-
-
 def _inputs(config: dict, run) -> dict:
     """What a calibration depends on: the checkpoints it reads and the labelling that picks its episodes."""
     inputs = {}
@@ -94,7 +88,7 @@ def _inputs(config: dict, run) -> dict:
         path = run.find_checkpoint(stage)
         if path is None:
             raise FileNotFoundError(f"fusion.calibrate needs the {stage!r} checkpoint (run train_{stage} first).")
-        inputs[f"{stage}_sha256"] = _sha256(path)
+        inputs[f"{stage}_sha256"] = sha256_of(path)
     inputs["rules"] = _rules(config)
     if inputs["rules"]["select"] == "rules":  # as before the selection existed: earlier calibration.json files hold
         inputs["rules"] = {k: v for k, v in inputs["rules"].items() if k not in _SELECTION_KEYS}
@@ -145,9 +139,6 @@ def calibration_inputs(config: dict, fusion_intent: bool = True):
     stage's own draw of stored episodes with its scores (capped at the storage's size: a regenerated storage may hold
     fewer), the task's Q-network module and the intent module the fusion reads (:func:`load_fusion_intent`; with
     ``fusion_intent=False`` the trained intent model itself)."""
-    from torchrl_fusion.pipeline.intent import label_episodes, load_intent_model
-    from torchrl_fusion.pipeline.run import RunDirectory
-    from torchrl_fusion.pipeline.task import load_task_actor
 
     storage = RunDirectory(config).open_trajectories()
     generator = torch.Generator().manual_seed(config["intent"]["seed"])
@@ -166,8 +157,8 @@ CONTINUATION_STAGE = "intent_continuation"
 def _continuation_inputs(config: dict, run) -> dict:
     """What the continuation values depend on: the two checkpoints, the discount, the fit, the intent's windows."""
     return {
-        "task_sha256": _sha256(run.find_checkpoint("task")),
-        "intent_sha256": _sha256(run.find_checkpoint("intent")),
+        "task_sha256": sha256_of(run.find_checkpoint("task")),
+        "intent_sha256": sha256_of(run.find_checkpoint("intent")),
         "gamma": float(config["task"]["gamma"]),
         "updates": int(config["fusion"]["continuation_updates"]),
         "intent_window": intent_window(config),
@@ -185,9 +176,6 @@ def load_fusion_intent(config: dict, stored: tuple | None = None):
         config (dict): a validated config.
         stored (tuple, optional): ``(episodes, task_module, intent_model)`` already loaded (the calibration's).
     """
-    from torchrl_fusion.pipeline.intent import load_intent_model
-    from torchrl_fusion.pipeline.run import RunDirectory, load_state_dict_checked
-    from torchrl_fusion.pipeline.task import load_task_actor
 
     intent = stored[2] if stored is not None else load_intent_model(config)
     if config["fusion"]["intent_values"] == "rudder":
@@ -282,7 +270,6 @@ def calibrate_run(config: dict) -> dict:
         FileNotFoundError: a checkpoint is missing, or the trajectory storage is missing and no matching
             ``calibration.json`` exists (the message says how to proceed).
     """
-    from torchrl_fusion.pipeline.run import RunDirectory
 
     run = RunDirectory(config)
     inputs = _inputs(config, run)

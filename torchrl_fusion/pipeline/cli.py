@@ -20,67 +20,55 @@ from __future__ import annotations
 import json
 import sys
 import time
+from collections.abc import Callable
+from dataclasses import dataclass
 
 from torchrl_fusion.data import ScoreFileError, StorageDamaged
 from torchrl_fusion.pipeline.config import CONFIG_SEARCH_PATH, ConfigError, validate
 from torchrl_fusion.pipeline.run import CheckpointDamaged, RunDirectoryInUse
 
-__all__ = ["CONFIG_PATH", "STAGES", "preflight", "recipe_main", "run_stage", "stage_main"]
+__all__ = ["CONFIG_PATH", "Stage", "preflight", "print_summary", "recipe_main", "run_stage", "stage_main"]
 
 CONFIG_PATH = CONFIG_SEARCH_PATH
-STAGES = ("train_task", "train_vae", "train_intent", "train_morl", "evaluate", "quickstart", "label")
 
 
-def _stage(stage: str, config: dict) -> dict:
-    if stage == "label":
-        from torchrl_fusion.labelling import serve_labelling
+def print_summary(config: dict, result: dict) -> None:
+    """A stage's summary as JSON (what the training stages print)."""
+    print(json.dumps(result, indent=2, default=float))
 
-        serve_labelling(config)
-        return {}
-    if stage == "quickstart":
-        from torchrl_fusion.pipeline.quickstart import run_pipeline
 
-        start = time.perf_counter()
-        summary = run_pipeline(config)
-        print(
-            f"\nResults ({summary['env']}, {config['intent']['mode']} mode) — {config['run']['dir']}/evaluation/results.md:\n"
-        )
-        print(summary["table"])
-        print(f"\nfusion: {summary['fusion']}")
-        print(
-            f"action-value spreads over legal actions: {json.dumps({k: round(v, 3) for k, v in summary['spreads'].items()})}"
-        )
-        _print_verdict(summary["pattern"])
-        print(f"total {time.perf_counter() - start:.0f} s")
-        return summary
-    from torchrl_fusion.pipeline import evaluation, intent, morl, task
+@dataclass(frozen=True)
+class Stage:
+    """One step of the pipeline as a recipe runs it: what it computes from a validated config, and what it prints.
 
-    function = {
-        "train_task": task.train_task,
-        "train_vae": intent.train_vae,
-        "train_intent": intent.train_intent,
-        "train_morl": morl.train_morl,
-        "evaluate": evaluation.evaluate,
-    }[stage]
+    Args:
+        name (str): the stage's name (``python -m torchrl_fusion <name>``; the messages name it).
+        run (callable): ``config -> summary``, e.g. :func:`~torchrl_fusion.pipeline.task.train_task`.
+
+    Keyword Args:
+        report (callable, optional): ``(config, summary) -> None``, what the recipe prints. Defaults to
+            :func:`print_summary`.
+        reads_episodes (bool, optional): whether it reads the episodes ``train_task`` stored (checked before it
+            writes anything). Defaults to ``False``.
+
+    Examples:
+        >>> from torchrl_fusion.pipeline.task import train_task
+        >>> TRAIN_TASK = Stage("train_task", train_task)
+        >>> main = stage_main(TRAIN_TASK)  # a recipe's command line; main() reads sys.argv
+    """
+
+    name: str
+    run: Callable[[dict], dict]
+    report: Callable[[dict, dict], None] = print_summary
+    reads_episodes: bool = False
+
+
+def _run_reported(stage: Stage, config: dict) -> dict:
     start = time.perf_counter()
-    result = function(config)
-    if stage == "evaluate":
-        from torchrl_fusion.pipeline.evaluation import fusion_line
-        from torchrl_fusion.pipeline.verdicts import verdict_block
-
-        print(result["table"])
-        print(f"\nfusion: {fusion_line(result['fusion'], result['fusion_sources'])}")
-        _print_verdict(verdict_block(config, result))
-    else:
-        print(json.dumps(result, indent=2, default=float))
-    print(f"{stage}: {time.perf_counter() - start:.0f} s", file=sys.stderr)
+    result = stage.run(config)
+    stage.report(config, result)
+    print(f"{stage.name}: {time.perf_counter() - start:.0f} s", file=sys.stderr)
     return result
-
-
-def _print_verdict(lines: list[str]) -> None:
-    if lines:
-        print("\nVerdict on this run (95 % t-intervals over seeds):")
-        print("\n".join(f"- {line}" for line in lines))
 
 
 def preflight(config: dict) -> None:
@@ -147,16 +135,16 @@ def _check_paths_and_logger(config: dict) -> None:
         )
 
 
-def _stage_inputs(stage: str, config: dict) -> None:
+def _stage_inputs(stage: Stage, config: dict) -> None:
     """What ``stage`` reads from earlier stages is there (in ``run.dir`` or a ``run.inherit`` run), before it writes."""
     from pathlib import Path
 
-    if stage not in ("train_intent", "train_morl", "label"):
+    if not stage.reads_episodes:
         return
     roots = [Path(config["run"]["dir"]), *map(Path, config["run"]["inherit"] or [])]
     if not any((root / "trajectories" / "trajectories.json").exists() for root in roots):
         raise ConfigError(
-            f"{stage} reads the episodes train_task stored, and neither run.dir ({roots[0]}) nor run.inherit holds a "
+            f"{stage.name} reads the episodes train_task stored, and neither run.dir ({roots[0]}) nor run.inherit holds a "
             f"trajectory storage: run train_task first, or inherit a run that did."
         )
 
@@ -207,10 +195,11 @@ def _debug() -> bool:
     return os.environ.get("HYDRA_FULL_ERROR") == "1" or os.environ.get("TORCHRL_FUSION_DEBUG") == "1"
 
 
-def run_stage(stage: str, cfg) -> dict:
-    """Validates ``cfg`` (as hydra composed it) and runs ``stage`` on it; a :class:`ConfigError` exits with status 2."""
-    if stage not in STAGES:
-        raise ValueError(f"unknown stage {stage!r}; choose from {STAGES}.")
+def run_stage(stage: Stage, cfg) -> dict:
+    """Validates ``cfg`` (as hydra composed it) and runs ``stage`` on it, then prints its report; a
+    :class:`ConfigError` exits with status 2, Ctrl-C with 130."""
+    if not isinstance(stage, Stage):
+        raise TypeError(f"run_stage runs a Stage, got {stage!r}.")
     try:
         config = validate(cfg)
         if config["run"]["threads"] is not None:
@@ -219,15 +208,15 @@ def run_stage(stage: str, cfg) -> dict:
             torch.set_num_threads(config["run"]["threads"])
         preflight(config)
         _stage_inputs(stage, config)
-        return _stage(stage, config)
+        return _run_reported(stage, config)
     except (ConfigError, RunDirectoryInUse) as err:  # refused before anything is written
         print(f"error: {err}", file=sys.stderr)
         sys.exit(2)
     except KeyboardInterrupt:
-        _stop_interrupted(stage, cfg)
+        _stop_interrupted(stage.name, cfg)
     except Exception as err:
         if _raised_by_an_interrupt(err) and not _debug():
-            _stop_interrupted(stage, cfg)  # Ctrl-C landed in a library's cleanup, which raised something else
+            _stop_interrupted(stage.name, cfg)  # Ctrl-C landed in a library's cleanup, which raised something else
         _exit_if_users(err)
         raise
 
@@ -340,7 +329,7 @@ def _check_hydra_node(argv, config_name: str, calling_file: str) -> None:
     )
 
 
-def stage_main(stage: str, config_name: str = "config"):
+def stage_main(stage: Stage, config_name: str = "config"):
     """The command line of a stage recipe: ``hydra.main`` over the package's configs, calling :func:`run_stage`.
 
     Hydra instantiates ``hydra.callbacks`` and configures logging from ``hydra.job_logging`` before the task
@@ -349,16 +338,17 @@ def stage_main(stage: str, config_name: str = "config"):
     node names ``builtins.open`` is refused in one line (exit 2) instead of being called.
 
     Args:
-        stage (str): one of :data:`STAGES`.
+        stage (Stage): what the recipe runs (:mod:`torchrl_fusion.pipeline.stages`).
         config_name (str, optional): the config used without ``--config-name``. Defaults to ``"config"``.
 
     Examples:
-        >>> main = stage_main("train_task")  # in recipes/train_task.py; main() reads sys.argv
+        >>> from torchrl_fusion.pipeline.stages import TRAIN_TASK
+        >>> main = stage_main(TRAIN_TASK)  # in recipes/train_task.py; main() reads sys.argv
     """
     import hydra
 
-    if stage not in STAGES:
-        raise ValueError(f"unknown stage {stage!r}; choose from {STAGES}.")
+    if not isinstance(stage, Stage):
+        raise TypeError(f"stage_main runs a Stage, got {stage!r}.")
 
     def task(cfg) -> None:
         run_stage(stage, cfg)

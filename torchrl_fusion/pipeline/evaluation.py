@@ -9,21 +9,18 @@ import shutil
 import time
 from pathlib import Path
 
-import matplotlib
+import torch
+from matplotlib.figure import Figure  # no pyplot: no backend or global figure state
+from tensordict import TensorDictBase
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import torch  # noqa: E402
-from tensordict import TensorDictBase  # noqa: E402
-
-from torchrl_fusion._io import atomic_write_json  # noqa: E402
-from torchrl_fusion.backends import LocalBackend, WorkUnit, make_backend  # noqa: E402
-from torchrl_fusion.calibration import RULES_CHOSEN_ON  # noqa: E402
+from torchrl_fusion._io import atomic_write_json, sha256_of
+from torchrl_fusion.backends import LocalBackend, WorkUnit, make_backend
+from torchrl_fusion.calibration import RULES_CHOSEN_ON
 from torchrl_fusion.envs.render import replay_gif
-from torchrl_fusion.modules import FUSION_OPERATORS, FusedActor, FusionOperator  # noqa: E402
-from torchrl_fusion.pipeline.calibration import CONTINUATION_STAGE, _sha256, load_fusion_intent, resolve_fusion  # noqa: E402
-from torchrl_fusion.pipeline.config import FUSION_SETTINGS, METHODS, ConfigError  # noqa: E402
-from torchrl_fusion.pipeline.factories import (  # noqa: E402
+from torchrl_fusion.modules import FUSION_OPERATORS, FusedActor, FusionOperator
+from torchrl_fusion.pipeline.calibration import CONTINUATION_STAGE, load_fusion_intent, resolve_fusion
+from torchrl_fusion.pipeline.config import FUSION_SETTINGS, METHODS, ConfigError
+from torchrl_fusion.pipeline.factories import (
     build,
     greedy_episodes,
     make_wish,
@@ -31,8 +28,8 @@ from torchrl_fusion.pipeline.factories import (  # noqa: E402
     registration,
     wish_name,
 )
-from torchrl_fusion.pipeline.run import RunDirectory, locked_stage, seed_everything  # noqa: E402
-from torchrl_fusion.pipeline.task import load_task_actor  # noqa: E402
+from torchrl_fusion.pipeline.run import RunDirectory, locked_stage, seed_everything
+from torchrl_fusion.pipeline.task import load_task_actor
 
 __all__ = [
     "METHODS",
@@ -200,7 +197,8 @@ def markdown_table(config: dict, results: dict) -> str:
 
 def _plots(config: dict, results: dict, traces: dict, out_dir) -> None:
     metrics = table_columns(config)
-    figure, axes = plt.subplots(1, len(metrics), figsize=(4 * len(metrics), 3.2), squeeze=False)
+    figure = Figure(figsize=(4 * len(metrics), 3.2))
+    axes = figure.subplots(1, len(metrics), squeeze=False)
     axes = axes[0]
     for axis, (name, _) in zip(axes, metrics):
         methods = list(results)
@@ -209,9 +207,9 @@ def _plots(config: dict, results: dict, traces: dict, out_dir) -> None:
         axis.tick_params(axis="x", rotation=45)
     figure.tight_layout()
     figure.savefig(out_dir / "metrics.png", dpi=100)
-    plt.close(figure)
     if traces:
-        figure, (top, bottom) = plt.subplots(2, 1, figsize=(6, 5), sharex=True)
+        figure = Figure(figsize=(6, 5))
+        top, bottom = figure.subplots(2, 1, sharex=True)
         for method, trace in traces.items():
             top.plot(trace["temperature"], label=method)
             bottom.plot(trace["g"], label=method)
@@ -221,7 +219,6 @@ def _plots(config: dict, results: dict, traces: dict, out_dir) -> None:
         top.legend()
         figure.tight_layout()
         figure.savefig(out_dir / "temperature_trace.png", dpi=100)
-        plt.close(figure)
 
 
 def _calibration_summary(payload: dict | None) -> dict | None:
@@ -260,7 +257,7 @@ def reads_no_intent_model(methods) -> bool:
 
 def _digests(run: RunDirectory, stages: list[str]) -> dict[str, str | None]:
     paths = {stage: run.find_checkpoint(stage) for stage in stages}
-    return {stage: None if path is None else _sha256(path) for stage, path in paths.items()}
+    return {stage: None if path is None else sha256_of(path) for stage, path in paths.items()}
 
 
 def retrained_since(config: dict, evaluated: dict) -> list[str]:

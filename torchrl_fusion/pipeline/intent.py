@@ -2,28 +2,25 @@
 
 from __future__ import annotations
 
-import matplotlib
+import torch
+from matplotlib.figure import Figure  # no pyplot: no backend or global figure state
+from tensordict import TensorDict
+from tqdm.auto import tqdm
 
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-import torch  # noqa: E402
-from tensordict import TensorDict  # noqa: E402
-from tqdm.auto import tqdm  # noqa: E402
-
-from torchrl_fusion.data import TrajectoryStorage  # noqa: E402
-from torchrl_fusion.feedback import snippets  # noqa: E402
-from torchrl_fusion.modules import VAE, IntentLSTM  # noqa: E402
-from torchrl_fusion.objectives import OptimConfig, VAELoss, make_optimizer, optimisation_step  # noqa: E402
-from torchrl_fusion.pipeline.calibration import _sha256  # noqa: E402
-from torchrl_fusion.pipeline.config import DEFAULT_PAIRS, ConfigError, episodes_to_label  # noqa: E402
-from torchrl_fusion.pipeline.factories import (  # noqa: E402
+from torchrl_fusion._io import sha256_of
+from torchrl_fusion.data import TrajectoryStorage
+from torchrl_fusion.feedback import snippets
+from torchrl_fusion.modules import VAE, IntentLSTM
+from torchrl_fusion.objectives import OptimConfig, VAELoss, make_optimizer, optimisation_step
+from torchrl_fusion.pipeline.config import DEFAULT_PAIRS, ConfigError, episodes_to_label
+from torchrl_fusion.pipeline.factories import (
     make_intent_loss,
     make_intent_model,
     make_simulated_human,
-    registration,  # noqa: E402
+    registration,
     uses_vae,
 )
-from torchrl_fusion.pipeline.run import RunDirectory, load_state_dict_checked, locked_stage, seed_everything  # noqa: E402
+from torchrl_fusion.pipeline.run import RunDirectory, load_state_dict_checked, locked_stage, seed_everything
 
 __all__ = ["train_vae", "train_intent", "load_intent_model", "load_vae", "label_episodes", "label_pairs"]
 
@@ -143,7 +140,7 @@ _FEATURISER = "feature_extractor."  # the prefix of the featuriser's entries in 
 
 def _featuriser_digest(run: RunDirectory) -> str | None:
     vae = run.find_checkpoint("vae")
-    return None if vae is None else _sha256(vae)
+    return None if vae is None else sha256_of(vae)
 
 
 def _published_state(model: IntentLSTM) -> dict:
@@ -176,7 +173,8 @@ def load_intent_model(config: dict) -> IntentLSTM:
 
 
 def _plot_losses(history: list[dict], path) -> None:
-    figure, axis = plt.subplots(figsize=(6, 3.5))
+    figure = Figure(figsize=(6, 3.5))
+    axis = figure.subplots()
     steps = [h["update"] for h in history]
     for key in ("loss", "loss_main", "loss_continuous", "loss_lookahead"):
         if key in history[0]:
@@ -187,7 +185,6 @@ def _plot_losses(history: list[dict], path) -> None:
     axis.legend()
     figure.tight_layout()
     figure.savefig(path, dpi=100)
-    plt.close(figure)
 
 
 @locked_stage("intent")

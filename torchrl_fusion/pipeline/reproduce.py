@@ -28,7 +28,7 @@ from pathlib import Path
 
 import yaml
 
-from torchrl_fusion._io import atomic_write_json
+from torchrl_fusion._io import atomic_write_json, sha256_of
 from torchrl_fusion.backends import LocalBackend, WorkUnit
 from torchrl_fusion.data import resize_trajectories
 from torchrl_fusion.pipeline.config import METHODS, ConfigError, load_config
@@ -543,11 +543,9 @@ CHECKPOINT_MANIFEST = "checkpoints.sha256"
 def checkpoint_digests(results_dir: str | Path = RESULTS_DIR) -> dict[str, str]:
     """The SHA-256 of every published checkpoint under ``results_dir`` (progress checkpoints excluded), by path
     relative to ``results_dir``: what ``checkpoints.sha256`` lists (``cd results && sha256sum -c checkpoints.sha256``)."""
-    from torchrl_fusion.pipeline.calibration import _sha256
-
     results_dir = Path(results_dir)
     return {
-        str(path.relative_to(results_dir)): _sha256(path)
+        str(path.relative_to(results_dir)): sha256_of(path)
         for path in sorted(results_dir.glob("**/checkpoints/*.pt"))
         if not path.stem.endswith("_progress")
     }
