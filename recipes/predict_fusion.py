@@ -36,6 +36,7 @@ from torchrl_fusion.calibration import (
     replay_fused_log_prob,
     stored_action_values,
 )
+from torchrl_fusion.evaluation.statistics import rank_correlation
 from torchrl_fusion.modules.actions import action_to_index
 from torchrl_fusion.pipeline.cli import recipe_main
 from torchrl_fusion.pipeline.evaluation import metric_directions, wish_label
@@ -43,7 +44,6 @@ from torchrl_fusion.pipeline.factories import intent_window, registration, wish_
 from torchrl_fusion.pipeline.intent import label_episodes, load_intent_model
 from torchrl_fusion.pipeline.run import RunDirectory
 from torchrl_fusion.pipeline.task import load_task_actor
-from torchrl_fusion.pipeline.verdicts import rank_correlation
 
 
 @torch.no_grad()

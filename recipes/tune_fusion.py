@@ -19,11 +19,11 @@ import time
 from pathlib import Path
 
 from torchrl_fusion.backends import WorkUnit, make_backend
+from torchrl_fusion.evaluation.statistics import interval as _interval
 from torchrl_fusion.pipeline import load_config
 from torchrl_fusion.pipeline.calibration import resolve_fusion
 from torchrl_fusion.pipeline.cli import recipe_main
 from torchrl_fusion.pipeline.evaluation import evaluation_unit
-from torchrl_fusion.pipeline.verdicts import interval as _interval
 
 
 def _grid(items: list[str]) -> list[list[str]]:

@@ -7,8 +7,8 @@ from torchrl.envs import TransformedEnv
 from torchrl.envs.utils import ExplorationType, set_exploration_type
 
 from torchrl_fusion.calibration import predict_greedy_fusion
+from torchrl_fusion.evaluation.statistics import rank_correlation
 from torchrl_fusion.modules import FusedActor
-from torchrl_fusion.pipeline.verdicts import rank_correlation
 from torchrl_fusion.testing import LineWorldEnv, linear_q_module
 from torchrl_fusion.transforms import DynamicTemperature
 

@@ -25,6 +25,7 @@ from torchrl_fusion.calibration.horizon_value import fitted_policy_values
 from torchrl_fusion.calibration.policy_value import PolicyValueEstimate, greedy_probabilities, predict_retention
 from torchrl_fusion.calibration.prediction import predict_greedy_fusion, replay_fused_log_prob, shifted_intent_reward
 from torchrl_fusion.calibration.temperatures import DEFAULT_RULES, calibrate_fusion, stored_action_values
+from torchrl_fusion.evaluation.statistics import bootstrap_mean_interval
 from torchrl_fusion.modules.actions import action_to_index
 from torchrl_fusion.modules.keys import FusionKeys
 
@@ -166,7 +167,7 @@ def predicted_front(
             reward=shifted_intent_reward(qi, legal, valid, actions),
             **dict(fitting or {}),
         ).mean(1)  # [P + 1, K]: each policy's r' value per stored episode, over the fits
-        intent_values = [_mean_interval(v - values[-1]) for v in values[:-1]]
+        intent_values = [bootstrap_mean_interval(v - values[-1]) for v in values[:-1]]
     return [
         CandidatePrediction(
             settings=settings,
@@ -191,15 +192,6 @@ ADHERENCE_ESTIMATORS = ("first_order", "fitted")
 def _greedy_policies(log_probs, q, legal) -> torch.Tensor:
     """``[P + 1, K, T, n]``: each candidate's greedy fused policy, then the task's greedy policy (the reference)."""
     return torch.stack([greedy_probabilities(lp, legal) for lp in log_probs] + [greedy_probabilities(q, legal)])
-
-
-def _mean_interval(per_episode: torch.Tensor, draws: int = 1000, seed: int = 0) -> tuple[float, tuple[float, float]]:
-    """The mean over stored episodes and a 95 % bootstrap interval of it (the episodes resampled)."""
-    generator = torch.Generator().manual_seed(seed)
-    rows = torch.randint(per_episode.numel(), (draws, per_episode.numel()), generator=generator)
-    means = per_episode.double()[rows].mean(-1)
-    low, high = torch.quantile(means, torch.tensor([0.025, 0.975], dtype=torch.float64))
-    return float(per_episode.double().mean()), (float(low), float(high))
 
 
 def _retention_estimates(

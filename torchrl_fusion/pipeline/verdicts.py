@@ -1,4 +1,5 @@
-"""Statistics and verdicts: 95 % intervals over seeds, retention, and whether dynamic fusion meets a target.
+"""Verdicts: retention, the gap closed, and whether dynamic fusion meets a target, each with its 95 % interval over
+seeds (:func:`~torchrl_fusion.evaluation.statistics.interval`).
 
 One implementation used by every evaluation's printed verdict (:func:`verdict_block`), the quickstart, the
 reproduction's tables (:func:`target_verdict`, :func:`row_measures`) and ``recipes/tune_fusion.py``.
@@ -6,16 +7,13 @@ reproduction's tables (:func:`target_verdict`, :func:`row_measures`) and ``recip
 
 from __future__ import annotations
 
-import torch
-
 from torchrl_fusion.evaluation.retention import retention
+from torchrl_fusion.evaluation.statistics import interval
 from torchrl_fusion.pipeline.evaluation import metric_directions
 from torchrl_fusion.pipeline.factories import wish_name, wish_targets
 
 __all__ = [
     "adherence_difference",
-    "interval",
-    "rank_correlation",
     "pattern_check",
     "retention",
     "retention_per_seed",
@@ -24,31 +22,6 @@ __all__ = [
     "verdict",
     "verdict_block",
 ]
-
-
-def rank_correlation(a: list[float], b: list[float]) -> float:
-    """Spearman's ρ: Pearson's correlation of the ranks (ties share their mean rank); ``nan`` when either side is
-    constant or there are fewer than two pairs.
-
-    Examples:
-        >>> rank_correlation([1.0, 2.0, 3.0], [10.0, 30.0, 20.0])
-        0.5
-    """
-    if len(a) != len(b):
-        raise ValueError(f"rank_correlation needs pairs, got {len(a)} and {len(b)} values.")
-    if len(a) < 2:
-        return float("nan")
-
-    def ranks(values: list[float]) -> torch.Tensor:
-        values = torch.tensor(values, dtype=torch.float64)
-        less = (values.unsqueeze(0) < values.unsqueeze(1)).sum(1).double()
-        equal = (values.unsqueeze(0) == values.unsqueeze(1)).sum(1).double()
-        return less + (equal + 1) / 2  # the mean rank among ties
-
-    ra, rb = ranks(a), ranks(b)
-    ra, rb = ra - ra.mean(), rb - rb.mean()
-    norm = float((ra.square().sum() * rb.square().sum()).sqrt())
-    return float((ra * rb).sum()) / norm if norm > 0 else float("nan")
 
 
 def retention_per_seed(dynamic_rows: list[dict], dqn_rows: list[dict], floor: float | None = None) -> list[float]:
@@ -72,51 +45,6 @@ def _unfloored_text(per_seed: dict) -> str:
 def _floor_text(target: dict) -> str:
     floor = target.get("score_floor")
     return "" if floor is None else f"; above a floor of {floor:g}"
-
-
-_T975 = [
-    12.706,
-    4.303,
-    3.182,
-    2.776,
-    2.571,
-    2.447,
-    2.365,
-    2.306,
-    2.262,
-    2.228,
-    2.201,
-    2.179,
-    2.160,
-    2.145,
-    2.131,
-    2.120,
-    2.110,
-    2.101,
-    2.093,
-    2.086,
-    2.080,
-    2.074,
-    2.069,
-    2.064,
-    2.060,
-    2.056,
-    2.052,
-    2.048,
-    2.045,
-    2.042,
-]
-
-
-def interval(values: list[float]) -> tuple[float, float, float]:
-    """Mean and 95 % Student-t interval over seeds (``nan`` bounds for fewer than two values)."""
-    n = len(values)
-    mean = sum(values) / n if n else float("nan")
-    if n < 2:
-        return mean, float("nan"), float("nan")
-    sd = (sum((v - mean) ** 2 for v in values) / (n - 1)) ** 0.5
-    half = (_T975[n - 2] if n - 2 < len(_T975) else 1.96) * sd / n**0.5
-    return mean, mean - half, mean + half
 
 
 def verdict(low: float, high: float, target: float) -> str:
