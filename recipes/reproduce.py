@@ -17,7 +17,7 @@ from pathlib import Path
 
 from torchrl_fusion.backends import make_backend
 from torchrl_fusion.pipeline.cli import recipe_main
-from torchrl_fusion.pipeline.reproduce import regenerate_trajectories, reproduce
+from torchrl_fusion.reproduction import regenerate_trajectories, reproduce
 
 
 def main() -> None:

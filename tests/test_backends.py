@@ -13,7 +13,7 @@ from torchrl_fusion.backends import LocalBackend, RayBackend, UnitFailed, WorkUn
 from torchrl_fusion.pipeline import evaluate, load_config, run_pipeline
 from torchrl_fusion.pipeline.config import ConfigError
 from torchrl_fusion.pipeline.evaluation import EvaluationPlan, run_plans
-from torchrl_fusion.pipeline.reproduce import reproduce
+from torchrl_fusion.reproduction import reproduce
 from torchrl_fusion.testing import die_once, raise_value_error
 
 # Under pytest-xdist: the module-scoped tiny run and Ray instance, built once on one worker.

@@ -9,8 +9,9 @@ import yaml
 from test_pipeline import TINY_GRID
 
 from torchrl_fusion.pipeline import load_config
-from torchrl_fusion.pipeline.reproduce import paper_criteria, reproduce, target_verdict
 from torchrl_fusion.pipeline.run import RunDirectory
+from torchrl_fusion.pipeline.verdicts import target_verdict
+from torchrl_fusion.reproduction import paper_criteria, reproduce
 
 HIGHWAY = load_config("config", ["env=highway"])
 HIGHWAY_AVOIDANCE = load_config("config", ["env=highway", "intent.mode=avoidance"])
@@ -309,8 +310,8 @@ def test_every_committed_checkpoint_loads_into_the_model_its_config_builds(monke
     """The committed results/ runs, with today's configs: each checkpoint's saved config (written before the hydra
     schema, upgraded on load) matches its run's config, and its weights fit the models the config builds."""
     from torchrl_fusion.pipeline.intent import load_intent_model
-    from torchrl_fusion.pipeline.reproduce import expand_sweeps, run_config
     from torchrl_fusion.pipeline.task import load_task_actor
+    from torchrl_fusion.reproduction import expand_sweeps, run_config
 
     repo = Path(__file__).resolve().parents[1]
     monkeypatch.chdir(repo)  # the configs' run.dir and run.inherit are relative to the repository root
@@ -337,7 +338,7 @@ def test_every_committed_calibration_matches_its_checkpoints(monkeypatch):
     """A fresh clone has no trajectory storage: each committed calibrated run must evaluate from its calibration.json,
     which it reuses only while the checkpoints' SHA-256, the intent section and the rules are those it was made from."""
     from torchrl_fusion.pipeline.calibration import CALIBRATION_FILE, _inputs, resolve_fusion
-    from torchrl_fusion.pipeline.reproduce import expand_sweeps, run_config
+    from torchrl_fusion.reproduction import expand_sweeps, run_config
 
     repo = Path(__file__).resolve().parents[1]
     monkeypatch.chdir(repo)
@@ -359,7 +360,7 @@ def test_every_committed_calibration_matches_its_checkpoints(monkeypatch):
 
 
 def test_a_sweep_expands_into_one_run_per_point_with_its_own_run_dir():
-    from torchrl_fusion.pipeline.reproduce import expand_sweeps, run_config
+    from torchrl_fusion.reproduction import expand_sweeps, run_config
 
     table = {
         "runs": [
@@ -429,7 +430,7 @@ def test_the_committed_checkpoints_are_those_the_manifest_lists_and_hold_no_resu
     """``results/checkpoints.sha256`` lists every committed checkpoint with its SHA-256 (a retrained or replaced
     checkpoint that was not re-listed fails here), and a published task checkpoint holds the actor's weights and
     bookkeeping only: the target network and the optimiser's moments stay in ``task_progress.pt``, never committed."""
-    from torchrl_fusion.pipeline.reproduce import CHECKPOINT_MANIFEST, checkpoint_digests
+    from torchrl_fusion.reproduction import CHECKPOINT_MANIFEST, checkpoint_digests
 
     results = Path(__file__).resolve().parents[1] / "results"
     listed = dict(reversed(line.split("  ", 1)) for line in (results / CHECKPOINT_MANIFEST).read_text().splitlines())
@@ -447,7 +448,7 @@ def test_trajectories_regenerate_by_one_command_checked_against_the_committed_po
     --regenerate-trajectories``) collects it again, the same episodes bit for bit, and refuses — moving nothing — when
     the retrained policy is not the committed one."""
     from torchrl_fusion.data import TrajectoryStorage
-    from torchrl_fusion.pipeline.reproduce import regenerate_trajectories
+    from torchrl_fusion.reproduction import regenerate_trajectories
 
     monkeypatch.chdir(tmp_path)
     results = tmp_path / "res"
@@ -573,7 +574,7 @@ def _write_shared_task_table(results: Path) -> Path:
 def test_dqn_is_borrowed_across_wishes_only_from_the_same_task_run_and_seeds(tmp_path, monkeypatch):
     """``dqn_from``: a run with another wish on the same task policy takes DQN's per-seed rows instead of replaying
     the same episodes; its calibrated twin (``baselines_from``) gets them through it; other seeds are refused."""
-    from torchrl_fusion.pipeline.reproduce import _with_borrowed_baselines
+    from torchrl_fusion.reproduction.baselines import _with_borrowed_baselines
 
     monkeypatch.chdir(tmp_path)
     results = tmp_path / "res"
@@ -631,7 +632,8 @@ def test_rows_measured_before_a_checkpoint_was_retrained_are_marked_stale_withou
     SUMMARY.md and CALIBRATION.md say the run (and the calibrated twin that borrows its baselines) is stale and give no
     verdict, where the same rows on the recorded checkpoints are "met"; DQN borrowed across wishes stays valid."""
     from torchrl_fusion.pipeline.evaluation import checkpoint_digests
-    from torchrl_fusion.pipeline.reproduce import _with_borrowed_baselines, render_calibration, render_summary
+    from torchrl_fusion.reproduction import render_calibration, render_summary
+    from torchrl_fusion.reproduction.baselines import _with_borrowed_baselines
 
     monkeypatch.chdir(tmp_path)
     results = tmp_path / "res"
