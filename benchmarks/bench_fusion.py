@@ -12,8 +12,8 @@ from benchmarks.common import median_seconds
 from torchrl_fusion.envs import make_highway_env
 from torchrl_fusion.modules import VAE
 from torchrl_fusion.pipeline import load_config
+from torchrl_fusion.pipeline.actors import build_actor
 from torchrl_fusion.pipeline.calibration import resolve_fusion
-from torchrl_fusion.pipeline.evaluation import build_actor
 from torchrl_fusion.pipeline.factories import fusion_transforms, make_intent_model, make_qvalue_actor, registration
 from torchrl_fusion.transforms import DynamicTemperature
 

@@ -11,7 +11,7 @@ from torchrl.modules import set_recurrent_mode
 
 from benchmarks.common import machine_description, median_seconds
 from torchrl_fusion.modules import IntentLSTM
-from torchrl_fusion.modules.intent.intent_lstm import IntentKeys
+from torchrl_fusion.modules.intent.keys import IntentKeys
 from torchrl_fusion.objectives import RUDDER_AUTHORS_CODE, RUDDERLoss, make_optimizer, optimisation_step
 from torchrl_fusion.testing import marker_episodes
 

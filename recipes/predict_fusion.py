@@ -39,11 +39,12 @@ from torchrl_fusion.calibration import (
 from torchrl_fusion.evaluation.statistics import rank_correlation
 from torchrl_fusion.modules.actions import action_to_index
 from torchrl_fusion.pipeline.cli import recipe_main
-from torchrl_fusion.pipeline.evaluation import metric_directions, wish_label
-from torchrl_fusion.pipeline.factories import intent_window, registration, wish_name, wish_targets
+from torchrl_fusion.pipeline.factories import intent_window, registration
 from torchrl_fusion.pipeline.intent import label_episodes, load_intent_model
+from torchrl_fusion.pipeline.reporting import metric_directions, wish_label
 from torchrl_fusion.pipeline.run import RunDirectory
 from torchrl_fusion.pipeline.task import load_task_actor
+from torchrl_fusion.pipeline.wishes import wish_name, wish_targets
 
 
 @torch.no_grad()

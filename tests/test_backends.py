@@ -76,6 +76,7 @@ def _same_evaluation(a: dict, b: dict) -> bool:
     return all(a[key] == b[key] for key in ("results", "per_seed", "traces", "spreads", "fusion", "seeds"))
 
 
+@pytest.mark.slow
 def test_an_interrupted_evaluation_resumes_from_its_finished_units(tiny_run):
     """Units finished before a crash are read back, not run again; the results are those of one uninterrupted run."""
     root, _, local = tiny_run
@@ -131,6 +132,7 @@ def ray_backend():
     ray.shutdown()
 
 
+@pytest.mark.slow
 def test_ray_evaluation_equals_the_local_one(tiny_run, ray_backend):
     root, _, local = tiny_run
     evaluate(_evaluation_of(root, "ray"), ray_backend)

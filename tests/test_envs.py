@@ -227,6 +227,7 @@ class TestHighway:
             observations.append(torch.stack(seen))
         torch.testing.assert_close(observations[0], observations[1])
 
+    @pytest.mark.slow
     def test_in_parallel_env(self):
         env = ParallelEnv(
             2,

@@ -235,6 +235,7 @@ def test_a_dqn_trained_by_a_plain_torchrl_script_is_personalised_end_to_end(tmp_
         "evaluate.seeds=1",
         "evaluate.episodes=4",
         "evaluate.num_envs=4",
+        "fusion.calibration.fitted_updates=60",  # the predicted front at a test's scale (3000 updates by default)
     ]
     config = load_config("config", overrides)
     summary = run_pipeline(config, log=lambda *_: None)
@@ -296,7 +297,13 @@ def test_the_python_api_personalises_the_plain_dqn_and_the_fused_actor_runs_in_a
         wish="preference",
         policy=tmp_path / "user" / "dqn.pt",
         episodes={"format": "replay_buffer", "path": str(tmp_path / "user" / "replay_buffer")},
-        overrides=["task.hidden=[32]", "task.eval_episodes=2", "intent.episodes=all", "intent.updates=10"],
+        overrides=[
+            "task.hidden=[32]",
+            "task.eval_episodes=2",
+            "intent.episodes=all",
+            "intent.updates=10",
+            "fusion.calibration.fitted_updates=60",  # the predicted front at a test's scale
+        ],
     )
     assert run.task()["stored_episodes"] > 0 and run.intent()["labelled_episodes"] > 0
     actor, transforms = run.fused_actor()

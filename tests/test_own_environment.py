@@ -16,10 +16,12 @@ from torchrl_fusion.envs import EnvRegistration, Metric, mean_signal_metric
 from torchrl_fusion.pipeline import load_config, run_pipeline, train_intent, train_task
 from torchrl_fusion.pipeline.cli import run_stage
 from torchrl_fusion.pipeline.config import ConfigError, apply_overrides
-from torchrl_fusion.pipeline.evaluation import evaluate, wish_label
-from torchrl_fusion.pipeline.factories import make_q_network, make_wish, registration, wish_name, wish_targets
+from torchrl_fusion.pipeline.evaluation import evaluate
+from torchrl_fusion.pipeline.factories import make_q_network, registration
+from torchrl_fusion.pipeline.reporting import wish_label
 from torchrl_fusion.pipeline.stages import EVALUATE
 from torchrl_fusion.pipeline.verdicts import pattern_check, retention, target_verdict, verdict_block
+from torchrl_fusion.pipeline.wishes import make_wish, wish_name, wish_targets
 
 CORRIDOR = [
     "env.registration={_target_: test_user_env.corridor}",
@@ -280,6 +282,7 @@ def test_the_acrobot_example_records_an_action_signal_and_judges_a_named_episode
             "evaluate.seeds=2",
             "evaluate.episodes=4",
             "evaluate.num_envs=4",
+            "fusion.calibration.fitted_updates=60",  # the predicted front at a test's scale (3000 updates by default)
         ],
     )
     summary = run_pipeline(config, log=lambda *_: None)

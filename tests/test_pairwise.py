@@ -116,7 +116,7 @@ def test_the_labelling_app_refuses_pairwise_feedback_in_one_line(tmp_path):
 
 
 def test_the_simulated_users_noise_is_a_setting_checked_like_the_others():
-    from torchrl_fusion.pipeline.factories import make_simulated_human
+    from torchrl_fusion.pipeline.wishes import make_simulated_human
 
     config = load_config("config", ["intent.feedback=binary", "intent.noise={flip_probability: 0.2}"])
     assert make_simulated_human(config).noise == FeedbackNoise(flip_probability=0.2)

@@ -87,6 +87,7 @@ class CountingSteps:
             monkeypatch.setattr(cls, "_step", counted)
 
 
+@pytest.mark.slow
 def test_zero_shot_only_task_training_and_evaluation_step_an_env(tmp_path, monkeypatch):
     counter = CountingSteps(monkeypatch)
     config = load_config("quickstart", [f"run.dir={tmp_path}", *TINY_GRID])
@@ -197,6 +198,7 @@ def _assert_a_complete_run(run_dir, config, summary, bounds):
         assert all(math.isfinite(settings[k]) for k in ("t_task", "t_min", "t_max", "eta", "slope"))
 
 
+@pytest.mark.slow
 def test_pong_pipeline_smoke(tmp_path):
     config = load_config(
         "config",
@@ -298,6 +300,7 @@ def test_config_errors(tmp_path):
         load_config("quickstart", ["fusion.t_mx=99"])
 
 
+@pytest.mark.slow
 def test_recipes_print_one_line_and_exit_non_zero_on_a_bad_config(tmp_path):
     import subprocess
     import sys
@@ -324,6 +327,7 @@ def test_recipes_print_one_line_and_exit_non_zero_on_a_bad_config(tmp_path):
     assert out.returncode != 0 and "Key 't_mx' not in 'FusionConfig'" in out.stderr and "Traceback" not in out.stderr
 
 
+@pytest.mark.slow
 def test_grid_pixels_pipeline_with_the_vae(tmp_path):
     # The paper's grid setting: the CNN DQN on 40×40 frames and the intent model on the VAE's latent mean.
     config = load_config(
@@ -420,6 +424,7 @@ def test_a_damaged_checkpoint_met_by_an_evaluation_unit_is_one_line(tmp_path, ca
     assert "retrain the 'task' stage or restore the file" in err
 
 
+@pytest.mark.slow
 def test_same_seed_same_results_bit_for_bit(tmp_path):
     tables = []
     for name in ("a", "b"):
@@ -474,7 +479,7 @@ def test_static_fusion_needs_no_valid_schedule_and_a_zero_static_temperature_is_
     )
     table = evaluate(static_only)["results"]
     assert set(table) == {"dqn", "static"}
-    from torchrl_fusion.pipeline.evaluation import static_temperature
+    from torchrl_fusion.pipeline.actors import static_temperature
 
     assert static_temperature(static_only) == 0.3
     assert static_temperature(apply_overrides(config, ["fusion.static_temperature=null", "fusion.t_max=0.8"])) == 0.4
@@ -482,6 +487,7 @@ def test_static_fusion_needs_no_valid_schedule_and_a_zero_static_temperature_is_
         apply_overrides(config, ["fusion.static_temperature=0"])
 
 
+@pytest.mark.slow
 @uses_grid_run
 @pytest.mark.parametrize("num_workers", [1, 2])
 def test_evaluation_keeps_a_fixed_quota_of_complete_episodes_per_sub_env(grid_run, num_workers):
@@ -509,6 +515,7 @@ def test_evaluation_keeps_a_fixed_quota_of_complete_episodes_per_sub_env(grid_ru
         assert (first["observation"] == second["observation"]).all()
 
 
+@pytest.mark.slow
 @uses_grid_run
 def test_a_hydra_multirun_sweeps_fusion_settings_over_inherited_models(grid_run, tmp_path):
     """`-m` with one run.dir per point, the trained models inherited: one evaluation per point, nothing retrained."""
@@ -543,6 +550,7 @@ def test_a_hydra_multirun_sweeps_fusion_settings_over_inherited_models(grid_run,
         assert not (tmp_path / f"t_max_{t_max}" / "checkpoints" / "intent.pt").exists()
 
 
+@pytest.mark.slow
 def test_finished_stages_are_not_run_again_and_missing_trajectories_are_named(tmp_path):
     """Before: a finished train_intent retrained all its updates when run again, and train_task retrained over a
     complete checkpoint whose trajectories were gone (storing other episodes than those it was trained on)."""

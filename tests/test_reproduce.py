@@ -306,6 +306,7 @@ def test_a_baseline_adhering_less_than_dqn_leaves_the_gap_undefined_not_closed()
     assert target_verdict(HIGHWAY, behind)["verdict"] == "missed"
 
 
+@pytest.mark.slow
 def test_every_committed_checkpoint_loads_into_the_model_its_config_builds(monkeypatch):
     """The committed results/ runs, with today's configs: each checkpoint's saved config (written before the hydra
     schema, upgraded on load) matches its run's config, and its weights fit the models the config builds."""
@@ -334,6 +335,7 @@ def test_every_committed_checkpoint_loads_into_the_model_its_config_builds(monke
     assert loaded >= 20
 
 
+@pytest.mark.slow
 def test_every_committed_calibration_matches_its_checkpoints(monkeypatch):
     """A fresh clone has no trajectory storage: each committed calibrated run must evaluate from its calibration.json,
     which it reuses only while the checkpoints' SHA-256, the intent section and the rules are those it was made from."""
@@ -627,6 +629,7 @@ def test_dqn_is_borrowed_across_wishes_only_from_the_same_task_run_and_seeds(tmp
         _with_borrowed_baselines(results, "table", table, table["runs"][1], samples["avoidance"])
 
 
+@pytest.mark.slow
 def test_rows_measured_before_a_checkpoint_was_retrained_are_marked_stale_without_a_verdict(tmp_path, monkeypatch):
     """``results.json`` records the SHA-256 of the checkpoints it was measured on: once the intent model is retrained,
     SUMMARY.md and CALIBRATION.md say the run (and the calibrated twin that borrows its baselines) is stale and give no

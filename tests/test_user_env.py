@@ -7,6 +7,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
 import torch
 from tensordict import TensorDict, TensorDictBase
 from torchrl.data import Bounded, Categorical, Composite, OneHot, Unbounded
@@ -166,6 +167,7 @@ def test_the_worked_example_runs_every_stage(tmp_path, monkeypatch):
             "morl.updates=20",
             "evaluate.seeds=1",
             "evaluate.episodes=8",
+            "fusion.calibration.fitted_updates=60",  # the predicted front at a test's scale (3000 updates by default)
         ],
     )
     summary = run_pipeline(config, log=lambda *_: None)
@@ -175,6 +177,7 @@ def test_the_worked_example_runs_every_stage(tmp_path, monkeypatch):
     assert summary["env"] == "cartpole"
 
 
+@pytest.mark.slow
 def test_an_installed_package_runs_the_quickstart_from_another_directory(tmp_path):
     """`pip install .` (not editable): the configs ship inside the package, so the quickstart runs anywhere."""
     target = tmp_path / "site"
@@ -224,6 +227,7 @@ def test_an_installed_package_runs_the_quickstart_from_another_directory(tmp_pat
             "evaluate.seeds=1",
             "evaluate.episodes=2",
             "evaluate.methods=[dqn,dynamic]",
+            "fusion.calibration.fitted_updates=60",
         ],
         cwd=work,
         env=env,

@@ -33,6 +33,7 @@ def test_architecture_shapes():
     assert vae.mean_encoder(freeze=False)(x).shape == (2, 16)
 
 
+@pytest.mark.slow
 def test_reconstruction_error_falls_tenfold():
     torch.manual_seed(0)
     generator = torch.Generator().manual_seed(0)

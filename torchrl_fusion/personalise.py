@@ -16,8 +16,9 @@ from tensordict.nn import TensorDictModuleBase
 from torchrl.envs import Compose, EnvBase
 
 from torchrl_fusion.pipeline import apply_overrides, load_config, validate
+from torchrl_fusion.pipeline.actors import build_actor, static_temperature
 from torchrl_fusion.pipeline.calibration import resolve_fusion
-from torchrl_fusion.pipeline.evaluation import build_actor, evaluate, static_temperature
+from torchrl_fusion.pipeline.evaluation import evaluate
 from torchrl_fusion.pipeline.factories import build_env, fusion_transforms, uses_vae
 from torchrl_fusion.pipeline.intent import load_intent_model, train_intent, train_vae
 from torchrl_fusion.pipeline.morl import train_morl
@@ -40,8 +41,8 @@ class Personalisation:
         wish (str, optional): the registration's wish to follow (``intent.mode``).
         policy (path, optional): a task policy trained elsewhere (``task.policy``: a state dict or a
             ``TensorDict.memmap`` directory) — imported by :meth:`task` instead of training a DQN.
-        episodes (dict, optional): its episodes (``task.episodes``): ``{"format": "minari", "dataset_id": ...,
-            "path": ...}`` or ``{"format": "replay_buffer", "path": ...}``.
+        episodes (dict, optional): its episodes (``task.episodes``):
+            ``{"format": "minari", "dataset_id": ..., "path": ...}`` or ``{"format": "replay_buffer", "path": ...}``.
         score_file (path, optional): a user's scores of stored episodes (``intent.score_file``); without it the
             simulated human scores them from the wish.
         config (str or path, optional): the base config, ``"config"`` (the defaults), ``"quickstart"`` or a YAML
@@ -64,7 +65,7 @@ class Personalisation:
             env = run.make_env(num_envs=8, seed=0)         # the env with those transforms
             collector = Collector(env, actor, frames_per_batch=800, total_frames=8000)
             evaluation = run.evaluate()                    # every method on the env
-            print(evaluation["table"], *evaluation["verdict"], sep="\n")  # the table, the verdict with intervals
+            print(evaluation["table"], *evaluation["verdict"], sep="\\n")  # the table, the verdict with intervals
     """
 
     def __init__(

@@ -9,7 +9,7 @@ from torchrl.data import Categorical
 from torchrl.envs import GymEnv, SerialEnv, TransformedEnv
 from torchrl.envs.transforms import Transform
 
-from torchrl_fusion.envs import EnvRegistration, Metric, mean_signal_metric
+from torchrl_fusion.envs import EnvRegistration, Metric, episode_return, mean_signal_metric
 
 ZERO_TORQUE = 1  # Acrobot-v1's actions: torque −1, 0, +1
 
@@ -56,10 +56,6 @@ def idle_share(episodes, valid) -> torch.Tensor:
     return 100.0 * idle.float().sum(-1) / valid.float().sum(-1)
 
 
-def _episode_return(episode) -> float:
-    return episode.get(("next", "reward")).float().sum().item()
-
-
 def acrobot(max_steps: int = 500) -> EnvRegistration:
     """Acrobot-v1 (−1 per step until the tip swings above the bar, at most ``max_steps`` steps), with the wish
     "swing up with little torque": the registration's ``idle`` (``+1`` per step taken with the zero-torque action), or,
@@ -76,7 +72,7 @@ def acrobot(max_steps: int = 500) -> EnvRegistration:
         wishes={"idle": {"no_torque": 1.0}},
         metrics=[
             Metric("idle_percent", mean_signal_metric("no_torque", 100.0), True, wishes=("idle",)),
-            Metric("score", _episode_return, True),
+            Metric("score", episode_return, True),
         ],
         targets={
             "idle": {"adherence": {"idle_percent": {"gap": 0.9}}, "score_ratio": 0.95, "score_floor": -float(max_steps)}

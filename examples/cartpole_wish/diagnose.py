@@ -15,8 +15,8 @@ import sys
 import torch
 
 from torchrl_fusion.pipeline import load_config
+from torchrl_fusion.pipeline.actors import build_actor
 from torchrl_fusion.pipeline.calibration import resolve_fusion
-from torchrl_fusion.pipeline.evaluation import build_actor
 from torchrl_fusion.pipeline.factories import greedy_episodes
 from torchrl_fusion.pipeline.intent import load_intent_model
 from torchrl_fusion.pipeline.task import load_task_actor

@@ -9,7 +9,7 @@ from torchrl.data import Categorical, Unbounded
 from torchrl.envs import GymEnv, SerialEnv, TransformedEnv
 from torchrl.envs.transforms import Transform
 
-from torchrl_fusion.envs import EnvRegistration, Metric, mean_signal_metric
+from torchrl_fusion.envs import EnvRegistration, Metric, episode_return, mean_signal_metric
 
 
 class CartSide(Transform):
@@ -50,10 +50,6 @@ def _make_env(num_envs: int, seed: int, *, max_steps: int, right_of: float) -> T
     return TransformedEnv(SerialEnv(num_envs, factories), CartSide(right_of))
 
 
-def _episode_return(episode) -> float:
-    return episode.get(("next", "reward")).float().sum().item()
-
-
 def cartpole(max_steps: int = 200, right_of: float = 0.0) -> EnvRegistration:
     """CartPole-v1 (1 per step while the pole stands, at most ``max_steps`` steps), with the wish "keep the cart on
     the right" (``+1`` per step with ``x > right_of``).
@@ -67,7 +63,7 @@ def cartpole(max_steps: int = 200, right_of: float = 0.0) -> EnvRegistration:
         wishes={"right": {"cart_right": 1.0}},
         metrics=[
             Metric("right_percent", mean_signal_metric("cart_right", 100.0), True, wishes=("right",)),
-            Metric("score", _episode_return, True),
+            Metric("score", episode_return, True),
         ],
         targets={"right": {"adherence": {"right_percent": {"gap": 0.9}}, "score_ratio": 0.95}},
     )

@@ -9,7 +9,7 @@ from torchrl.data import Categorical, Unbounded
 from torchrl.envs import GymEnv, SerialEnv, TransformedEnv
 from torchrl.envs.transforms import Transform
 
-from torchrl_fusion.envs import EnvRegistration, Metric, mean_signal_metric
+from torchrl_fusion.envs import EnvRegistration, Metric, episode_return, mean_signal_metric
 
 ROWS, COLUMNS = 4, 12  # CliffWalking-v1: start at the bottom-left, the goal at the bottom-right, the cliff between
 EDGE = tuple(range(2 * COLUMNS + 1, 3 * COLUMNS - 1))  # the cells right above the cliff (row 2, columns 1–10)
@@ -56,10 +56,6 @@ def _make_env(num_envs: int, seed: int, *, max_steps: int) -> TransformedEnv:
     return TransformedEnv(SerialEnv(num_envs, factories), CellFeatures())
 
 
-def _episode_return(episode) -> float:
-    return episode.get(("next", "reward")).float().sum().item()
-
-
 def cliffwalking(max_steps: int = 100) -> EnvRegistration:
     """CliffWalking-v1 (−1 a step, −100 and back to the start for a step into the cliff, at most ``max_steps``
     steps), with the wish "keep away from the edge" (``−1`` per step right above the cliff). The DQN's shortest path
@@ -76,7 +72,7 @@ def cliffwalking(max_steps: int = 100) -> EnvRegistration:
         wishes={"away_from_edge": {"on_edge": -1.0}},
         metrics=[
             Metric("edge_percent", mean_signal_metric("on_edge", 100.0), False, wishes=("away_from_edge",)),
-            Metric("score", _episode_return, True),
+            Metric("score", episode_return, True),
         ],
         targets={
             "away_from_edge": {

@@ -12,15 +12,8 @@ from torchrl_fusion.calibration.horizon_value import (
     fitted_policy_values,
     policy_value_ensemble,
 )
-from torchrl_fusion.calibration.policy_value import (
-    PolicyValueEstimate,
-    fitted_policy_value,
-    greedy_probabilities,
-    least_squares_policy_value,
-    output_layer_features,
-    predict_retention,
-    stored_features,
-)
+from torchrl_fusion.calibration.least_squares import least_squares_policy_value, output_layer_features, stored_features
+from torchrl_fusion.calibration.policy_value import PolicyValueEstimate, fitted_policy_value, predict_retention
 from torchrl_fusion.calibration.prediction import (
     FusionPrediction,
     predict_greedy_fusion,
@@ -34,13 +27,9 @@ from torchrl_fusion.calibration.selection import (
     choose_by_prediction,
     predicted_front,
 )
-from torchrl_fusion.calibration.temperatures import (
-    DEFAULT_RULES,
-    RULES_CHOSEN_ON,
-    FusionCalibration,
-    calibrate_fusion,
-    stored_action_values,
-)
+from torchrl_fusion.calibration.stored_values import stored_action_values
+from torchrl_fusion.calibration.temperatures import DEFAULT_RULES, RULES_CHOSEN_ON, FusionCalibration, calibrate_fusion
+from torchrl_fusion.calibration.transitions import greedy_probabilities
 
 __all__ = [
     "ADHERENCE_ESTIMATORS",

@@ -18,9 +18,11 @@ import torch
 from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase
 
-from torchrl_fusion.calibration.policy_value import _output_layer, fitted_policy_value, greedy_probabilities
+from torchrl_fusion.calibration.least_squares import _output_layer
+from torchrl_fusion.calibration.policy_value import fitted_policy_value
 from torchrl_fusion.calibration.prediction import shifted_intent_reward
-from torchrl_fusion.calibration.temperatures import stored_action_values
+from torchrl_fusion.calibration.stored_values import stored_action_values
+from torchrl_fusion.calibration.transitions import greedy_probabilities
 from torchrl_fusion.modules.actions import action_to_index
 from torchrl_fusion.modules.keys import FusionKeys
 

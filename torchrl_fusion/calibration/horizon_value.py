@@ -13,13 +13,14 @@ is a valid sample for every ``h`` (the dynamics do not depend on the clock), so 
 from __future__ import annotations
 
 import torch
-from tensordict import TensorDictBase
+from tensordict import TensorDictBase, unravel_key
 from tensordict.nn import TensorDictModule
 from torch import nn
 from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
 from torchrl.envs.transforms import Transform
 
-from torchrl_fusion.calibration.policy_value import _fit_policy_value, _next_key, _reward_and_ends, _transitions
+from torchrl_fusion.calibration.policy_value import _fit_policy_value
+from torchrl_fusion.calibration.transitions import _reward_and_ends, _transitions
 from torchrl_fusion.objectives.fitted_q import FittedQEvaluationLoss
 
 __all__ = ["IndependentMLPs", "RandomStepsToGo", "fitted_policy_values", "policy_value_ensemble"]
@@ -178,7 +179,7 @@ def _flat_observations(episodes: TensorDictBase, observation_keys: list) -> tupl
     """The entries the fit reads, each observation flattened to ``[K, T, d]`` floats, and their total size ``d``."""
     keys = [
         *observation_keys,
-        *[_next_key(key) for key in observation_keys],
+        *[unravel_key(("next", key)) for key in observation_keys],
         ("next", "reward"),
         ("next", "terminated"),
     ]
@@ -190,7 +191,7 @@ def _flat_observations(episodes: TensorDictBase, observation_keys: list) -> tupl
     flat = episodes.select(*keys)
     size = 0
     for key in observation_keys:
-        for entry in (key, _next_key(key)):
+        for entry in (key, unravel_key(("next", key))):
             flat.set(entry, flat.get(entry).reshape(*episodes.shape, -1).to(torch.get_default_dtype()))
         size += flat.get(key).shape[-1]
     return flat, size

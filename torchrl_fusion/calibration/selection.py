@@ -22,9 +22,11 @@ from tensordict.nn import TensorDictModuleBase
 from tqdm import tqdm
 
 from torchrl_fusion.calibration.horizon_value import fitted_policy_values
-from torchrl_fusion.calibration.policy_value import PolicyValueEstimate, greedy_probabilities, predict_retention
+from torchrl_fusion.calibration.policy_value import PolicyValueEstimate, predict_retention
 from torchrl_fusion.calibration.prediction import predict_greedy_fusion, replay_fused_log_prob, shifted_intent_reward
-from torchrl_fusion.calibration.temperatures import DEFAULT_RULES, calibrate_fusion, stored_action_values
+from torchrl_fusion.calibration.stored_values import stored_action_values
+from torchrl_fusion.calibration.temperatures import DEFAULT_RULES, calibrate_fusion
+from torchrl_fusion.calibration.transitions import greedy_probabilities
 from torchrl_fusion.evaluation.statistics import bootstrap_mean_interval
 from torchrl_fusion.modules.actions import action_to_index
 from torchrl_fusion.modules.keys import FusionKeys

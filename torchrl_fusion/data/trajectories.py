@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import functools
 import os
 import shutil
 from pathlib import Path
@@ -12,12 +11,12 @@ from tensordict import TensorDict, TensorDictBase
 from torchrl.data import LazyMemmapStorage, LazyTensorStorage, ReplayBuffer, TensorStorage
 
 from torchrl_fusion._io import atomic_write_json as _atomic_write_json
+from torchrl_fusion.data.integrity import _named_damage, check_committed, verify_checksums
 from torchrl_fusion.data.score_files import ScoreFileError, _parse_scores, read_score_file
 from torchrl_fusion.data.storage_files import (
     EPISODE_KEY,
     INFO_FILE,
     STEP_KEY,
-    _checksum,
     _count,
     _legacy_index,
     _open_memmaps,
@@ -25,34 +24,10 @@ from torchrl_fusion.data.storage_files import (
     _segment_checksums,
 )
 
-__all__ = ["StorageDamaged", "TrajectoryStorage", "read_score_file", "resize_trajectories"]
-
-
-class StorageDamaged(ValueError):
-    """A trajectory storage on disk that cannot be read as it was written: a damaged or hand-edited index, a missing
-    or truncated memmap, committed content whose checksum differs, scores of episodes it does not hold. The message
-    names the file (and, for a checksum, the field and the episodes)."""
-
-
-def _named_damage(load):
-    """Every ``ValueError`` met while opening a storage is about its files: raise it as :class:`StorageDamaged`."""
-
-    @functools.wraps(load)
-    def opened(*args, **kwargs):
-        try:
-            return load(*args, **kwargs)
-        except (StorageDamaged, ScoreFileError):
-            raise
-        except ValueError as err:
-            raise StorageDamaged(str(err)) from err
-
-    return opened
+__all__ = ["TrajectoryStorage"]
 
 
 _SCORES_FILE = "scores.json"
-_INFO_FILE = INFO_FILE
-
-
 _FORMAT = 2  # 1: torchrl's storage metadata (before the index); read and upgraded on load
 
 
@@ -102,7 +77,7 @@ class TrajectoryStorage:
             return
         self.buffer = ReplayBuffer(storage=LazyMemmapStorage(self.max_steps, scratch_dir=self.path / "storage"))
         if self.writable:
-            index = self.path / _INFO_FILE
+            index = self.path / INFO_FILE
             if index.exists():
                 committed = _read_json(index).get("num_episodes", 0)
                 if committed:
@@ -133,7 +108,7 @@ class TrajectoryStorage:
         that opens the storage while its writer is inside its first extend must not remove the files being written.
         """
         path = Path(path)
-        info = path / _INFO_FILE
+        info = path / INFO_FILE
         if not info.exists():
             raise FileNotFoundError(f"no trajectory storage at {path} (missing {info}).")
         index = _read_json(info)
@@ -168,8 +143,8 @@ class TrajectoryStorage:
             self.buffer = ReplayBuffer(storage=storage)
             self.buffer.writer.load_state_dict({"_cursor": num_steps, "_write_count": num_steps})
             self._rebuild_index(steps.get(EPISODE_KEY)[:num_steps].clone())
-            self._check_committed(steps, num_steps, num_episodes, path / "storage")
-            self._verify_checksums(steps, num_steps, info)
+            check_committed(steps, self._starts, self._lengths, self._ids, num_episodes, path / "storage")
+            verify_checksums(steps, self._checksums, self._fields, num_steps, info)
         scores = path / _SCORES_FILE
         if scores.exists():
             self._scores = _parse_scores(_read_json(scores), scores, self._ids)
@@ -184,55 +159,12 @@ class TrajectoryStorage:
         ends = torch.cat([starts[1:], torch.tensor([episode_ids.numel()])])
         self._starts, self._lengths, self._ids = starts, ends - starts, episode_ids[starts].clone()
 
-    def _check_committed(self, steps: TensorDictBase, num_steps: int, num_episodes: int, where: Path) -> None:
-        """The committed steps are whole episodes with ids 0..K-1, as the index says (else a damaged memmap)."""
-        step = steps.get(STEP_KEY)[:num_steps]
-        done = steps.get(("next", "done"))[:num_steps].reshape(-1)
-        ends = self._starts + self._lengths - 1
-        expected_step = torch.arange(num_steps) - self._starts.repeat_interleave(self._lengths)
-        problem = None
-        if len(self) != num_episodes or not torch.equal(self._ids, torch.arange(num_episodes)):
-            problem = (
-                f"{where / (EPISODE_KEY + '.memmap')} holds episode ids {self._ids[:5].tolist()}... "
-                f"({len(self)} episodes) but the index commits {num_episodes} episodes 0..{num_episodes - 1}"
-            )
-        elif not torch.equal(step, expected_step):
-            problem = f"{where / (STEP_KEY + '.memmap')} does not count 0, 1, ... within each stored episode"
-        elif not done[ends].all() or int(done.sum()) != num_episodes:
-            problem = f"{where / 'next' / 'done.memmap'} does not end every stored episode (and only there)"
-        if problem is not None:
-            raise ValueError(f"the trajectory storage is damaged: {problem}. Restore it from a copy or recollect it.")
-
-    def _verify_checksums(self, steps: TensorDictBase, num_steps: int, info: Path) -> None:
-        """Each committed extend's content against the CRC-32s its commit recorded (a storage written before they
-        were recorded has none, and is read unverified)."""
-        if not isinstance(self._checksums, list):
-            raise ValueError(f"{info}: 'checksums' must be a list, got {type(self._checksums).__name__}.")
-        for segment in self._checksums:
-            try:
-                start, end = (int(v) for v in segment["steps"])
-                first, last = (int(v) for v in segment["episodes"])
-                recorded = dict(segment["fields"])
-            except (KeyError, TypeError, ValueError):
-                raise ValueError(f"{info}: a checksum entry is damaged: {str(segment)[:120]}.") from None
-            if not 0 <= start < end <= num_steps:
-                raise ValueError(f"{info}: a checksum covers steps {start}–{end}, beyond the {num_steps} committed.")
-            for field, digest in recorded.items():
-                if field not in self._fields:
-                    raise ValueError(f"{info}: a checksum names the field {field!r}, which the index does not list.")
-                if _checksum(steps.get(tuple(field.split("/")))[start:end]) != digest:
-                    raise ValueError(
-                        f"the trajectory storage is damaged: {self.path / 'storage' / (field + '.memmap')} does not "
-                        f"hold what was written for episodes {first}–{last} (steps {start}–{end - 1}): its CRC-32 "
-                        f"differs from the one {info} recorded. Restore the file or regenerate the run's storage."
-                    )
-
     def _commit(self) -> None:
         """Replaces the index atomically: the one write that makes an extend durable."""
         if self.path is None or not self.writable:
             return
         _atomic_write_json(
-            self.path / _INFO_FILE,
+            self.path / INFO_FILE,
             {
                 "format": _FORMAT,
                 "max_steps": self.max_steps,
@@ -464,46 +396,3 @@ class TrajectoryStorage:
             if scores:
                 copy.set_scores(list(scores), list(scores.values()), name)
         return copy
-
-
-def resize_trajectories(path: str | os.PathLike, max_steps: int | None = None) -> TrajectoryStorage:
-    """Rewrites the storage at ``path`` with capacity ``max_steps`` (default: its stored steps, the compact form in
-    which ``results/`` publishes task runs' storages), and returns it opened.
-
-    The copy is written beside it (``.<name>.resized``), checked step for step against the original, then swapped in
-    by two renames; a process killed between them leaves the checked copy, which the next call puts in place. A
-    storage that already has that capacity is left as it is.
-
-    Examples:
-        >>> import tempfile
-        >>> from torchrl_fusion.envs import GridNavigationEnv
-        >>> path = Path(tempfile.mkdtemp()) / "trajectories"
-        >>> TrajectoryStorage(10_000, path).extend(GridNavigationEnv().rollout(25, break_when_any_done=True))
-        tensor([0])
-        >>> resized = resize_trajectories(path)
-        >>> resized.max_steps == resized.num_steps, len(resized)
-        (True, 1)
-    """
-    path = Path(path)
-    staged, previous = path.with_name(f".{path.name}.resized"), path.with_name(f".{path.name}.previous")
-    if not (path / _INFO_FILE).exists() and (staged / _INFO_FILE).exists():
-        os.rename(staged, path)  # killed between the two renames below: the staged copy was checked already
-        shutil.rmtree(previous, ignore_errors=True)
-    storage = TrajectoryStorage.load(path, writable=False)
-    max_steps = storage.num_steps if max_steps is None else int(max_steps)
-    if max_steps == storage.max_steps:
-        return TrajectoryStorage.load(path)
-    shutil.rmtree(staged, ignore_errors=True)
-    copy = storage.copy(max_steps, staged)
-    n = storage.num_steps
-    original, copied = storage.buffer.storage[:n], copy.buffer.storage[:n]
-    if set(original.keys(True, True)) != set(copied.keys(True, True)) or not all(
-        torch.equal(original.get(key), copied.get(key)) for key in original.keys(True, True)
-    ):
-        raise RuntimeError(f"the copy of {path} in {staged} differs from it; nothing was replaced.")
-    if any(storage.scores(name) != copy.scores(name) for name in storage._scores if storage._scores[name]):
-        raise RuntimeError(f"the scores of the copy of {path} in {staged} differ; nothing was replaced.")
-    os.rename(path, previous)
-    os.rename(staged, path)
-    shutil.rmtree(previous)
-    return TrajectoryStorage.load(path)

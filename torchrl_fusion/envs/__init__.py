@@ -22,6 +22,7 @@ from torchrl_fusion.envs.registration import (
     EnvRegistration,
     IntentFeatures,
     Metric,
+    episode_return,
     mean_signal_metric,
     sum_signal_metric,
 )
@@ -30,6 +31,7 @@ __all__ = [
     "EnvRegistration",
     "IntentFeatures",
     "Metric",
+    "episode_return",
     "mean_signal_metric",
     "sum_signal_metric",
     "GRID_ACTIONS",

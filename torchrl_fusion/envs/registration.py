@@ -13,13 +13,21 @@ from dataclasses import dataclass, field
 from typing import Callable, Mapping, Sequence
 
 import torch
-from tensordict import TensorDictBase
+from tensordict import TensorDictBase, unravel_key
 from tensordict.utils import NestedKey
 from torch import nn
 from torchrl.data import Categorical, OneHot
 from torchrl.envs import EnvBase
 
-__all__ = ["EnvRegistration", "IntentFeatures", "Metric", "default_metrics", "mean_signal_metric", "sum_signal_metric"]
+__all__ = [
+    "EnvRegistration",
+    "IntentFeatures",
+    "Metric",
+    "default_metrics",
+    "episode_return",
+    "mean_signal_metric",
+    "sum_signal_metric",
+]
 
 
 @dataclass(frozen=True)
@@ -45,15 +53,11 @@ class Metric:
     own: bool = False
 
 
-def _next(key: NestedKey) -> tuple:
-    return ("next", *((key,) if isinstance(key, str) else key))
-
-
 def sum_signal_metric(key: NestedKey) -> Callable[[TensorDictBase], float]:
     """``episode → Σ_t signal_t`` (e.g. the number of steps in a region)."""
 
     def metric(episode: TensorDictBase) -> float:
-        return episode.get(_next(key)).float().sum().item()
+        return episode.get(unravel_key(("next", key))).float().sum().item()
 
     return metric
 
@@ -62,12 +66,13 @@ def mean_signal_metric(key: NestedKey, scale: float = 1.0) -> Callable[[TensorDi
     """``episode → scale · mean_t signal_t`` (e.g. the percentage of steps in a region with ``scale=100``)."""
 
     def metric(episode: TensorDictBase) -> float:
-        return scale * episode.get(_next(key)).float().sum().item() / episode.shape[0]
+        return scale * episode.get(unravel_key(("next", key))).float().sum().item() / episode.shape[0]
 
     return metric
 
 
-def _episode_return(episode: TensorDictBase) -> float:
+def episode_return(episode: TensorDictBase) -> float:
+    """``episode → Σ_t r_t``, the undiscounted return of one episode (every registration's ``score`` metric)."""
     return episode.get(("next", "reward")).float().sum().item()
 
 
@@ -80,7 +85,7 @@ def default_metrics(signals: Sequence[str]) -> list[Metric]:
         metrics.append(
             Metric("undesired_visits", sum_signal_metric("in_undesired"), False, wishes=("avoidance", "mixed"))
         )
-    return metrics + [Metric("score", _episode_return, True)]
+    return metrics + [Metric("score", episode_return, True)]
 
 
 def _default_wishes(signals: Sequence[str]) -> dict[str, dict[str, float]]:

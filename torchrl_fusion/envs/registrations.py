@@ -20,6 +20,7 @@ from torchrl_fusion.envs.registration import (
     EnvRegistration,
     IntentFeatures,
     Metric,
+    episode_return,
     mean_signal_metric,
     sum_signal_metric,
 )
@@ -179,10 +180,6 @@ def _speeding_percent(limit: float):
     return metric
 
 
-def _episode_return(episode) -> float:
-    return episode.get(("next", "reward")).float().sum().item()
-
-
 def _ego_speed_features(observation_size: int) -> IntentFeatures:
     module = EgoSpeedFeatures(observation_size)
     return IntentFeatures("observation", module, module.num_features, extra_keys=("speed",))
@@ -215,7 +212,7 @@ def highway(config: dict | None = None, speed_limit: float = HIGHWAY_LANES.speed
             Metric("desired_lane_visits", sum_signal_metric("in_desired"), True, wishes=("preference", "mixed")),
             Metric("undesired_lane_visits", sum_signal_metric("in_undesired"), False, wishes=("avoidance", "mixed")),
             Metric("hits", sum_signal_metric("crashed"), False),
-            Metric("score", _episode_return, True),
+            Metric("score", episode_return, True),
             Metric(
                 "desired_lane_percent",
                 mean_signal_metric("in_desired", 100.0),

@@ -10,6 +10,8 @@ from torchrl.collectors import Collector
 from torchrl.envs import EnvBase
 from torchrl.envs.utils import ExplorationType
 
+from torchrl_fusion.envs.registration import episode_return
+
 __all__ = ["collect_episodes", "evaluate_policy", "split_episodes"]
 
 
@@ -63,10 +65,6 @@ def collect_episodes(collector, episodes: int) -> list[TensorDictBase]:
     return [episode for row, count in zip(stream, quota.tolist()) for episode in split_episodes(row)[:count]]
 
 
-def _episode_return(episode: TensorDictBase) -> float:
-    return episode.get(("next", "reward")).float().sum().item()
-
-
 def evaluate_policy(
     create_env_fn: Callable[[], EnvBase] | EnvBase,
     policy,
@@ -111,7 +109,7 @@ def evaluate_policy(
         auto_register_policy_transforms=False,
     )
     found = collect_episodes(collector, episodes)
-    metrics = dict(metrics) if metrics is not None else {"return": _episode_return}
+    metrics = dict(metrics) if metrics is not None else {"return": episode_return}
     per_episode = {name: [float(fn(episode)) for episode in found] for name, fn in metrics.items()}
     return {
         "episodes": found,

@@ -7,7 +7,7 @@ from dataclasses import dataclass
 from typing import Callable, Mapping, Protocol, Sequence, runtime_checkable
 
 import torch
-from tensordict import TensorDictBase
+from tensordict import TensorDictBase, unravel_key
 from tensordict.utils import NestedKey
 
 from torchrl_fusion._checks import builds
@@ -29,10 +29,6 @@ MODES = {
     "avoidance": {"in_undesired": -1.0},
     "mixed": {"in_desired": 1.0, "in_undesired": -1.0},
 }
-
-
-def _next(key: NestedKey) -> tuple:
-    return ("next", *((key,) if isinstance(key, str) else key))
 
 
 def _valid(episodes: TensorDictBase, mask_key: NestedKey) -> torch.Tensor:
@@ -64,10 +60,10 @@ class WishTerm:
             raise ValueError(f"wish term on {self.signal!r}: the weight must be finite, got {self.weight}.")
 
     def per_step(self, episodes: TensorDictBase) -> torch.Tensor:
-        value = episodes.get(_next(self.signal), None)
+        value = episodes.get(unravel_key(("next", self.signal)), None)
         if value is None:
             raise KeyError(
-                f"the wish reads the per-step signal {_next(self.signal)!r}, which the episodes do not hold; "
+                f"the wish reads the per-step signal {unravel_key(('next', self.signal))!r}, which the episodes do not hold; "
                 f"they hold {sorted(str(k) for k in episodes.get('next').keys())}."
             )
         value = value.reshape(episodes.batch_size).to(torch.float32)

@@ -8,8 +8,9 @@ from torchrl_fusion.labelling.app import LOCAL_HOSTS, make_app
 from torchrl_fusion.labelling.labels import SCORES_FILE, LabelsDamaged, LabelStore, labelling_queue
 from torchrl_fusion.pipeline.cli import Stage
 from torchrl_fusion.pipeline.config import ConfigError, episodes_to_label
-from torchrl_fusion.pipeline.factories import registration, wish_name
+from torchrl_fusion.pipeline.factories import registration
 from torchrl_fusion.pipeline.run import RunDirectory
+from torchrl_fusion.pipeline.wishes import wish_name
 
 __all__ = ["allowed_hosts", "build_labelling", "serve_labelling"]
 

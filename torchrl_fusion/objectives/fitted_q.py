@@ -5,7 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import torch
-from tensordict import TensorDict, TensorDictBase, TensorDictParams
+from tensordict import TensorDict, TensorDictBase, TensorDictParams, unravel_key
 from tensordict.nn import TensorDictModule
 from tensordict.utils import NestedKey
 from torchrl.objectives import LossModule
@@ -94,7 +94,7 @@ class FittedQEvaluationLoss(LossModule):
         return [
             *observed,
             keys.action,
-            *[("next", key) if isinstance(key, str) else ("next", *key) for key in observed],
+            *[unravel_key(("next", key)) for key in observed],
             ("next", keys.reward),
             ("next", keys.terminated),
             ("next", keys.target_policy),

@@ -78,9 +78,11 @@ def preflight(config: dict) -> None:
     from torch import nn
 
     from torchrl_fusion.envs.registration import IntentFeatures
-    from torchrl_fusion.pipeline.evaluation import _fusion_operator, table_columns
-    from torchrl_fusion.pipeline.factories import make_reward_shaping, make_simulated_human, registration
+    from torchrl_fusion.pipeline.actors import _fusion_operator
+    from torchrl_fusion.pipeline.factories import make_reward_shaping, registration
+    from torchrl_fusion.pipeline.reporting import table_columns
     from torchrl_fusion.pipeline.targets import check_targets
+    from torchrl_fusion.pipeline.wishes import make_simulated_human
 
     _check_paths_and_logger(config)
     reg = registration(config)

@@ -1,4 +1,5 @@
-"""Stage 5: evaluation of every method over seeds, with the paper's metrics, tables and plots."""
+"""Stage 5: evaluation of every method over seeds, one journal entry per (method, seed) unit, resumable, on any
+backend."""
 
 from __future__ import annotations
 
@@ -10,228 +11,37 @@ import time
 from pathlib import Path
 
 import torch
-from matplotlib.figure import Figure  # no pyplot: no backend or global figure state
-from tensordict import TensorDictBase
 
 from torchrl_fusion._io import atomic_write_json, sha256_of
 from torchrl_fusion.backends import LocalBackend, WorkUnit, make_backend
-from torchrl_fusion.calibration import RULES_CHOSEN_ON
 from torchrl_fusion.envs.render import replay_gif
-from torchrl_fusion.modules import FUSION_OPERATORS, FusedActor, FusionOperator
+from torchrl_fusion.pipeline.actors import build_actor, reads_no_intent_model
 from torchrl_fusion.pipeline.calibration import CONTINUATION_STAGE, load_fusion_intent, resolve_fusion
-from torchrl_fusion.pipeline.config import FUSION_SETTINGS, METHODS, ConfigError
-from torchrl_fusion.pipeline.factories import (
-    build,
-    greedy_episodes,
-    make_wish,
-    measures_wish_score,
-    registration,
-    wish_name,
+from torchrl_fusion.pipeline.factories import greedy_episodes, registration
+from torchrl_fusion.pipeline.reporting import (
+    _calibration_summary,
+    _plots,
+    _spread,
+    episode_metrics,
+    fusion_line,
+    markdown_table,
+    table_columns,
+    wish_label,
 )
 from torchrl_fusion.pipeline.run import RunDirectory, locked_stage, seed_everything
 from torchrl_fusion.pipeline.task import load_task_actor
+from torchrl_fusion.pipeline.wishes import measures_wish_score
 
 __all__ = [
-    "METHODS",
     "EvaluationPlan",
     "FUSION_FREE_CHECKPOINTS",
-    "build_actor",
     "checkpoint_digests",
     "episode_inputs",
     "evaluate",
     "evaluation_unit",
-    "fusion_line",
-    "markdown_table",
-    "metric_directions",
-    "reads_no_intent_model",
     "retrained_since",
     "run_plans",
-    "shown_in_mode",
-    "table_columns",
-    "wish_label",
-    "WISH_SCORE",
 ]
-
-
-WISH_SCORE = "wish_score"
-"""The metric an evaluation adds when the wish has no adherence metric of its own (:func:`~torchrl_fusion.pipeline.
-factories.measures_wish_score`): the wish's own score of each evaluated episode, as the simulated user would give it
-without noise (↑)."""
-
-
-def shown_in_mode(config: dict, name: str) -> bool:
-    """Whether metric ``name`` belongs in the table of ``config``'s wish (a metric of another wish shows as "--")."""
-    if name == WISH_SCORE:
-        return True
-    wishes = registration(config).metric(name).wishes
-    return wishes is None or wish_name(config) in wishes
-
-
-def wish_label(config: dict) -> str:
-    """How a table names the wish: ``"preference mode"`` for a wish the registration names (``intent.mode``),
-    ``"wish 'gate'"`` for an ``intent.wish`` with a ``name``, ``"custom wish (judged as preference)"`` without one."""
-    wish = config["intent"].get("wish")
-    if wish is None:
-        return f"{config['intent']['mode']} mode"
-    if isinstance(wish, dict) and wish.get("name"):
-        return f"wish {wish_name(config)!r}"
-    return f"custom wish (judged as {config['intent']['mode']})"
-
-
-def metric_directions(config: dict) -> dict[str, bool]:
-    """Every metric an evaluation of ``config`` records → whether higher is better."""
-    directions = {metric.name: metric.higher_is_better for metric in registration(config).metrics}
-    if measures_wish_score(config):
-        directions[WISH_SCORE] = True
-    return directions
-
-
-def episode_metrics(config: dict, episodes: list[TensorDictBase]) -> list[dict[str, float]]:
-    """Every metric of each complete episode: the registration's, and :data:`WISH_SCORE` when it is measured."""
-    reg = registration(config)
-    rows = [reg.episode_metrics(episode) for episode in episodes]
-    if measures_wish_score(config):
-        wish = make_wish(config)
-        for row, episode in zip(rows, episodes):
-            row[WISH_SCORE] = float(wish.episode_scores(episode.unsqueeze(0))[0])
-    return rows
-
-
-def _fusion_operator(config: dict) -> str | FusionOperator:
-    operator = config["fusion"]["operator"]
-    if isinstance(operator, dict):  # a user's operator: {_target_: mypkg.MyOperator, **kwargs}
-        return build(operator, "fusion.operator", kinds=(FusionOperator,))
-    if operator not in FUSION_OPERATORS:
-        raise ConfigError(
-            f"fusion.operator = {operator!r} is not a registered operator ({sorted(FUSION_OPERATORS)}); "
-            f"give a registered name or a node with a _target_."
-        )
-    return operator
-
-
-def static_temperature(config: dict) -> float:
-    """Static fusion's ``T_ψ``: ``fusion.static_temperature``, or ``T_max / 2`` (the paper's) when it is null."""
-    fusion = config["fusion"]
-    if fusion["static_temperature"] is not None:
-        return fusion["static_temperature"]
-    if fusion["t_max"] is None:
-        raise ValueError(
-            "fusion.t_max is null: resolve the fusion settings first (pipeline.calibration.resolve_fusion)."
-        )
-    return fusion["t_max"] / 2
-
-
-def fusion_line(fusion: dict, sources: dict | None = None) -> str:
-    """``T_φ = 0.05 (calibrated), T_min = …``: the settings a table was evaluated with, and where each came from."""
-    names = {"t_task": "T_φ", "t_min": "T_min", "t_max": "T_max", "eta": "η", "slope": "m"}
-    if any(fusion.get(name) is None for name in names):
-        return "not used (no method of this evaluation reads the fusion settings)"
-    sources = sources or {}
-    return ", ".join(
-        f"{symbol} = {fusion[name]:.4g}" + (f" ({sources[name]})" if name in sources else "")
-        for name, symbol in names.items()
-    )
-
-
-def build_actor(config: dict, method: str, task_actor, intent, morl_actor=None) -> FusedActor:
-    """The fused actor configured as ``method`` (one of :data:`METHODS`); null fusion settings are resolved first
-    (calibrated or the paper's, see :func:`~torchrl_fusion.pipeline.calibration.resolve_fusion`)."""
-    if any(config["fusion"][name] is None for name in FUSION_SETTINGS):
-        config, _ = resolve_fusion(config)
-    fusion = config["fusion"]
-    static = static_temperature(config)
-    common = dict(task_temperature=fusion["t_task"], action_space=registration(config).action_space)
-    task_values = task_actor.module[0]
-    if method == "dqn":
-        return FusedActor(task_values, intent, fusion="task", intent_temperature=static, **common)
-    if method == "morl":
-        if morl_actor is None:
-            raise ValueError("method 'morl' needs the MORL checkpoint (run train_morl first).")
-        return FusedActor(morl_actor.module[0], intent, fusion="task", intent_temperature=static, **common)
-    if method == "rudder":
-        return FusedActor(task_values, intent, fusion="intent", intent_temperature=fusion["t_min"], **common)
-    if method == "static":
-        return FusedActor(task_values, intent, fusion=_fusion_operator(config), intent_temperature=static, **common)
-    if method == "dynamic":
-        return FusedActor(task_values, intent, fusion=_fusion_operator(config), **common)
-    if method in ("product", "mixture", "entropy_threshold", "entropy_weighted"):
-        return FusedActor(task_values, intent, fusion=method, intent_temperature=static, **common)
-    raise ValueError(f"unknown method {method!r}; choose from {METHODS}.")
-
-
-def _spread(values: torch.Tensor, mask: torch.Tensor) -> float:
-    high = values.masked_fill(~mask, -float("inf")).amax(-1)
-    low = values.masked_fill(~mask, float("inf")).amin(-1)
-    return float((high - low).mean())
-
-
-def table_columns(config: dict) -> list[tuple[str, bool]]:
-    """The table's columns: ``evaluate.columns`` if set, else the registration's main metrics."""
-    reg = registration(config)
-    directions = metric_directions(config)
-    names = config["evaluate"]["columns"] or [
-        *(metric.name for metric in reg.metrics if metric.main),
-        *([WISH_SCORE] if WISH_SCORE in directions else []),
-    ]
-    unknown = [name for name in names if name not in directions]
-    if unknown:
-        raise ConfigError(
-            f"evaluate.columns names unknown metrics {unknown} for {reg.name!r}; choose from {sorted(directions)}."
-        )
-    return [(name, directions[name]) for name in names]
-
-
-def markdown_table(config: dict, results: dict) -> str:
-    """The paper's layout: one row per method, ``mean ± std`` over seeds per metric."""
-    columns = table_columns(config)
-    header = ["Method"] + [f"{name.replace('_', ' ')} {'↑' if up else '↓'}" for name, up in columns]
-    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
-    for method, values in results.items():
-        cells = [method]
-        for name, _ in columns:
-            shown = shown_in_mode(config, name)
-            cells.append(f"{values[name]['mean']:.3f} ± {values[name]['std']:.3f}" if shown else "--")
-        lines.append("| " + " | ".join(cells) + " |")
-    return "\n".join(lines)
-
-
-def _plots(config: dict, results: dict, traces: dict, out_dir) -> None:
-    metrics = table_columns(config)
-    figure = Figure(figsize=(4 * len(metrics), 3.2))
-    axes = figure.subplots(1, len(metrics), squeeze=False)
-    axes = axes[0]
-    for axis, (name, _) in zip(axes, metrics):
-        methods = list(results)
-        axis.bar(methods, [results[m][name]["mean"] for m in methods], yerr=[results[m][name]["std"] for m in methods])
-        axis.set_title(name.replace("_", " "))
-        axis.tick_params(axis="x", rotation=45)
-    figure.tight_layout()
-    figure.savefig(out_dir / "metrics.png", dpi=100)
-    if traces:
-        figure = Figure(figsize=(6, 5))
-        top, bottom = figure.subplots(2, 1, sharex=True)
-        for method, trace in traces.items():
-            top.plot(trace["temperature"], label=method)
-            bottom.plot(trace["g"], label=method)
-        top.set_ylabel("T_ψ")
-        bottom.set_ylabel("g")
-        bottom.set_xlabel("step")
-        top.legend()
-        figure.tight_layout()
-        figure.savefig(out_dir / "temperature_trace.png", dpi=100)
-
-
-def _calibration_summary(payload: dict | None) -> dict | None:
-    if payload is None:
-        return None
-    summary = {**{k: payload[k] for k in ("settings", "measured", "rules")}, "rules_chosen_on": RULES_CHOSEN_ON}
-    if "selection" in payload:  # fusion.calibration.select=predicted: the chosen candidate and what it predicted
-        selection = payload["selection"]
-        summary["selection"] = {
-            **{k: selection[k] for k in ("select", "retention_budget", "within_budget")},
-            "chosen": selection["front"][selection["chosen"]],
-        }
-    return summary
 
 
 def checkpoint_digests(config: dict) -> dict[str, str | None]:
@@ -247,12 +57,6 @@ def checkpoint_digests(config: dict) -> dict[str, str | None]:
     if "intent" in stages and config["fusion"]["intent_values"] != "rudder":
         stages.append(CONTINUATION_STAGE)
     return _digests(run, stages)
-
-
-def reads_no_intent_model(methods) -> bool:
-    """Whether an evaluation of ``methods`` can run without an intent model: DQN and MORL act on one Q-network alone
-    (a user checks the task policy before any intent model exists), so no fusion setting is read either."""
-    return set(methods) <= {"dqn", "morl"}
 
 
 def _digests(run: RunDirectory, stages: list[str]) -> dict[str, str | None]:
@@ -274,6 +78,8 @@ def retrained_since(config: dict, evaluated: dict) -> list[str]:
 # g, but never moves an action; a temperature does not move an argmax), so their episodes depend on its checkpoint
 # (RUDDER: the intent model, its config and the VAE it may read), the env and the episodes' seeds only.
 FUSION_FREE_CHECKPOINTS = {"dqn": ("task",), "rudder": ("intent", "vae"), "morl": ("morl",)}
+
+
 _EPISODE_SETTINGS = ("seed", "episodes", "num_envs")  # of ``evaluate``: the rest names methods or draws the tables
 
 
@@ -330,8 +136,8 @@ def _journal_problem(saved) -> str | None:
 def evaluation_unit(config: dict, method: str, seed_index: int) -> dict:
     """One unit of an evaluation: ``method`` on seed ``evaluate.seed + seed_index``, ``evaluate.episodes`` episodes.
 
-    ``config``'s fusion settings must be resolved (numbers, see :func:`~torchrl_fusion.pipeline.calibration.
-    resolve_fusion`). Reads the run's checkpoints and writes nothing, so that any backend can run it.
+    ``config``'s fusion settings must be resolved (numbers, see
+    :func:`~torchrl_fusion.pipeline.calibration.resolve_fusion`). Reads the run's checkpoints and writes nothing, so that any backend can run it.
 
     Returns ``{"metrics": {metric: mean over the episodes}, "seconds": its wall time}``, plus ``"replay_gif"`` (bytes, with
     ``evaluate.replays``), and for the first seed ``"trace"`` (static and dynamic: T_ψ and g over the first episode)

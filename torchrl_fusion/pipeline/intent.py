@@ -13,14 +13,9 @@ from torchrl_fusion.feedback import snippets
 from torchrl_fusion.modules import VAE, IntentLSTM
 from torchrl_fusion.objectives import OptimConfig, VAELoss, make_optimizer, optimisation_step
 from torchrl_fusion.pipeline.config import DEFAULT_PAIRS, ConfigError, episodes_to_label
-from torchrl_fusion.pipeline.factories import (
-    make_intent_loss,
-    make_intent_model,
-    make_simulated_human,
-    registration,
-    uses_vae,
-)
+from torchrl_fusion.pipeline.factories import make_intent_loss, make_intent_model, registration, uses_vae
 from torchrl_fusion.pipeline.run import RunDirectory, load_state_dict_checked, locked_stage, seed_everything
+from torchrl_fusion.pipeline.wishes import make_simulated_human
 
 __all__ = ["train_vae", "train_intent", "load_intent_model", "load_vae", "label_episodes", "label_pairs"]
 
@@ -72,8 +67,8 @@ def train_vae(config: dict) -> dict:
 
 
 def label_episodes(config: dict, storage: TrajectoryStorage, generator: torch.Generator) -> TensorDict:
-    """Samples ``intent.episodes`` stored episodes (a count, ``"all"`` or a fraction: :func:`~torchrl_fusion.pipeline.
-    config.episodes_to_label`), scores them with the simulated human, and stores the scores.
+    """Samples ``intent.episodes`` stored episodes (a count, ``"all"`` or a fraction:
+    :func:`~torchrl_fusion.pipeline.config.episodes_to_label`), scores them with the simulated human, and stores the scores.
 
     With ``intent.snippet_length`` (Pong), each episode contributes one random snippet scored on its own steps.
     With ``intent.score_file``, the scores come from that file instead (a real user's, by episode id; see

@@ -4,10 +4,11 @@ from __future__ import annotations
 
 import time
 
-from torchrl_fusion.pipeline.evaluation import evaluate, fusion_line
+from torchrl_fusion.pipeline.evaluation import evaluate
 from torchrl_fusion.pipeline.factories import uses_vae
 from torchrl_fusion.pipeline.intent import train_intent, train_vae
 from torchrl_fusion.pipeline.morl import train_morl
+from torchrl_fusion.pipeline.reporting import fusion_line
 from torchrl_fusion.pipeline.task import train_task
 
 __all__ = ["run_pipeline"]

@@ -10,10 +10,11 @@ from __future__ import annotations
 import json
 
 from torchrl_fusion.pipeline.cli import Stage
-from torchrl_fusion.pipeline.evaluation import evaluate, fusion_line
+from torchrl_fusion.pipeline.evaluation import evaluate
 from torchrl_fusion.pipeline.intent import train_intent, train_vae
 from torchrl_fusion.pipeline.morl import train_morl
 from torchrl_fusion.pipeline.quickstart import run_pipeline
+from torchrl_fusion.pipeline.reporting import fusion_line
 from torchrl_fusion.pipeline.task import train_task
 from torchrl_fusion.pipeline.verdicts import verdict_block
 

@@ -9,8 +9,8 @@ from __future__ import annotations
 
 from torchrl_fusion.evaluation.retention import retention
 from torchrl_fusion.evaluation.statistics import interval
-from torchrl_fusion.pipeline.evaluation import metric_directions
-from torchrl_fusion.pipeline.factories import wish_name, wish_targets
+from torchrl_fusion.pipeline.reporting import metric_directions
+from torchrl_fusion.pipeline.wishes import wish_name, wish_targets
 
 __all__ = [
     "adherence_difference",
@@ -57,8 +57,8 @@ def verdict(low: float, high: float, target: float) -> str:
 
 
 def target_verdict(config: dict, evaluated: dict, default: bool = False) -> dict | None:
-    """This project's target for the ``dynamic`` row (the wish's stated target, :func:`~torchrl_fusion.pipeline.
-    factories.wish_targets`; with ``default``, :data:`~torchrl_fusion.pipeline.factories.DEFAULT_TARGETS` where none is
+    """This project's target for the ``dynamic`` row (the wish's stated target,
+    :func:`~torchrl_fusion.pipeline.wishes.wish_targets`; with ``default``, :data:`~torchrl_fusion.pipeline.wishes.DEFAULT_TARGETS` where none is
     stated), judged on the
     run's per-seed sample (:func:`row_measures`: the methods share their seeds, so each measure is paired per seed).
 
@@ -128,7 +128,7 @@ def target_verdict(config: dict, evaluated: dict, default: bool = False) -> dict
 
 def row_measures(config: dict, evaluated: dict, target: dict | None = None) -> dict:
     """Retention (:func:`retention`, per seed) and, per adherence column of ``target`` (default: the wish's stated
-    target, :func:`~torchrl_fusion.pipeline.factories.wish_targets`), the share of the DQN → best baseline gap that
+    target, :func:`~torchrl_fusion.pipeline.wishes.wish_targets`), the share of the DQN → best baseline gap that
     dynamic closes — each per seed (paired: the same seeds) with a 95 % interval over seeds. A column the evaluation
     did not record is left out."""
     per_seed = evaluated["per_seed"]
@@ -242,7 +242,7 @@ def pattern_check(config: dict, evaluated: dict) -> list[str]:
 def verdict_block(config: dict, evaluated: dict) -> list[str]:
     """What every evaluation prints below its table: each method's ``score`` with its 95 % interval over seeds, the
     paper's pattern (:func:`pattern_check`) and this project's target for the wish (:func:`target_verdict`, with
-    :data:`~torchrl_fusion.pipeline.factories.DEFAULT_TARGETS` where the wish states none)."""
+    :data:`~torchrl_fusion.pipeline.wishes.DEFAULT_TARGETS` where the wish states none)."""
     per_seed = evaluated.get("per_seed", {})
     lines = []
     for method, rows in per_seed.items():

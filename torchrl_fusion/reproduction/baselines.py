@@ -9,11 +9,7 @@ from pathlib import Path
 import yaml
 
 from torchrl_fusion.pipeline.config import METHODS
-from torchrl_fusion.pipeline.evaluation import (
-    FUSION_FREE_CHECKPOINTS,
-    episode_inputs,
-    retrained_since,
-)
+from torchrl_fusion.pipeline.evaluation import FUSION_FREE_CHECKPOINTS, episode_inputs, retrained_since
 from torchrl_fusion.pipeline.run import RunDirectory
 from torchrl_fusion.reproduction.manifest import expand_sweeps, run_config
 
@@ -54,8 +50,8 @@ def _with_borrowed_baselines(
       evaluation seeds match (:func:`_dqn_inputs`).
 
     A borrowed run's own borrowings are followed (a calibrated twin of a run that borrows DQN gets it too).
-    The result's ``"stale"`` lists the checkpoints retrained since the rows were measured (:func:`~torchrl_fusion.
-    pipeline.evaluation.retrained_since`), the run's own (``"intent"``) and its sources' (``"intent of 'mixed'"``).
+    The result's ``"stale"`` lists the checkpoints retrained since the rows were measured (
+    :func:`~torchrl_fusion.pipeline.evaluation.retrained_since`), the run's own (``"intent"``) and its sources' (``"intent of 'mixed'"``).
     ``config`` is the run's config where the caller has it (else it is composed here).
     """
     own_config = config if config is not None else run_config(results_dir, folder, spec)[0]

@@ -13,10 +13,7 @@ from torchrl_fusion._io import atomic_write_json
 from torchrl_fusion.backends import LocalBackend, WorkUnit
 from torchrl_fusion.data import resize_trajectories
 from torchrl_fusion.pipeline.config import ConfigError
-from torchrl_fusion.pipeline.evaluation import (
-    EvaluationPlan,
-    run_plans,
-)
+from torchrl_fusion.pipeline.evaluation import EvaluationPlan, run_plans
 from torchrl_fusion.pipeline.intent import train_intent, train_vae
 from torchrl_fusion.pipeline.morl import train_morl
 from torchrl_fusion.pipeline.run import RunDirectory

@@ -8,15 +8,11 @@ from pathlib import Path
 
 import yaml
 
-from torchrl_fusion.pipeline.evaluation import (
-    fusion_line,
-    metric_directions,
-    shown_in_mode,
-    static_temperature,
-    table_columns,
-)
-from torchrl_fusion.pipeline.factories import registration, wish_name
+from torchrl_fusion.pipeline.actors import static_temperature
+from torchrl_fusion.pipeline.factories import registration
+from torchrl_fusion.pipeline.reporting import fusion_line, metric_directions, shown_in_mode, table_columns
 from torchrl_fusion.pipeline.verdicts import adherence_difference, target_verdict
+from torchrl_fusion.pipeline.wishes import wish_name
 from torchrl_fusion.reproduction.baselines import _stale_text, _with_borrowed_baselines
 from torchrl_fusion.reproduction.manifest import RESULTS_DIR, expand_sweeps, run_config
 

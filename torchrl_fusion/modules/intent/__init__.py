@@ -1,7 +1,8 @@
 """The intent model: action encoding, FiLM, the RUDDER cell and the IntentLSTM module."""
 
 from torchrl_fusion.modules.intent.film import FiLM, action_encoding_size, repeated_one_hot
-from torchrl_fusion.modules.intent.intent_lstm import IntentKeys, IntentLSTM, IntentStateUpdate
+from torchrl_fusion.modules.intent.intent_lstm import IntentLSTM, IntentStateUpdate
+from torchrl_fusion.modules.intent.keys import IntentKeys
 from torchrl_fusion.modules.intent.redistribution import RewardRedistribution, redistribute_rewards
 from torchrl_fusion.modules.intent.rudder_cell import RUDDERCell, rudder_scan
 
