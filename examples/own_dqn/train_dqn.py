@@ -1,5 +1,5 @@
 """A user's own DQN, trained outside torchrl_fusion with plain torchrl, and its episodes written as a Minari dataset
-with Minari's own API — what a user brings to be personalised (README, "Bring your own policy and episodes").
+with Minari's own API — what a user brings to be personalised (docs/own_environment.md, "Bring your own policy and episodes").
 
 Nothing here imports torchrl_fusion. Run from the repository root::
 

@@ -32,7 +32,7 @@ intent:
 morl:
   updates: 3000
 # fusion: nothing set — every setting is calibrated from the stored, scored episodes at evaluation time (the
-# default, fusion.calibrate=true; see run.dir/calibration.json). The README's CartPole section compares it with the
+# default, fusion.calibrate=true; see run.dir/calibration.json). docs/own_environment.md's CartPole section compares it with the
 # temperatures an earlier version set by hand from the stored action-value spreads.
 evaluate:
   methods: [dqn, rudder, morl, static, dynamic]

@@ -42,7 +42,7 @@ class RunConfig:
     logger: str = "csv"  # csv | tensorboard | wandb (torchrl.record.loggers; the latter two when installed)
     inherit: List[str] = field(default_factory=list)  # run dirs whose checkpoints / trajectories this run reads
     # torch threads of every stage (torch.set_num_threads); null: torch's default, one per core. On a machine other
-    # jobs share, 1 degrades gracefully (README, "Sizing a run"); results depend on it, so a run states it.
+    # jobs share, 1 degrades gracefully (docs/own_environment.md, the walk-through's step on shared machines); results depend on it, so a run states it.
     threads: Optional[int] = None
 
     def __post_init__(self):
@@ -121,7 +121,7 @@ class TaskConfig:
     eval_every: int = 25
     eval_episodes: int = 16
     storage_steps: int = 1000000
-    # A policy trained elsewhere, personalised instead of training a DQN (README, "Bring your own policy"): a state
+    # A policy trained elsewhere, personalised instead of training a DQN (docs/own_environment.md, "Bring your own policy"): a state
     # dict file (torch.save, read with weights_only) of a QValueActor or of its network (task.network / task.hidden
     # build the same architecture), or a TensorDict.from_module(actor).memmap directory; task.episodes are its episodes.
     policy: Optional[str] = None
