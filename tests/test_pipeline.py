@@ -62,6 +62,12 @@ def test_grid_pipeline_end_to_end(grid_run):
     results = json.loads(Path(out, "evaluation/results.json").read_text())
     assert set(results["results"]["dynamic"]) == {"desired_visits", "undesired_visits", "score", "desired_reached"}
     assert results["spreads"]["task_q_spread"] >= 0
+    # The torchrl logger receives the resolved settings with their sources, and every method's mean metrics.
+    logged = Path(out, "logs", "evaluate")
+    hparams = (logged / "texts" / "hparams0.txt").read_text()
+    assert f"fusion.t_max: {results['fusion']['t_max']}" in hparams and "fusion.t_max.source: calibrated" in hparams
+    score = (logged / "scalars" / "dynamic" / "score.csv").read_text()
+    assert score.strip().endswith(str(results["results"]["dynamic"]["score"]["mean"]))
 
 
 @uses_grid_run

@@ -17,6 +17,7 @@ from torchrl_fusion.backends import LocalBackend, WorkUnit, make_backend
 from torchrl_fusion.envs.render import replay_gif
 from torchrl_fusion.pipeline.actors import build_actor, reads_no_intent_model
 from torchrl_fusion.pipeline.calibration import CONTINUATION_STAGE, load_fusion_intent, resolve_fusion
+from torchrl_fusion.pipeline.config import FUSION_SETTINGS
 from torchrl_fusion.pipeline.factories import greedy_episodes, registration
 from torchrl_fusion.pipeline.reporting import (
     _calibration_summary,
@@ -269,6 +270,19 @@ class EvaluationPlan:
         atomic_write_json(self._unit_path(method, index), {"inputs": self.inputs[method], "result": result})
         self.done[method, index] = result
 
+    def _log(self, results: dict) -> None:
+        """The resolved fusion settings (with their sources) and each method's mean metrics, to the run's torchrl
+        logger (``run.logger``; ``logs/evaluate``)."""
+        logger = self.run.logger("evaluate")
+        fusion, sources = self.config["fusion"], self.fusion_sources["settings"]
+        hparams = {f"fusion.{name}": fusion[name] for name in FUSION_SETTINGS if fusion[name] is not None}
+        hparams.update({f"fusion.{name}.source": source for name, source in sources.items()})
+        hparams["fusion.operator"] = str(fusion["operator"])
+        logger.log_hparams(hparams)
+        for method, values in results.items():
+            for name, stats in values.items():
+                logger.log_scalar(f"{method}/{name}", stats["mean"], step=0)
+
     def finish(self) -> dict:
         """Writes ``results.{json,csv,md}`` and the plots from the finished units; returns what :func:`evaluate` does."""
         missing = [job for job in self.jobs if job not in self.done]
@@ -329,6 +343,7 @@ class EvaluationPlan:
                 for name, stats in values.items():
                     writer.writerow([method, name, stats["mean"], stats["std"]])
         _plots(config, results, traces, out)
+        self._log(results)
         shutil.rmtree(self.journal, ignore_errors=True)  # results.json holds it all now
         return {
             "results": results,
