@@ -13,8 +13,9 @@ from torchrl_fusion.envs import make_highway_env
 from torchrl_fusion.modules import VAE
 from torchrl_fusion.pipeline import load_config
 from torchrl_fusion.pipeline.actors import build_actor
-from torchrl_fusion.pipeline.calibration import resolve_fusion
-from torchrl_fusion.pipeline.factories import fusion_transforms, make_intent_model, make_qvalue_actor, registration
+from torchrl_fusion.pipeline.calibration import resolve_fusion_settings
+from torchrl_fusion.pipeline.factories import make_intent_model, make_qvalue_actor, registration
+from torchrl_fusion.pipeline.fusion_settings import FusionTransforms
 from torchrl_fusion.transforms import DynamicTemperature
 
 
@@ -40,12 +41,13 @@ def per_step_overhead(batches=(1, 64, 1024), repeats=7) -> list[dict]:
         ("highway 26", ["env=highway"]),
     ]:
         # Untrained networks: the paper's fusion settings (nothing to calibrate from).
-        config, _ = resolve_fusion(load_config("config", [*overrides, "fusion.calibrate=false"]))
+        config = load_config("config", [*overrides, "fusion.calibrate=false"])
+        settings = resolve_fusion_settings(config)
         torch.manual_seed(0)
         greedy = make_qvalue_actor(config)
         intent = make_intent_model(config, VAE() if setting.startswith("grid") else None)
-        fused = build_actor(config, "dynamic", greedy, intent)
-        transform = DynamicTemperature(config["fusion"]["t_min"], config["fusion"]["t_max"])
+        fused = build_actor(settings, "dynamic", greedy, intent)
+        transform = DynamicTemperature(settings.t_min, settings.t_max)
         for batch in batches:
             td = _inputs(config, batch)
 
@@ -75,15 +77,14 @@ def per_step_overhead(batches=(1, 64, 1024), repeats=7) -> list[dict]:
 
 def highway_loop(steps: int = 150) -> dict:
     """A full evaluation loop (env.step + policy) on Highway: fused actor against a random policy."""
-    config, _ = resolve_fusion(
-        load_config("config", ["env=highway", "fusion.calibrate=false"])
-    )  # untrained: paper's settings
+    config = load_config("config", ["env=highway", "fusion.calibrate=false"])
+    settings = resolve_fusion_settings(config)  # untrained networks: the paper's settings
     torch.manual_seed(0)
     intent = make_intent_model(config)
-    actor = build_actor(config, "dynamic", make_qvalue_actor(config), intent)
+    actor = build_actor(settings, "dynamic", make_qvalue_actor(config), intent)
 
     def loop(policy) -> float:
-        env = TransformedEnv(make_highway_env(seed=0), fusion_transforms(config, intent))
+        env = TransformedEnv(make_highway_env(seed=0), FusionTransforms.for_actor(settings, intent).build())
         td = env.reset()
         for _ in range(5):
             td = policy(td)

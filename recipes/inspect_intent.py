@@ -27,7 +27,7 @@ import torch
 from torchrl_fusion.calibration import stored_action_values
 from torchrl_fusion.pipeline import load_config
 from torchrl_fusion.pipeline.cli import recipe_main
-from torchrl_fusion.pipeline.factories import intent_window
+from torchrl_fusion.pipeline.fusion_settings import intent_window
 from torchrl_fusion.pipeline.intent import load_intent_model
 from torchrl_fusion.pipeline.run import RunDirectory
 from torchrl_fusion.pipeline.task import load_task_actor

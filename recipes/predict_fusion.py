@@ -39,7 +39,8 @@ from torchrl_fusion.calibration import (
 from torchrl_fusion.evaluation.statistics import rank_correlation
 from torchrl_fusion.modules.actions import action_to_index
 from torchrl_fusion.pipeline.cli import recipe_main
-from torchrl_fusion.pipeline.factories import intent_window, registration
+from torchrl_fusion.pipeline.factories import registration
+from torchrl_fusion.pipeline.fusion_settings import intent_window
 from torchrl_fusion.pipeline.intent import label_episodes, load_intent_model
 from torchrl_fusion.pipeline.reporting import metric_directions, wish_label
 from torchrl_fusion.pipeline.run import RunDirectory

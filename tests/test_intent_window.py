@@ -11,7 +11,7 @@ from torchrl_fusion.calibration import stored_action_values
 from torchrl_fusion.modules import FusedActor, IntentLSTM
 from torchrl_fusion.pipeline import load_config
 from torchrl_fusion.pipeline.config import ConfigError
-from torchrl_fusion.pipeline.factories import intent_window
+from torchrl_fusion.pipeline.fusion_settings import intent_window
 from torchrl_fusion.testing import LineWorldEnv, linear_q_module
 from torchrl_fusion.transforms import DynamicTemperature, IntentWindow
 

@@ -18,7 +18,9 @@ from torchrl_fusion.pipeline import (
     train_morl,
     train_task,
 )
+from torchrl_fusion.pipeline.calibration import resolve_fusion_settings
 from torchrl_fusion.pipeline.config import apply_overrides
+from torchrl_fusion.pipeline.fusion_settings import FusionSettings, FusionTransforms
 from torchrl_fusion.pipeline.intent import load_intent_model, load_vae
 from torchrl_fusion.pipeline.run import RunDirectory
 from torchrl_fusion.pipeline.task import load_task_actor
@@ -103,7 +105,7 @@ def test_zero_shot_only_task_training_and_evaluation_step_an_env(tmp_path, monke
     train_intent(config)
     train_morl(config)
     task_actor, intent = load_task_actor(config), load_intent_model(config)
-    build_actor(config, "dynamic", task_actor, intent)
+    build_actor(resolve_fusion_settings(config), "dynamic", task_actor, intent)
     assert counter.count == 0, "intent training, MORL or building the fused actor stepped an environment"
     evaluate(config)
     assert counter.count > 0
@@ -485,10 +487,9 @@ def test_static_fusion_needs_no_valid_schedule_and_a_zero_static_temperature_is_
     )
     table = evaluate(static_only)["results"]
     assert set(table) == {"dqn", "static"}
-    from torchrl_fusion.pipeline.actors import static_temperature
-
-    assert static_temperature(static_only) == 0.3
-    assert static_temperature(apply_overrides(config, ["fusion.static_temperature=null", "fusion.t_max=0.8"])) == 0.4
+    assert resolve_fusion_settings(static_only).static_temperature == 0.3
+    paper = apply_overrides(config, ["fusion.static_temperature=null", "fusion.t_max=0.8"])
+    assert resolve_fusion_settings(paper).static_temperature == 0.4
     with pytest.raises(ValueError, match="fusion.static_temperature must be > 0, got 0"):
         apply_overrides(config, ["fusion.static_temperature=0"])
 
@@ -506,11 +507,12 @@ def test_evaluation_keeps_a_fixed_quota_of_complete_episodes_per_sub_env(grid_ru
 
     config, _ = resolve_fusion(apply_overrides(config, [f"env.num_workers={num_workers}", "evaluate.num_envs=4"]))
     task_actor, intent = load_task_actor(config), load_intent_model(config)
+    settings = FusionSettings.from_config(config)
     runs = []
     for _ in range(2):
-        actor = build_actor(config, "dynamic", task_actor, intent)
-        fusion_state = (intent.hidden_size, intent.keys.state, actor.policy_fusion.intent_temperature)
-        episodes = greedy_episodes(config, actor, episodes=6, seed=3, num_envs=4, fusion_state=fusion_state)
+        actor = build_actor(settings, "dynamic", task_actor, intent)
+        fusion = FusionTransforms.for_actor(settings, intent)
+        episodes = greedy_episodes(config, actor, episodes=6, seed=3, num_envs=4, fusion=fusion)
         assert len(episodes) == 6
         for episode in episodes:
             done = episode["next", "done"].reshape(-1)

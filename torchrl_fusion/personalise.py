@@ -16,10 +16,11 @@ from tensordict.nn import TensorDictModuleBase
 from torchrl.envs import Compose, EnvBase
 
 from torchrl_fusion.pipeline import apply_overrides, load_config, validate
-from torchrl_fusion.pipeline.actors import build_actor, static_temperature
-from torchrl_fusion.pipeline.calibration import resolve_fusion
+from torchrl_fusion.pipeline.actors import build_actor
+from torchrl_fusion.pipeline.calibration import resolve_fusion, resolve_fusion_settings
 from torchrl_fusion.pipeline.evaluation import evaluate
-from torchrl_fusion.pipeline.factories import build_env, fusion_transforms, uses_vae
+from torchrl_fusion.pipeline.factories import build_env, registration, uses_vae
+from torchrl_fusion.pipeline.fusion_settings import FusionTransforms
 from torchrl_fusion.pipeline.intent import load_intent_model, train_intent, train_vae
 from torchrl_fusion.pipeline.morl import train_morl
 from torchrl_fusion.pipeline.task import load_task_actor, train_task
@@ -123,20 +124,18 @@ class Personalisation:
     def fused_actor(self, method: str = "dynamic") -> tuple[TensorDictModuleBase, Compose]:
         """The fused actor (``method``: ``"dynamic"``, ``"static"``, ``"dqn"``, ``"rudder"``, …) and the transforms
         an env needs under it (``InitTracker``, ``DynamicTemperature`` and the intent state's primer)."""
-        config, _ = resolve_fusion(self.config)
-        intent = load_intent_model(config)
-        morl = load_task_actor(config, "morl") if method == "morl" else None
-        actor = build_actor(config, method, load_task_actor(config), intent, morl)
-        fixed = None if method == "dynamic" else static_temperature(config)
-        return actor, fusion_transforms(config, intent, fixed_temperature=fixed)
+        settings = resolve_fusion_settings(self.config)
+        intent = load_intent_model(self.config)
+        morl = load_task_actor(self.config, "morl") if method == "morl" else None
+        task = load_task_actor(self.config)
+        actor = build_actor(settings, method, task, intent, morl, action_space=registration(self.config).action_space)
+        return actor, FusionTransforms.for_actor(settings, intent, method).build()
 
     def make_env(self, num_envs: int = 1, seed: int = 0, method: str = "dynamic") -> EnvBase:
         """The registration's env with the transforms of :meth:`fused_actor`'s ``method``."""
-        config, _ = resolve_fusion(self.config)
-        intent = load_intent_model(config)
-        fixed = None if method == "dynamic" else static_temperature(config)
-        state = (intent.hidden_size, intent.keys.state) + ((fixed,) if fixed is not None else ())
-        return build_env(config, num_envs, seed, fusion_state=state)
+        settings = resolve_fusion_settings(self.config)
+        intent = load_intent_model(self.config)
+        return build_env(self.config, num_envs, seed, fusion=FusionTransforms.for_actor(settings, intent, method))
 
     def evaluate(self, overrides: Sequence[str] = ()) -> dict:
         """Every method of ``evaluate.methods`` on the env (``evaluate.seeds`` × ``evaluate.episodes``), written to

@@ -16,8 +16,9 @@ import torch
 
 from torchrl_fusion.pipeline import load_config
 from torchrl_fusion.pipeline.actors import build_actor
-from torchrl_fusion.pipeline.calibration import resolve_fusion
+from torchrl_fusion.pipeline.calibration import resolve_fusion_settings
 from torchrl_fusion.pipeline.factories import greedy_episodes
+from torchrl_fusion.pipeline.fusion_settings import FusionTransforms
 from torchrl_fusion.pipeline.intent import load_intent_model
 from torchrl_fusion.pipeline.task import load_task_actor
 
@@ -43,12 +44,13 @@ def _steps(episodes) -> dict[str, torch.Tensor]:
 
 
 def main(run_dir: str) -> None:
-    config, _ = resolve_fusion(load_config("examples/cartpole_wish/configs/cartpole.yaml", [f"run.dir={run_dir}"]))
+    config = load_config("examples/cartpole_wish/configs/cartpole.yaml", [f"run.dir={run_dir}"])
+    settings = resolve_fusion_settings(config)
     task, intent = load_task_actor(config), load_intent_model(config)
     for method in ("dqn", "dynamic", "static"):
-        actor = build_actor(config, method, task, intent)
-        state = (intent.hidden_size, intent.keys.state, actor.policy_fusion.intent_temperature)
-        steps = _steps(greedy_episodes(config, actor, episodes=32, seed=900, num_envs=8, fusion_state=state))
+        actor = build_actor(settings, method, task, intent)
+        fusion = FusionTransforms.for_actor(settings, intent, method)
+        steps = _steps(greedy_episodes(config, actor, episodes=32, seed=900, num_envs=8, fusion=fusion))
         overturned = steps["action"] != steps["dqn"]
         share = lambda mask: f"{100 * mask.float().mean():.1f} %"  # noqa: E731
         print(f"{method}: cart right on {share(steps['x'] > 0)} of {len(overturned)} steps")

@@ -4,15 +4,16 @@ operators, built from the task and intent modules with the resolved fusion setti
 from __future__ import annotations
 
 from torchrl_fusion.modules import FUSION_OPERATORS, FusedActor, FusionOperator
-from torchrl_fusion.pipeline.calibration import resolve_fusion
-from torchrl_fusion.pipeline.config import FUSION_SETTINGS, METHODS, ConfigError
-from torchrl_fusion.pipeline.factories import build, registration
+from torchrl_fusion.pipeline.config import METHODS, ConfigError
+from torchrl_fusion.pipeline.factories import build
+from torchrl_fusion.pipeline.fusion_settings import FusionSettings
 
-__all__ = ["build_actor", "reads_no_intent_model", "static_temperature"]
+__all__ = ["build_actor", "fusion_operator", "reads_no_intent_model"]
 
 
-def _fusion_operator(config: dict) -> str | FusionOperator:
-    operator = config["fusion"]["operator"]
+def fusion_operator(operator) -> str | FusionOperator:
+    """``fusion.operator`` as :class:`~torchrl_fusion.modules.FusedActor` takes it: a registered name, or the
+    operator a ``_target_`` node builds."""
     if isinstance(operator, dict):  # a user's operator: {_target_: mypkg.MyOperator, **kwargs}
         return build(operator, "fusion.operator", kinds=(FusionOperator,))
     if operator not in FUSION_OPERATORS:
@@ -23,41 +24,31 @@ def _fusion_operator(config: dict) -> str | FusionOperator:
     return operator
 
 
-def static_temperature(config: dict) -> float:
-    """Static fusion's ``T_ψ``: ``fusion.static_temperature``, or ``T_max / 2`` (the paper's) when it is null."""
-    fusion = config["fusion"]
-    if fusion["static_temperature"] is not None:
-        return fusion["static_temperature"]
-    if fusion["t_max"] is None:
-        raise ValueError(
-            "fusion.t_max is null: resolve the fusion settings first (pipeline.calibration.resolve_fusion)."
-        )
-    return fusion["t_max"] / 2
-
-
-def build_actor(config: dict, method: str, task_actor, intent, morl_actor=None) -> FusedActor:
-    """The fused actor configured as ``method`` (one of :data:`METHODS`); null fusion settings are resolved first
-    (calibrated or the paper's, see :func:`~torchrl_fusion.pipeline.calibration.resolve_fusion`)."""
-    if any(config["fusion"][name] is None for name in FUSION_SETTINGS):
-        config, _ = resolve_fusion(config)
-    fusion = config["fusion"]
-    static = static_temperature(config)
-    common = dict(task_temperature=fusion["t_task"], action_space=registration(config).action_space)
+def build_actor(
+    settings: FusionSettings, method: str, task_actor, intent, morl_actor=None, *, action_space: str = "categorical"
+) -> FusedActor:
+    """The fused actor configured as ``method`` (one of :data:`~torchrl_fusion.pipeline.config.METHODS`) with the
+    resolved ``settings`` (:func:`~torchrl_fusion.pipeline.calibration.resolve_fusion_settings`): DQN and MORL act on their Q-network alone, RUDDER on the
+    intent policy at ``T_min``, static fusion and the other operators at a fixed ``T_ψ``, dynamic fusion with the
+    schedule (its transform, :class:`~torchrl_fusion.pipeline.fusion_settings.FusionTransforms`)."""
+    common = dict(
+        task_temperature=settings.t_task,
+        intent_temperature=settings.intent_temperature(method),
+        action_space=action_space,
+    )
     task_values = task_actor.module[0]
     if method == "dqn":
-        return FusedActor(task_values, intent, fusion="task", intent_temperature=static, **common)
+        return FusedActor(task_values, intent, fusion="task", **common)
     if method == "morl":
         if morl_actor is None:
             raise ValueError("method 'morl' needs the MORL checkpoint (run train_morl first).")
-        return FusedActor(morl_actor.module[0], intent, fusion="task", intent_temperature=static, **common)
+        return FusedActor(morl_actor.module[0], intent, fusion="task", **common)
     if method == "rudder":
-        return FusedActor(task_values, intent, fusion="intent", intent_temperature=fusion["t_min"], **common)
-    if method == "static":
-        return FusedActor(task_values, intent, fusion=_fusion_operator(config), intent_temperature=static, **common)
-    if method == "dynamic":
-        return FusedActor(task_values, intent, fusion=_fusion_operator(config), **common)
+        return FusedActor(task_values, intent, fusion="intent", **common)
+    if method in ("static", "dynamic"):
+        return FusedActor(task_values, intent, fusion=fusion_operator(settings.operator), **common)
     if method in ("product", "mixture", "entropy_threshold", "entropy_weighted"):
-        return FusedActor(task_values, intent, fusion=method, intent_temperature=static, **common)
+        return FusedActor(task_values, intent, fusion=method, **common)
     raise ValueError(f"unknown method {method!r}; choose from {METHODS}.")
 
 

@@ -42,7 +42,8 @@ from torchrl_fusion.pipeline.config import (
     ConfigError,
     episodes_to_label,
 )
-from torchrl_fusion.pipeline.factories import intent_window, registration
+from torchrl_fusion.pipeline.factories import registration
+from torchrl_fusion.pipeline.fusion_settings import FusionSettings, intent_window
 from torchrl_fusion.pipeline.intent import label_episodes, load_intent_model
 from torchrl_fusion.pipeline.run import RunDirectory, load_state_dict_checked
 from torchrl_fusion.pipeline.task import load_task_actor
@@ -55,6 +56,7 @@ __all__ = [
     "predicted_choice",
     "prediction_gamma_of",
     "resolve_fusion",
+    "resolve_fusion_settings",
 ]
 
 CALIBRATION_FILE = "calibration.json"
@@ -356,3 +358,16 @@ def resolve_fusion(config: dict) -> tuple[dict, dict]:
             f"{settings['t_max']:.4g} ({sources['t_max']}); give both, or neither."
         )
     return resolved, {"settings": {name: sources[name] for name in FUSION_SETTINGS}, "calibration": calibration}
+
+
+def resolve_fusion_settings(config: dict) -> FusionSettings:
+    """:func:`resolve_fusion` as the actors and env transforms take it: a
+    :class:`~torchrl_fusion.pipeline.fusion_settings.FusionSettings` with each setting's source.
+
+    Examples:
+        >>> from torchrl_fusion.pipeline import load_config
+        >>> resolve_fusion_settings(load_config("quickstart", ["fusion.calibrate=false"])).sources["t_max"]
+        'paper'
+    """
+    resolved, sources = resolve_fusion(config)
+    return FusionSettings.from_config(resolved, sources["settings"])

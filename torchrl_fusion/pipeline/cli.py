@@ -78,7 +78,7 @@ def preflight(config: dict) -> None:
     from torch import nn
 
     from torchrl_fusion.envs.registration import IntentFeatures
-    from torchrl_fusion.pipeline.actors import _fusion_operator
+    from torchrl_fusion.pipeline.actors import fusion_operator
     from torchrl_fusion.pipeline.factories import make_reward_shaping, registration
     from torchrl_fusion.pipeline.reporting import table_columns
     from torchrl_fusion.pipeline.targets import check_targets
@@ -107,7 +107,7 @@ def preflight(config: dict) -> None:
         if isinstance(node, dict):
             check_targets(node, what, kinds)
     make_reward_shaping(config)
-    _fusion_operator(config)
+    fusion_operator(config["fusion"]["operator"])
     table_columns(config)
 
 

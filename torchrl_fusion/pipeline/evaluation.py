@@ -19,6 +19,7 @@ from torchrl_fusion.pipeline.actors import build_actor, reads_no_intent_model
 from torchrl_fusion.pipeline.calibration import CONTINUATION_STAGE, load_fusion_intent, resolve_fusion
 from torchrl_fusion.pipeline.config import FUSION_SETTINGS
 from torchrl_fusion.pipeline.factories import greedy_episodes, registration
+from torchrl_fusion.pipeline.fusion_settings import FusionSettings, FusionTransforms
 from torchrl_fusion.pipeline.reporting import (
     _calibration_summary,
     _plots,
@@ -160,9 +161,10 @@ def evaluation_unit(config: dict, method: str, seed_index: int) -> dict:
         episodes = greedy_episodes(config, morl_actor or task_actor, seed=seed, **quota)
     else:
         intent = load_fusion_intent(config)
-        actor = build_actor(config, method, task_actor, intent, morl_actor)
-        fusion_state = (intent.hidden_size, intent.keys.state, actor.policy_fusion.intent_temperature)
-        episodes = greedy_episodes(config, actor, seed=seed, fusion_state=fusion_state, **quota)
+        settings = FusionSettings.from_config(config)
+        actor = build_actor(settings, method, task_actor, intent, morl_actor, action_space=reg.action_space)
+        fusion = FusionTransforms.for_actor(settings, intent, method)
+        episodes = greedy_episodes(config, actor, seed=seed, fusion=fusion, **quota)
     rows = episode_metrics(config, episodes)
     out = {"metrics": {k: sum(r[k] for r in rows) / len(rows) for k in rows[0]}}
     if evaluate_cfg["replays"] and reg.render is not None:

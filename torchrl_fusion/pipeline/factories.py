@@ -14,22 +14,22 @@ from hydra.errors import InstantiationException
 from hydra.utils import instantiate
 from torch import nn
 from torchrl.data import Categorical, OneHot
-from torchrl.envs import Compose, EnvBase, InitTracker, TransformedEnv
+from torchrl.envs import EnvBase, TransformedEnv
 from torchrl.envs.utils import ExplorationType
 from torchrl.modules import MLP, QValueActor
 
 from torchrl_fusion.envs.registration import EnvRegistration, IntentFeatures
 from torchrl_fusion.evaluation import collect_episodes
-from torchrl_fusion.modules import VAE, ConstantTemperatureSchedule, IntentKeys, IntentLSTM
+from torchrl_fusion.modules import VAE, IntentKeys, IntentLSTM
 from torchrl_fusion.pipeline.config import ConfigError
+from torchrl_fusion.pipeline.fusion_settings import FusionTransforms
 from torchrl_fusion.pipeline.targets import check_targets
-from torchrl_fusion.transforms import DynamicTemperature, IntentWindow, RewardShaping
+from torchrl_fusion.transforms import RewardShaping
 
 __all__ = [
     "action_spec",
     "build",
     "build_env",
-    "fusion_transforms",
     "greedy_episodes",
     "make_collector",
     "make_env",
@@ -198,63 +198,19 @@ def make_intent_loss(config: dict, model: IntentLSTM):
     return build(node, "intent.loss", model, kinds=(nn.Module,))
 
 
-def intent_window(config: dict) -> int | None:
-    """The steps between restarts of the intent model at run time (``fusion.intent_window``): ``"snippet"`` resolves
-    to ``intent.snippet_length`` (``None`` when the model was trained on whole episodes)."""
-    window = config["fusion"].get("intent_window", "snippet")
-    return config["intent"].get("snippet_length") if window == "snippet" else window
-
-
-def fusion_transforms(config: dict, intent: IntentLSTM, fixed_temperature: float | None = None) -> Compose:
-    """InitTracker + DynamicTemperature + the intent state's primer (+ :class:`~torchrl_fusion.transforms.IntentWindow`
-    with ``fusion.intent_window``): what an env needs under the fused actor.
-
-    ``fixed_temperature`` (the actor's own ``T_ψ`` for static fusion and the baselines): ``g`` is still tracked, but
-    ``fusion.t_min`` / ``t_max`` / ``slope`` / ``eta`` are not used, so they need not be valid for such a run.
-    """
-    return _fusion_transforms(config, intent.hidden_size, intent.keys.state, fixed_temperature)
-
-
-def _fusion_transforms(config: dict, hidden_size: int, state_key, fixed_temperature: float | None = None) -> Compose:
-    from torchrl.data import Unbounded
-    from torchrl.envs.transforms import TensorDictPrimer
-
-    fusion = config["fusion"]
-    if fixed_temperature is None:
-        unresolved = [name for name in ("t_min", "t_max", "slope", "eta") if fusion[name] is None]
-        if unresolved:
-            raise ValueError(
-                f"fusion.{unresolved[0]} is null: resolve the fusion settings first "
-                f"(torchrl_fusion.pipeline.calibration.resolve_fusion)."
-            )
-        temperature = DynamicTemperature(fusion["t_min"], fusion["t_max"], slope=fusion["slope"], eta=fusion["eta"])
-    else:
-        temperature = DynamicTemperature(schedule=ConstantTemperatureSchedule(fixed_temperature))
-    transforms = [
-        InitTracker(),
-        temperature,
-        TensorDictPrimer({state_key: Unbounded(shape=(hidden_size,))}, expand_specs=True),
-    ]
-    window = intent_window(config)
-    if window is not None:  # after DynamicTemperature: it resets the last intent value that one writes
-        transforms.append(IntentWindow(window, state_key=state_key))
-    return Compose(*transforms)
-
-
-def build_env(config: dict, num_envs: int, seed: int, fusion_state: tuple | None = None) -> EnvBase:
-    """Top-level (picklable) env factory for collector workers; ``fusion_state = (hidden_size, state_key[,
-    fixed_temperature])`` adds the fused actor's transforms."""
+def build_env(config: dict, num_envs: int, seed: int, fusion: FusionTransforms | None = None) -> EnvBase:
+    """Top-level (picklable) env factory for collector workers; ``fusion`` adds the fused actor's transforms."""
     env = make_env(config, num_envs=num_envs, seed=seed)
-    if fusion_state is None:
+    if fusion is None:
         return env
-    transforms = _fusion_transforms(config, *fusion_state)
+    transforms = fusion.build()
     if isinstance(env, TransformedEnv):  # e.g. Pong's ObservationNorm: one transform stack, not nested envs
         env.append_transform(transforms)
         return env
     return TransformedEnv(env, transforms)
 
 
-def make_collector(config: dict, policy, *, num_envs: int, seed: int, fusion_state: tuple | None = None, **kwargs):
+def make_collector(config: dict, policy, *, num_envs: int, seed: int, fusion: FusionTransforms | None = None, **kwargs):
     """A torchrl ``Collector`` — or, with ``env.num_workers > 1``, a ``MultiSyncCollector`` whose workers each
     step ``num_envs / num_workers`` sub-environments (seeded ``seed + 1000·i``).
 
@@ -266,29 +222,27 @@ def make_collector(config: dict, policy, *, num_envs: int, seed: int, fusion_sta
     workers = int(config["env"]["num_workers"])
     kwargs.setdefault("auto_register_policy_transforms", False)
     if workers <= 1:
-        return Collector(build_env(config, num_envs, seed, fusion_state), policy, **kwargs)
+        return Collector(build_env(config, num_envs, seed, fusion), policy, **kwargs)
     per_worker = max(1, num_envs // workers)
-    factories = [
-        functools.partial(build_env, config, per_worker, seed + 1000 * i, fusion_state) for i in range(workers)
-    ]
+    factories = [functools.partial(build_env, config, per_worker, seed + 1000 * i, fusion) for i in range(workers)]
     kwargs.pop("auto_register_policy_transforms")
     return MultiSyncCollector(factories, policy, **kwargs)
 
 
 @torch.no_grad()
 def greedy_episodes(
-    config: dict, policy, *, episodes: int, seed: int, num_envs: int, fusion_state: tuple | None = None
+    config: dict, policy, *, episodes: int, seed: int, num_envs: int, fusion: FusionTransforms | None = None
 ) -> list:
     """``episodes`` complete greedy episodes of ``policy`` on ``min(num_envs, episodes)`` sub-environments seeded from
     ``seed``, a fixed quota of first complete episodes per sub-environment
-    (:func:`~torchrl_fusion.evaluation.collect_episodes`); ``fusion_state`` as for :func:`build_env`."""
+    (:func:`~torchrl_fusion.evaluation.collect_episodes`); ``fusion`` as for :func:`build_env`."""
     num_envs = min(num_envs, episodes)
     collector = make_collector(
         config,
         policy,
         num_envs=num_envs,
         seed=seed,
-        fusion_state=fusion_state,
+        fusion=fusion,
         frames_per_batch=num_envs * 50,
         total_frames=-1,
         exploration_type=ExplorationType.DETERMINISTIC,

@@ -8,8 +8,8 @@ from pathlib import Path
 
 import yaml
 
-from torchrl_fusion.pipeline.actors import static_temperature
 from torchrl_fusion.pipeline.factories import registration
+from torchrl_fusion.pipeline.fusion_settings import FusionSettings
 from torchrl_fusion.pipeline.reporting import fusion_line, metric_directions, shown_in_mode, table_columns
 from torchrl_fusion.pipeline.verdicts import adherence_difference, target_verdict
 from torchrl_fusion.pipeline.wishes import wish_name
@@ -112,7 +112,11 @@ def render_table(table: dict, runs: list[dict]) -> str:
         out.append(
             f"Scale: {evaluate_cfg['seeds']} seeds × {evaluate_cfg['episodes']} episodes (seeds {evaluate_cfg['seed']}…"
             f"{evaluate_cfg['seed'] + evaluate_cfg['seeds'] - 1}); {fusion_line(fusion, run.get('fusion_sources'))}"
-            + (f", static T_ψ = {static_temperature(resolved):.4g}" if "static" in results else "")
+            + (
+                f", static T_ψ = {FusionSettings.from_config(resolved).static_temperature:.4g}"
+                if "static" in results
+                else ""
+            )
             + "; "
             f"intent: {config['intent']['mode']}, {config['intent']['feedback']} feedback"
             + (f", wish {_wish_text(config['intent']['wish'])}" if config["intent"]["wish"] else "")
