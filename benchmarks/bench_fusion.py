@@ -101,3 +101,57 @@ def highway_loop(steps: int = 150) -> dict:
     random_sps = loop(random_policy)
     fused_sps = loop(actor)
     return {"random_steps_per_s": random_sps, "fused_steps_per_s": fused_sps, "ratio": fused_sps / random_sps}
+
+
+def overhead_beyond_networks(batches=(1, 1024), repeats=15) -> list[dict]:
+    """What the fused actor costs beyond its two networks' forward passes (the task Q-network and the intent model's
+    step), on Highway's 26 values: ``full − task network − intent model`` per step. The three are timed in turn
+    within each repeat and each keeps its fastest repeat, so that another job's burst on the machine cannot land on
+    one of them only; ``torch`` on one thread, as the evaluation's collectors run."""
+    config = load_config("config", ["env=highway", "fusion.calibrate=false"])
+    settings = resolve_fusion_settings(config)  # untrained networks: the paper's settings
+    torch.manual_seed(0)
+    actor = build_actor(settings, "dynamic", make_qvalue_actor(config), make_intent_model(config))
+    task, intent = actor.module[0], actor.module[1]
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    rows = []
+    try:
+        for batch in batches:
+            td = _inputs(config, batch)
+            with_task = task(td.copy())
+            calls = {
+                "full": lambda: actor(td.copy()),
+                "task": lambda: task(td.copy()),
+                "intent": lambda: intent(with_task.copy()),
+            }
+            inner = 5 if batch >= 1024 else 200
+            best = dict.fromkeys(calls, float("inf"))
+            with torch.no_grad():
+                for name, call in calls.items():  # warm-up
+                    call()
+                for _ in range(repeats):
+                    for name, call in calls.items():
+                        start = time.perf_counter()
+                        for _ in range(inner):
+                            call()
+                        best[name] = min(best[name], (time.perf_counter() - start) / inner)
+            networks = best["task"] + best["intent"]
+            rows.append(
+                {
+                    "batch": batch,
+                    "full_us": 1e6 * best["full"],
+                    "networks_us": 1e6 * networks,
+                    "overhead_us": 1e6 * (best["full"] - networks),
+                    "overhead_share": (best["full"] - networks) / networks,
+                }
+            )
+    finally:
+        torch.set_num_threads(threads)
+    return rows
+
+
+if __name__ == "__main__":
+    import json
+
+    print(json.dumps(overhead_beyond_networks(), indent=2))

@@ -44,6 +44,15 @@ def main() -> None:
             f"ratio {row['ratio']:.2f}"
             + ("   (target <= 2.0)" if row["setting"] == "grid pixels" and row["batch"] == 1024 else "")
         )
+    beyond = results["fusion_overhead_beyond_networks"] = bench_fusion.overhead_beyond_networks(
+        repeats=5 if args.quick else 15
+    )
+    for row in beyond:
+        print(
+            f"   highway, batch {row['batch']:>5}: the fused actor {row['full_us']:.0f} us, its two networks "
+            f"{row['networks_us']:.0f} us, beyond them {row['overhead_us']:.0f} us ({100 * row['overhead_share']:.0f} %)"
+            + ("   (target <= 20 %)" if row["batch"] == 1024 else "")
+        )
     loop = results["highway_loop"] = bench_fusion.highway_loop(steps=60 if args.quick else 150)
     print(
         f"   highway evaluation loop: random {loop['random_steps_per_s']:.1f} steps/s, fused {loop['fused_steps_per_s']:.1f} "

@@ -8,7 +8,12 @@ from tensordict.nn import TensorDictModuleBase, TensorDictSequential
 from torchrl.data import TensorSpec
 from torchrl.envs.utils import ExplorationType, exploration_type
 
-from torchrl_fusion._checks import check_action_mask, check_finite_tensor, check_positive_float
+from torchrl_fusion._checks import (
+    check_action_mask,
+    check_finite_tensor,
+    check_positive_float,
+    check_temperature_tensor,
+)
 from torchrl_fusion.modules.actions import action_space_name, index_to_action
 from torchrl_fusion.modules.fusion import FusionOperator, make_fusion_operator
 from torchrl_fusion.modules.keys import FusionKeys
@@ -104,6 +109,31 @@ class PolicyFusion(TensorDictModuleBase):
             )
         return temperature
 
+    def _check_inputs(self, q_task, q_intent, mask, intent_temperature) -> None:
+        """NaN or Inf action values, a row of the mask without a legal action, a temperature that is not finite and
+        positive: all of them as one reduction, so that a step pays one host synchronisation for its checks; the
+        check that names the problem runs only when that reduction fails."""
+        keys = self.keys
+        names = (f"task action values {keys.action_value!r}", f"intent action values {keys.intent_action_value!r}")
+        for values, name in zip((q_task, q_intent), names):
+            if values.dtype == torch.bool or values.is_complex():
+                check_finite_tensor(values, name)  # raises the TypeError naming the dtype
+        valid = torch.isfinite(q_task).all() & torch.isfinite(q_intent).all()
+        if mask is not None:
+            if mask.dtype != torch.bool or mask.shape[-1] != q_task.shape[-1]:
+                check_action_mask(mask, q_task.shape[-1], f"action mask {keys.action_mask!r}")  # raises
+            valid = valid & mask.any(-1).all()
+        if isinstance(intent_temperature, torch.Tensor):
+            valid = valid & (torch.isfinite(intent_temperature) & (intent_temperature > 0)).all()
+        if bool(valid):
+            return
+        for values, name in zip((q_task, q_intent), names):
+            check_finite_tensor(values, name)
+        if mask is not None:
+            check_action_mask(mask, q_task.shape[-1], f"action mask {keys.action_mask!r}")
+        if isinstance(intent_temperature, torch.Tensor):
+            check_temperature_tensor(intent_temperature, "temperature")
+
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
         keys = self.keys
         q_task = tensordict.get(keys.action_value)
@@ -114,15 +144,12 @@ class PolicyFusion(TensorDictModuleBase):
                 f"{keys.intent_action_value!r} have shape {tuple(q_intent.shape)}; both need one value per action."
             )
         mask = tensordict.get(keys.action_mask, None) if keys.action_mask is not None else None
+        intent_temperature = self._intent_temperature(tensordict)
         if self.validate:
-            check_finite_tensor(q_task, f"task action values {keys.action_value!r}")
-            check_finite_tensor(q_intent, f"intent action values {keys.intent_action_value!r}")
-            if mask is not None:
-                check_action_mask(mask, q_task.shape[-1], f"action mask {keys.action_mask!r}")
+            self._check_inputs(q_task, q_intent, mask, intent_temperature)
 
         task_log_prob = boltzmann_log_prob(q_task, self.task_temperature, mask, validate=False)
-        intent_temperature = self._intent_temperature(tensordict)
-        intent_log_prob = boltzmann_log_prob(q_intent, intent_temperature, mask, validate=self.validate)
+        intent_log_prob = boltzmann_log_prob(q_intent, intent_temperature, mask, validate=False)
         fused_log_prob = self.fusion(task_log_prob, intent_log_prob, mask)
 
         interaction = exploration_type() or self.default_interaction_type

@@ -28,13 +28,12 @@ def _as_row_temperature(
     # Accept one temperature per row, as [*batch] or [*batch, 1].
     if temperature.shape[-1] != 1 or temperature.ndim != values.ndim:
         temperature = temperature.unsqueeze(-1)
-    try:
-        torch.broadcast_shapes(temperature.shape, values.shape)
-    except RuntimeError:
+    # Broadcasting checked on the shapes in Python: torch.broadcast_shapes costs more than the whole softmax at batch 1.
+    if not all(t == v or t == 1 or v == 1 for t, v in zip(reversed(temperature.shape), reversed(values.shape))):
         raise ValueError(
             f"temperature of shape {tuple(temperature.shape)} does not broadcast against action values "
             f"of shape {tuple(values.shape)}; give a float, one value per row ([*batch] or [*batch, 1])."
-        ) from None
+        )
     return temperature.to(values.dtype)
 
 
@@ -76,10 +75,10 @@ def boltzmann_log_prob(
     if action_mask is not None and validate:
         check_action_mask(action_mask, action_values.shape[-1])
     logits = action_values / temperature
-    overflow = ~torch.isfinite(logits).all(-1, keepdim=True)
-    if bool(overflow.any()):
+    if not bool(torch.isfinite(logits).all()):  # one reduction per step; the rows are found only when one overflows
         # Finite Q whose Q / T overflows (|Q| near the float range, or a tiny T): the same policy from
         # (Q − max_a Q) / T, whose best legal action has logit 0; the others may underflow to −inf (probability 0).
+        overflow = ~torch.isfinite(logits).all(-1, keepdim=True)
         legal = action_values if action_mask is None else action_values.masked_fill(~action_mask, -math.inf)
         shifted = (action_values - legal.amax(-1, keepdim=True)) / temperature
         logits = torch.where(overflow, shifted, logits)
