@@ -128,7 +128,7 @@ def overhead_beyond_networks(batches=(1, 1024), repeats=15) -> list[dict]:
             inner = 5 if batch >= 1024 else 200
             best = dict.fromkeys(calls, float("inf"))
             with torch.no_grad():
-                for name, call in calls.items():  # warm-up
+                for call in calls.values():  # warm-up
                     call()
                 for _ in range(repeats):
                     for name, call in calls.items():

@@ -14,7 +14,7 @@ from pathlib import Path
 import pytest
 import torch
 
-from torchrl_fusion.data import TrajectoryStorage, read_score_file
+from torchrl_fusion.data import StorageDamaged, TrajectoryStorage, read_score_file
 from torchrl_fusion.envs import GridNavigationEnv
 
 KILL_ARGS = [
@@ -217,8 +217,9 @@ def test_episodes_with_other_fields_are_refused(tmp_path):
     assert len(TrajectoryStorage.load(tmp_path / "store")) == 3
 
 
-def test_a_format_1_storage_is_read_and_upgraded(tmp_path):
-    """Storages written before the index (torchrl's ``storage.dumps`` metadata) open unchanged and get an index."""
+def test_a_format_1_storage_is_refused_naming_how_to_import_it(tmp_path):
+    """A storage written before the index (torchrl's ``storage.dumps`` metadata) is refused in one line that says how
+    to import its steps; the way it names works."""
     from torchrl.data import LazyMemmapStorage, ReplayBuffer
 
     path = tmp_path / "old"
@@ -230,10 +231,13 @@ def test_a_format_1_storage_is_read_and_upgraded(tmp_path):
     buffer.extend(reference.buffer.storage[: reference.num_steps].clone())
     buffer.storage.dumps(path / "storage")
     (path / "trajectories.json").write_text(json.dumps({"max_steps": 1_000, "format": 1}))
-    upgraded = TrajectoryStorage.load(path)
-    assert (upgraded.episodes([0, 1]) == reference.episodes([0, 1])).all()
-    assert json.loads((path / "trajectories.json").read_text())["format"] == 2
-    assert (TrajectoryStorage.load(path).episodes([0, 1]) == reference.episodes([0, 1])).all()
+    with pytest.raises(StorageDamaged, match="a format-1 trajectory storage .* import its steps as a torchrl replay"):
+        TrajectoryStorage.load(path)
+    # What the message says works: the same steps, imported as a torchrl replay buffer.
+    from torchrl_fusion.interop import read_replay_buffer
+
+    imported = read_replay_buffer(path)
+    assert imported.numel() == reference.num_steps
 
 
 def test_score_files(tmp_path):

@@ -118,23 +118,3 @@ def torchrl_memmap_fields(root: Path) -> tuple[dict[str, dict], int]:
 
     visit(root, "", top)
     return fields, int(top["shape"][0]) if batch_dims else 1
-
-
-def _legacy_index(path: Path, info: dict) -> dict:
-    """The index of a format-1 storage, read from torchrl's JSON metadata (``storage_metadata.json``, ``meta.json``)."""
-    root = path / "storage"
-    if not (root / "storage_metadata.json").exists():
-        return {"format": 1, "max_steps": info.get("max_steps"), "num_steps": 0, "num_episodes": 0, "fields": None}
-    num_steps = _read_json(root / "storage_metadata.json").get("len")
-    fields, _ = torchrl_memmap_fields(root)
-    episode_ids = _open_memmaps(
-        root, {EPISODE_KEY: fields.get(EPISODE_KEY, {})}, info.get("max_steps"), path / INFO_FILE
-    ).get(EPISODE_KEY)[:num_steps]
-    num_episodes = int(episode_ids[-1]) + 1 if num_steps else 0
-    return {
-        "format": 1,
-        "max_steps": info.get("max_steps"),
-        "num_steps": num_steps,
-        "num_episodes": num_episodes,
-        "fields": fields,
-    }

@@ -18,7 +18,6 @@ from torchrl_fusion.data.storage_files import (
     INFO_FILE,
     STEP_KEY,
     _count,
-    _legacy_index,
     _open_memmaps,
     _read_json,
     _segment_checksums,
@@ -28,7 +27,7 @@ __all__ = ["TrajectoryStorage"]
 
 
 _SCORES_FILE = "scores.json"
-_FORMAT = 2  # 1: torchrl's storage metadata (before the index); read and upgraded on load
+_FORMAT = 2
 
 
 class TrajectoryStorage:
@@ -113,8 +112,12 @@ class TrajectoryStorage:
             raise FileNotFoundError(f"no trajectory storage at {path} (missing {info}).")
         index = _read_json(info)
         if index.get("format") == 1:
-            index = _legacy_index(path, index)
-        elif index.get("format") != _FORMAT:
+            raise ValueError(
+                f"{info}: a format-1 trajectory storage (torchrl's replay-buffer metadata, no index), which this "
+                f"version does not open; import its steps as a torchrl replay buffer (task.episodes={{format: "
+                f"replay_buffer, path: {path}}}) or collect the episodes again with train_task."
+            )
+        if index.get("format") != _FORMAT:
             raise ValueError(
                 f"{info}: unknown trajectory storage format {index.get('format')!r} (this version reads {_FORMAT})."
             )
@@ -148,8 +151,6 @@ class TrajectoryStorage:
         scores = path / _SCORES_FILE
         if scores.exists():
             self._scores = _parse_scores(_read_json(scores), scores, self._ids)
-        if self.writable and index.get("format") != _FORMAT:
-            self._commit()  # a format-1 storage gets its index
         return self
 
     def _rebuild_index(self, episode_ids: torch.Tensor) -> None:
