@@ -27,3 +27,15 @@ def test_python_blocks_run(page):
         from torchrl_fusion.modules import FUSION_OPERATORS
 
         FUSION_OPERATORS.pop("task_weighted_geometric", None)
+
+
+@pytest.mark.parametrize("page", [*PAGES, REPO / "REPRODUCTION.md"], ids=lambda p: str(p.relative_to(REPO)))
+def test_relative_links_resolve(page):
+    """Every relative link of a page names a file that exists (pages moved between folders keep their links)."""
+    broken = [
+        target
+        for target in re.findall(r"\]\(([^)\s]+)\)", page.read_text())
+        if not target.startswith(("http://", "https://", "mailto:", "#"))
+        and not (page.parent / target.split("#")[0]).exists()
+    ]
+    assert not broken, f"{page.name} links to files that do not exist: {broken}"

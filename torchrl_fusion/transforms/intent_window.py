@@ -28,7 +28,7 @@ class IntentWindow(Transform):
     It keeps the position in the current window (``0 … window − 1``) as an observation entry, reset to 0 per
     sub-environment at its resets. It edits entries that the fused actor and :class:`DynamicTemperature` write,
     so it must come after :class:`DynamicTemperature` in the transform stack
-    (:func:`torchrl_fusion.pipeline.factories.fusion_transforms` puts it there).
+    (:class:`torchrl_fusion.pipeline.fusion_settings.FusionTransforms` puts it there).
 
     Sequence mode sees the same model when each row's ``is_init`` is also set at the window starts
     (:func:`torchrl_fusion.calibration.stored_action_values` with ``window``).
