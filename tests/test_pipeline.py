@@ -73,6 +73,17 @@ def test_grid_pipeline_end_to_end(grid_run):
 
 
 @uses_grid_run
+def test_an_evaluation_of_dqn_alone_beside_an_intent_model_runs(grid_run, tmp_path):
+    """DQN alone reads no fusion setting: the plan leaves them unresolved, and the unit resolves what the actor it
+    builds needs (the intent model beside DQN only tracks g)."""
+    config, _ = grid_run
+    child = apply_overrides(
+        config, [f"run.dir={tmp_path / 'dqn'}", f"run.inherit=[{config['run']['dir']}]", "evaluate.methods=[dqn]"]
+    )
+    assert set(evaluate(child)["results"]) == {"dqn"}
+
+
+@uses_grid_run
 def test_evaluate_is_reproducible(grid_run):
     config, _ = grid_run
     first = evaluate(config)["results"]

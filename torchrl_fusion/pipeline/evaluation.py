@@ -16,10 +16,15 @@ from torchrl_fusion._io import atomic_write_json, sha256_of
 from torchrl_fusion.backends import LocalBackend, WorkUnit, make_backend
 from torchrl_fusion.envs.render import replay_gif
 from torchrl_fusion.pipeline.actors import build_actor, reads_no_intent_model
-from torchrl_fusion.pipeline.calibration import CONTINUATION_STAGE, load_fusion_intent, resolve_fusion
+from torchrl_fusion.pipeline.calibration import (
+    CONTINUATION_STAGE,
+    load_fusion_intent,
+    resolve_fusion,
+    resolve_fusion_settings,
+)
 from torchrl_fusion.pipeline.config import FUSION_SETTINGS
 from torchrl_fusion.pipeline.factories import greedy_episodes, registration
-from torchrl_fusion.pipeline.fusion_settings import FusionSettings, FusionTransforms
+from torchrl_fusion.pipeline.fusion_settings import FusionTransforms
 from torchrl_fusion.pipeline.reporting import (
     _calibration_summary,
     _plots,
@@ -161,7 +166,8 @@ def evaluation_unit(config: dict, method: str, seed_index: int) -> dict:
         episodes = greedy_episodes(config, morl_actor or task_actor, seed=seed, **quota)
     else:
         intent = load_fusion_intent(config)
-        settings = FusionSettings.from_config(config)
+        # Numbers already where the plan resolved them; an evaluation of DQN / MORL alone leaves them to this unit.
+        settings = resolve_fusion_settings(config)
         actor = build_actor(settings, method, task_actor, intent, morl_actor, action_space=reg.action_space)
         fusion = FusionTransforms.for_actor(settings, intent, method)
         episodes = greedy_episodes(config, actor, seed=seed, fusion=fusion, **quota)
