@@ -68,6 +68,8 @@ def test_scores_are_checked_stored_per_annotator_and_merged_for_train_intent(gri
     assert store.queue == labelling_queue(torch.arange(12), 10, config["intent"]["seed"])
     state = client.get("/api/state", params={"annotator": "ada"}).json()
     assert state["next"] == store.queue[0] and (state["done"], state["total"]) == (0, 10)
+    # The finished page names the next step: training on these scores.
+    assert state["next_command"].endswith(f"intent.score_file={run_dir / 'labels' / 'scores.json'}")
     gif = client.get(f"/api/episodes/{state['next']}.gif")
     assert gif.status_code == 200 and gif.content[:6] == b"GIF89a"
     # Bad requests get a clear error and change nothing.
@@ -322,8 +324,7 @@ def test_label_five_episodes_in_a_real_browser_and_restart(grid_run, tmp_path):
     try:
         wait = WebDriverWait(driver, 30)
         driver.get(f"http://127.0.0.1:{port}/")
-        driver.find_element(By.ID, "annotator").send_keys("ada")
-        driver.find_element(By.ID, "start").click()
+        driver.find_element(By.ID, "annotator").send_keys("ada" + Keys.ENTER)  # Enter in the name field starts
         progress = lambda: driver.find_element(By.ID, "progress").text  # noqa: E731
         wait.until(lambda d: progress() == "0 of 10 labelled")
         # The episode plays: the GIF loaded and has a size.
@@ -340,6 +341,9 @@ def test_label_five_episodes_in_a_real_browser_and_restart(grid_run, tmp_path):
             else:
                 driver.find_element(By.ID, "submit").click()
             wait.until(lambda d, n=n: progress() == f"{n + 1} of 10 labelled")
+        body.send_keys(Keys.CONTROL + "s")  # a browser shortcut, not the skip key: it records nothing
+        time.sleep(1.0)
+        assert progress() == "5 of 10 labelled"
         (run_dir / "labels").mkdir(exist_ok=True)
         driver.save_screenshot(str(tmp_path / "labelling.png"))
         server.terminate()

@@ -109,6 +109,7 @@ def make_app(
     max_frames: int = 300,
     allowed_hosts=LOCAL_HOSTS,
     token: str | None = None,
+    next_command: str | None = None,
 ) -> Starlette:
     """The app: ``GET /`` the page (and its ``/page.js``, ``/page.css``), ``GET /api/state?annotator=NAME``,
     ``GET /api/episodes/{id}.gif``, ``POST /api/labels`` (``{"annotator", "episode_id", "score"}``, ``score: null``
@@ -128,6 +129,7 @@ def make_app(
         allowed_hosts (sequence of str, optional): the ``Host`` names served (without the port). Defaults to
             :data:`LOCAL_HOSTS`.
         token (str, optional): the write token the page carries. Defaults to a fresh random one per app.
+        next_command (str, optional): what to run once the queue is labelled (shown on the finished page).
     """
     token = token if token is not None else secrets.token_urlsafe(24)
     gif = functools.lru_cache(maxsize=64)(lambda episode_id: episode_gif(storage, episode_id, render, max_frames))
@@ -144,6 +146,7 @@ def make_app(
             "range": [store.low, store.high],
             "agreement": store.agreement(),
             "title": title,
+            "next_command": next_command,
         }
 
     async def page(request: Request) -> HTMLResponse:

@@ -32,6 +32,7 @@ function show(s) {
   }
   if (!s.annotator) return;
   $("finished").hidden = s.next !== null;
+  $("next-command").textContent = s.next_command || "";
   $("work").hidden = s.next === null;
   if (s.next === null) return;
   $("episode").textContent = s.next;
@@ -67,7 +68,13 @@ async function label(score) {
   if (s) show(s);
 }
 
-$("start").onclick = () => { localStorage.setItem("annotator", name()); refresh(); };
+// The tab keeps its own annotator (sessionStorage); a new tab starts from the last name used (localStorage).
+$("start").onclick = () => {
+  sessionStorage.setItem("annotator", name());
+  localStorage.setItem("annotator", name());
+  refresh();
+};
+$("annotator").onkeydown = (event) => { if (event.key === "Enter") { event.preventDefault(); $("start").onclick(); } };
 $("slider").oninput = () => { $("value").textContent = Number($("slider").value).toFixed(2); };
 $("submit").onclick = () => label(Number($("slider").value));
 $("good").onclick = () => label(1);
@@ -76,6 +83,7 @@ $("skip").onclick = () => label(null);
 $("again").onclick = () => { $("replay").src = `/api/episodes/${state.next}.gif?again=${Date.now()}`; };
 document.addEventListener("keydown", (event) => {
   if (event.target === $("annotator") || !state || state.next === null) return;
+  if (event.ctrlKey || event.metaKey || event.altKey) return;  // the browser's shortcuts (Ctrl+S) record nothing
   const slider = $("slider");
   const step = (state.range[1] - state.range[0]) / 20;
   if (event.key === "Enter" && state.feedback === "graded") label(Number(slider.value));
@@ -89,5 +97,5 @@ document.addEventListener("keydown", (event) => {
   } else return;
   event.preventDefault();
 });
-$("annotator").value = localStorage.getItem("annotator") || "";
+$("annotator").value = sessionStorage.getItem("annotator") || localStorage.getItem("annotator") || "";
 refresh();

@@ -53,8 +53,15 @@ def build_labelling(config: dict):
     except LabelsDamaged as err:
         raise ConfigError(str(err)) from None
     title = f"{reg.name}: {wish_name(config)} ({intent['feedback']} feedback) — {run.path}"
+    scores = Path(store.directory) / SCORES_FILE
     app = make_app(
-        storage, store, reg.render, title=title, max_frames=label["max_frames"], allowed_hosts=allowed_hosts(label)
+        storage,
+        store,
+        reg.render,
+        title=title,
+        max_frames=label["max_frames"],
+        allowed_hosts=allowed_hosts(label),
+        next_command=f"python recipes/train_intent.py run.dir={run.path} intent.score_file={scores}",
     )
     return app, store
 
