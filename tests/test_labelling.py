@@ -61,6 +61,30 @@ def _page_client(app) -> TestClient:
     return client
 
 
+def test_an_answer_is_undone_or_revised_and_skips_are_counted_apart(grid_run, tmp_path):
+    config, _ = grid_run
+    config = {**config, "run": {**config["run"], "dir": str(tmp_path / "run"), "inherit": [config["run"]["dir"]]}}
+    app, store = build_labelling(config)
+    client = _page_client(app)
+    first, second, third = store.queue[:3]
+    for episode, score in ((first, 0.2), (second, None), (third, 0.9)):
+        state = client.post("/api/labels", json={"annotator": "ada", "episode_id": episode, "score": score}).json()
+    assert (state["done"], state["skipped"]) == (3, 1)
+    # Undo: the latest answer goes, its episode is next again, and the merged scores no longer hold it.
+    state = client.post("/api/labels/undo", json={"annotator": "ada"}).json()
+    assert state["next"] == third and (state["done"], state["skipped"]) == (2, 1)
+    assert read_score_file(tmp_path / "run" / "labels" / "scores.json") == {first: 0.2}
+    # Revise: a second score of an episode replaces the first.
+    client.post("/api/labels", json={"annotator": "ada", "episode_id": first, "score": 0.6})
+    assert read_score_file(tmp_path / "run" / "labels" / "scores.json") == {first: 0.6}
+    # Undo withdraws the revision (the latest answer), then the skip; nothing left to undo changes nothing.
+    for _ in range(4):
+        state = client.post("/api/labels/undo", json={"annotator": "ada"}).json()
+    assert (state["done"], state["skipped"], state["next"]) == (0, 0, first)
+    assert client.post("/api/labels/undo", json={"annotator": "x" * 100}).status_code == 422
+    assert client.post("/api/labels/undo", json={}).status_code == 400
+
+
 def test_scores_are_checked_stored_per_annotator_and_merged_for_train_intent(grid_run):
     config, run_dir = grid_run
     app, store = build_labelling(config)
@@ -344,6 +368,10 @@ def test_label_five_episodes_in_a_real_browser_and_restart(grid_run, tmp_path):
         body.send_keys(Keys.CONTROL + "s")  # a browser shortcut, not the skip key: it records nothing
         time.sleep(1.0)
         assert progress() == "5 of 10 labelled"
+        body.send_keys("u")  # undo the last answer, then give it again (0.7)
+        wait.until(lambda d: progress() == "4 of 10 labelled")
+        body.send_keys(Keys.ARROW_RIGHT * 4 + Keys.ENTER)
+        wait.until(lambda d: progress() == "5 of 10 labelled")
         (run_dir / "labels").mkdir(exist_ok=True)
         driver.save_screenshot(str(tmp_path / "labelling.png"))
         server.terminate()

@@ -113,7 +113,9 @@ def make_app(
 ) -> Starlette:
     """The app: ``GET /`` the page (and its ``/page.js``, ``/page.css``), ``GET /api/state?annotator=NAME``,
     ``GET /api/episodes/{id}.gif``, ``POST /api/labels`` (``{"annotator", "episode_id", "score"}``, ``score: null``
-    to skip; JSON, with the page's token in ``X-Labelling-Token``).
+    to skip; a second score of an episode revises the first), ``POST /api/labels/undo`` (``{"annotator"}``: the
+    annotator's latest answer withdrawn, its episode queued again); writes are JSON with the page's token in
+    ``X-Labelling-Token``.
 
     A bad request (unknown episode, score out of range or not finite, no annotator, no token, another origin, too
     large) gets a 4xx answer whose ``error`` names the problem, and changes nothing.
@@ -142,6 +144,7 @@ def make_app(
             "next": store.next_episode(annotator) if annotator else None,
             "done": done,
             "total": total,
+            "skipped": store.skipped(annotator) if annotator else 0,
             "feedback": "binary" if store.binary else "graded",
             "range": [store.low, store.high],
             "agreement": store.agreement(),
@@ -176,7 +179,8 @@ def make_app(
             return _error(f"episode {episode_id} is not in the labelling queue.", 404)
         return Response(gif(episode_id), media_type="image/gif")
 
-    async def post_label(request: Request) -> JSONResponse:
+    async def _write_request(request: Request, required: set):
+        """The JSON body of a write from the labelling page itself, or the error answer that refuses it."""
         if request.headers.get("content-type", "").split(";")[0].strip().lower() != "application/json":
             return _error("labels are posted as JSON (Content-Type: application/json).", 415)
         origin = request.headers.get("origin")
@@ -191,12 +195,30 @@ def make_app(
             body = json.loads(raw)
         except (ValueError, RecursionError) as err:  # malformed, too deeply nested, or an integer too long to read
             return _error(f"the body must be a JSON object: {str(err)[:120]}", 400)
-        if not isinstance(body, dict) or not {"annotator", "episode_id", "score"} <= set(body):
-            return _error("expected {annotator, episode_id, score}", 400)
+        if not isinstance(body, dict) or not required <= set(body):
+            return _error(f"expected {{{', '.join(sorted(required))}}}", 400)
+        return body
+
+    async def post_label(request: Request) -> JSONResponse:
+        body = await _write_request(request, {"annotator", "episode_id", "score"})
+        if isinstance(body, JSONResponse):
+            return body
         try:
             store.record(body["annotator"], body["episode_id"], body["score"])
         except KeyError as err:
             return _error(str(err.args[0]), 404)
+        except LabelsDamaged as err:
+            return _error(str(err), 503)
+        except ValueError as err:
+            return _error(str(err), 422)
+        return JSONResponse(state(body["annotator"].strip()))
+
+    async def post_undo(request: Request) -> JSONResponse:
+        body = await _write_request(request, {"annotator"})
+        if isinstance(body, JSONResponse):
+            return body
+        try:
+            store.undo(body["annotator"])
         except LabelsDamaged as err:
             return _error(str(err), 503)
         except ValueError as err:
@@ -210,6 +232,7 @@ def make_app(
         Route("/api/state", get_state),
         Route("/api/episodes/{episode_id}.gif", get_gif),
         Route("/api/labels", post_label, methods=["POST"]),
+        Route("/api/labels/undo", post_undo, methods=["POST"]),
     ]
     middleware = [Middleware(_SecurityHeaders), Middleware(TrustedHostMiddleware, allowed_hosts=list(allowed_hosts))]
     return Starlette(routes=routes, middleware=middleware)

@@ -150,12 +150,32 @@ class LabelStore:
         return annotator.strip(), episode_id, float(score)
 
     def record(self, annotator, episode_id, score) -> None:
-        """Stores ``annotator``'s score of ``episode_id`` (``None``: skipped), after :meth:`check`."""
+        """Stores ``annotator``'s score of ``episode_id`` (``None``: skipped), after :meth:`check`; a second score of
+        the same episode revises the first."""
         annotator, episode_id, score = self.check(annotator, episode_id, score)
+        self._write(annotator, episode_id, score)
+
+    def undo(self, annotator) -> int | None:
+        """Withdraws ``annotator``'s most recent score or skip; returns its episode id (queued again), or None when
+        there is nothing to undo."""
+        if not isinstance(annotator, str) or not annotator.strip() or len(annotator) > 64:
+            raise ValueError(f"the annotator must be a name of 1 to 64 characters, got {str(annotator)[:80]!r}.")
+        entries = self.labels().get(annotator.strip(), {})
+        if not entries:
+            return None
+        episode_id = next(reversed(entries))
+        self._write(annotator.strip(), episode_id, None, withdraw=True)
+        return episode_id
+
+    def _write(self, annotator: str, episode_id: int, score, withdraw: bool = False) -> None:
         with self._locked():
             labels = {name: dict(entries) for name, entries in self.labels().items()}
-            previous = labels.get(annotator, {}).get(episode_id)
-            labels.setdefault(annotator, {})[episode_id] = score
+            mine = labels.setdefault(annotator, {})
+            previous = mine.pop(episode_id, None)  # a revision goes last: undo withdraws the latest answer
+            if not withdraw:
+                mine[episode_id] = score
+            if not mine:
+                del labels[annotator]
             atomic_write_json(
                 self.directory / LABELS_FILE,
                 {name: {str(k): v for k, v in entries.items()} for name, entries in labels.items()},
@@ -168,7 +188,7 @@ class LabelStore:
                     continue
                 if previous is not None:
                     _add_pair(self._pairs, annotator, previous, other, given, sign=-1.0)
-                if score is not None:
+                if score is not None and not withdraw:
                     _add_pair(self._pairs, annotator, score, other, given, sign=1.0)
             self._cached = (self._signature(), labels)
 
@@ -188,8 +208,13 @@ class LabelStore:
         return next((episode_id for episode_id in self.queue if episode_id not in done), None)
 
     def progress(self, annotator: str) -> tuple[int, int]:
+        """``(answered, queued)``: the queued episodes ``annotator`` has scored or skipped, and the queue's length."""
         done = self.labels().get(annotator.strip(), {})
         return sum(episode_id in done for episode_id in self.queue), len(self.queue)
+
+    def skipped(self, annotator: str) -> int:
+        """How many of its answers ``annotator`` skipped (counted in :meth:`progress`, never a score)."""
+        return sum(score is None for score in self.labels().get(annotator.strip(), {}).values())
 
     def agreement(self) -> dict:
         """Per pair of annotators, over the episodes both scored: how many, the mean absolute difference and, from

@@ -6,7 +6,9 @@ const name = () => $("annotator").value.trim();
 function show(s) {
   state = s;
   $("title").textContent = s.title;
-  $("progress").textContent = s.annotator ? `${s.done} of ${s.total} labelled` : "";
+  const skipped = s.skipped ? ` (${s.skipped} skipped)` : "";
+  $("progress").textContent = s.annotator ? `${s.done} of ${s.total} labelled${skipped}` : "";
+  $("undo").disabled = !s.annotator || s.done === 0;
   const pairs = s.agreement.pairs;
   // Built from text nodes only: annotator names are user data and must never be parsed as HTML.
   const agreement = $("agreement");
@@ -80,6 +82,12 @@ $("submit").onclick = () => label(Number($("slider").value));
 $("good").onclick = () => label(1);
 $("bad").onclick = () => label(0);
 $("skip").onclick = () => label(null);
+$("undo").onclick = async () => {
+  const s = await call("/api/labels/undo", {method: "POST",
+    headers: {"Content-Type": "application/json", "X-Labelling-Token": token},
+    body: JSON.stringify({annotator: name()})});
+  if (s) show(s);
+};
 $("again").onclick = () => { $("replay").src = `/api/episodes/${state.next}.gif?again=${Date.now()}`; };
 document.addEventListener("keydown", (event) => {
   if (event.target === $("annotator") || !state || state.next === null) return;
@@ -91,6 +99,7 @@ document.addEventListener("keydown", (event) => {
   else if (event.key === "b" && state.feedback === "binary") label(0);
   else if (event.key === "s") label(null);
   else if (event.key === "r") $("again").onclick();
+  else if (event.key === "u") $("undo").onclick();
   else if (event.key === "ArrowRight" || event.key === "ArrowLeft") {
     slider.value = Number(slider.value) + (event.key === "ArrowRight" ? step : -step);
     slider.oninput();
