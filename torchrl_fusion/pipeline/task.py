@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import shutil
+from dataclasses import dataclass
 
 import torch
 from tensordict.nn import TensorDictSequential
@@ -29,7 +30,7 @@ from torchrl_fusion.pipeline.run import (
 )
 from torchrl_fusion.pipeline.task_import import greedy_evaluation, import_task_policy
 
-__all__ = ["train_task", "load_task_actor", "make_dqn_loss", "dqn_update_loop", "episode_returns"]
+__all__ = ["TaskProgress", "dqn_update_loop", "episode_returns", "load_task_actor", "make_dqn_loss", "resume_task", "train_task"]
 
 
 def episode_returns(episodes) -> torch.Tensor:
@@ -114,6 +115,68 @@ def _inherited_task(run: RunDirectory, config: dict) -> dict | None:
     return {**state.get("summary", {}), "frames": state["frames"], "resumed": True, "from": str(path.parents[1])}
 
 
+@dataclass
+class TaskProgress:
+    """Where a task run stands (:func:`resume_task`): its trajectory storage, the frames stored and the collection
+    iteration; ``finished`` holds the summary when the run is complete and nothing is left to train."""
+
+    storage: TrajectoryStorage
+    frames: int = 0
+    iteration: int = 0
+    finished: dict | None = None
+
+
+def resume_task(run: RunDirectory, config: dict, actor, loss, optimizer, target_updater) -> TaskProgress:
+    """The task run in ``run.dir`` as a crash, a kill or a finished run left it, loaded into ``actor``, ``loss`` and
+    ``optimizer``: the storage on disk is the source of truth (every completed episode, none twice; the stored steps
+    are the frames done); an interrupted run's progress checkpoint restores the weights, the target network and the
+    optimiser; a finished one asked for more frames continues from ``task.pt``'s weights with a fresh optimiser; a
+    complete checkpoint without its storage is refused (its stored episodes are what the user scores)."""
+    task = config["task"]
+    checkpoint, progress_checkpoint = run.checkpoint_path("task"), run.checkpoint_path("task_progress")
+    if not (run.own_trajectories / "trajectories.json").exists():
+        if checkpoint.exists() and run.load_checkpoint("task").get("complete"):
+            # Retraining would replace a trained policy and, worse, store other episodes than those it was trained on.
+            raise FileNotFoundError(
+                f"{checkpoint} is a complete task checkpoint but its trajectory storage ({run.own_trajectories}) is "
+                f"missing: the stored episodes are what the user scores. Restore them (recipes/reproduce.py "
+                f"--regenerate-trajectories for a committed results/ run), or retrain from scratch with "
+                f"task.resume=false (which deletes the checkpoint)."
+            )
+        progress_checkpoint.unlink(missing_ok=True)  # progress without its trajectories cannot be resumed
+        return TaskProgress(TrajectoryStorage(task["storage_steps"], run.own_trajectories))
+    storage = TrajectoryStorage.load(run.own_trajectories, repair=True)  # this stage holds the run's task lock
+    iteration = 0
+    if checkpoint.exists():
+        payload = run.load_checkpoint("task", with_config=True)
+        _compatible(payload["config"], config, _RESUME_IGNORED)
+        state = payload["state"]
+        if state.get("complete") and state.get("total_frames", 0) >= task["total_frames"]:
+            print(f"[train_task] {run.path} is already trained ({state['frames']} frames); nothing to do.")
+            done = {"frames": state["frames"], "stored_episodes": len(storage), "resumed": True}
+            return TaskProgress(storage, finished=done)
+    if progress_checkpoint.exists():  # interrupted: weights, target network and optimiser as they were
+        payload = run.load_checkpoint("task_progress", with_config=True)
+        _compatible(payload["config"], config, _RESUME_IGNORED)
+        state = payload["state"]
+        load_state_dict_checked(actor, state["actor"], "task")
+        loss.load_state_dict(state["loss"])
+        optimizer.load_state_dict(state["optimizer"])
+        iteration = state["iteration"]
+    elif checkpoint.exists():  # finished, asked for more frames: the published weights, a fresh optimiser
+        state = run.load_checkpoint("task")
+        load_state_dict_checked(actor, state["actor"], "task")
+        if "loss" in state:  # written before the progress checkpoint existed
+            loss.load_state_dict(state["loss"])
+            optimizer.load_state_dict(state["optimizer"])
+        else:
+            target_updater.init_()
+        iteration = state.get("iteration", 0)
+    if storage.max_steps < task["total_frames"]:  # a published (compact) storage, asked for more frames
+        storage = resize_trajectories(run.own_trajectories, max(task["storage_steps"], task["total_frames"]))
+    return TaskProgress(storage, storage.num_steps, iteration)
+
+
 @locked_stage("task")
 def train_task(config: dict) -> dict:
     """Trains the task DQN; writes ``checkpoints/task.pt``, ``trajectories/`` and ``logs/task``.
@@ -170,51 +233,13 @@ def train_task(config: dict) -> dict:
         generator=torch.Generator().manual_seed(task["seed"]),
         transform=make_reward_shaping(config),
     )
-    frames, iteration, summary = 0, 0, {}
-    ignored = _RESUME_IGNORED
-    if (run.own_trajectories / "trajectories.json").exists():  # resuming: the storage on disk is the source of truth
-        storage = TrajectoryStorage.load(run.own_trajectories, repair=True)  # this stage holds the run's task lock
-        if checkpoint.exists():
-            payload = run.load_checkpoint("task", with_config=True)
-            _compatible(payload["config"], config, ignored)
-            state = payload["state"]
-            if state.get("complete") and state.get("total_frames", 0) >= task["total_frames"]:
-                print(f"[train_task] {run.path} is already trained ({state['frames']} frames); nothing to do.")
-                return {"frames": state["frames"], "stored_episodes": len(storage), "resumed": True}
-        if progress_checkpoint.exists():  # interrupted: weights, target network and optimiser as they were
-            payload = run.load_checkpoint("task_progress", with_config=True)
-            _compatible(payload["config"], config, ignored)
-            state = payload["state"]
-            load_state_dict_checked(actor, state["actor"], "task")
-            loss.load_state_dict(state["loss"])
-            optimizer.load_state_dict(state["optimizer"])
-            iteration = state["iteration"]
-        elif checkpoint.exists():  # finished, asked for more frames: the published weights, a fresh optimiser
-            state = run.load_checkpoint("task")
-            load_state_dict_checked(actor, state["actor"], "task")
-            if "loss" in state:  # written before the progress checkpoint existed
-                loss.load_state_dict(state["loss"])
-                optimizer.load_state_dict(state["optimizer"])
-            else:
-                target_updater.init_()
-            iteration = state.get("iteration", 0)
-        if storage.max_steps < task["total_frames"]:  # a published (compact) storage, asked for more frames
-            storage = resize_trajectories(run.own_trajectories, max(task["storage_steps"], task["total_frames"]))
-        frames = storage.num_steps
-        explore.step(frames)
-        if frames:
-            replay.extend(storage.buffer.storage[max(0, frames - task["buffer_size"]) : frames].clone())
-    else:
-        if checkpoint.exists() and run.load_checkpoint("task").get("complete"):
-            # Retraining would replace a trained policy and, worse, store other episodes than those it was trained on.
-            raise FileNotFoundError(
-                f"{checkpoint} is a complete task checkpoint but its trajectory storage ({run.own_trajectories}) is "
-                f"missing: the stored episodes are what the user scores. Restore them (recipes/reproduce.py "
-                f"--regenerate-trajectories for a committed results/ run), or retrain from scratch with "
-                f"task.resume=false (which deletes the checkpoint)."
-            )
-        progress_checkpoint.unlink(missing_ok=True)  # progress without its trajectories cannot be resumed
-        storage = TrajectoryStorage(task["storage_steps"], run.own_trajectories)
+    resumed = resume_task(run, config, actor, loss, optimizer, target_updater)
+    if resumed.finished is not None:
+        return resumed.finished
+    storage, frames, iteration, summary = resumed.storage, resumed.frames, resumed.iteration, {}
+    explore.step(frames)  # ε continues from the frames already collected
+    if frames:  # the replay buffer refilled from the stored steps
+        replay.extend(storage.buffer.storage[max(0, frames - task["buffer_size"]) : frames].clone())
 
     def save_progress() -> None:
         run.save_checkpoint(
