@@ -30,7 +30,15 @@ from torchrl_fusion.pipeline.run import (
 )
 from torchrl_fusion.pipeline.task_import import greedy_evaluation, import_task_policy
 
-__all__ = ["TaskProgress", "dqn_update_loop", "episode_returns", "load_task_actor", "make_dqn_loss", "resume_task", "train_task"]
+__all__ = [
+    "TaskProgress",
+    "dqn_update_loop",
+    "episode_returns",
+    "load_task_actor",
+    "make_dqn_loss",
+    "resume_task",
+    "train_task",
+]
 
 
 def episode_returns(episodes) -> torch.Tensor:
