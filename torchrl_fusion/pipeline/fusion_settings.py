@@ -127,6 +127,7 @@ class FusionTransforms:
         return cls(settings, intent.hidden_size, intent.keys.state, settings.intent_temperature(method))
 
     def build(self) -> Compose:
+        """A new transform stack (each env, each collector worker, gets its own: the transforms carry state)."""
         s = self.settings
         if self.intent_temperature is None:
             temperature = DynamicTemperature(s.t_min, s.t_max, slope=s.slope, eta=s.eta)
