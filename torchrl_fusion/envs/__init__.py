@@ -8,6 +8,7 @@ from torchrl_fusion.envs.highway import (
     HighwayFeatures,
     make_highway_env,
 )
+from torchrl_fusion.envs.point_navigation import PointNavigationEnv
 from torchrl_fusion.envs.pong import PONG_ACTIONS, PONG_STATE_KEYS, PongEnv
 from torchrl_fusion.envs.regions import (
     GRID_DESIRED,
@@ -41,6 +42,7 @@ __all__ = [
     "HighwayFeatures",
     "PONG_ACTIONS",
     "PONG_STATE_KEYS",
+    "PointNavigationEnv",
     "PongEnv",
     "make_highway_env",
     "GRID_DESIRED",

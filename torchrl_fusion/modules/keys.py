@@ -29,6 +29,10 @@ class FusionKeys:
         intent_temperature: ``T_ψ`` for the current step, ``[*batch, 1]`` (carried by the transform, read by the actor).
         accumulated_intent_reward: ``g``, the episode's accumulated shifted reward, ``[*batch, 1]`` (carried).
         last_intent_value: ``Q'_{t−1}(a_{t−1})``, 0 at an episode start, ``[*batch, 1]`` (carried).
+        candidate_index: continuous actions: which of the candidate actions was taken, ``[*batch]`` (written by
+            :class:`~torchrl_fusion.modules.SampledPolicyFusion`). When the tensordict holds it,
+            ``redistributed_reward`` has one entry per candidate and the transform reads the taken one at this index
+            instead of from the action.
     """
 
     action_value: NestedKey = "action_value"
@@ -42,3 +46,4 @@ class FusionKeys:
     intent_temperature: NestedKey = "intent_temperature"
     accumulated_intent_reward: NestedKey = "accumulated_intent_reward"
     last_intent_value: NestedKey = "last_intent_value"
+    candidate_index: NestedKey = "candidate_index"

@@ -40,6 +40,9 @@ class DynamicTemperature(Transform):
     ``r_t(a) = Q'_t(a) − Q'_{t−1}(a_{t−1})`` shares its second term across actions, the shift
     cancels it: ``r'(a_t) = Q'_t(a_t) − mean_{a legal} Q'_t(a)``.
 
+    For continuous actions (:class:`~torchrl_fusion.modules.ContinuousFusedActor`) ``r_t`` holds one entry per
+    candidate action and ``keys.candidate_index`` names the one taken; the mean is over the candidates.
+
     Steps taken without the fused actor (no ``keys.redistributed_reward`` in the tensordict, e.g. the
     random rollouts of ``check_env_specs``) leave ``g`` and ``T_ψ`` unchanged.
 
@@ -140,7 +143,12 @@ class DynamicTemperature(Transform):
         if rewards is not None:
             # g is bookkeeping, not a differentiable quantity: never carry the intent model's graph across steps.
             rewards = rewards.detach()
-            taken = rewards.gather(-1, self._action_index(tensordict, rewards.shape[-1]))
+            candidate = tensordict.get(keys.candidate_index, None)
+            if candidate is not None:  # continuous actions: one reward per candidate, the taken one named by index
+                index = candidate.long().reshape(*tensordict.batch_size, 1)
+            else:
+                index = self._action_index(tensordict, rewards.shape[-1])
+            taken = rewards.gather(-1, index)
             mask = tensordict.get(keys.action_mask, None) if keys.action_mask is not None else None
             if mask is None:
                 baseline = rewards.mean(-1, keepdim=True)

@@ -1,5 +1,11 @@
 """The intent model: action encoding, FiLM, the RUDDER cell and the IntentLSTM module."""
 
+from torchrl_fusion.modules.intent.continuous import (
+    ActionFiLM,
+    CandidateStateUpdate,
+    ContinuousIntentLSTM,
+    action_bounds,
+)
 from torchrl_fusion.modules.intent.film import FiLM, action_encoding_size, repeated_one_hot
 from torchrl_fusion.modules.intent.intent_lstm import IntentLSTM, IntentStateUpdate
 from torchrl_fusion.modules.intent.keys import IntentKeys
@@ -7,6 +13,10 @@ from torchrl_fusion.modules.intent.redistribution import RewardRedistribution, r
 from torchrl_fusion.modules.intent.rudder_cell import RUDDERCell, rudder_scan
 
 __all__ = [
+    "ActionFiLM",
+    "CandidateStateUpdate",
+    "ContinuousIntentLSTM",
+    "action_bounds",
     "FiLM",
     "IntentKeys",
     "IntentLSTM",

@@ -99,7 +99,7 @@ class IntentLSTM(TensorDictModuleBase):
         self.action_space = action_space_name(action_space)
         self.default_recurrent_mode = bool(default_recurrent_mode)
         self.feature_extractor = feature_extractor if feature_extractor is not None else nn.Flatten(start_dim=1)
-        self.film = FiLM(num_features, num_actions)
+        self.film = self._make_film(num_features, num_actions)
         self.cell = RUDDERCell(num_features, hidden_size)
         self.value_head = _head(hidden_size, head_hidden)
         self.lookahead_head = _head(hidden_size, head_hidden)
@@ -107,6 +107,10 @@ class IntentLSTM(TensorDictModuleBase):
         # and writes keys.value/keys.lookahead.
         self.in_keys = [*keys.state_entries, keys.state, keys.is_init]
         self.out_keys = [keys.action_value, keys.state_candidates]
+
+    def _make_film(self, num_features: int, num_actions: int) -> nn.Module:
+        """The action conditioning: :class:`FiLM` of the repeated one-hot of a discrete action."""
+        return FiLM(num_features, num_actions)
 
     is_causal = True
     """Step ``t``'s outputs read steps ``≤ t`` only: a loss may cut a batch's trailing padding (
@@ -247,12 +251,8 @@ class IntentLSTM(TensorDictModuleBase):
                 restarts = restarts & mask[:, 1:]
             if restarts.any():  # rows of a raw collector batch: several episodes per row, split on is_init
                 return self._forward_split(tensordict, is_init.reshape(tensordict.batch_size), mask)
-        action = tensordict.get(keys.action)
-        if mask is not None and self.action_space == "categorical":
-            action = torch.where(mask.reshape(action.shape[:2] + (1,) * (action.ndim - 2)), action, 0)
-        index = action_to_index(action, self.action_space, tensordict.batch_size, self.num_actions, repr(keys.action))
         features = self._state_features(tensordict)
-        states = self.cell.scan(self.cell.cell_input(self.film(features, index)))
+        states = self.cell.scan(self.cell.cell_input(self._condition_on_actions_taken(features, tensordict, mask)))
         value = self.value_head(states)
         lookahead = self.lookahead_head(states)
         if mask is not None:
@@ -262,6 +262,22 @@ class IntentLSTM(TensorDictModuleBase):
         tensordict.set(keys.value, value)
         tensordict.set(keys.lookahead, lookahead)
         return tensordict
+
+    def _condition_on_actions_taken(
+        self, features: torch.Tensor, tensordict: TensorDictBase, mask: torch.Tensor | None
+    ) -> torch.Tensor:
+        """Sequence mode: the features ``[B, T, F]`` conditioned on the actions taken (FiLM of the action index)."""
+        action = tensordict.get(self.keys.action)
+        if mask is not None and self.action_space == "categorical":
+            action = torch.where(mask.reshape(action.shape[:2] + (1,) * (action.ndim - 2)), action, 0)
+        index = action_to_index(
+            action, self.action_space, tensordict.batch_size, self.num_actions, repr(self.keys.action)
+        )
+        return self.film(features, index)
+
+    def _condition_on_candidates(self, features: torch.Tensor, tensordict: TensorDictBase) -> torch.Tensor:
+        """Step mode: the features ``[*batch, F]`` conditioned on every candidate action, ``[*batch, n, F]``."""
+        return self.film.all_actions(features)
 
     def _forward_split(
         self, tensordict: TensorDictBase, is_init: torch.Tensor, mask: torch.Tensor | None
@@ -317,7 +333,7 @@ class IntentLSTM(TensorDictModuleBase):
             )
         if is_init is not None:
             state = torch.where(is_init.reshape(*batch_shape, 1), 0.0, state)
-        candidates = self.cell.step(self.cell.cell_input(self.film.all_actions(features)), state)
+        candidates = self.cell.step(self.cell.cell_input(self._condition_on_candidates(features, tensordict)), state)
         tensordict.set(keys.action_value, self.value_head(candidates).squeeze(-1))
         tensordict.set(keys.state_candidates, candidates)
         return tensordict

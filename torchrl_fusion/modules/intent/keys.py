@@ -28,6 +28,10 @@ class IntentKeys:
         action_value: step mode: ``Q'(s_t, a)`` for every candidate action, ``[*batch, n]``.
         features: optional, both modes: the state features already computed, ``[*batch, F]``, read instead of
             running the featuriser on ``observation`` (written by :meth:`IntentLSTM.cache_features`).
+        candidate_actions: continuous actions, step mode: the candidate actions whose ``Q'`` is computed,
+            ``[*batch, K, d]`` (read by :class:`~torchrl_fusion.modules.ContinuousIntentLSTM`).
+        candidate_index: continuous actions: the index of the candidate taken, ``[*batch]`` (read by the state
+            update).
     """
 
     observation: NestedKey = "observation"
@@ -41,6 +45,8 @@ class IntentKeys:
     lookahead: NestedKey = "intent_value_lookahead"
     action_value: NestedKey = "intent_action_value"
     features: NestedKey = "intent_features"
+    candidate_actions: NestedKey = "candidate_actions"
+    candidate_index: NestedKey = "candidate_index"
 
     @property
     def state_entries(self) -> tuple[NestedKey, ...]:
