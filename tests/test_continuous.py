@@ -7,24 +7,29 @@ import math
 import pytest
 import torch
 from tensordict import TensorDict
-from tensordict.nn import NormalParamExtractor, TensorDictModule
+from tensordict.nn import NormalParamExtractor, TensorDictModule, TensorDictModuleBase
 from torchrl.collectors import Collector, MultiSyncCollector
 from torchrl.envs import Compose, InitTracker, SerialEnv, TransformedEnv
 from torchrl.envs.utils import ExplorationType, check_env_specs, set_exploration_type
 from torchrl.modules import set_recurrent_mode
 
+from torchrl_fusion.calibration.continuous import calibrate_continuous_fusion, squashed_entropy_per_dim
+from torchrl_fusion.data import TrajectoryStorage
 from torchrl_fusion.envs import PointNavigationEnv
 from torchrl_fusion.modules import (
     CandidateSampler,
+    CandidateStateUpdate,
     ContinuousFusedActor,
     ContinuousIntentLSTM,
     GaussianPolicyFusion,
+    IntentKeys,
     SampledPolicyFusion,
     SigmoidTemperatureSchedule,
     geometric_gaussian_fusion,
     squash_action,
 )
 from torchrl_fusion.objectives import RUDDERLoss
+from torchrl_fusion.pipeline.sac import SACSettings, make_sac_actor, make_sac_qvalue, train_sac
 from torchrl_fusion.transforms import DynamicTemperature
 
 T_MIN, T_MAX = 0.2, 3.0
@@ -235,7 +240,7 @@ def test_point_navigation_reaches_the_target_and_records_the_regions():
         rewards.append(td["next", "reward"].item())
         td = td["next"]
     assert bool(td["terminated"])
-    assert sum(rewards) == pytest.approx(0.1 * (9.0 - 0.0) + 1.0, abs=1e-5)  # distance gained to the target, +1
+    assert sum(rewards) == pytest.approx(9.0 + 1.0 - 9 * 0.1, abs=1e-5)  # distance gained, +1 at the target, step costs
     assert not any(visited)  # the straight path runs along x = 0, beside the checkpoint
 
 
@@ -342,3 +347,98 @@ def test_bad_input_is_named():
     with pytest.raises(ValueError, match="NaN or Inf action"):
         env = make_env()
         env.step(env.reset().set("action", torch.tensor([float("nan"), 0.0])))
+
+
+# -- calibration from stored data, and SAC ---------------------------------------------------------------------------
+class LinearIntent(TensorDictModuleBase):
+    """``Q'(s, a) = weight · a_0``: an intent model with the step-mode interface and no state to speak of."""
+
+    def __init__(self, weight: float) -> None:
+        super().__init__()
+        self.weight = weight
+        self.keys = IntentKeys(observation="observation")
+        self.in_keys = [self.keys.observation, self.keys.candidate_actions]
+        self.out_keys = [self.keys.action_value, self.keys.state_candidates]
+
+    def forward(self, tensordict):
+        candidates = tensordict.get(self.keys.candidate_actions)
+        tensordict.set(self.keys.action_value, self.weight * candidates[..., 0])
+        tensordict.set(self.keys.state_candidates, torch.zeros(*candidates.shape[:-1], 1))
+        return tensordict
+
+    def update_module(self):
+        return CandidateStateUpdate(keys=self.keys)
+
+
+def _stored_episodes(count=24, steps=6):
+    torch.manual_seed(0)
+    action = torch.rand(count, steps, 1) * 2 - 1
+    score = action[..., 0].mean(1)  # the wish: push right
+    return TensorDict(
+        {
+            "observation": torch.randn(count, steps, 2),
+            "action": action,
+            "mask": torch.ones(count, steps, dtype=torch.bool),
+            "score": score.reshape(-1, 1, 1).expand(count, steps, 1).clone(),
+        },
+        [count, steps],
+    )
+
+
+def _fixed_task(scale: float):
+    class Task(torch.nn.Module):
+        def forward(self, observation):
+            shape = (*observation.shape[:-1], 1)
+            return torch.zeros(shape), torch.full(shape, scale)
+
+    return TensorDictModule(Task(), ["observation"], ["loc", "scale"])
+
+
+def test_continuous_calibration_is_scale_free_in_the_intent_values():
+    low, high = -torch.ones(1), torch.ones(1)
+    episodes, task = _stored_episodes(), _fixed_task(0.3)
+    one = calibrate_continuous_fusion(episodes, task, LinearIntent(1.0), low, high, task_temperature=2.0)
+    ten = calibrate_continuous_fusion(episodes, task, LinearIntent(10.0), low, high, task_temperature=2.0)
+    assert 0 < one.t_min <= one.t_max
+    assert ten.t_min == pytest.approx(10 * one.t_min, rel=1e-6)
+    assert ten.t_max == pytest.approx(10 * one.t_max, rel=1e-6)
+    assert ten.slope == pytest.approx(one.slope / 10, rel=1e-6)
+    assert one.eta == 0.0 and one.measured["g_auc"] > 0.9  # g orders the right-pushing episodes first
+    with pytest.raises(ValueError, match="no candidate action ever has a higher intent value"):
+        calibrate_continuous_fusion(episodes, task, LinearIntent(0.0), low, high, task_temperature=2.0)
+
+
+def test_continuous_calibration_sets_the_task_temperature_half_way_to_uniform():
+    low, high = -torch.ones(1), torch.ones(1)
+    episodes = _stored_episodes()
+    calibration = calibrate_continuous_fusion(episodes, _fixed_task(0.05), LinearIntent(1.0), low, high)
+    noise = torch.randn(64, 144, 1, generator=torch.Generator().manual_seed(0), dtype=torch.float64)
+    loc, scale = torch.zeros(144, 1, dtype=torch.float64), torch.full((144, 1), 0.05, dtype=torch.float64)
+    own = squashed_entropy_per_dim(loc, scale, 1.0, noise)
+    reached = squashed_entropy_per_dim(loc, scale, calibration.t_task, noise)
+    assert calibration.t_task > 1.0
+    assert reached == pytest.approx(own + 0.5 * (math.log(2.0) - own), abs=1e-4)
+
+
+@pytest.mark.slow
+def test_sac_stores_every_training_episode(tmp_path):
+    spec = make_env().action_spec
+    actor = make_sac_actor("observation", 4, spec, hidden=(16,))
+    storage = TrajectoryStorage(2_000, tmp_path / "trajectories")
+    settings = SACSettings(total_frames=400, init_random_frames=200, episodes_per_batch=4, batch_size=32, hidden=(16,))
+    summary = train_sac(
+        lambda: make_env(batch_size=[4]),
+        actor,
+        make_sac_qvalue("observation", 4, 2, (16,)),
+        storage,
+        settings,
+        progress=False,
+    )
+    assert summary["frames"] == storage.num_steps >= 400
+    episodes = storage.episodes(storage.episode_ids)
+    lengths = episodes["mask"].sum(-1)
+    done = episodes["next", "done"].squeeze(-1)
+    assert bool(done[torch.arange(len(lengths)), lengths - 1].all())  # complete episodes only
+    with set_exploration_type(ExplorationType.DETERMINISTIC), torch.no_grad():
+        action = actor(make_env().reset())["action"]
+    assert bool(((action >= -1) & (action <= 1)).all())

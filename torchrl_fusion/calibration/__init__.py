@@ -3,9 +3,14 @@ cost and gain, predicted along the stored episodes: :func:`predict_greedy_fusion
 :func:`predict_retention` (least-squares or fitted Q evaluation of the fused policy) and :func:`fitted_policy_values`
 (several policies at once, within the evaluation's horizon), and the choice among candidate settings by that
 prediction: :func:`predicted_front`, :func:`choose_by_prediction`; and an intent value under the task policy's
-continuation: :func:`fit_continuation_intent`."""
+continuation: :func:`fit_continuation_intent`; for continuous actions, :func:`calibrate_continuous_fusion`."""
 
 from torchrl_fusion.calibration.continuation import ContinuationIntent, fit_continuation_intent
+from torchrl_fusion.calibration.continuous import (
+    calibrate_continuous_fusion,
+    squashed_entropy_per_dim,
+    stored_candidate_values,
+)
 from torchrl_fusion.calibration.horizon_value import (
     IndependentMLPs,
     RandomStepsToGo,
@@ -43,6 +48,7 @@ __all__ = [
     "IndependentMLPs",
     "PolicyValueEstimate",
     "RandomStepsToGo",
+    "calibrate_continuous_fusion",
     "calibrate_fusion",
     "choose_by_prediction",
     "fit_continuation_intent",
@@ -57,6 +63,8 @@ __all__ = [
     "predict_retention",
     "replay_fused_log_prob",
     "shifted_intent_reward",
+    "squashed_entropy_per_dim",
+    "stored_candidate_values",
     "stored_features",
     "stored_action_values",
 ]

@@ -33,8 +33,8 @@ class PointNavigationEnv(EnvBase):
 
     Action: a velocity in ``[-1, 1]²`` (a ``Bounded`` spec), scaled by ``max_speed`` cells per step; the point stays
     inside the arena. Reward: the distance to the target gained this step times ``progress_reward`` (a dense signal
-    for the task policy), plus 1 on reaching the target (within ``target_radius``), which terminates the episode;
-    truncation after ``max_steps``. Every step records ``"in_desired"`` / ``"in_undesired"``.
+    for the task policy), minus ``step_cost``, plus 1 on reaching the target (within ``target_radius``), which
+    terminates the episode; truncation after ``max_steps``. Every step records ``"in_desired"`` / ``"in_undesired"``.
 
     Observations: ``"observation"``, ``(x, y, target x, target y) / size``; ``"position"``, the point ``(x, y)``.
 
@@ -49,7 +49,9 @@ class PointNavigationEnv(EnvBase):
         target (tuple, optional): the target point. Defaults to ``(0.5, 9.5)``.
         target_radius (float, optional): reached within this distance. Defaults to 0.75.
         max_speed (float, optional): cells per step at full action. Defaults to 1.
-        progress_reward (float, optional): reward per cell of distance gained. Defaults to 0.1.
+        progress_reward (float, optional): reward per cell of distance gained. Defaults to 1.
+        step_cost (float, optional): subtracted at every step. Defaults to 0.1: with the progress reward alone, waiting
+            costs nothing but the discount, and a SAC policy hovered short of the target.
         desired, undesired (sequence of CellRectangle, optional): the user's regions (the grid's by default).
         max_steps (int, optional): the step limit. Defaults to 20.
         seed (int, optional): seed of the start jitter.
@@ -72,7 +74,8 @@ class PointNavigationEnv(EnvBase):
         target: tuple[float, float] = (0.5, 9.5),
         target_radius: float = 0.75,
         max_speed: float = 1.0,
-        progress_reward: float = 0.1,
+        progress_reward: float = 1.0,
+        step_cost: float = 0.1,
         desired: Sequence[CellRectangle] = GRID_DESIRED,
         undesired: Sequence[CellRectangle] = GRID_UNDESIRED,
         max_steps: int = 20,
@@ -89,7 +92,7 @@ class PointNavigationEnv(EnvBase):
             )
         self.size, self.max_speed, self.max_steps = float(size), float(max_speed), int(max_steps)
         self.target_radius, self.start_jitter = float(target_radius), float(start_jitter)
-        self.progress_reward = float(progress_reward)
+        self.progress_reward, self.step_cost = float(progress_reward), float(step_cost)
         self._start = _as_point(start, "start", size).to(self.device)
         self._target = _as_point(target, "target", size).to(self.device)
         if float((self._start - self._target).norm()) <= self.target_radius:
@@ -153,7 +156,7 @@ class PointNavigationEnv(EnvBase):
         after = self._distance()
         terminated = after <= self.target_radius
         truncated = (self._steps >= self.max_steps).unsqueeze(-1) & ~terminated
-        reward = self.progress_reward * (before - after) + terminated.to(after.dtype)
+        reward = self.progress_reward * (before - after) + terminated.to(after.dtype) - self.step_cost
         return step_output(self._observation(), reward, terminated, truncated, self.batch_size, self.device)
 
     def _set_seed(self, seed: int | None) -> None:

@@ -69,7 +69,9 @@ class GridCellOneHot(nn.Module):
         self.grid_size = int(grid_size)
 
     def forward(self, position: torch.Tensor) -> torch.Tensor:
-        cell = position[..., 0].long() * self.grid_size + position[..., 1].long()
+        # Continuous positions (PointNavigationEnv) fall in the cell below them; the far edge in the last cell.
+        cell = position.long().clamp(0, self.grid_size - 1)
+        cell = cell[..., 0] * self.grid_size + cell[..., 1]
         return nn.functional.one_hot(cell, self.grid_size**2).to(torch.get_default_dtype())
 
 
