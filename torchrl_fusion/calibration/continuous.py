@@ -12,9 +12,9 @@ from tensordict.nn import TensorDictModuleBase
 from torchrl_fusion.calibration.temperatures import (
     DEFAULT_RULES,
     FusionCalibration,
+    _episode_scores,
     _quantiles,
-    _rank_auc,
-    _split_by_score,
+    schedule_rules,
 )
 from torchrl_fusion.modules.gaussian_fusion import ContinuousFusionKeys, squash_action
 
@@ -208,17 +208,9 @@ def calibrate_continuous_fusion(
     t_min, t_max = 1.0 / (2.0 * lam_hi), 1.0 / (2.0 * min(lam_lo, lam_hi))
 
     shifted = torch.where(valid, q[..., 0] - q[..., 1:].mean(-1), 0.0)
-    magnitude = shifted.abs()[valid]
-    magnitude = magnitude[magnitude > 0]
-    if magnitude.numel() == 0:
-        raise ValueError("every stored step has r' = 0 (Q' does not depend on the action); m cannot be calibrated.")
-    slope = slope_factor / float(magnitude.median())
-    final_g = shifted.sum(-1)
-    scores = episodes.get(score_key).reshape(episodes.shape[0], -1)[:, 0].double()
-    high, low = _split_by_score(scores)
-    if not bool(high.any()) or not bool(low.any()):
-        raise ValueError(f"all {len(scores)} scored episodes have the same score: η cannot be set.")
-    midpoint = 0.5 * (float(final_g[high].median()) + float(final_g[low].median()))
+    slope, eta, schedule_measured = schedule_rules(
+        shifted, valid, _episode_scores(episodes, score_key), slope_factor, eta_rule
+    )
     measured = {
         "episodes": int(episodes.shape[0]),
         "steps": int(valid.sum()),
@@ -226,9 +218,7 @@ def calibrate_continuous_fusion(
         "conflict_fraction": float(conflict.double().mean()),
         "lambda_star": _quantiles(lam),
         "intent_spread": _quantiles(candidates.amax(-1) - candidates.amin(-1)),
-        "abs_shifted_reward": _quantiles(magnitude),
-        "g_auc": _rank_auc(final_g[high], final_g[low]),
-        "eta_midpoint": midpoint,
+        **schedule_measured,
     }
     rules = {
         "task_entropy": task_entropy,
@@ -241,7 +231,7 @@ def calibrate_continuous_fusion(
         t_task=float(task_temperature),
         t_min=t_min,
         t_max=t_max,
-        eta=midpoint if eta_rule == "midpoint" else 0.0,
+        eta=eta,
         slope=slope,
         measured=measured,
         rules=rules,

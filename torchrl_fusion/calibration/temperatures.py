@@ -112,6 +112,52 @@ def _rank_auc(high: torch.Tensor, low: torch.Tensor) -> float:
     return float((diff > 0).double().mean() + 0.5 * (diff == 0).double().mean())
 
 
+def _episode_scores(episodes: TensorDictBase, score_key: str) -> torch.Tensor:
+    """One score per stored episode (its first step's), checked finite."""
+    scores = episodes.get(score_key).reshape(episodes.shape[0], -1)[:, 0].double()
+    if not bool(torch.isfinite(scores).all()):
+        raise ValueError(f"the episodes' {score_key!r} holds NaN or Inf.")
+    return scores
+
+
+def schedule_rules(
+    shifted: torch.Tensor, steps: torch.Tensor, scores: torch.Tensor, slope_factor: float, eta_rule: str
+) -> tuple[float, float, dict]:
+    """Rules 3 and 4 of :func:`calibrate_fusion`, shared by every action space: the slope ``m`` and ``η`` from the
+    shifted rewards ``r'`` ``[K, T]`` (0 on padded steps) along the stored actions.
+
+    ``m = slope_factor / median |r'|`` over ``steps`` (``[K, T]``, the steps with a choice), ``η`` 0 or the midpoint of
+    the high- and low-scored episodes' median final ``g``. Returns ``(m, η, measured)``, ``measured`` with the ``|r'|``
+    and final-``g`` quantiles, ``g_auc`` and ``eta_midpoint``.
+    """
+    magnitude = shifted.abs()[steps]
+    magnitude = magnitude[magnitude > 0]
+    if magnitude.numel() == 0:
+        raise ValueError(
+            "every stored step has r'(a_t) = 0 (the intent values do not depend on the action taken); "
+            "the slope m cannot be calibrated."
+        )
+    slope = slope_factor / float(magnitude.median())
+    final_g = shifted.sum(-1)
+    high, low = _split_by_score(scores)
+    if not bool(high.any()) or not bool(low.any()):
+        raise ValueError(
+            f"all {len(scores)} scored episodes have the same score ({float(scores[0])}): η cannot be set "
+            f"from liked against disliked episodes; score more varied episodes."
+        )
+    midpoint = 0.5 * (float(final_g[high].median()) + float(final_g[low].median()))
+    measured = {
+        "abs_shifted_reward": _quantiles(magnitude),
+        "high_scored": int(high.sum()),
+        "low_scored": int(low.sum()),
+        "final_g_high": _quantiles(final_g[high]),
+        "final_g_low": _quantiles(final_g[low]),
+        "g_auc": _rank_auc(final_g[high], final_g[low]),
+        "eta_midpoint": midpoint,
+    }
+    return slope, midpoint if eta_rule == "midpoint" else 0.0, measured
+
+
 @torch.no_grad()
 def calibrate_fusion(
     episodes: TensorDictBase,
@@ -290,27 +336,9 @@ def calibrate_fusion(
         episodes.get(keys.action), action_space, episodes.batch_size, num_actions, repr(keys.action)
     )
     shifted = shifted_intent_reward(q_intent, legal, valid, action)
-    magnitude = shifted.abs()[choice]
-    magnitude = magnitude[magnitude > 0]
-    if magnitude.numel() == 0:
-        raise ValueError(
-            "every stored step has r'(a_t) = 0 (the intent values do not depend on the action taken); "
-            "the slope m cannot be calibrated."
-        )
-    typical = float(magnitude.median())
-    slope = slope_factor / typical
-    final_g = shifted.sum(-1)
-    scores = episodes.get(score_key).reshape(episodes.shape[0], -1)[:, 0].double()
-    if not bool(torch.isfinite(scores).all()):
-        raise ValueError(f"the episodes' {score_key!r} holds NaN or Inf.")
-    high, low = _split_by_score(scores)
-    if not bool(high.any()) or not bool(low.any()):
-        raise ValueError(
-            f"all {len(scores)} scored episodes have the same score ({float(scores[0])}): η cannot be set "
-            f"from liked against disliked episodes; score more varied episodes."
-        )
-    midpoint = 0.5 * (float(final_g[high].median()) + float(final_g[low].median()))
-    eta = midpoint if eta_rule == "midpoint" else 0.0
+    slope, eta, schedule_measured = schedule_rules(
+        shifted, choice, _episode_scores(episodes, score_key), slope_factor, eta_rule
+    )
 
     steps = int(choice.sum())
     measured = {
@@ -323,13 +351,7 @@ def calibrate_fusion(
         "task_entropy_at_t_task": float(_normalized_entropy(q, lg, t_task).mean()),
         "intent_entropy_at_t_min": float(_normalized_entropy(qi, lg, t_min).mean()),
         "intent_entropy_at_t_max": float(_normalized_entropy(qi, lg, t_max).mean()),
-        "abs_shifted_reward": _quantiles(magnitude),
-        "high_scored": int(high.sum()),
-        "low_scored": int(low.sum()),
-        "final_g_high": _quantiles(final_g[high]),
-        "final_g_low": _quantiles(final_g[low]),
-        "g_auc": _rank_auc(final_g[high], final_g[low]),
-        "eta_midpoint": midpoint,
+        **schedule_measured,
     }
     rules = {
         "task_entropy": task_entropy,
