@@ -3,6 +3,7 @@ navigation (:class:`torchrl_fusion.envs.PointNavigationEnv`, the grid's layout a
 
 Usage: python recipes/continuous_navigation.py [--modes preference avoidance mixed] [--seeds 100 ... 109]
                                                [--episodes 100] [--run-dir runs/continuous_navigation] [--frames 10000]
+                                               [--intent-updates 1500] [--morl-alpha 0.5] [--morl-updates 6000]
 
 The algorithm, as it runs here:
 
@@ -14,8 +15,10 @@ The algorithm, as it runs here:
    ``a``) on the agent's cell one-hot, trained by :class:`~torchrl_fusion.objectives.RUDDERLoss` on the scored episodes.
 4. **Settings from stored data**: :func:`~torchrl_fusion.calibration.calibrate_continuous_fusion` — the discrete
    calibration's rules and constants (chosen on the discrete environments' tuning seeds, never on this env).
-5. **Evaluation** on ``--seeds`` × ``--episodes`` greedy episodes: SAC alone, the intent policy alone (RUDDER: argmax
-   ``Q'`` over uniform candidates), static fusion (``T_ψ = T_max / 2``) and dynamic fusion
+5. **MORL**: SAC trained offline on the stored transitions relabelled with ``α·r_env + (1−α)·r_h`` (``--morl-alpha``
+   0.5 and 6,000 updates, the discrete MORL's defaults).
+6. **Evaluation** on ``--seeds`` × ``--episodes`` greedy episodes: SAC alone, the intent policy alone (RUDDER: argmax
+   ``Q'`` over uniform candidates), MORL, static fusion (``T_ψ = T_max / 2``) and dynamic fusion
    (:class:`~torchrl_fusion.modules.ContinuousFusedActor` + :class:`~torchrl_fusion.transforms.DynamicTemperature`),
    with 95 % t-intervals over the seeds; writes ``<run-dir>/results.json`` and prints the table.
 """
@@ -43,9 +46,10 @@ from torchrl_fusion.modules import ContinuousFusedActor, ContinuousIntentLSTM, I
 from torchrl_fusion.modules.intent.continuous import action_bounds
 from torchrl_fusion.objectives import RUDDERLoss
 from torchrl_fusion.pipeline.cli import recipe_main
-from torchrl_fusion.pipeline.sac import SACSettings, make_sac_actor, make_sac_qvalue, train_sac
+from torchrl_fusion.pipeline.morl import relabel_transitions
+from torchrl_fusion.pipeline.sac import SACSettings, make_sac_actor, make_sac_qvalue, train_offline_sac, train_sac
 
-METHODS = ("sac", "rudder", "static", "dynamic")
+METHODS = ("sac", "rudder", "morl", "static", "dynamic")
 WISH_METRIC = {"preference": "desired_steps", "avoidance": "undesired_steps", "mixed": "wish_score"}
 NUM_CANDIDATES = 32
 GRID = 10
@@ -95,10 +99,22 @@ def train_intent(episodes, updates: int, seed: int) -> ContinuousIntentLSTM:
     return intent
 
 
-def make_actor(method: str, sac, intent, settings):
+def train_morl(storage, intent, alpha: float, updates: int, seed: int):
+    """The MORL baseline: SAC trained offline on the stored transitions relabelled with ``α·r_env + (1−α)·r_h``."""
+    steps = relabel_transitions(storage, intent, alpha)
+    steps = steps.exclude("intent_value", "intent_value_lookahead", "mask", ("next", "intent_reward"))
+    torch.manual_seed(seed)
+    actor = make_sac_actor("observation", 4, PointNavigationEnv().action_spec)
+    train_offline_sac(steps, actor, make_sac_qvalue("observation", 4, 2), updates, seed=seed)
+    return actor
+
+
+def make_actor(method: str, sac, intent, settings, morl=None):
     spec = PointNavigationEnv().action_spec
     if method == "sac":
         return sac
+    if method == "morl":
+        return morl
     temperature = {"rudder": settings.t_min, "static": settings.t_max / 2, "dynamic": None}[method]
     return ContinuousFusedActor(
         sac.module[0],
@@ -148,6 +164,7 @@ def evaluate_mode(mode, sac, storage, args) -> dict:
             episodes, sac.module[0], intent, low, high, num_candidates=NUM_CANDIDATES
         )
     print(f"[{mode}] calibrated: {settings.fusion_settings()} (g_auc {settings.measured['g_auc']:.3f})")
+    morl = train_morl(storage, intent, args.morl_alpha, args.morl_updates, seed=args.intent_seed)
     metrics = episode_metrics(human)
     per_seed = {method: {name: [] for name in metrics} for method in METHODS}
     with torch.no_grad():
@@ -156,7 +173,7 @@ def evaluate_mode(mode, sac, storage, args) -> dict:
                 torch.manual_seed(seed)  # the candidates' draws
                 out = evaluate_policy(
                     make_env(intent, settings, seed, args.episodes),
-                    make_actor(method, sac, intent, settings),
+                    make_actor(method, sac, intent, settings, morl),
                     args.episodes,
                     metrics=metrics,
                     frames_per_batch=args.episodes * 20,
@@ -165,7 +182,8 @@ def evaluate_mode(mode, sac, storage, args) -> dict:
                     per_seed[method][name].append(value)
     wish = WISH_METRIC[mode]
     sign = -1.0 if wish == "undesired_steps" else 1.0
-    sac_wish, best = per_seed["sac"][wish], max(("rudder", "static"), key=lambda m: sign * sum(per_seed[m][wish]))
+    baselines = ("rudder", "morl", "static")
+    sac_wish, best = per_seed["sac"][wish], max(baselines, key=lambda m: sign * sum(per_seed[m][wish]))
     gap = [
         (d - s) / (b - s) if b != s else float("nan")
         for d, s, b in zip(per_seed["dynamic"][wish], sac_wish, per_seed[best][wish])
@@ -212,9 +230,13 @@ def main() -> None:
     parser.add_argument("--task-seed", type=int, default=0)
     parser.add_argument("--intent-updates", type=int, default=1500)
     parser.add_argument("--intent-seed", type=int, default=0)
+    parser.add_argument("--morl-alpha", type=float, default=0.5)
+    parser.add_argument("--morl-updates", type=int, default=6000)
     args = parser.parse_args()
-    if args.episodes < 1 or args.frames < 1 or args.intent_updates < 1:
-        raise SystemExit("--episodes, --frames and --intent-updates must be >= 1.")
+    if min(args.episodes, args.frames, args.intent_updates, args.morl_updates) < 1:
+        raise SystemExit("--episodes, --frames, --intent-updates and --morl-updates must be >= 1.")
+    if not 0.0 <= args.morl_alpha <= 1.0:
+        raise SystemExit(f"--morl-alpha must lie in [0, 1], got {args.morl_alpha}.")
     args.run_dir.mkdir(parents=True, exist_ok=True)
     started = time.time()
     sac, storage = task_policy(args.run_dir, args.frames, args.task_seed)

@@ -16,6 +16,7 @@ from torchrl.modules import set_recurrent_mode
 from torchrl_fusion.calibration.continuous import calibrate_continuous_fusion, squashed_entropy_per_dim
 from torchrl_fusion.data import TrajectoryStorage
 from torchrl_fusion.envs import PointNavigationEnv
+from torchrl_fusion.envs.registrations import GridCellOneHot
 from torchrl_fusion.modules import (
     CandidateSampler,
     CandidateStateUpdate,
@@ -29,7 +30,8 @@ from torchrl_fusion.modules import (
     squash_action,
 )
 from torchrl_fusion.objectives import RUDDERLoss
-from torchrl_fusion.pipeline.sac import SACSettings, make_sac_actor, make_sac_qvalue, train_sac
+from torchrl_fusion.pipeline.morl import relabel_transitions
+from torchrl_fusion.pipeline.sac import SACSettings, make_sac_actor, make_sac_qvalue, train_offline_sac, train_sac
 from torchrl_fusion.transforms import DynamicTemperature
 
 T_MIN, T_MAX = 0.2, 3.0
@@ -232,16 +234,18 @@ def test_point_navigation_env_specs_and_partial_resets():
 def test_point_navigation_reaches_the_target_and_records_the_regions():
     env = make_env(start_jitter=0.0)
     td = env.reset()
-    visited, rewards = [], []
+    visited, crossed, rewards = [], [], []
     for _ in range(9):
         td["action"] = torch.tensor([0.0, 1.0])
         td = env.step(td)
         visited.append(bool(td["next", "in_desired"]))
+        crossed.append(bool(td["next", "in_undesired"]))
         rewards.append(td["next", "reward"].item())
         td = td["next"]
     assert bool(td["terminated"])
     assert sum(rewards) == pytest.approx(9.0 + 1.0 - 9 * 0.1, abs=1e-5)  # distance gained, +1 at the target, step costs
-    assert not any(visited)  # the straight path runs along x = 0, beside the checkpoint
+    assert not any(visited)  # the straight path runs beside the checkpoint ...
+    assert crossed == [False] * 5 + [True] + [False] * 3  # ... and through the undesired row y in [6, 7)
 
 
 def test_fused_actor_check_env_specs_and_rollout():
@@ -442,3 +446,32 @@ def test_sac_stores_every_training_episode(tmp_path):
     with set_exploration_type(ExplorationType.DETERMINISTIC), torch.no_grad():
         action = actor(make_env().reset())["action"]
     assert bool(((action >= -1) & (action <= 1)).all())
+
+
+def test_morl_relabels_the_stored_transitions_and_trains_sac_offline(tmp_path):
+    storage = TrajectoryStorage(1_000, tmp_path / "trajectories")
+    env = make_env(batch_size=[6], max_steps=5)  # 5 steps never reach the target 9 cells away: one episode per row
+    torch.manual_seed(0)
+    rollout = env.rollout(5, break_when_any_done=False)
+    rollout.set("mask", torch.ones(rollout.batch_size, dtype=torch.bool))
+    storage.extend(rollout)
+    intent = ContinuousIntentLSTM(
+        100,
+        2,
+        action_spec=env.action_spec,
+        feature_extractor=GridCellOneHot(10),
+        keys=IntentKeys(observation="position"),
+    )
+    steps = relabel_transitions(storage, intent, alpha=0.25)
+    assert steps.shape == (30,)
+    torch.testing.assert_close(
+        steps["next", "reward"], 0.25 * steps["next", "env_reward"] + 0.75 * steps["next", "human_reward"]
+    )
+    assert steps["next", "human_reward"].abs().max().item() == pytest.approx(1.0)
+    with pytest.raises(ValueError, match="alpha"):
+        relabel_transitions(storage, intent, alpha=1.5)
+    steps = steps.exclude("intent_value", "intent_value_lookahead", "mask", ("next", "intent_reward"))
+    actor = make_sac_actor("observation", 4, env.action_spec, hidden=(16,))
+    settings = SACSettings(batch_size=16, hidden=(16,))
+    metrics = train_offline_sac(steps, actor, make_sac_qvalue("observation", 4, 2, (16,)), 30, settings, progress=False)
+    assert all(math.isfinite(value) for value in metrics.values())

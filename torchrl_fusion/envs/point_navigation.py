@@ -10,7 +10,7 @@ from torchrl.data import Bounded, Categorical, Composite, Unbounded
 from torchrl.envs import EnvBase
 
 from torchrl_fusion.envs._common import done_specs, reset_mask, reset_output, step_output
-from torchrl_fusion.envs.regions import GRID_DESIRED, GRID_UNDESIRED, CellRectangle
+from torchrl_fusion.envs.regions import POINT_DESIRED, POINT_UNDESIRED, CellRectangle
 
 __all__ = ["PointNavigationEnv"]
 
@@ -27,9 +27,9 @@ class PointNavigationEnv(EnvBase):
 
     The continuous counterpart of :class:`~torchrl_fusion.envs.GridNavigationEnv`, on the same layout: the arena is
     ``[0, size]²`` in cell units (``y`` grows downwards), the agent starts near the centre of cell ``(0, 0)`` and the
-    target is the centre of cell ``(0, 9)``; the user's regions are the grid's
-    (:data:`~torchrl_fusion.envs.regions.GRID_DESIRED`, :data:`~torchrl_fusion.envs.regions.GRID_UNDESIRED`), a point
-    being in a region when its cell ``floor(x, y)`` is.
+    target is the centre of cell ``(0, 9)``; the desired checkpoint is the grid's, beside the straight path, and the
+    undesired region lies across it (:data:`~torchrl_fusion.envs.regions.POINT_DESIRED`,
+    :data:`~torchrl_fusion.envs.regions.POINT_UNDESIRED`), a point being in a region when its cell ``floor(x, y)`` is.
 
     Action: a velocity in ``[-1, 1]²`` (a ``Bounded`` spec), scaled by ``max_speed`` cells per step; the point stays
     inside the arena. Reward: the distance to the target gained this step times ``progress_reward`` (a dense signal
@@ -52,7 +52,7 @@ class PointNavigationEnv(EnvBase):
         progress_reward (float, optional): reward per cell of distance gained. Defaults to 1.
         step_cost (float, optional): subtracted at every step. Defaults to 0.1: with the progress reward alone, waiting
             costs nothing but the discount, and a SAC policy hovered short of the target.
-        desired, undesired (sequence of CellRectangle, optional): the user's regions (the grid's by default).
+        desired, undesired (sequence of CellRectangle, optional): the user's regions.
         max_steps (int, optional): the step limit. Defaults to 20.
         seed (int, optional): seed of the start jitter.
 
@@ -76,8 +76,8 @@ class PointNavigationEnv(EnvBase):
         max_speed: float = 1.0,
         progress_reward: float = 1.0,
         step_cost: float = 0.1,
-        desired: Sequence[CellRectangle] = GRID_DESIRED,
-        undesired: Sequence[CellRectangle] = GRID_UNDESIRED,
+        desired: Sequence[CellRectangle] = POINT_DESIRED,
+        undesired: Sequence[CellRectangle] = POINT_UNDESIRED,
         max_steps: int = 20,
         seed: int | None = None,
         device=None,

@@ -15,6 +15,8 @@ __all__ = [
     "CellRectangle",
     "GRID_DESIRED",
     "GRID_UNDESIRED",
+    "POINT_DESIRED",
+    "POINT_UNDESIRED",
     "PongBands",
     "PONG_BANDS",
     "HighwayLanes",
@@ -48,6 +50,12 @@ class CellRectangle:
 # steps) and the undesired region sits beside the path further on.
 GRID_DESIRED = (CellRectangle(1, 2, 3, 4),)
 GRID_UNDESIRED = (CellRectangle(1, 2, 6, 7),)
+
+# Continuous 2D navigation (PointNavigationEnv, same start and target): the desired checkpoint is the grid's; the
+# undesired region lies *across* the straight path (x in [0, 2), y in [6, 7)), not beside it: the grid's DQN has many
+# shortest paths, some through the grid's region, while a point mass has one, which passes beside it.
+POINT_DESIRED = GRID_DESIRED
+POINT_UNDESIRED = (CellRectangle(0, 1, 6, 6),)
 
 
 @dataclass(frozen=True)

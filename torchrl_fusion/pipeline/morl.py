@@ -14,7 +14,7 @@ from torchrl_fusion.pipeline.intent import load_intent_model
 from torchrl_fusion.pipeline.run import RunDirectory, locked_stage, seed_everything
 from torchrl_fusion.pipeline.task import dqn_update_loop, make_dqn_loss
 
-__all__ = ["relabelled_transitions", "train_morl"]
+__all__ = ["relabel_transitions", "relabelled_transitions", "train_morl"]
 
 
 def _checked_alpha(config: dict) -> float:
@@ -24,14 +24,22 @@ def _checked_alpha(config: dict) -> float:
     return alpha
 
 
-@torch.no_grad()
 def relabelled_transitions(config: dict, storage: TrajectoryStorage, intent, chunk: int = 256):
+    """All stored transitions relabelled with the config's ``morl.alpha`` (:func:`relabel_transitions`)."""
+    return relabel_transitions(storage, intent, _checked_alpha(config), chunk)
+
+
+@torch.no_grad()
+def relabel_transitions(storage: TrajectoryStorage, intent, alpha: float, chunk: int = 256):
     """All stored transitions with ``("next", "reward") = α·r_env + (1−α)·r_h``.
 
     ``r_h`` is the intent model's redistributed reward (Eq. 1), divided by its largest magnitude over
     the storage so that it lies in ``[−1, 1]``; the environment reward is kept as ``("next", "env_reward")``.
+    Works for any intent model with a sequence mode (:class:`~torchrl_fusion.modules.IntentLSTM`,
+    :class:`~torchrl_fusion.modules.ContinuousIntentLSTM`).
     """
-    alpha = _checked_alpha(config)
+    if not 0.0 <= alpha <= 1.0:
+        raise ValueError(f"alpha must lie in [0, 1], got {alpha}.")
     redistribution = RewardRedistribution(intent)
     parts = []
     ids = storage.episode_ids

@@ -25,7 +25,15 @@ from torchrl_fusion.data import TrajectoryStorage
 from torchrl_fusion.modules.intent.continuous import action_bounds
 from torchrl_fusion.pipeline.task import episode_returns
 
-__all__ = ["SACSettings", "make_sac_actor", "make_sac_qvalue", "train_sac"]
+__all__ = [
+    "SACSettings",
+    "make_sac_actor",
+    "make_sac_loss",
+    "make_sac_qvalue",
+    "sac_update_loop",
+    "train_offline_sac",
+    "train_sac",
+]
 
 
 @dataclass(frozen=True)
@@ -91,6 +99,65 @@ def make_sac_qvalue(observation_key, observation_dim: int, action_dim: int, hidd
     return ValueOperator(net, in_keys=[observation_key, "action"])
 
 
+def make_sac_loss(
+    actor: ProbabilisticActor, qvalue: ValueOperator, settings: SACSettings
+) -> tuple[SACLoss, SoftUpdate]:
+    """torchrl's ``SACLoss`` (two Q-networks, TD(0) with ``settings.gamma``) and its soft target update."""
+    loss = SACLoss(
+        actor_network=actor,
+        qvalue_network=qvalue,
+        num_qvalue_nets=2,
+        loss_function="l2",
+        alpha_init=settings.alpha_init,
+        fixed_alpha=settings.fixed_alpha,
+    )
+    loss.make_value_estimator(gamma=settings.gamma)
+    return loss, SoftUpdate(loss, tau=settings.tau)
+
+
+def sac_update_loop(loss: SACLoss, optimizer, target: SoftUpdate, replay: ReplayBuffer, updates: int) -> dict:
+    """``updates`` SAC updates (actor, Q-networks and the entropy coefficient together) on batches from ``replay``;
+    returns the mean of each loss and ``alpha``."""
+    totals: dict[str, float] = {}
+    for _ in range(updates):
+        out = loss(replay.sample())
+        value = out["loss_actor"] + out["loss_qvalue"] + out["loss_alpha"]
+        optimizer.zero_grad(set_to_none=True)
+        value.backward()
+        optimizer.step()
+        target.step()
+        for key in ("loss_actor", "loss_qvalue", "loss_alpha", "alpha"):
+            totals[key] = totals.get(key, 0.0) + float(out[key].detach()) / updates
+    return totals
+
+
+def train_offline_sac(
+    transitions,
+    actor: ProbabilisticActor,
+    qvalue: ValueOperator,
+    updates: int,
+    settings: SACSettings = SACSettings(),
+    *,
+    seed: int = 0,
+    progress: bool = True,
+) -> dict:
+    """SAC on a fixed set of stored transitions (``[N]``, e.g. relabelled ones), no environment step: the continuous
+    counterpart of the MORL baseline's offline DQN. Returns the last chunk's mean losses."""
+    torch.manual_seed(seed)
+    loss, target = make_sac_loss(actor, qvalue, settings)
+    optimizer = torch.optim.Adam(loss.parameters(), lr=settings.lr)
+    replay = ReplayBuffer(
+        storage=LazyTensorStorage(transitions.shape[0]),
+        batch_size=settings.batch_size,
+        generator=torch.Generator().manual_seed(seed),
+    )
+    replay.extend(transitions)
+    metrics, chunk = {}, 100
+    for start in tqdm(range(0, updates, chunk), desc="train_offline_sac", mininterval=2.0, disable=not progress):
+        metrics = sac_update_loop(loss, optimizer, target, replay, min(chunk, updates - start))
+    return metrics
+
+
 def train_sac(
     make_env: Callable[[], EnvBase],
     actor: ProbabilisticActor,
@@ -107,16 +174,7 @@ def train_sac(
     Returns the last training metrics (``episode_return``, the losses, ``alpha``) and ``frames``.
     """
     torch.manual_seed(seed)
-    loss = SACLoss(
-        actor_network=actor,
-        qvalue_network=qvalue,
-        num_qvalue_nets=2,
-        loss_function="l2",
-        alpha_init=settings.alpha_init,
-        fixed_alpha=settings.fixed_alpha,
-    )
-    loss.make_value_estimator(gamma=settings.gamma)
-    target = SoftUpdate(loss, tau=settings.tau)
+    loss, target = make_sac_loss(actor, qvalue, settings)
     optimizer = torch.optim.Adam(loss.parameters(), lr=settings.lr)
     replay = ReplayBuffer(
         storage=LazyTensorStorage(settings.buffer_size),
@@ -146,18 +204,8 @@ def train_sac(
             bar.update(episodes.numel())
             metrics = {"episode_return": float(episode_returns(episodes).mean())}
             if frames >= settings.init_random_frames:
-                totals: dict[str, float] = {}
                 updates = max(1, int(episodes.numel() * settings.updates_per_frame))
-                for _ in range(updates):
-                    out = loss(replay.sample())
-                    value = out["loss_actor"] + out["loss_qvalue"] + out["loss_alpha"]
-                    optimizer.zero_grad(set_to_none=True)
-                    value.backward()
-                    optimizer.step()
-                    target.step()
-                    for key in ("loss_actor", "loss_qvalue", "loss_alpha", "alpha"):
-                        totals[key] = totals.get(key, 0.0) + float(out[key].detach()) / updates
-                metrics.update(totals)
+                metrics.update(sac_update_loop(loss, optimizer, target, replay, updates))
                 collector.update_policy_weights_()
             if logger is not None:
                 for key, value in metrics.items():
