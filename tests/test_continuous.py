@@ -2,10 +2,12 @@
 point-navigation env, and the fused actor inside rollouts and collectors."""
 
 import functools
+import json
 import math
 
 import pytest
 import torch
+from recipe_runs import refused, run_recipe
 from tensordict import TensorDict
 from tensordict.nn import NormalParamExtractor, TensorDictModule, TensorDictModuleBase
 from torchrl.collectors import Collector, MultiSyncCollector
@@ -475,3 +477,21 @@ def test_morl_relabels_the_stored_transitions_and_trains_sac_offline(tmp_path):
     settings = SACSettings(batch_size=16, hidden=(16,))
     metrics = train_offline_sac(steps, actor, make_sac_qvalue("observation", 4, 2, (16,)), 30, settings, progress=False)
     assert all(math.isfinite(value) for value in metrics.values())
+
+
+@pytest.mark.slow
+def test_the_continuous_navigation_recipe_runs_end_to_end(monkeypatch, tmp_path, capsys):
+    run_dir = tmp_path / "run"
+    tiny = ["--seeds", "900", "--episodes", "4", "--frames", "500", "--intent-updates", "20", "--morl-updates", "20"]
+    run_recipe(
+        monkeypatch, "recipes/continuous_navigation.py", "--modes", "preference", "--run-dir", str(run_dir), *tiny
+    )
+    results = json.loads((run_dir / "results.json").read_text())["results"]
+    assert [r["mode"] for r in results] == ["preference"]
+    assert sorted(results[0]["per_seed"]) == ["dynamic", "morl", "rudder", "sac", "static"]
+    assert (run_dir / "sac.pt").exists() and (run_dir / "trajectories" / "trajectories.json").exists()
+    assert "dynamic: retention" in capsys.readouterr().out
+    err = refused(
+        monkeypatch, capsys, "recipes/continuous_navigation.py", "--morl-alpha", "2", "--run-dir", str(run_dir)
+    )
+    assert "--morl-alpha" in err
