@@ -162,7 +162,25 @@ class ContinuousIntentLSTM(IntentLSTM):
             action = torch.where(mask.unsqueeze(-1), action, (self.action_low + self.action_high) / 2)
         return self.film(features, self.scaled_action(action, repr(self.keys.action)))
 
+    def _candidate_cell_inputs(self, features: torch.Tensor, tensordict: TensorDictBase) -> torch.Tensor:
+        """The cell inputs of ``K`` candidates at ``O(F·H)`` per state and ``O(d·H)`` per candidate, not ``O(F·H)``.
+
+        FiLM is affine in the action and the cell's input layer linear before its ``tanh``:
+        ``W(γ(a) ⊙ s + β(a)) + b = M a + v`` with ``M = W diag(s) A_γ + W A_β`` and ``v = W(s ⊙ c_γ + c_β) + b``
+        (``γ(a) = A_γ a + c_γ``, ``β(a) = A_β a + c_β``), computed once per state; the same values as the
+        sequence mode's ``tanh(W · FiLM(s, a) + b)``, up to rounding."""
+        candidates = self._scaled_candidates(tensordict)
+        film, weight = self.film, self.cell.input_weight
+        # diag(s) A_γ is [*batch, F, d]: W times it is one matrix product over the batch, no [*batch, H, F] tensor.
+        matrix = torch.einsum("hf,...fd->...hd", weight, features.unsqueeze(-1) * film.scale.weight)
+        matrix = matrix + weight @ film.shift.weight  # [*batch, H, d]
+        offset = (features * film.scale.bias + film.shift.bias) @ weight.T + self.cell.input_bias  # [*batch, H]
+        return torch.tanh(candidates @ matrix.transpose(-1, -2) + offset.unsqueeze(-2))
+
     def _condition_on_candidates(self, features: torch.Tensor, tensordict: TensorDictBase) -> torch.Tensor:
+        return self.film(features, self._scaled_candidates(tensordict))
+
+    def _scaled_candidates(self, tensordict: TensorDictBase) -> torch.Tensor:
         candidates = tensordict.get(self.keys.candidate_actions, None)
         if candidates is None:
             raise KeyError(
@@ -175,7 +193,7 @@ class ContinuousIntentLSTM(IntentLSTM):
                 f"candidate actions {self.keys.candidate_actions!r} have shape {tuple(candidates.shape)}, expected "
                 f"[*batch, K, {self.action_dim}] for batch size {tuple(batch)}."
             )
-        return self.film(features, self.scaled_action(candidates, repr(self.keys.candidate_actions)))
+        return self.scaled_action(candidates, repr(self.keys.candidate_actions)).to(self.film.scale.weight.dtype)
 
     def update_module(self) -> CandidateStateUpdate:
         return CandidateStateUpdate(keys=self.keys)

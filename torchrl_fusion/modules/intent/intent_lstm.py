@@ -279,6 +279,10 @@ class IntentLSTM(TensorDictModuleBase):
         """Step mode: the features ``[*batch, F]`` conditioned on every candidate action, ``[*batch, n, F]``."""
         return self.film.all_actions(features)
 
+    def _candidate_cell_inputs(self, features: torch.Tensor, tensordict: TensorDictBase) -> torch.Tensor:
+        """Step mode: the cell inputs ``ci`` of every candidate action, ``[*batch, n, H]``."""
+        return self.cell.cell_input(self._condition_on_candidates(features, tensordict))
+
     def _forward_split(
         self, tensordict: TensorDictBase, is_init: torch.Tensor, mask: torch.Tensor | None
     ) -> TensorDictBase:
@@ -333,7 +337,7 @@ class IntentLSTM(TensorDictModuleBase):
             )
         if is_init is not None:
             state = torch.where(is_init.reshape(*batch_shape, 1), 0.0, state)
-        candidates = self.cell.step(self.cell.cell_input(self._condition_on_candidates(features, tensordict)), state)
+        candidates = self.cell.step(self._candidate_cell_inputs(features, tensordict), state)
         tensordict.set(keys.action_value, self.value_head(candidates).squeeze(-1))
         tensordict.set(keys.state_candidates, candidates)
         return tensordict
