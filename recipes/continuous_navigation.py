@@ -48,6 +48,7 @@ from torchrl_fusion.objectives import RUDDERLoss
 from torchrl_fusion.pipeline.cli import recipe_main
 from torchrl_fusion.pipeline.morl import relabel_transitions
 from torchrl_fusion.pipeline.sac import SACSettings, make_sac_actor, make_sac_qvalue, train_offline_sac, train_sac
+from torchrl_fusion.transforms import DynamicTemperature
 
 METHODS = ("sac", "rudder", "morl", "static", "dynamic")
 WISH_METRIC = {"preference": "desired_steps", "avoidance": "undesired_steps", "mixed": "wish_score"}
@@ -128,8 +129,6 @@ def make_actor(method: str, sac, intent, settings, morl=None):
 
 
 def make_env(intent, settings, seed: int, episodes: int):
-    from torchrl_fusion.transforms import DynamicTemperature
-
     schedule = DynamicTemperature(settings.t_min, settings.t_max, slope=settings.slope, eta=settings.eta)
     return TransformedEnv(
         PointNavigationEnv(batch_size=[episodes], seed=seed),

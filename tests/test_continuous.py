@@ -139,6 +139,17 @@ def test_a_decisive_intent_picks_its_best_candidate():
     assert bool((out["action"][..., 0] > 0).all())
 
 
+def test_the_intent_policy_alone_never_takes_the_task_mode():
+    td = TensorDict({"loc": torch.zeros(32, 1), "scale": torch.ones(32, 1)}, [32])
+    CandidateSampler(8, 1.0, action_dim=1, proposal="uniform")(td)
+    td["intent_action_value"] = -td["candidate_pre_tanh"][..., 0].abs()  # the task's mode (u = 0) is the best
+    td["last_intent_value"] = torch.zeros(32, 1)
+    out = SampledPolicyFusion(1.0, intent_temperature=0.1, fusion="intent")(td)
+    assert bool((out["candidate_index"] > 0).all())
+    best = td["intent_action_value"][..., 1:].argmax(-1) + 1
+    torch.testing.assert_close(out["candidate_index"], best)
+
+
 def test_resampling_follows_the_fused_density():
     # π_f(u) ∝ N(u; 0, 2T_φ) · exp(Q'(u) / (2T_ψ)) with Q'(u) = u: a Gaussian of mean 2T_φ/(2T_ψ) = 1 and variance
     # 2T_φ = 1. Self-normalised resampling is exact as K grows (its bias is O(1/K): 0.95 at K = 64), so K = 512 here.

@@ -14,6 +14,7 @@ from torchrl_fusion.calibration.temperatures import (
     FusionCalibration,
     _episode_scores,
     _quantiles,
+    check_rules,
     schedule_rules,
 )
 from torchrl_fusion.modules.gaussian_fusion import ContinuousFusionKeys, squash_action
@@ -158,15 +159,7 @@ def calibrate_continuous_fusion(
     The candidates are random: ``seed`` fixes them. Returns a :class:`~torchrl_fusion.calibration.FusionCalibration`
     whose ``measured`` holds the ``λ*`` and ``|r'|`` quantiles, the conflict fraction and ``g_auc``.
     """
-    for name, value in (
-        ("task_entropy", task_entropy),
-        ("intent_decides", intent_decides),
-        ("task_decides", task_decides),
-    ):
-        if not 0.0 < float(value) < 1.0:
-            raise ValueError(f"{name} must lie in (0, 1), got {value}.")
-    if eta_rule not in ("zero", "midpoint"):
-        raise ValueError(f"eta_rule must be 'zero' or 'midpoint', got {eta_rule!r}.")
+    check_rules(task_entropy, intent_decides, task_decides, slope_factor, eta_rule)
     if score_key not in episodes.keys():
         raise KeyError(f"the episodes have no {score_key!r} entry: calibration needs scored episodes.")
     keys = keys if keys is not None else ContinuousFusionKeys()

@@ -112,6 +112,21 @@ def _rank_auc(high: torch.Tensor, low: torch.Tensor) -> float:
     return float((diff > 0).double().mean() + 0.5 * (diff == 0).double().mean())
 
 
+def check_rules(task_entropy: float, intent_decides: float, task_decides: float, slope_factor: float, eta_rule: str):
+    """Refuses rule constants outside their ranges, naming the constant (every calibration's first step)."""
+    for name, value in (
+        ("task_entropy", task_entropy),
+        ("intent_decides", intent_decides),
+        ("task_decides", task_decides),
+    ):
+        if not 0.0 < float(value) < 1.0:
+            raise ValueError(f"{name} must lie in (0, 1), got {value}.")
+    if not (math.isfinite(slope_factor) and slope_factor > 0):
+        raise ValueError(f"slope_factor must be a positive number, got {slope_factor}.")
+    if eta_rule not in ("zero", "midpoint"):
+        raise ValueError(f"eta_rule must be 'zero' or 'midpoint', got {eta_rule!r}.")
+
+
 def _episode_scores(episodes: TensorDictBase, score_key: str) -> torch.Tensor:
     """One score per stored episode (its first step's), checked finite."""
     scores = episodes.get(score_key).reshape(episodes.shape[0], -1)[:, 0].double()
@@ -261,17 +276,7 @@ def calibrate_fusion(
         >>> 0 < calibration.t_min <= calibration.t_max
         True
     """
-    for name, value in (
-        ("task_entropy", task_entropy),
-        ("intent_decides", intent_decides),
-        ("task_decides", task_decides),
-    ):
-        if not 0.0 < float(value) < 1.0:
-            raise ValueError(f"{name} must lie in (0, 1), got {value}.")
-    if not (math.isfinite(slope_factor) and slope_factor > 0):
-        raise ValueError(f"slope_factor must be a positive number, got {slope_factor}.")
-    if eta_rule not in ("zero", "midpoint"):
-        raise ValueError(f"eta_rule must be 'zero' or 'midpoint', got {eta_rule!r}.")
+    check_rules(task_entropy, intent_decides, task_decides, slope_factor, eta_rule)
     if episodes.batch_size.numel() == 0:
         raise ValueError("calibrate_fusion got no stored episode (an empty storage or selection).")
     if score_key not in episodes.keys():

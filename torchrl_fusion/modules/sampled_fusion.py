@@ -109,7 +109,8 @@ class SampledPolicyFusion(TensorDictModuleBase):
     candidates ``1..K−1`` with self-normalised weights ``exp(Q'/(2T_ψ))`` (the proposal's density cancels); otherwise
     it is the candidate of highest fused density, ``log N(u_k; μ, 2T_φσ²) + Q'/(2T_ψ)``, the task's mode included.
     With ``fusion="intent"`` (the intent policy alone, candidates from ``proposal="uniform"``) the Gaussian factor is
-    left out and the weights are ``exp(Q'/T_ψ)``.
+    left out, the weights are ``exp(Q'/T_ψ)`` and the task's mode is never chosen: the action is the best or a
+    resampled one of the ``K − 1`` uniform draws.
 
     Writes ``keys.action``, ``keys.candidate_index``, over the candidates ``keys.task_log_prob`` (the tempered task
     Gaussian's log-density, pre-tanh), ``keys.intent_log_prob`` (``log_softmax(Q'/T_ψ)``), ``keys.fused_log_prob``
@@ -204,9 +205,10 @@ class SampledPolicyFusion(TensorDictModuleBase):
                 .sum(-1)
             )
             weight = q_intent / (2.0 * intent_temperature)
-        else:
+        else:  # the intent policy alone: the task's mode (candidate 0) is not one of its candidates
             proposal_log_density = torch.zeros_like(q_intent)
-            weight = q_intent / intent_temperature
+            weight = (q_intent / intent_temperature).clone()
+            weight[..., 0] = -math.inf
 
         interaction = exploration_type() or self.default_interaction_type
         if interaction == ExplorationType.RANDOM:
