@@ -59,6 +59,7 @@ GRID = 10
 def task_policy(run_dir: Path, frames: int, seed: int):
     """The SAC actor of ``run_dir`` (trained now if the run has none) and its trajectory storage."""
     spec = PointNavigationEnv().action_spec
+    torch.manual_seed(seed)  # the networks' initial weights: with train_sac's seeding, the whole run is reproducible
     actor = make_sac_actor("observation", 4, spec)
     weights, storage_path = run_dir / "sac.pt", run_dir / "trajectories"
     if weights.exists() and (storage_path / "trajectories.json").exists():

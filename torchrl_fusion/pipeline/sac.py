@@ -171,6 +171,9 @@ def train_sac(
 ) -> dict:
     """Trains ``actor`` with SAC on ``make_env()``'s env; every complete episode goes to ``storage``.
 
+    ``seed`` seeds torch's generator before the loss is built: seed it before building ``actor`` and ``qvalue`` too
+    (their initial weights), and the run is the same in every process.
+
     Returns the last training metrics (``episode_return``, the losses, ``alpha``) and ``frames``.
     """
     torch.manual_seed(seed)
