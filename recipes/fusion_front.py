@@ -4,7 +4,9 @@ Usage: python recipes/fusion_front.py CONFIG [--budget 0.95] [--updates 3000] [-
                                         [--set SECTION.KEY=VALUE ...]
 
 CONFIG is a run's YAML (e.g. ``results/grid_table2/preference.yaml``); its task and intent checkpoints and its
-trajectory storage are read, no environment is stepped and nothing is written into the run. Every candidate
+trajectory storage are read, no environment is stepped and nothing is written into the run (but, with
+``fusion.intent_values`` ``task_continuation`` or ``auto``, the continuation values' checkpoint, fitted once; with
+``auto`` every candidate is listed twice, fused with the trained model's values and with their continuation). Every candidate
 (:data:`torchrl_fusion.calibration.CANDIDATE_QUANTILES`: the calibration rules at other quantiles) gets its predicted
 intent gain (first order), its fitted intent value (``fusion.calibration.adherence_estimator=fitted``, the default: the
 intent reward r' valued following it) and task retention (fitted Q evaluation,
@@ -45,7 +47,8 @@ def _plot(front, chosen, budget: float, title: str, path: Path, fitted: bool) ->
         )
         q = candidate.quantiles
         axis.annotate(
-            f"{q['intent_decides']:g}/{q['task_decides']:g}",
+            f"{q['intent_decides']:g}/{q['task_decides']:g}"
+            + ("" if candidate.intent_values in (None, "rudder") else " (continuation)"),
             (candidate.adherence, candidate.retention),
             textcoords="offset points",
             xytext=(5, 4),
@@ -89,12 +92,14 @@ def main() -> None:
         + f"discounted at γ = {prediction_gamma_of(config):g}\n"
     )
     fitted = rules["adherence_estimator"] == "fitted"
+    sources = front[0].intent_values is not None  # fusion.intent_values=auto: the values each candidate fuses
     print(
-        "| intent_decides | task_decides | T_φ | T_min | T_max | m | predicted intent gain | "
+        ("| intent values " if sources else "")
+        + "| intent_decides | task_decides | T_φ | T_min | T_max | m | predicted intent gain | "
         + ("fitted intent value [95 % bootstrap] | " if fitted else "")
         + "overturned | predicted retention [95 % bootstrap] | |"
     )
-    print("|---|---|---|---|---|---|---|---|---|---|" + ("---|" if fitted else ""))
+    print(("|---" if sources else "") + "|---|---|---|---|---|---|---|---|---|---|" + ("---|" if fitted else ""))
     for candidate in front:
         s, q = candidate.settings, candidate.quantiles
         low, high = candidate.retention_interval
@@ -104,7 +109,8 @@ def main() -> None:
             v_low, v_high = candidate.intent_value_interval
             value = f"{candidate.intent_value:.4g} [{v_low:.4g}, {v_high:.4g}] | "
         print(
-            f"| {q['intent_decides']:g} | {q['task_decides']:g} | {s['t_task']:.4g} | {s['t_min']:.4g} | "
+            (f"| {candidate.intent_values} " if sources else "")
+            + f"| {q['intent_decides']:g} | {q['task_decides']:g} | {s['t_task']:.4g} | {s['t_min']:.4g} | "
             f"{s['t_max']:.4g} | {s['slope']:.4g} | {candidate.intent_gain:.4g} | {value}{candidate.overturned:.3f} | "
             f"{candidate.retention:.3f} [{low:.3f}, {high:.3f}] | {mark} |"
         )

@@ -218,6 +218,8 @@ def test_pipeline_calibration_steps_no_env_and_is_cached(trained_run, monkeypatc
         "rules",
         "intent",
         "fusion_operator",  # the default selection replays the operator along the stored episodes
+        "intent_values",  # auto, the default: the front compares the continuation values too
+        "continuation_updates",
     }
     assert saved["selection"]["select"] == "predicted"
     # Reused without the storage while the checkpoints are unchanged; recomputed (and refused without it) otherwise.
@@ -278,6 +280,7 @@ def test_predicted_selection_chooses_the_most_wishful_candidate_within_budget(tr
             "fusion.calibration.fitted_updates=40",
             "fusion.calibration.retention_budget=0.5",
             "fusion.calibration.prediction_gamma=0.99",
+            "fusion.intent_values=rudder",  # one source of values (auto: test_auto_intent_values_...)
         ],
     )
     payload = calibrate_run(config)
@@ -418,6 +421,69 @@ def test_fusion_on_continuation_values_is_fitted_once_and_evaluated(trained_run,
     # Reused, not refitted, while the checkpoints and the settings are unchanged.
     monkeypatch.setattr(calibration, "fit_continuation_intent", lambda *a, **k: pytest.fail("refitted"))
     assert isinstance(load_fusion_intent(config), ContinuationIntent)
-    assert not isinstance(load_fusion_intent(trained_run), ContinuationIntent)  # the default: the intent model
+    rudder = apply_overrides(trained_run, ["fusion.intent_values=rudder"])
+    assert not isinstance(load_fusion_intent(rudder), ContinuationIntent)  # the trained intent model
     with pytest.raises(ConfigError, match="fusion.intent_values"):
         apply_overrides(trained_run, ["fusion.intent_values=other"])
+
+
+def test_auto_intent_values_are_chosen_with_the_setting_by_the_front(trained_run, tmp_path):
+    """``fusion.intent_values=auto``: every candidate enters the front twice, fused with the trained model's values and
+    with their continuation under the task policy, all valued by the trained model's r' in the same fits; the choice
+    names its values, the resolved config reads them, and without a prediction they are the trained model's."""
+    from torchrl_fusion.calibration import ContinuationIntent
+    from torchrl_fusion.pipeline.calibration import load_fusion_intent
+
+    overrides = [
+        f"run.dir={tmp_path}",
+        f"run.inherit=[{trained_run['run']['dir']}]",
+        "fusion.intent_values=auto",
+        "fusion.continuation_updates=30",
+        "fusion.calibration.fitted_updates=40",
+        "fusion.calibration.retention_budget=0.1",
+    ]
+    config = apply_overrides(trained_run, overrides)
+    payload = calibrate_run(config)
+    front, chosen = payload["selection"]["front"], payload["selection"]["chosen"]
+    names = [c["intent_values"] for c in front]
+    assert names == ["rudder"] * 6 + ["task_continuation"] * 6
+    assert [c["quantiles"] for c in front[:6]] == [c["quantiles"] for c in front[6:]]
+    within = [c for c in front if c["retention_interval"][0] >= 0.1]
+    if within:
+        assert front[chosen]["intent_value"] == max(c["intent_value"] for c in within)
+    assert payload["intent_values"] == front[chosen]["intent_values"]
+    assert payload["inputs"]["intent_values"] == "auto"
+    resolved, sources = resolve_fusion(config)
+    assert resolved["fusion"]["intent_values"] == payload["intent_values"]
+    assert sources["settings"]["intent_values"] == "calibrated"
+    expected = ContinuationIntent if payload["intent_values"] == "task_continuation" else IntentLSTM
+    assert isinstance(load_fusion_intent(resolved), expected)
+    with pytest.raises(ValueError, match="intent_values=auto names no module"):
+        load_fusion_intent(config)
+    # No prediction, no choice: the trained model's values.
+    by_rules = apply_overrides(config, ["fusion.calibration.select=rules"])
+    assert resolve_fusion(by_rules)[0]["fusion"]["intent_values"] == "rudder"
+    explicit = apply_overrides(
+        config, ["fusion.t_task=0.1", "fusion.t_min=0.1", "fusion.t_max=1", "fusion.eta=0", "fusion.slope=1"]
+    )
+    resolved, sources = resolve_fusion(explicit)
+    assert resolved["fusion"]["intent_values"] == "rudder" and "intent_values" not in sources["settings"]
+    first_order = apply_overrides(config, ["fusion.calibration.adherence_estimator=first_order"])
+    payload = calibrate_run(first_order)
+    assert "intent_values" not in payload["inputs"] and {c["intent_values"] for c in payload["selection"]["front"]} == {
+        None
+    }
+    assert resolve_fusion(first_order)[0]["fusion"]["intent_values"] == "rudder"
+
+
+def test_the_fallback_keeps_the_fronts_first_intent_values():
+    """Where no candidate keeps the budget, the cautious setting of the first source (the trained model's values)."""
+    from torchrl_fusion.calibration import CandidatePrediction, choose_by_prediction
+
+    def candidate(source, intent_decides, kept):
+        quantiles = {"intent_decides": intent_decides, "task_decides": 0.75}
+        return CandidatePrediction({}, quantiles, 0.0, 0.0, kept, (kept - 0.2, kept), 1.0, (0.9, 1.1), source)
+
+    front = [candidate("rudder", 0.75, 0.9), candidate("task_continuation", 0.5, 0.9), candidate("rudder", 0.9, 0.9)]
+    chosen, within = choose_by_prediction(front)
+    assert not within and chosen is front[0]

@@ -41,6 +41,7 @@ TINY = [
     "evaluate.methods=[dqn,dynamic]",
     # The predicted front's fitted Q evaluation at a test's scale (3000 updates by default: ~20 s a calibration).
     "fusion.calibration.fitted_updates=60",
+    "fusion.continuation_updates=60",  # the continuation values the front compares (intent_values: auto)
 ]
 
 

@@ -236,6 +236,7 @@ def test_a_dqn_trained_by_a_plain_torchrl_script_is_personalised_end_to_end(tmp_
         "evaluate.episodes=4",
         "evaluate.num_envs=4",
         "fusion.calibration.fitted_updates=60",  # the predicted front at a test's scale (3000 updates by default)
+        "fusion.continuation_updates=60",  # the continuation values the front compares (intent_values: auto)
     ]
     config = load_config("config", overrides)
     summary = run_pipeline(config, log=lambda *_: None)
@@ -303,6 +304,7 @@ def test_the_python_api_personalises_the_plain_dqn_and_the_fused_actor_runs_in_a
             "intent.episodes=all",
             "intent.updates=10",
             "fusion.calibration.fitted_updates=60",  # the predicted front at a test's scale
+            "fusion.continuation_updates=60",  # the continuation values the front compares (intent_values: auto)
         ],
     )
     assert run.task()["stored_episodes"] > 0 and run.intent()["labelled_episodes"] > 0

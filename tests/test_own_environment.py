@@ -283,6 +283,7 @@ def test_the_acrobot_example_records_an_action_signal_and_judges_a_named_episode
             "evaluate.episodes=4",
             "evaluate.num_envs=4",
             "fusion.calibration.fitted_updates=60",  # the predicted front at a test's scale (3000 updates by default)
+            "fusion.continuation_updates=60",  # the continuation values the front compares (intent_values: auto)
         ],
     )
     summary = run_pipeline(config, log=lambda *_: None)

@@ -123,6 +123,7 @@ TINY = [
     "fusion.t_min=0.5",
     "fusion.t_max=2.0",
     "fusion.calibration.fitted_updates=60",  # the predicted front at a test's scale
+    "fusion.continuation_updates=60",  # the continuation values the front compares (intent_values: auto)
 ]
 
 
@@ -168,6 +169,7 @@ def test_the_worked_example_runs_every_stage(tmp_path, monkeypatch):
             "evaluate.seeds=1",
             "evaluate.episodes=8",
             "fusion.calibration.fitted_updates=60",  # the predicted front at a test's scale (3000 updates by default)
+            "fusion.continuation_updates=60",  # the continuation values the front compares (intent_values: auto)
         ],
     )
     summary = run_pipeline(config, log=lambda *_: None)
@@ -228,6 +230,7 @@ def test_an_installed_package_runs_the_quickstart_from_another_directory(tmp_pat
             "evaluate.episodes=2",
             "evaluate.methods=[dqn,dynamic]",
             "fusion.calibration.fitted_updates=60",
+            "fusion.continuation_updates=60",  # the continuation values the front compares (intent_values: auto)
         ],
         cwd=work,
         env=env,

@@ -36,21 +36,22 @@ runs:
       dynamic: {undesired_visits: 0.006 ± 0.005, score: 1.000 ± 0.000}
   # The same checkpoints with every fusion setting calibrated from the stored episodes (fusion.calibrate, no value
   # chosen by running the env); calibration.json in each run dir records what was measured and chosen.
+  # fusion.intent_values=rudder: measured before intent_values: auto became the default (calibration.json holds that choice).
   - name: preference_calibrated
     label: Preference (calibrated from stored data)
     base: preference.yaml
     baselines_from: preference
-    overrides: [fusion.t_task=null, fusion.t_min=null, fusion.t_max=null, fusion.eta=null, fusion.slope=null]
+    overrides: [fusion.t_task=null, fusion.t_min=null, fusion.t_max=null, fusion.eta=null, fusion.slope=null, fusion.intent_values=rudder]
     paper: *preference
   - name: mixed_calibrated
     label: Mixed (calibrated from stored data)
     base: mixed.yaml
     baselines_from: mixed
-    overrides: [fusion.t_task=null, fusion.t_min=null, fusion.t_max=null, fusion.eta=null, fusion.slope=null]
+    overrides: [fusion.t_task=null, fusion.t_min=null, fusion.t_max=null, fusion.eta=null, fusion.slope=null, fusion.intent_values=rudder]
     paper: *mixed
   - name: avoidance_calibrated
     label: Avoidance (calibrated from stored data)
     base: avoidance.yaml
     baselines_from: avoidance
-    overrides: [fusion.t_task=null, fusion.t_min=null, fusion.t_max=null, fusion.eta=null, fusion.slope=null]
+    overrides: [fusion.t_task=null, fusion.t_min=null, fusion.t_max=null, fusion.eta=null, fusion.slope=null, fusion.intent_values=rudder]
     paper: *avoidance

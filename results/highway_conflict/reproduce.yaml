@@ -19,9 +19,10 @@ runs:
       score: 34.92 ± 0.70
 # The same checkpoints with every fusion setting calibrated from the stored episodes (fusion.calibrate, no value
 # chosen by running the env); DQN, RUDDER and MORL do not read the fusion settings and come from the hand-tuned run.
+# fusion.intent_values=rudder: measured before intent_values: auto became the default (calibration.json holds that choice).
 - name: preference_calibrated
   label: Preference + speed limit (calibrated from stored data)
   base: preference.yaml
   baselines_from: preference
-  overrides: [fusion.t_task=null, fusion.t_min=null, fusion.t_max=null, fusion.eta=null, fusion.slope=null, 'evaluate.methods=[dynamic]']
+  overrides: [fusion.t_task=null, fusion.t_min=null, fusion.t_max=null, fusion.eta=null, fusion.slope=null, fusion.intent_values=rudder, 'evaluate.methods=[dynamic]']
   paper: *preference

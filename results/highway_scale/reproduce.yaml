@@ -16,12 +16,13 @@ runs:
     rudder: {desired_lane_visits: 31.84 ± 3.45, hits: 0.30 ± 0.06, score: 28.45 ± 1.65}
     morl: {desired_lane_visits: 11.58 ± 1.12, hits: 0.07 ± 0.01, score: 38.14 ± 0.30}
     dynamic: {desired_lane_visits: 29.91 ± 1.38, hits: 0.06 ± 0.01, score: 39.27 ± 0.59}
+# fusion.intent_values=rudder: measured before intent_values: auto became the default (calibration.json holds that choice).
 - name: preference_calibrated
   label: Preference (calibrated from stored data)
   base: ../highway_table4/preference.yaml
   baselines_from: preference
   overrides: [evaluate.seeds=10, evaluate.episodes=30, fusion.t_task=null, fusion.t_min=null, fusion.t_max=null,
-              fusion.eta=null, fusion.slope=null, 'evaluate.methods=[dynamic]']
+              fusion.eta=null, fusion.slope=null, fusion.intent_values=rudder, 'evaluate.methods=[dynamic]']
   paper: *preference
 - name: avoidance
   label: Avoidance (hand-tuned temperatures)
@@ -38,7 +39,7 @@ runs:
   base: ../highway_table4/avoidance.yaml
   baselines_from: avoidance
   overrides: [evaluate.seeds=10, evaluate.episodes=30, fusion.t_task=null, fusion.t_min=null, fusion.t_max=null,
-              fusion.eta=null, fusion.slope=null, 'evaluate.methods=[dynamic]']
+              fusion.eta=null, fusion.slope=null, fusion.intent_values=rudder, 'evaluate.methods=[dynamic]']
   paper: *avoidance
 - name: mixed
   label: Mixed (hand-tuned temperatures)
@@ -55,7 +56,7 @@ runs:
   base: ../highway_table4/mixed.yaml
   baselines_from: mixed
   overrides: [evaluate.seeds=10, evaluate.episodes=30, fusion.t_task=null, fusion.t_min=null, fusion.t_max=null,
-              fusion.eta=null, fusion.slope=null, 'evaluate.methods=[dynamic]']
+              fusion.eta=null, fusion.slope=null, fusion.intent_values=rudder, 'evaluate.methods=[dynamic]']
   paper: *mixed
 - name: binary
   label: Preference, binary feedback (hand-tuned temperatures)
@@ -70,7 +71,7 @@ runs:
   base: ../highway_binary/preference.yaml
   baselines_from: binary
   overrides: [evaluate.seeds=10, evaluate.episodes=30, fusion.t_task=null, fusion.t_min=null, fusion.t_max=null,
-              fusion.eta=null, fusion.slope=null, 'evaluate.methods=[dynamic]']
+              fusion.eta=null, fusion.slope=null, fusion.intent_values=rudder, 'evaluate.methods=[dynamic]']
   paper: *binary
 - name: conflict
   label: Preference + speed limit (hand-tuned temperatures)
@@ -85,5 +86,5 @@ runs:
   base: ../highway_conflict/preference.yaml
   baselines_from: conflict
   overrides: [evaluate.seeds=10, evaluate.episodes=30, fusion.t_task=null, fusion.t_min=null, fusion.t_max=null,
-              fusion.eta=null, fusion.slope=null, 'evaluate.methods=[dynamic]']
+              fusion.eta=null, fusion.slope=null, fusion.intent_values=rudder, 'evaluate.methods=[dynamic]']
   paper: *conflict

@@ -9,11 +9,18 @@ fitted-Q retention (:func:`~torchrl_fusion.calibration.predict_retention`); with
 default) also by the intent reward ``r'`` it collects *following* the setting, by the same joint fitted Q evaluation
 (:func:`~torchrl_fusion.calibration.fitted_policy_values` with ``r'`` as the reward), which accounts for where the
 fused actions lead — the first-order gain trusts ``Q'`` one step at a time.
+
+With ``intent_values`` the candidates come from several sources of the intent's action values (the trained model's
+``Q'`` and, for example, its values under the task policy's continuation,
+:func:`~torchrl_fusion.calibration.fit_continuation_intent`), each calibrated and fused with its own values, and all
+scored in the same joint fits against one reference by the same reward, the trained model's ``r'`` — so the selection
+chooses the source with the setting.
 """
 
 from __future__ import annotations
 
 import itertools
+from collections.abc import Mapping
 from dataclasses import asdict, dataclass
 
 import torch
@@ -57,6 +64,8 @@ class CandidatePrediction:
         intent_value (float, optional): with ``adherence="fitted"``, the fitted-Q value of ``r'`` following the
             candidate minus following the task's greedy policy, at the stored episodes' first states (units of ``Q'``).
         intent_value_interval (tuple, optional): its 95 % bootstrap interval over the stored episodes.
+        intent_values (str, optional): the name of the intent action values the candidate fuses, where the front
+            compared several (:func:`predicted_front`'s ``intent_values``); ``None`` for the intent module's own.
     """
 
     settings: dict
@@ -67,6 +76,7 @@ class CandidatePrediction:
     retention_interval: tuple[float, float]
     intent_value: float | None = None
     intent_value_interval: tuple[float, float] | None = None
+    intent_values: str | None = None
 
     @property
     def adherence(self) -> float:
@@ -92,6 +102,7 @@ def predicted_front(
     fitting: dict | None = None,
     estimator: str = "joint",
     adherence: str = "fitted",
+    intent_values: Mapping[str, TensorDictModuleBase] | None = None,
     **rules,
 ) -> list[CandidatePrediction]:
     """Every candidate setting with its predicted intent gain and retention (no environment step).
@@ -118,6 +129,13 @@ def predicted_front(
         adherence (str, optional): ``"fitted"`` (default; joint estimator only): the candidates are ranked by
             :attr:`CandidatePrediction.intent_value`, ``r'`` valued by one more joint fit (the same policies, ``r'`` as
             the reward). ``"first_order"``: by the first-order intent gain (needed with ``estimator="task_copy"``).
+        intent_values (Mapping[str, TensorDictModuleBase], optional): named modules writing the intent's action values
+            the fusion may read instead of ``intent_module``'s (e.g. ``{"rudder": intent_module,
+            "task_continuation": continuation}``): every candidate quantile pair is calibrated and fused with each, and
+            all of them are valued in the same fits, their adherence by ``intent_module``'s ``r'`` (the trained model's
+            account of the wish; ``adherence="fitted"`` only: a first-order gain is in each source's own units). The
+            candidates come in the mapping's order, each with :attr:`CandidatePrediction.intent_values` set. Defaults
+            to ``None``: ``intent_module``'s own values only.
         **rules: the other rule constants (``task_entropy``, ``slope_factor``, ``eta_rule``).
     """
     if adherence not in ADHERENCE_ESTIMATORS:
@@ -130,34 +148,49 @@ def predicted_front(
         raise ValueError(f"quantiles may name intent_decides and task_decides only, got {sorted(unknown)}.")
     rules = {k: v for k, v in rules.items() if k not in CANDIDATE_QUANTILES}
     keys = keys if keys is not None else FusionKeys()
+    if intent_values is not None and not intent_values:
+        raise ValueError("intent_values names no module; pass None for the intent module's own values.")
+    if intent_values is not None and adherence != "fitted":
+        raise ValueError(
+            "intent_values compares sources by the fitted intent value (adherence='fitted'); a first-order gain is in "
+            "each source's own units."
+        )
+    sources = {None: intent_module} if intent_values is None else dict(intent_values)
     values = stored_action_values(episodes, task_module, intent_module, keys=keys, window=intent_window)
     q, qi, legal, valid = values
     actions = action_to_index(episodes.get(keys.action), action_space, episodes.batch_size, q.shape[-1], "action")
     legal = legal | ~valid.unsqueeze(-1)
     pairs = list(itertools.product(quantiles["intent_decides"], quantiles["task_decides"]))
     candidates = []
-    for intent_decides, task_decides in pairs:
-        calibration = calibrate_fusion(
-            episodes,
-            task_module,
-            intent_module,
-            keys=keys,
-            action_space=action_space,
-            intent_window=intent_window,
-            action_values=values,
-            **{**DEFAULT_RULES, **rules, "intent_decides": intent_decides, "task_decides": task_decides},
-        )
-        settings = calibration.fusion_settings()
-        first_order = predict_greedy_fusion(q, qi, legal, valid, actions, **settings, fusion=fusion)
-        log_prob, _ = replay_fused_log_prob(q.double(), qi.double(), legal, valid, actions, **settings, fusion=fusion)
-        candidates.append(
-            (settings, {"intent_decides": intent_decides, "task_decides": task_decides}, first_order, log_prob)
-        )
+    for name, module in sources.items():
+        if module is not intent_module:
+            source_values = stored_action_values(episodes, task_module, module, keys=keys, window=intent_window)
+        else:
+            source_values = values
+        q_source = source_values[1]
+        for intent_decides, task_decides in pairs:
+            calibration = calibrate_fusion(
+                episodes,
+                task_module,
+                module,
+                keys=keys,
+                action_space=action_space,
+                intent_window=intent_window,
+                action_values=source_values,
+                **{**DEFAULT_RULES, **rules, "intent_decides": intent_decides, "task_decides": task_decides},
+            )
+            settings = calibration.fusion_settings()
+            first_order = predict_greedy_fusion(q, q_source, legal, valid, actions, **settings, fusion=fusion)
+            log_prob, _ = replay_fused_log_prob(
+                q.double(), q_source.double(), legal, valid, actions, **settings, fusion=fusion
+            )
+            quantiles_of = {"intent_decides": intent_decides, "task_decides": task_decides}
+            candidates.append((settings, quantiles_of, first_order, log_prob, name))
     log_probs = [c[3] for c in candidates]
     estimates = _retention_estimates(
         episodes, task_module, log_probs, q, legal, actions, valid, gamma, estimator, fitting, progress
     )
-    intent_values = [(None, None)] * len(candidates)
+    fitted = [(None, None)] * len(candidates)
     if adherence == "fitted":
         values = fitted_policy_values(
             episodes,
@@ -169,7 +202,7 @@ def predicted_front(
             reward=shifted_intent_reward(qi, legal, valid, actions),
             **dict(fitting or {}),
         ).mean(1)  # [P + 1, K]: each policy's r' value per stored episode, over the fits
-        intent_values = [bootstrap_mean_interval(v - values[-1]) for v in values[:-1]]
+        fitted = [bootstrap_mean_interval(v - values[-1]) for v in values[:-1]]
     return [
         CandidatePrediction(
             settings=settings,
@@ -180,9 +213,10 @@ def predicted_front(
             retention_interval=estimate.retention_interval(),
             intent_value=value,
             intent_value_interval=interval,
+            intent_values=name,
         )
-        for (settings, quantiles_of, first_order, _), estimate, (value, interval) in zip(
-            candidates, estimates, intent_values
+        for (settings, quantiles_of, first_order, _, name), estimate, (value, interval) in zip(
+            candidates, estimates, fitted
         )
     ]
 
@@ -234,7 +268,8 @@ def choose_by_prediction(front: list[CandidatePrediction], budget: float = 0.95)
     value where there is one, else the first-order intent gain) among those whose predicted retention keeps ``budget``
     with confidence — the lower end of its 95 % interval at least ``budget``; where none does, the candidate that gives
     the intent the least say (the lowest ``intent_decides``, then the highest ``task_decides``: the rules' own setting
-    among :data:`CANDIDATE_QUANTILES`).
+    among :data:`CANDIDATE_QUANTILES`), of the front's first source of intent values
+    (:attr:`CandidatePrediction.intent_values`).
 
     The interval's lower end, not the point estimate, so that a prediction too uncertain to rank the candidates (Pong's
     50-step snippets of 1000-step games: intervals as wide as ``[0.57, 10.4]``) falls back to the cautious setting
@@ -266,4 +301,5 @@ def choose_by_prediction(front: list[CandidatePrediction], budget: float = 0.95)
     within = [c for c in defined if c.retention_interval[0] >= budget]
     if within:
         return max(within, key=lambda c: c.adherence), True
-    return min(front, key=lambda c: (c.quantiles["intent_decides"], -c.quantiles["task_decides"])), False
+    first_source = [c for c in front if c.intent_values == front[0].intent_values]
+    return min(first_source, key=lambda c: (c.quantiles["intent_decides"], -c.quantiles["task_decides"])), False

@@ -83,6 +83,18 @@ def _rules(config: dict) -> dict:
     return rules
 
 
+def compares_intent_values(config: dict) -> bool:
+    """Whether the calibration's front compares the trained model's values with their continuation
+    (``fusion.intent_values: auto``): only a predicted selection ranked by the fitted intent value can, since a
+    first-order gain is in each source's own units; otherwise ``auto`` reads the trained model's values."""
+    rules = _rules(config)
+    return (
+        config["fusion"]["intent_values"] == "auto"
+        and rules["select"] == "predicted"
+        and rules["adherence_estimator"] == "fitted"
+    )
+
+
 def _inputs(config: dict, run) -> dict:
     """What a calibration depends on: the checkpoints it reads and the labelling that picks its episodes."""
     inputs = {}
@@ -106,8 +118,11 @@ def _inputs(config: dict, run) -> dict:
         for k, v in config["intent"].items()
         if k not in ("updates", "resume", "checkpoint_every") and not (k in ("pairs", "noise") and v is None)
     }
-    if config["fusion"]["intent_values"] != "rudder":  # only then: earlier calibrations keep their inputs
-        inputs["intent_values"] = config["fusion"]["intent_values"]
+    values = config["fusion"]["intent_values"]
+    if values == "auto" and not compares_intent_values(config):
+        values = "rudder"  # nothing compared, nothing chosen: the trained model's values
+    if values != "rudder":  # only then: earlier calibrations keep their inputs
+        inputs["intent_values"] = values
         inputs["continuation_updates"] = config["fusion"]["continuation_updates"]
     window = intent_window(config)
     if window is not None:  # only then: calibrations of whole-episode runs keep their inputs
@@ -148,7 +163,7 @@ def calibration_inputs(config: dict, fusion_intent: bool = True):
     drawn = min(asked, len(storage)) if isinstance(asked, int) else episodes_to_label(asked, len(storage))
     episodes = label_episodes({**config, "intent": {**config["intent"], "episodes": drawn}}, storage, generator)
     task_module, intent = load_task_actor(config).module[0], load_intent_model(config)
-    if fusion_intent:
+    if fusion_intent and config["fusion"]["intent_values"] != "auto":  # auto: the trained model, the front compares
         intent = load_fusion_intent(config, (episodes, task_module, intent))
     return storage, episodes, task_module, intent
 
@@ -167,7 +182,7 @@ def _continuation_inputs(config: dict, run) -> dict:
     }
 
 
-def load_fusion_intent(config: dict, stored: tuple | None = None):
+def load_fusion_intent(config: dict, stored: tuple | None = None, values: str | None = None):
     """The intent module the fusion reads (``fusion.intent_values``): the trained intent model (``"rudder"``), or its
     values under the task policy's continuation (``"task_continuation"``,
     :func:`~torchrl_fusion.calibration.fit_continuation_intent`), read from ``checkpoints/intent_continuation.pt``
@@ -175,12 +190,19 @@ def load_fusion_intent(config: dict, stored: tuple | None = None):
     are unchanged, else fitted on the intent stage's labelled episodes and saved there (no environment step).
 
     Args:
-        config (dict): a validated config.
+        config (dict): a validated config; ``fusion.intent_values: auto`` is resolved first
+            (:func:`resolve_fusion`), or ``values`` named.
         stored (tuple, optional): ``(episodes, task_module, intent_model)`` already loaded (the calibration's).
+        values (str, optional): ``"rudder"`` or ``"task_continuation"`` instead of ``fusion.intent_values``.
     """
 
+    values = config["fusion"]["intent_values"] if values is None else values
+    if values == "auto":
+        raise ValueError(
+            "fusion.intent_values=auto names no module until the calibration has chosen one (resolve_fusion)."
+        )
     intent = stored[2] if stored is not None else load_intent_model(config)
-    if config["fusion"]["intent_values"] == "rudder":
+    if values == "rudder":
         return intent
     run = RunDirectory(config)
     inputs = json.loads(json.dumps(_continuation_inputs(config, run)))
@@ -227,7 +249,9 @@ def prediction_gamma_of(config: dict) -> float:
 def predicted_choice(config: dict, episodes, task_module, intent, budget: float, updates: int):
     """``fusion.calibration.select=predicted``: the predicted front of ``config``'s candidates on ``episodes``
     (:func:`~torchrl_fusion.calibration.predicted_front`, the other rule constants from ``fusion.calibration``) and
-    the choice at ``budget`` (:func:`~torchrl_fusion.calibration.choose_by_prediction`).
+    the choice at ``budget`` (:func:`~torchrl_fusion.calibration.choose_by_prediction`). With
+    ``fusion.intent_values: auto`` the front holds every candidate twice, fused with the trained model's values
+    (``intent``) and with their continuation under the task policy, all scored by the trained model's ``r'``.
 
     Returns:
         ``(front, chosen, within_budget)``.
@@ -239,10 +263,15 @@ def predicted_choice(config: dict, episodes, task_module, intent, budget: float,
             f"fusion.operator is {operator!r}."
         )
     rules = {k: v for k, v in _rules(config).items() if k not in _SELECTION_KEYS}
+    alternatives = None
+    if compares_intent_values(config):  # ``intent`` is then the trained model (calibration_inputs)
+        continuation = load_fusion_intent(config, (episodes, task_module, intent), values="task_continuation")
+        alternatives = {"rudder": intent, "task_continuation": continuation}
     front = predicted_front(
         episodes,
         task_module,
         intent,
+        intent_values=alternatives,
         gamma=prediction_gamma_of(config),
         action_space=registration(config).action_space,
         intent_window=intent_window(config),
@@ -307,6 +336,8 @@ def calibrate_run(config: dict) -> dict:
     if select == "predicted":
         front, chosen, within = predicted_choice(config, episodes, task_module, intent, budget, updates)
         payload["settings"] = chosen.settings
+        if chosen.intent_values is not None:
+            payload["intent_values"] = chosen.intent_values
         payload["selection"] = {
             "select": "predicted",
             "retention_budget": budget,
@@ -330,7 +361,8 @@ def resolve_fusion(config: dict) -> tuple[dict, dict]:
     """``config`` with every null fusion setting filled in, and where each value came from.
 
     Returns:
-        ``(config, sources)``: a copy of ``config`` whose ``fusion`` section holds numbers only, and
+        ``(config, sources)``: a copy of ``config`` whose ``fusion`` section holds numbers only (and
+        ``fusion.intent_values: auto`` the values the calibration chose, else ``"rudder"``), and
         ``{"settings": {name: "explicit" | "calibrated" | "paper"}, "calibration": payload or None}``.
 
     Raises:
@@ -351,13 +383,18 @@ def resolve_fusion(config: dict) -> tuple[dict, dict]:
     resolved = copy.deepcopy(config)
     for name in missing:
         resolved["fusion"][name] = float(values[name])
+    if fusion["intent_values"] == "auto":  # chosen with the setting; the trained model's where nothing was compared
+        resolved["fusion"]["intent_values"] = (calibration or {}).get("intent_values", "rudder")
+        if "intent_values" in (calibration or {}):
+            sources["intent_values"] = "calibrated"
     settings = resolved["fusion"]
     if "dynamic" in config["evaluate"]["methods"] and settings["t_min"] > settings["t_max"]:
         raise ConfigError(
             f"fusion.t_min = {settings['t_min']:.4g} ({sources['t_min']}) exceeds fusion.t_max = "
             f"{settings['t_max']:.4g} ({sources['t_max']}); give both, or neither."
         )
-    return resolved, {"settings": {name: sources[name] for name in FUSION_SETTINGS}, "calibration": calibration}
+    names = (*FUSION_SETTINGS, *(["intent_values"] if "intent_values" in sources else []))
+    return resolved, {"settings": {name: sources[name] for name in names}, "calibration": calibration}
 
 
 def resolve_fusion_settings(config: dict) -> FusionSettings:

@@ -25,6 +25,7 @@ from torchrl_fusion.pipeline.calibration import (
 from torchrl_fusion.pipeline.config import FUSION_SETTINGS
 from torchrl_fusion.pipeline.factories import greedy_episodes, registration
 from torchrl_fusion.pipeline.fusion_settings import FusionTransforms
+from torchrl_fusion.pipeline.intent import load_intent_model
 from torchrl_fusion.pipeline.reporting import (
     _calibration_summary,
     _plots,
@@ -61,7 +62,7 @@ def checkpoint_digests(config: dict) -> dict[str, str | None]:
     methods = config["evaluate"]["methods"]
     stages = ["task", *([] if reads_no_intent_model(methods) else ["intent"]), *(["morl"] if "morl" in methods else [])]
     stages += ["vae"] if run.find_checkpoint("vae") is not None and "intent" in stages else []
-    if "intent" in stages and config["fusion"]["intent_values"] != "rudder":
+    if "intent" in stages and config["fusion"]["intent_values"] == "task_continuation":  # auto: as resolved
         stages.append(CONTINUATION_STAGE)
     return _digests(run, stages)
 
@@ -165,7 +166,9 @@ def evaluation_unit(config: dict, method: str, seed_index: int) -> dict:
         # No intent model yet: the greedy Q-network alone (the same actions: the intent model beside DQN only tracks g).
         episodes = greedy_episodes(config, morl_actor or task_actor, seed=seed, **quota)
     else:
-        intent = load_fusion_intent(config)
+        # RUDDER as a policy is the paper's baseline: the trained model's values, whichever values the fusion reads
+        # (its unit's inputs name the intent checkpoint alone); DQN and MORL do not read them.
+        intent = load_intent_model(config) if method in FUSION_FREE_CHECKPOINTS else load_fusion_intent(config)
         # Numbers already where the plan resolved them; an evaluation of DQN / MORL alone leaves them to this unit.
         settings = resolve_fusion_settings(config)
         actor = build_actor(settings, method, task_actor, intent, morl_actor, action_space=reg.action_space)
@@ -222,8 +225,8 @@ class EvaluationPlan:
         if reads_no_intent_model(config["evaluate"]["methods"]):  # DQN / MORL alone: no fusion setting is read
             self.config, self.fusion_sources = config, {"settings": {}, "calibration": None}
         else:
-            if config["fusion"]["intent_values"] != "rudder":
-                load_fusion_intent(config)  # fitted here, once, before any unit reads it
+            if config["fusion"]["intent_values"] == "task_continuation":
+                load_fusion_intent(config)  # fitted here, once, before any unit reads it (auto: by the calibration)
             self.config, self.fusion_sources = resolve_fusion(config)
         self.name = name or config["run"]["dir"]
         evaluate_cfg = self.config["evaluate"]

@@ -74,10 +74,14 @@ def fusion_line(fusion: dict, sources: dict | None = None) -> str:
     if any(fusion.get(name) is None for name in names):
         return "not used (no method of this evaluation reads the fusion settings)"
     sources = sources or {}
-    return ", ".join(
+    line = ", ".join(
         f"{symbol} = {fusion[name]:.4g}" + (f" ({sources[name]})" if name in sources else "")
         for name, symbol in names.items()
     )
+    values = fusion.get("intent_values", "rudder")
+    if values != "rudder" or "intent_values" in sources:  # the paper's values, unless chosen or asked for otherwise
+        line += f"; intent values {values}" + (f" ({sources['intent_values']})" if "intent_values" in sources else "")
+    return line
 
 
 def _spread(values: torch.Tensor, mask: torch.Tensor) -> float:

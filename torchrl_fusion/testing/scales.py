@@ -16,6 +16,7 @@ QUICKSTART_TINY = (
     "evaluate.num_envs=4",
     # The predicted front's fitted Q evaluation at a test's scale (3000 updates by default: ~20 s a calibration).
     "fusion.calibration.fitted_updates=60",
+    "fusion.continuation_updates=60",  # the continuation values the front compares (fusion.intent_values: auto)
 )
 """Overrides of the ``quickstart`` config: every stage in about a minute on 2 cores (``tests/test_pipeline.py``,
 ``benchmarks/probe_faults.py``)."""

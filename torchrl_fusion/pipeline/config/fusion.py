@@ -26,7 +26,7 @@ PAPER_FUSION = {"t_task": 0.4, "t_min": 1.0, "t_max": 10.0, "eta": 0.0, "slope":
 FUSION_SETTINGS = tuple(PAPER_FUSION)
 
 
-INTENT_VALUES = ("rudder", "task_continuation")
+INTENT_VALUES = ("rudder", "task_continuation", "auto")
 """What ``fusion.intent_values`` may name (:func:`torchrl_fusion.pipeline.intent.load_fusion_intent`)."""
 
 
@@ -123,10 +123,12 @@ class FusionConfig:
     # Restart the intent model every N steps at run time (transforms.IntentWindow): "snippet" (the default) uses
     # intent.snippet_length, the length it was trained on (none when trained on whole episodes); null: never; or N.
     intent_window: Any = "snippet"
-    # Which intent values the fusion reads: "rudder" (the intent model's Q', the paper's) or "task_continuation"
+    # Which intent values the fusion reads: "rudder" (the intent model's Q', the paper's), "task_continuation"
     # (r' re-evaluated under the task's greedy policy by fitted Q evaluation, calibration.fit_continuation_intent;
-    # fitted once from the stored episodes and kept as checkpoints/intent_continuation.pt).
-    intent_values: str = "rudder"
+    # fitted once from the stored episodes and kept as checkpoints/intent_continuation.pt) or "auto" (both enter the
+    # predicted front and the selection chooses one with the setting; "rudder" where no front compares them: explicit
+    # settings, select: rules, adherence_estimator: first_order).
+    intent_values: str = "auto"
     continuation_updates: int = 3000
 
     def __post_init__(self):
