@@ -20,7 +20,8 @@ import torch
 
 from benchmarks.common import machine_description
 from torchrl_fusion.pipeline import load_config
-from torchrl_fusion.pipeline.calibration import calibration_inputs, predicted_choice
+from torchrl_fusion.pipeline.calibration import predicted_choice
+from torchrl_fusion.pipeline.fusion_intent import calibration_inputs
 
 RUNS = {"grid mixed": "results/grid_table2/mixed.yaml", "pong table 5": "results/pong_table5/preference.yaml"}
 

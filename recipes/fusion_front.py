@@ -23,8 +23,9 @@ import time
 from pathlib import Path
 
 from torchrl_fusion.pipeline import load_config
-from torchrl_fusion.pipeline.calibration import calibration_inputs, predicted_choice, prediction_gamma_of
+from torchrl_fusion.pipeline.calibration import predicted_choice, prediction_gamma_of
 from torchrl_fusion.pipeline.cli import recipe_main
+from torchrl_fusion.pipeline.fusion_intent import calibration_inputs
 
 
 def _plot(front, chosen, budget: float, title: str, path: Path, fitted: bool) -> None:

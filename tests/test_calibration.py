@@ -398,10 +398,10 @@ def test_evaluation_prints_the_predicted_beside_the_measured_retention(trained_r
 def test_fusion_on_continuation_values_is_fitted_once_and_evaluated(trained_run, tmp_path, monkeypatch):
     """``fusion.intent_values=task_continuation``: fitted from the stored episodes before the evaluation's units run,
     saved as a checkpoint, reused while its inputs hold, and the calibration reads the same values."""
-    import torchrl_fusion.pipeline.calibration as calibration
+    import torchrl_fusion.pipeline.fusion_intent as fusion_intent
     from torchrl_fusion.calibration import ContinuationIntent
     from torchrl_fusion.pipeline import evaluate
-    from torchrl_fusion.pipeline.calibration import load_fusion_intent
+    from torchrl_fusion.pipeline.fusion_intent import load_fusion_intent
 
     config = apply_overrides(
         trained_run,
@@ -419,7 +419,7 @@ def test_fusion_on_continuation_values_is_fitted_once_and_evaluated(trained_run,
     assert saved["checkpoints"]["intent_continuation"] is not None
     assert json.loads((tmp_path / CALIBRATION_FILE).read_text())["inputs"]["intent_values"] == "task_continuation"
     # Reused, not refitted, while the checkpoints and the settings are unchanged.
-    monkeypatch.setattr(calibration, "fit_continuation_intent", lambda *a, **k: pytest.fail("refitted"))
+    monkeypatch.setattr(fusion_intent, "fit_continuation_intent", lambda *a, **k: pytest.fail("refitted"))
     assert isinstance(load_fusion_intent(config), ContinuationIntent)
     rudder = apply_overrides(trained_run, ["fusion.intent_values=rudder"])
     assert not isinstance(load_fusion_intent(rudder), ContinuationIntent)  # the trained intent model
@@ -432,7 +432,7 @@ def test_auto_intent_values_are_chosen_with_the_setting_by_the_front(trained_run
     with their continuation under the task policy, all valued by the trained model's r' in the same fits; the choice
     names its values, the resolved config reads them, and without a prediction they are the trained model's."""
     from torchrl_fusion.calibration import ContinuationIntent
-    from torchrl_fusion.pipeline.calibration import load_fusion_intent
+    from torchrl_fusion.pipeline.fusion_intent import load_fusion_intent
 
     overrides = [
         f"run.dir={tmp_path}",

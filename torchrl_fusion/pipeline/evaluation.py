@@ -16,14 +16,10 @@ from torchrl_fusion._io import atomic_write_json, sha256_of
 from torchrl_fusion.backends import LocalBackend, WorkUnit, make_backend
 from torchrl_fusion.envs.render import replay_gif
 from torchrl_fusion.pipeline.actors import build_actor, reads_no_intent_model
-from torchrl_fusion.pipeline.calibration import (
-    CONTINUATION_STAGE,
-    load_fusion_intent,
-    resolve_fusion,
-    resolve_fusion_settings,
-)
+from torchrl_fusion.pipeline.calibration import resolve_fusion, resolve_fusion_settings
 from torchrl_fusion.pipeline.config import FUSION_SETTINGS
 from torchrl_fusion.pipeline.factories import greedy_episodes, registration
+from torchrl_fusion.pipeline.fusion_intent import CONTINUATION_STAGE, load_fusion_intent
 from torchrl_fusion.pipeline.fusion_settings import FusionTransforms
 from torchrl_fusion.pipeline.intent import load_intent_model
 from torchrl_fusion.pipeline.reporting import (
