@@ -423,6 +423,11 @@ def test_fusion_on_continuation_values_is_fitted_once_and_evaluated(trained_run,
     assert isinstance(load_fusion_intent(config), ContinuationIntent)
     rudder = apply_overrides(trained_run, ["fusion.intent_values=rudder"])
     assert not isinstance(load_fusion_intent(rudder), ContinuationIntent)  # the trained intent model
+    # The paper's baselines read the trained model whatever the fusion reads (RUDDER's unit names it alone).
+    from torchrl_fusion.pipeline.fusion_intent import intent_module_for
+
+    assert isinstance(intent_module_for(config, "dynamic"), ContinuationIntent)
+    assert all(isinstance(intent_module_for(config, m), IntentLSTM) for m in ("rudder", "dqn", "morl"))
     with pytest.raises(ConfigError, match="fusion.intent_values"):
         apply_overrides(trained_run, ["fusion.intent_values=other"])
 

@@ -17,11 +17,12 @@ from torchrl.envs import Compose, EnvBase
 
 from torchrl_fusion.pipeline import apply_overrides, load_config, validate
 from torchrl_fusion.pipeline.actors import build_actor
-from torchrl_fusion.pipeline.calibration import resolve_fusion, resolve_fusion_settings
+from torchrl_fusion.pipeline.calibration import resolve_fusion
 from torchrl_fusion.pipeline.evaluation import evaluate
 from torchrl_fusion.pipeline.factories import build_env, registration, uses_vae
-from torchrl_fusion.pipeline.fusion_settings import FusionTransforms
-from torchrl_fusion.pipeline.intent import load_intent_model, train_intent, train_vae
+from torchrl_fusion.pipeline.fusion_intent import intent_module_for
+from torchrl_fusion.pipeline.fusion_settings import FusionSettings, FusionTransforms
+from torchrl_fusion.pipeline.intent import train_intent, train_vae
 from torchrl_fusion.pipeline.morl import train_morl
 from torchrl_fusion.pipeline.task import load_task_actor, train_task
 from torchrl_fusion.pipeline.verdicts import verdict_block
@@ -124,17 +125,20 @@ class Personalisation:
     def fused_actor(self, method: str = "dynamic") -> tuple[TensorDictModuleBase, Compose]:
         """The fused actor (``method``: ``"dynamic"``, ``"static"``, ``"dqn"``, ``"rudder"``, …) and the transforms
         an env needs under it (``InitTracker``, ``DynamicTemperature`` and the intent state's primer)."""
-        settings = resolve_fusion_settings(self.config)
-        intent = load_intent_model(self.config)
+        settings, intent = self._settings_and_intent(method)
         morl = load_task_actor(self.config, "morl") if method == "morl" else None
         task = load_task_actor(self.config)
         actor = build_actor(settings, method, task, intent, morl, action_space=registration(self.config).action_space)
         return actor, FusionTransforms.for_actor(settings, intent, method).build()
 
+    def _settings_and_intent(self, method: str):
+        """The resolved settings and the intent module ``method`` reads (the values the calibration chose)."""
+        resolved, sources = resolve_fusion(self.config)
+        return FusionSettings.from_config(resolved, sources["settings"]), intent_module_for(resolved, method)
+
     def make_env(self, num_envs: int = 1, seed: int = 0, method: str = "dynamic") -> EnvBase:
         """The registration's env with the transforms of :meth:`fused_actor`'s ``method``."""
-        settings = resolve_fusion_settings(self.config)
-        intent = load_intent_model(self.config)
+        settings, intent = self._settings_and_intent(method)
         return build_env(self.config, num_envs, seed, fusion=FusionTransforms.for_actor(settings, intent, method))
 
     def evaluate(self, overrides: Sequence[str] = ()) -> dict:

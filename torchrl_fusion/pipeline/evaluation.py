@@ -19,9 +19,8 @@ from torchrl_fusion.pipeline.actors import build_actor, reads_no_intent_model
 from torchrl_fusion.pipeline.calibration import resolve_fusion, resolve_fusion_settings
 from torchrl_fusion.pipeline.config import FUSION_SETTINGS
 from torchrl_fusion.pipeline.factories import greedy_episodes, registration
-from torchrl_fusion.pipeline.fusion_intent import CONTINUATION_STAGE, load_fusion_intent
+from torchrl_fusion.pipeline.fusion_intent import CONTINUATION_STAGE, intent_module_for, load_fusion_intent
 from torchrl_fusion.pipeline.fusion_settings import FusionTransforms
-from torchrl_fusion.pipeline.intent import load_intent_model
 from torchrl_fusion.pipeline.reporting import (
     _calibration_summary,
     _plots,
@@ -162,9 +161,7 @@ def evaluation_unit(config: dict, method: str, seed_index: int) -> dict:
         # No intent model yet: the greedy Q-network alone (the same actions: the intent model beside DQN only tracks g).
         episodes = greedy_episodes(config, morl_actor or task_actor, seed=seed, **quota)
     else:
-        # RUDDER as a policy is the paper's baseline: the trained model's values, whichever values the fusion reads
-        # (its unit's inputs name the intent checkpoint alone); DQN and MORL do not read them.
-        intent = load_intent_model(config) if method in FUSION_FREE_CHECKPOINTS else load_fusion_intent(config)
+        intent = intent_module_for(config, method)  # RUDDER's unit: the trained model, as its inputs say
         # Numbers already where the plan resolved them; an evaluation of DQN / MORL alone leaves them to this unit.
         settings = resolve_fusion_settings(config)
         actor = build_actor(settings, method, task_actor, intent, morl_actor, action_space=reg.action_space)

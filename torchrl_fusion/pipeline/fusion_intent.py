@@ -19,7 +19,7 @@ from torchrl_fusion.pipeline.intent import label_episodes, load_intent_model
 from torchrl_fusion.pipeline.run import RunDirectory, load_state_dict_checked
 from torchrl_fusion.pipeline.task import load_task_actor
 
-__all__ = ["CONTINUATION_STAGE", "calibration_inputs", "load_fusion_intent"]
+__all__ = ["CONTINUATION_STAGE", "calibration_inputs", "intent_module_for", "load_fusion_intent"]
 
 
 def calibration_inputs(config: dict, fusion_intent: bool = True):
@@ -106,3 +106,20 @@ def load_fusion_intent(config: dict, stored: tuple | None = None, values: str | 
         f"in {time.perf_counter() - started:.0f} s; saved to {run.checkpoint_path(CONTINUATION_STAGE)}"
     )
     return module
+
+
+TRAINED_INTENT_METHODS = ("dqn", "rudder", "morl")
+"""The methods whose actor reads the trained intent model whatever ``fusion.intent_values`` says: RUDDER as a policy
+is the paper's baseline, and DQN and MORL only carry ``g`` beside their own Q-network."""
+
+
+def intent_module_for(config: dict, method: str):
+    """The intent module ``method``'s fused actor reads: the trained intent model for :data:`TRAINED_INTENT_METHODS`,
+    the fusion's intent values (:func:`load_fusion_intent`) for the others.
+
+    Args:
+        config (dict): a config whose fusion settings are resolved
+            (:func:`~torchrl_fusion.pipeline.calibration.resolve_fusion`; ``intent_values: auto`` is then a choice).
+        method (str): a method of :data:`~torchrl_fusion.pipeline.config.METHODS`.
+    """
+    return load_intent_model(config) if method in TRAINED_INTENT_METHODS else load_fusion_intent(config)
