@@ -458,6 +458,9 @@ def test_auto_intent_values_are_chosen_with_the_setting_by_the_front(trained_run
         assert front[chosen]["intent_value"] == max(c["intent_value"] for c in within)
     assert payload["intent_values"] == front[chosen]["intent_values"]
     assert payload["inputs"]["intent_values"] == "auto"
+    from torchrl_fusion.pipeline.reporting import _calibration_summary
+
+    assert _calibration_summary(payload)["intent_values"] == payload["intent_values"]  # results.json says which
     resolved, sources = resolve_fusion(config)
     assert resolved["fusion"]["intent_values"] == payload["intent_values"]
     assert sources["settings"]["intent_values"] == "calibrated"

@@ -156,4 +156,6 @@ def _calibration_summary(payload: dict | None) -> dict | None:
             **{k: selection[k] for k in ("select", "retention_budget", "within_budget")},
             "chosen": selection["front"][selection["chosen"]],
         }
+    if "intent_values" in payload:  # fusion.intent_values: auto, the values the front chose
+        summary["intent_values"] = payload["intent_values"]
     return summary

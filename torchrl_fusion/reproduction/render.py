@@ -303,11 +303,23 @@ def render_calibration(results_dir: str | Path = RESULTS_DIR) -> str:
 
 
 def _selection(evaluated: dict) -> str:
-    """How a calibrated row's settings were chosen: ``predicted`` (within the budget or not) or ``rules``."""
-    selection = (evaluated.get("calibration") or {}).get("selection")
+    """How a calibrated row's settings were chosen: ``predicted`` (within the budget or not) or ``rules``, and the
+    intent values the front chose where they are not the trained model's (``fusion.intent_values: auto``).
+
+    Examples:
+        >>> _selection({"calibration": {"selection": {"select": "predicted", "within_budget": True}}})
+        'predicted'
+        >>> _selection({"calibration": {"intent_values": "task_continuation",
+        ...                             "selection": {"select": "predicted", "within_budget": True}}})
+        'predicted, on the task_continuation intent values'
+    """
+    calibration = evaluated.get("calibration") or {}
+    selection = calibration.get("selection")
     if not selection or selection.get("select") != "predicted":
         return "rules"
-    return "predicted" if selection.get("within_budget") else "predicted: none within budget, the rules'"
+    how = "predicted" if selection.get("within_budget") else "predicted: none within budget, the rules'"
+    values = calibration.get("intent_values", "rudder")
+    return how if values == "rudder" else f"{how}, on the {values} intent values"
 
 
 def _pair_lines(pairs: list) -> list[str]:
