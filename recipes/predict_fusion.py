@@ -87,7 +87,7 @@ def _predicted_retention(
 
 
 def _joint_retentions(
-    stored, log_probs: list, horizon: int | None, fits: int, gamma: float | None
+    stored, log_probs: list, horizon: int | None, fits: int, gamma: float | None, share_policies: bool = False
 ) -> list[tuple[float, float, float]]:
     """Every setting's predicted retention (and interval) on one set of checkpoints, from one joint fit: the return
     within ``horizon`` steps, or (``gamma`` given, no ``horizon``) the discounted return."""
@@ -103,6 +103,7 @@ def _joint_retentions(
         horizon=horizon if horizon is not None or gamma is not None else episodes.shape[1],
         gamma=gamma if gamma is not None else 1.0,
         fits=fits,
+        share_policies=share_policies,
     )
     estimates = [PolicyValueEstimate(candidate=v, reference=values[-1]) for v in values[:-1]]
     return [(e.retention(), *e.retention_interval()) for e in estimates]
@@ -175,6 +176,11 @@ def main() -> None:
     )
     parser.add_argument("--horizon", type=int, help="joint: the steps counted (default: the stored episodes' length)")
     parser.add_argument("--fits", type=int, default=3, help="joint: independent fits per setting (default 3)")
+    parser.add_argument(
+        "--share-policies",
+        action="store_true",
+        help="joint: one network per fit with a head per setting (as the calibration's front fits them)",
+    )
     parser.add_argument("--out", help="also write the tables here (markdown)")
     args = parser.parse_args()
     runs = sorted(p.parent.parent for p in Path(args.folder).glob("*/evaluation/results.json"))
@@ -223,9 +229,9 @@ def main() -> None:
     if args.retention == "joint":
         for key in dict.fromkeys(row[5] for row in rows):
             group = [i for i, row in enumerate(rows) if row[5] == key]
-            for i, kept in zip(
-                group, _joint_retentions(cache[key], [rows[i][6] for i in group], args.horizon, args.fits, args.gamma)
-            ):
+            log_probs = [rows[i][6] for i in group]  # each setting's replayed fused policy
+            fitted = _joint_retentions(cache[key], log_probs, args.horizon, args.fits, args.gamma, args.share_policies)
+            for i, kept in zip(group, fitted):
                 rows[i] = (*rows[i][:6], (*kept, "joint"))
                 print(f"{rows[i][0]}: predicted retention {kept[0]:.3f} [{kept[1]:.3f}, {kept[2]:.3f}]", flush=True)
     lines = []

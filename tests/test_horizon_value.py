@@ -50,6 +50,29 @@ def test_discounted_values_match_the_closed_form():
         assert value.mean().item() == pytest.approx(_exact_v_s0(p, q), abs=0.08)
 
 
+@pytest.mark.parametrize("share_policies", [False, True])
+def test_several_rewards_in_one_fit_match_the_closed_form_of_each(share_policies):
+    # The task reward and twice it, valued side by side (a head per reward), with a network per policy or one
+    # network per fit holding every policy as a head: each head in its own reward's units.
+    episodes, action, valid = _episodes()
+    reward = episodes.get(("next", "reward")).reshape(episodes.shape)
+    values = fitted_policy_values(
+        episodes,
+        _stacked(episodes),
+        action,
+        valid,
+        gamma=GAMMA,
+        reward=torch.stack([reward, 2 * reward]),
+        share_policies=share_policies,
+        fits=2,
+        **FIT,
+    )
+    assert values.shape == (2, len(POLICIES), 2, 3)
+    for (p, q), once, twice in zip(POLICIES, values[0], values[1]):
+        assert once.mean().item() == pytest.approx(_exact_v_s0(p, q), abs=0.08)
+        assert twice.mean().item() == pytest.approx(2 * _exact_v_s0(p, q), abs=0.16)
+
+
 def test_the_fit_leaves_the_callers_rng_alone_and_is_reproducible():
     episodes, action, valid = _episodes()
     state = torch.get_rng_state()

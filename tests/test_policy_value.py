@@ -52,6 +52,38 @@ def test_loss_target_is_the_expected_sarsa_target_of_the_stored_policy():
     assert loss(batch)["td_error"].item() == pytest.approx(2.0)  # no bootstrap: target 1
 
 
+def test_loss_heads_learn_each_their_own_policy_and_reward():
+    # Two heads per transition on the same table: head 0 under π = (0.25, 0.75) with reward 1, head 1 under
+    # π = (1, 0) with reward 3 — each head's error is its own expected-SARSA target's.
+    linear = torch.nn.Linear(2, 4, bias=False)
+    with torch.no_grad():  # rows: states; both heads read the table [[1, 3], [5, 7]]
+        linear.weight.copy_(torch.tensor([[1.0, 3.0, 1.0, 3.0], [5.0, 7.0, 5.0, 7.0]]).T)
+    net = TensorDictModule(
+        torch.nn.Sequential(linear, torch.nn.Unflatten(-1, (2, 2))), ["observation"], ["action_value"]
+    )
+    loss = FittedQEvaluationLoss(net, gamma=0.5)
+    batch = TensorDict(
+        {
+            "observation": S0.expand(1, 2),
+            "action": torch.tensor([1]),
+            "next": {
+                "observation": S1.expand(1, 2),
+                "reward": torch.tensor([[1.0, 3.0]]),  # [*B, H]
+                "terminated": torch.tensor([[False]]),  # broadcast over the heads
+                "target_policy": torch.tensor([[[0.25, 0.75], [1.0, 0.0]]]),  # [*B, H, n]
+            },
+        },
+        [1],
+    )
+    # Q(s0, a1) = 3; targets 1 + 0.5 · 6.5 = 4.25 and 3 + 0.5 · 5 = 5.5: errors 1.25 and 2.5.
+    out = loss(batch)
+    assert out["td_error"].item() == pytest.approx((1.25 + 2.5) / 2)
+    assert out["loss_value"].item() == pytest.approx((1.25**2 + 2.5**2) / 2)
+    batch.set(("next", "reward"), torch.ones(1, 3))
+    with pytest.raises(ValueError, match="stored reward"):
+        loss(batch)
+
+
 def test_loss_names_bad_input():
     loss = FittedQEvaluationLoss(_table(), gamma=0.9)
     batch = TensorDict(

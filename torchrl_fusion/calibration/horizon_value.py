@@ -12,6 +12,8 @@ is a valid sample for every ``h`` (the dynamics do not depend on the clock), so 
 
 from __future__ import annotations
 
+import math
+
 import torch
 from tensordict import TensorDictBase, unravel_key
 from tensordict.nn import TensorDictModule
@@ -137,25 +139,29 @@ def policy_value_ensemble(
     observation_keys,
     observation_size: int,
     num_actions: int,
-    num_policies: int,
+    num_members: int,
     *,
     horizon: int | None = None,
     num_cells: int = 64,
     depth: int = 2,
+    heads: tuple[int, ...] = (),
 ) -> TensorDictModule:
-    """``P`` independent action-value MLPs in one module: reads ``[*B, P]`` batches, writes ``"action_value"``
-    ``[*B, P, n]`` (member ``p`` on slice ``p``).
+    """``M`` independent action-value MLPs in one module: reads ``[*B, M]`` batches, writes ``"action_value"``
+    ``[*B, M, *heads, n]`` (member ``m`` on slice ``m``; with ``heads``, several value functions per member on its
+    shared hidden layers, as :class:`~torchrl_fusion.objectives.FittedQEvaluationLoss` learns them).
 
     Args:
-        observation_keys (list of NestedKey): the observations read, each ``[*B, P, d_i]`` (concatenated,
+        observation_keys (list of NestedKey): the observations read, each ``[*B, M, d_i]`` (concatenated,
             ``observation_size`` in all).
         observation_size (int): their total size per step.
         num_actions (int): ``n``.
-        num_policies (int): ``P``.
+        num_members (int): ``M``.
 
     Keyword Args:
         horizon (int, optional): read the clock input ``"steps_to_go"`` too (:class:`RandomStepsToGo`).
         num_cells, depth: each member's hidden layers. Defaults to 2 layers of 64.
+        heads (tuple of int, optional): the value functions of each member (e.g. ``(P, R)``: ``P`` policies and ``R``
+            rewards). Defaults to ``()``: one.
 
     Examples:
         >>> from tensordict import TensorDict
@@ -163,16 +169,33 @@ def policy_value_ensemble(
         >>> data = TensorDict({"observation": torch.randn(8, 5, 4), "steps_to_go": torch.ones(8, 5, 1)}, [8, 5])
         >>> net(data)["action_value"].shape
         torch.Size([8, 5, 3])
+        >>> policy_value_ensemble(["observation"], 4, 3, 5, horizon=20, heads=(7, 2))(data)["action_value"].shape
+        torch.Size([8, 5, 7, 2, 3])
     """
     keys = [*observation_keys, *([STEPS_TO_GO] if horizon is not None else [])]
+    heads = tuple(int(h) for h in heads)
     network = IndependentMLPs(
         int(observation_size) + (1 if horizon is not None else 0),
-        int(num_actions),
-        int(num_policies),
+        int(num_actions) * math.prod(heads),
+        int(num_members),
         num_cells=num_cells,
         depth=depth,
     )
+    if heads:
+        network = _Heads(network, heads)
     return TensorDictModule(network, in_keys=keys, out_keys=["action_value"])
+
+
+class _Heads(nn.Module):
+    """``[*B, M, prod(heads)·n]`` outputs of :class:`IndependentMLPs` as ``[*B, M, *heads, n]``."""
+
+    def __init__(self, network: IndependentMLPs, heads: tuple[int, ...]) -> None:
+        super().__init__()
+        self.network = network
+        self.heads = heads
+
+    def forward(self, *inputs: torch.Tensor) -> torch.Tensor:
+        return self.network(*inputs).unflatten(-1, (*self.heads, -1))
 
 
 def _flat_observations(episodes: TensorDictBase, observation_keys: list) -> tuple[TensorDictBase, int]:
@@ -215,6 +238,7 @@ def fitted_policy_values(
     num_cells: int = 64,
     depth: int = 2,
     fits: int = 1,
+    share_policies: bool = False,
     seed: int = 0,
 ) -> torch.Tensor:
     """Fitted Q evaluation of ``P`` policies at once; returns each one's value at every stored episode's first state.
@@ -237,17 +261,28 @@ def fitted_policy_values(
             :func:`~torchrl_fusion.calibration.fitted_policy_value` trains from the task's, suits better).
         horizon (int, optional): ``H`` (the evaluation's step limit). Defaults to none: discounted values.
         gamma (float, optional): the discount. Defaults to 1 (needs ``horizon``).
-        reward, bootstrap_truncated: as :func:`~torchrl_fusion.calibration.fitted_policy_value`.
+        reward (torch.Tensor, optional): ``[K, T]`` per-step rewards to evaluate instead of the stored task reward, or
+            ``[R, K, T]``: ``R`` rewards valued in the same fit, each network then with a head per reward, each reward
+            scaled to unit standard deviation over the stored steps while it is fitted so that no reward's errors
+            dominate the shared layers (values are linear in the reward: the scale is undone). Defaults to the stored
+            task reward.
+        bootstrap_truncated: as :func:`~torchrl_fusion.calibration.fitted_policy_value`.
         updates, batch_size, lr, target_update_interval: as :func:`~torchrl_fusion.calibration.fitted_policy_value`;
             ``updates / target_update_interval`` backups (120 by default) must exceed ``H`` for a reward ``H`` steps
             away to reach the first state.
         num_cells, depth: each policy's value network (:func:`policy_value_ensemble`), trained from scratch.
         fits (int, optional): independent fits per policy (other initialisations, the same batches), trained side
             by side: their spread is the fit's own error. Defaults to 1.
+        share_policies (bool, optional): one network per fit with a head per policy, instead of one network per
+            policy and fit: about a third of the time for the calibration's 13 policies, but the policies' values
+            then share their errors — on Highway every candidate's predicted retention came out 2–5 points lower
+            (``results/prediction/shared_heads.md``), so the calibration keeps independent networks. Defaults to
+            ``False``.
         seed (int, optional): seeds the initialisation and the sampling; the caller's RNG is left as it was.
 
     Returns:
-        ``[P, fits, K]``: the value of each policy at each stored episode's first state, per fit.
+        ``[P, fits, K]``: the value of each policy at each stored episode's first state, per fit (``[R, P, fits, K]``
+        for ``R`` rewards).
 
     Examples:
         >>> from tensordict import TensorDict
@@ -270,31 +305,55 @@ def fitted_policy_values(
     if int(fits) != fits or fits < 1:
         raise ValueError(f"fits must be an integer >= 1, got {fits!r}.")
     num_policies, n = policies.shape[0], policies.shape[-1]
-    count = num_policies * int(fits)
+    fits = int(fits)
     observation_keys = list(observation_keys)
     episodes, observation_size = _flat_observations(episodes, observation_keys)
-    policies = policies.repeat_interleave(int(fits), 0)  # member p·fits + f: policy p, fit f
-    per_step = policies.movedim(0, 2)  # [K, T, P·fits, n]
-    reward, terminated = _reward_and_ends(episodes, policies[0], valid, reward, bootstrap_truncated)
+    several = reward is not None and reward.ndim == 3
+    rewards = list(reward) if several else [reward]
+    if several and not rewards:
+        raise ValueError("reward is [R, K, T] with R = 0: give at least one reward.")
+    checked = [_reward_and_ends(episodes, policies[0], valid, r, bootstrap_truncated) for r in rewards]
+    terminated = checked[0][1]
+    reward, scale = checked[0][0], torch.ones(1)
+    if several:
+        reward = torch.stack([r for r, _ in checked], -1).to(torch.get_default_dtype())  # [K, T, R]
+        scale = reward[valid].std(0)
+        scale = torch.where(torch.isfinite(scale) & (scale > 0), scale, torch.ones_like(scale))
+        reward = reward / scale
+    # Members and heads: one network per fit with a head per policy (share_policies), or one per policy and fit
+    # (member p·fits + f); either way a head per reward when there are several.
+    members = fits if share_policies else num_policies * fits
+    per_member = policies if share_policies else policies.repeat_interleave(fits, 0)  # [P or P·fits, K, T, n]
+    per_step = per_member.movedim(0, 2)  # [K, T, P (or P·fits), n]
     data = _transitions(episodes, observation_keys, per_step, actions, valid, reward, terminated)
-    target_policy = data.get(("next", "target_policy"))  # [N, P, n]
-    data = data.exclude(("next", "target_policy")).unsqueeze(1).expand(data.shape[0], count).contiguous()
-    data.set(("next", "target_policy"), target_policy)
+    target_policy = data.get(("next", "target_policy"))  # [N, P (or P·fits), n]
+    if several:  # [N, 1 (policies), R]: each reward broadcast over the policies
+        data.set(("next", "reward"), data.get(("next", "reward")).reshape(data.shape[0], 1, len(rewards)))
+    data = data.exclude(("next", "target_policy")).unsqueeze(1).expand(data.shape[0], members).contiguous()
+    if share_policies:
+        target_policy = target_policy.unsqueeze(1).expand(-1, members, -1, -1)  # [N, fits, P, n]
+        if several:
+            target_policy = target_policy.unsqueeze(-2)  # [N, fits, P, 1, n]: the same policy for every reward
+    elif several:
+        target_policy = target_policy.unsqueeze(-2)  # [N, P·fits, 1, n]
+    data.set(("next", "target_policy"), target_policy.contiguous())
     replay = TensorDictReplayBuffer(
         storage=LazyTensorStorage(data.shape[0]),  # _fit_policy_value sizes each draw
         transform=RandomStepsToGo(horizon) if horizon is not None else None,
     )
     replay.extend(data)
+    heads = (*((num_policies,) if share_policies else ()), *((len(rewards),) if several else ()))
     with torch.random.fork_rng(devices=[]):
         torch.manual_seed(seed)
         network = policy_value_ensemble(
             observation_keys,
             observation_size,
             n,
-            count,
+            members,
             horizon=horizon,
             num_cells=num_cells,
             depth=depth,
+            heads=heads,
         )
     loss = FittedQEvaluationLoss(network, gamma=gamma)
     _fit_policy_value(
@@ -307,9 +366,19 @@ def fitted_policy_values(
         seed=seed,
     )
     with torch.no_grad():
-        first = episodes[:, 0].select(*observation_keys).unsqueeze(1).expand(episodes.shape[0], count).contiguous()
+        first = episodes[:, 0].select(*observation_keys).unsqueeze(1).expand(episodes.shape[0], members).contiguous()
         if horizon is not None:
             first.set(STEPS_TO_GO, torch.ones(*first.shape, 1))
-        values = network(first).get("action_value")  # [K, P, n]
+        values = network(first).get("action_value")  # [K, members, *heads, n]
     start = policies[:, :, 0].movedim(0, 1).to(values.dtype)  # [K, P, n]
-    return torch.where(start > 0, start * values, 0.0).sum(-1).T.reshape(num_policies, int(fits), -1)
+    if share_policies:
+        values = values.movedim(1, 2)  # [K, P, fits, (R,) n]
+    else:
+        values = values.unflatten(1, (num_policies, fits))  # [K, P, fits, (R,) n]
+    start = start.unsqueeze(2)  # [K, P, 1, n]
+    if several:
+        start = start.unsqueeze(-2)
+    values = torch.where(start > 0, start * values, 0.0).sum(-1)  # [K, P, fits, (R)]
+    if not several:
+        return values.permute(1, 2, 0)  # [P, fits, K]
+    return (values * scale).permute(3, 1, 2, 0)  # [R, P, fits, K], in each reward's own units

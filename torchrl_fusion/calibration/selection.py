@@ -192,6 +192,8 @@ def predicted_front(
     )
     fitted = [(None, None)] * len(candidates)
     if adherence == "fitted":
+        # A fit of its own, not a second head on the retention's networks (fitted_policy_values with a [2, K, T]
+        # reward): sharing them lost the grid mixed tuning front's choice (results/prediction/shared_heads.md).
         values = fitted_policy_values(
             episodes,
             _greedy_policies(log_probs, q, legal),

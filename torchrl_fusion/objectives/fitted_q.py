@@ -26,9 +26,16 @@ class FittedQEvaluationLoss(LossModule):
     :class:`~torchrl.objectives.DQNLoss`, whose target is greedy in ``Q̄`` (it learns ``Q*``), this one learns
     ``Q^π`` — the value of the policy the stored probabilities describe, from data another policy collected.
 
+    A value network may write several heads of action values per transition, ``[*B, *H, n]`` (``*B`` the
+    tensordict's batch): the values of other policies or other rewards on the same features, as general value
+    functions share theirs. The stored reward, ``terminated`` and target policy then hold one entry per head or
+    broadcast over the heads (singleton or missing trailing dims), and each head learns its own ``Q^π`` from its own
+    target.
+
     Args:
         value_network (TensorDictModule): reads the observation keys and writes ``action_value`` (one value per
-            action), e.g. a copy of the task's Q-network to start from its estimate.
+            action, ``[*B, n]``, or ``[*B, *H, n]`` with heads), e.g. a copy of the task's Q-network to start from its
+            estimate.
 
     Keyword Args:
         gamma (float, optional): the discount ``γ`` in [0, 1]. Defaults to 0.99.
@@ -44,6 +51,11 @@ class FittedQEvaluationLoss(LossModule):
         ...              "target_policy": torch.full((5, 2), 0.5)}}, [5])
         >>> sorted(loss(batch).keys())
         ['loss_value', 'td_error']
+        >>> heads = TensorDictModule(  # two rewards of the same policy: two heads of 2 action values
+        ...     torch.nn.Sequential(torch.nn.Linear(3, 4), torch.nn.Unflatten(-1, (2, 2))), ["observation"], ["action_value"])
+        >>> batch["next", "reward"] = torch.stack([torch.ones(5), torch.zeros(5)], -1)  # [*B, H]
+        >>> float(FittedQEvaluationLoss(heads, gamma=0.9)(batch)["loss_value"]) > 0
+        True
     """
 
     @dataclass
@@ -115,21 +127,42 @@ class FittedQEvaluationLoss(LossModule):
                 f"FittedQEvaluationLoss reads the action at {keys.action!r} as an index; got dtype {action.dtype} "
                 f"(convert one-hot actions with action.argmax(-1))."
             )
-        action = action.reshape(values.shape[:-1]).long()
+        batch = tensordict.batch_size
+        if values.shape[: len(batch)] != batch or values.ndim == len(batch):
+            raise ValueError(
+                f"the value network writes {tuple(values.shape)} action values at {keys.action_value!r}; a batch of "
+                f"{tuple(batch)} transitions needs [*B, *heads, n] (*heads possibly empty)."
+            )
+        heads = values.shape[len(batch) : -1]  # several value functions per transition (other policies, rewards)
+        if action.numel() != batch.numel():
+            raise ValueError(
+                f"the stored action at {keys.action!r} has shape {tuple(action.shape)}; one index per transition "
+                f"({tuple(batch)}) is needed."
+            )
+        action = action.reshape(*batch, *[1] * len(heads)).long().expand(values.shape[:-1])
         chosen = values.gather(-1, action.unsqueeze(-1)).squeeze(-1)
 
         following = tensordict.get("next").select(*observed).clone(False)
         with torch.no_grad(), self.target_value_network_params.to_module(self.value_network):
             following = self.value_network(following)
         next_values = following.get(keys.action_value)
-        policy = tensordict.get(("next", keys.target_policy))
-        if policy.shape != next_values.shape:
+        policy = _per_head(tensordict.get(("next", keys.target_policy)), next_values.shape, batch, trailing=1)
+        if policy is None:
             raise ValueError(
-                f"the stored target policy at {('next', keys.target_policy)!r} has shape {tuple(policy.shape)}, "
-                f"the value network writes {tuple(next_values.shape)} action values; they must match."
+                f"the stored target policy at {('next', keys.target_policy)!r} has shape "
+                f"{tuple(tensordict.get(('next', keys.target_policy)).shape)}, the value network writes "
+                f"{tuple(next_values.shape)} action values; they must match (or broadcast over the heads)."
             )
-        terminated = tensordict.get(("next", keys.terminated)).reshape(chosen.shape)
-        reward = tensordict.get(("next", keys.reward)).reshape(chosen.shape).to(chosen.dtype)
+        terminated = _per_head(tensordict.get(("next", keys.terminated)), chosen.shape, batch)
+        reward = _per_head(tensordict.get(("next", keys.reward)), chosen.shape, batch)
+        for name, entry, stored in (("reward", reward, keys.reward), ("terminated", terminated, keys.terminated)):
+            if entry is None:
+                raise ValueError(
+                    f"the stored {name} at {('next', stored)!r} has shape "
+                    f"{tuple(tensordict.get(('next', stored)).shape)}; the value network learns {tuple(chosen.shape)} "
+                    f"values (one per transition and head), which it must match or broadcast to."
+                )
+        reward = reward.to(chosen.dtype)
         # 0 · (-inf) would be NaN where an illegal action has probability 0: weigh only the actions π can take.
         expected = torch.where(policy > 0, policy * next_values, 0.0).sum(-1)
         target = reward + self.gamma * (~terminated.bool()) * expected.to(chosen.dtype)
@@ -139,3 +172,20 @@ class FittedQEvaluationLoss(LossModule):
         else:
             loss = torch.nn.functional.smooth_l1_loss(chosen, target)
         return TensorDict({"loss_value": loss, "td_error": error.detach().abs().mean()}, batch_size=[])
+
+
+def _per_head(entry: torch.Tensor, shape: torch.Size, batch: torch.Size, trailing: int = 0) -> torch.Tensor | None:
+    """``entry`` as ``shape`` (``[*B, *H]`` plus ``trailing`` dims): reshaped where it holds one value per element
+    (a ``[*B, 1]`` reward of one head), else broadcast over the heads it lacks (``[*B]``, ``[*B, 1]``, ``[*B, 1, R]``
+    …, its dims aligned on the batch's); ``None`` where neither fits."""
+    if entry.numel() == shape.numel() and entry.shape[: len(batch)] == batch:
+        return entry.reshape(shape)
+    if entry.shape[: len(batch)] != batch or entry.ndim > len(shape):
+        return None
+    core = len(shape) - trailing  # align the heads on the left, the trailing (action) dims on the right
+    body, tail = entry.shape[: entry.ndim - trailing], entry.shape[entry.ndim - trailing :]
+    aligned = entry.reshape(*body, *[1] * (core - len(body)), *tail)
+    try:
+        return aligned.expand(shape)
+    except RuntimeError:
+        return None
