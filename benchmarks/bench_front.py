@@ -8,7 +8,8 @@ retention predicted) with the joint estimator at 1 and 3 fits per policy, after 
 default fitted adherence (one more joint fit, of r') and, at 3 fits, with the first-order one — all on RUDDER's
 intent values alone (``fusion.intent_values=rudder``) — and at 3 fits with ``fusion.intent_values=auto`` (the
 default: twelve candidates, on both sources of values), its continuation values fitted beforehand (their one-off
-fit is timed apart). One run each: a measurement, not a test.
+fit is timed apart); and the closed-form estimator (``retention_estimator=linear``, 3 draws of random features) on
+RUDDER's values and under ``auto``. One run each: a measurement, not a test.
 """
 
 from __future__ import annotations
@@ -29,7 +30,9 @@ from torchrl_fusion.pipeline.fusion_intent import calibration_inputs, load_fusio
 RUNS = {"grid mixed": "results/grid_table2/mixed.yaml", "pong table 5": "results/pong_table5/preference.yaml"}
 
 
-def front_seconds(config_path: str, fits: int, adherence: str = "fitted", values: str = "rudder") -> dict:
+def front_seconds(
+    config_path: str, fits: int, adherence: str = "fitted", values: str = "rudder", estimator: str = "joint"
+) -> dict:
     """Seconds to compute the predicted front of ``config_path``'s run with ``fits`` fits per policy."""
     run_dir = Path(tempfile.mkdtemp(prefix="bench_front_"))  # the continuation's checkpoint goes here, not in results/
     config = load_config(
@@ -38,6 +41,7 @@ def front_seconds(config_path: str, fits: int, adherence: str = "fitted", values
             f"fusion.calibration.prediction_fits={fits}",
             f"fusion.calibration.adherence_estimator={adherence}",
             f"fusion.intent_values={values}",
+            f"fusion.calibration.retention_estimator={estimator}",
         ],
     )
     config["run"] = {**config["run"], "dir": str(run_dir), "inherit": [config["run"]["dir"], *config["run"]["inherit"]]}
@@ -59,6 +63,7 @@ def front_seconds(config_path: str, fits: int, adherence: str = "fitted", values
         "fits": fits,
         "adherence": adherence,
         "intent_values": values,
+        "retention_estimator": estimator,
         "continuation_fit_seconds": continuation_seconds,
         "updates": rules["fitted_updates"],
     }
@@ -70,18 +75,21 @@ def main() -> None:
     args = parser.parse_args()
     results = {}
     for name, path in RUNS.items():
-        for fits, adherence, values in (
-            (1, "fitted", "rudder"),
-            (3, "fitted", "rudder"),
-            (3, "first_order", "rudder"),
-            (3, "fitted", "auto"),
+        for fits, adherence, values, estimator in (
+            (1, "fitted", "rudder", "joint"),
+            (3, "fitted", "rudder", "joint"),
+            (3, "first_order", "rudder", "joint"),
+            (3, "fitted", "auto", "joint"),
+            (3, "fitted", "rudder", "linear"),
+            (3, "fitted", "auto", "linear"),
         ):
             label = (
                 f"{name}, {fits} fit{'s' if fits > 1 else ''}"
                 + (", first-order adherence" if adherence != "fitted" else "")
                 + (", intent_values auto" if values == "auto" else "")
+                + (", linear" if estimator == "linear" else "")
             )
-            row = results[label] = front_seconds(path, fits, adherence, values)
+            row = results[label] = front_seconds(path, fits, adherence, values, estimator)
             print(
                 f"{label:<45}: {row['seconds']:6.1f} s ({row['transitions']} stored transitions, "
                 f"{row['candidates']} candidates + the reference, {row['updates']} updates; target < 10 s)",

@@ -3,7 +3,7 @@
 and the rank correlation across the runs (Spearman's ρ) — how well the prediction orders settings.
 
 Usage (from the repository root):
-    python recipes/predict_fusion.py results/grid_sensitivity [--retention fitted|least_squares|joint]
+    python recipes/predict_fusion.py results/grid_sensitivity [--retention fitted|least_squares|joint|linear]
                                      [--horizon H] [--fits M] [--out results/prediction/grid_sensitivity.md]
 
 ``--retention`` adds the predicted retention: ``fitted`` and ``least_squares``
@@ -12,7 +12,8 @@ stored transitions, by fitted Q evaluation from a copy of the task network — a
 2-core CPU — or least squares on its features — about 4 s), discounted by the task's γ; or ``joint``
 (:func:`torchrl_fusion.calibration.fitted_policy_values`: every setting of a set of checkpoints and the task's greedy
 policy in one fit, ``M`` fits each, the undiscounted return within ``H`` steps — by default the stored episodes'
-padded length).
+padded length); or ``linear`` (:func:`torchrl_fusion.calibration.linear_policy_values`: the same policies in closed
+form, LSTD-Q on ``M`` draws of random features, discounted by ``--gamma`` or the task's γ).
 
 Each run's stored episodes are the intent stage's own draw (as the calibration reads them); a run whose trajectory
 storage is not on disk (the pixel grid's) is skipped with a note. Nothing steps an environment.
@@ -31,6 +32,7 @@ from torchrl_fusion.calibration import (
     PolicyValueEstimate,
     fitted_policy_values,
     greedy_probabilities,
+    linear_policy_values,
     predict_greedy_fusion,
     predict_retention,
     replay_fused_log_prob,
@@ -87,13 +89,25 @@ def _predicted_retention(
 
 
 def _joint_retentions(
-    stored, log_probs: list, horizon: int | None, fits: int, gamma: float | None, share_policies: bool = False
+    stored,
+    log_probs: list,
+    horizon: int | None,
+    fits: int,
+    gamma: float | None,
+    share_policies: bool = False,
+    linear: bool = False,
 ) -> list[tuple[float, float, float]]:
     """Every setting's predicted retention (and interval) on one set of checkpoints, from one joint fit: the return
-    within ``horizon`` steps, or (``gamma`` given, no ``horizon``) the discounted return."""
+    within ``horizon`` steps, or (``gamma`` given, no ``horizon``) the discounted return; ``linear``: in closed form,
+    discounted by ``gamma``."""
     (q, _, legal, valid, actions), episodes, task = stored
     legal = legal | ~valid.unsqueeze(-1)
     policies = torch.stack([greedy_probabilities(lp, legal) for lp in log_probs] + [greedy_probabilities(q, legal)])
+    if linear:
+        keys = list(task.in_keys)
+        values = linear_policy_values(episodes, policies, actions, valid, observation_keys=keys, gamma=gamma, fits=fits)
+        estimates = [PolicyValueEstimate(candidate=v, reference=values[-1]) for v in values[:-1]]
+        return [(e.retention(), *e.retention_interval()) for e in estimates]
     values = fitted_policy_values(
         episodes,
         policies,
@@ -170,7 +184,9 @@ def _group_lines(rows: list[tuple]) -> list[str]:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("folder", help="a results folder whose runs were evaluated (e.g. results/grid_sensitivity)")
-    parser.add_argument("--retention", choices=["fitted", "least_squares", "joint"], help="add the predicted retention")
+    parser.add_argument(
+        "--retention", choices=["fitted", "least_squares", "joint", "linear"], help="add the predicted retention"
+    )
     parser.add_argument(
         "--gamma", type=float, help="the retention's discount (default: the task's γ; joint: 1, or discounted if given)"
     )
@@ -202,7 +218,7 @@ def main() -> None:
         operator = fusion.get("operator", "geometric")
         prediction = predict_greedy_fusion(*cache[key][0], **settings, fusion=operator)
         kept = None
-        if args.retention == "joint":  # fitted below, all settings of these checkpoints at once
+        if args.retention in ("joint", "linear"):  # fitted below, all settings of these checkpoints at once
             (q, qi, legal, valid, actions), _, _ = cache[key]
             legal_all = legal | ~valid.unsqueeze(-1)
             kept = replay_fused_log_prob(
@@ -226,13 +242,18 @@ def main() -> None:
         rows.append((run.name, settings, prediction, measured, config, key, kept))
     if not rows:
         raise SystemExit(f"error: no evaluated run with a dynamic row and its stored episodes under {args.folder}.")
-    if args.retention == "joint":
+    if args.retention in ("joint", "linear"):
         for key in dict.fromkeys(row[5] for row in rows):
             group = [i for i, row in enumerate(rows) if row[5] == key]
             log_probs = [rows[i][6] for i in group]  # each setting's replayed fused policy
-            fitted = _joint_retentions(cache[key], log_probs, args.horizon, args.fits, args.gamma, args.share_policies)
+            gamma = args.gamma
+            if args.retention == "linear" and gamma is None:
+                gamma = float(rows[group[0]][4]["task"]["gamma"])
+            fitted = _joint_retentions(
+                cache[key], log_probs, args.horizon, args.fits, gamma, args.share_policies, args.retention == "linear"
+            )
             for i, kept in zip(group, fitted):
-                rows[i] = (*rows[i][:6], (*kept, "joint"))
+                rows[i] = (*rows[i][:6], (*kept, args.retention))
                 print(f"{rows[i][0]}: predicted retention {kept[0]:.3f} [{kept[1]:.3f}, {kept[2]:.3f}]", flush=True)
     lines = []
     for key in dict.fromkeys(row[5] for row in rows):  # settings compare only on the same checkpoints (one wish)

@@ -316,6 +316,10 @@ def test_predicted_selection_chooses_the_most_wishful_candidate_within_budget(tr
         apply_overrides(trained_run, ["fusion.calibration.prediction_gamma=1.5"])
     with pytest.raises(ConfigError, match="retention_estimator"):
         apply_overrides(trained_run, ["fusion.calibration.retention_estimator=lstd"])
+    with pytest.raises(ConfigError, match="prediction_horizon needs retention_estimator=joint"):
+        apply_overrides(
+            trained_run, ["fusion.calibration.retention_estimator=linear", "fusion.calibration.prediction_horizon=20"]
+        )
     with pytest.raises(ConfigError, match="needs retention_estimator=joint"):
         apply_overrides(
             trained_run,
@@ -328,10 +332,12 @@ def test_predicted_selection_chooses_the_most_wishful_candidate_within_budget(tr
 
 
 def test_predicted_selection_by_each_retention_estimator(trained_run):
-    """Both estimators give every candidate a retention; the joint one, within a horizon, is undiscounted."""
+    """Every estimator gives every candidate a retention; the joint one, within a horizon, is undiscounted; the linear
+    one values r' in the same solve."""
     for overrides in (
         ["fusion.calibration.retention_estimator=task_copy", "fusion.calibration.adherence_estimator=first_order"],
         ["fusion.calibration.prediction_horizon=20", "fusion.calibration.prediction_fits=2"],
+        ["fusion.calibration.retention_estimator=linear", "fusion.calibration.prediction_fits=2"],
     ):
         config = apply_overrides(
             trained_run, ["fusion.calibration.select=predicted", "fusion.calibration.fitted_updates=30", *overrides]
@@ -340,7 +346,10 @@ def test_predicted_selection_by_each_retention_estimator(trained_run):
         assert all(c["retention"] is not None for c in selection["front"])
         horizon = selection["prediction_horizon"]
         assert selection["prediction_gamma"] == (1.0 if horizon else config["task"]["gamma"])
-        assert selection["retention_estimator"] == ("joint" if horizon else "task_copy")
+        estimator = selection["retention_estimator"]
+        assert estimator == ("joint" if horizon else "linear" if "linear" in overrides[0] else "task_copy")
+        if estimator == "linear":  # adherence fitted (the default), from the same closed-form solve
+            assert all(c["intent_value"] is not None for c in selection["front"])
 
 
 def test_predicted_selection_by_the_fitted_intent_value(trained_run):

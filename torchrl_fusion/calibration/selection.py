@@ -29,6 +29,7 @@ from tensordict.nn import TensorDictModuleBase
 from tqdm import tqdm
 
 from torchrl_fusion.calibration.horizon_value import fitted_policy_values
+from torchrl_fusion.calibration.linear_value import linear_policy_values
 from torchrl_fusion.calibration.policy_value import PolicyValueEstimate, predict_retention
 from torchrl_fusion.calibration.prediction import predict_greedy_fusion, replay_fused_log_prob, shifted_intent_reward
 from torchrl_fusion.calibration.stored_values import stored_action_values
@@ -140,8 +141,10 @@ def predicted_front(
     """
     if adherence not in ADHERENCE_ESTIMATORS:
         raise ValueError(f"adherence must be one of {list(ADHERENCE_ESTIMATORS)}, got {adherence!r}.")
-    if adherence == "fitted" and estimator != "joint":
-        raise ValueError("adherence='fitted' (the default) needs estimator='joint'; pass adherence='first_order'.")
+    if adherence == "fitted" and estimator not in ("joint", "linear"):
+        raise ValueError(
+            "adherence='fitted' (the default) needs estimator='joint' or 'linear'; pass adherence='first_order'."
+        )
     quantiles = {**CANDIDATE_QUANTILES, **(quantiles or {})}
     unknown = set(quantiles) - set(CANDIDATE_QUANTILES)
     if unknown:
@@ -187,11 +190,30 @@ def predicted_front(
             quantiles_of = {"intent_decides": intent_decides, "task_decides": task_decides}
             candidates.append((settings, quantiles_of, first_order, log_prob, name))
     log_probs = [c[3] for c in candidates]
-    estimates = _retention_estimates(
-        episodes, task_module, log_probs, q, legal, actions, valid, gamma, estimator, fitting, progress
-    )
     fitted = [(None, None)] * len(candidates)
-    if adherence == "fitted":
+    if estimator == "linear":  # closed form: one solve per policy serves the task reward and r' alike
+        rewards = [episodes.get(("next", "reward")).reshape(episodes.shape)]
+        if adherence == "fitted":
+            rewards.append(shifted_intent_reward(qi, legal, valid, actions))
+        values = linear_policy_values(
+            episodes,
+            _greedy_policies(log_probs, q, legal),
+            actions,
+            valid,
+            observation_keys=list(task_module.in_keys),
+            gamma=gamma,
+            reward=torch.stack(rewards),
+            **dict(fitting or {}),
+        )  # [R, P + 1, fits, K]
+        estimates = [PolicyValueEstimate(candidate=v, reference=values[0, -1]) for v in values[0, :-1]]
+        if adherence == "fitted":
+            intent = values[1].mean(1)  # [P + 1, K]: each policy's r' value per stored episode, over the draws
+            fitted = [bootstrap_mean_interval(v - intent[-1]) for v in intent[:-1]]
+    else:
+        estimates = _retention_estimates(
+            episodes, task_module, log_probs, q, legal, actions, valid, gamma, estimator, fitting, progress
+        )
+    if adherence == "fitted" and estimator == "joint":
         # A fit of its own, not a second head on the retention's networks (fitted_policy_values with a [2, K, T]
         # reward): sharing them lost the grid mixed tuning front's choice (results/prediction/shared_heads.md).
         values = fitted_policy_values(

@@ -197,6 +197,8 @@ def _fitting(config: dict, updates: int) -> dict:
     rules = _rules(config)
     if rules["retention_estimator"] == "task_copy":
         return {"updates": updates}
+    if rules["retention_estimator"] == "linear":
+        return {"fits": rules["prediction_fits"]}
     return {"updates": updates, "fits": rules["prediction_fits"], "horizon": rules["prediction_horizon"]}
 
 

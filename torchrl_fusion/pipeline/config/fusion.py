@@ -34,7 +34,7 @@ SELECTIONS = ("rules", "predicted")
 """How ``fusion.calibration.select`` chooses a setting (:mod:`torchrl_fusion.pipeline.calibration`)."""
 
 
-RETENTION_ESTIMATORS = ("joint", "task_copy")
+RETENTION_ESTIMATORS = ("joint", "linear", "task_copy")
 """What ``fusion.calibration.retention_estimator`` may name (:func:`torchrl_fusion.calibration.predicted_front`)."""
 
 
@@ -57,7 +57,9 @@ class CalibrationRules:
     prediction_gamma: Optional[float] = None
     # "joint": every candidate and the task's greedy policy in one fitted Q evaluation (calibration.fitted_policy_values:
     # small networks from scratch on flattened observations, prediction_fits each). "task_copy": one fit per candidate from a
-    # copy of the task's Q-network (any observation; ~25x slower). results/prediction/ compares them.
+    # copy of the task's Q-network (any observation; ~25x slower). "linear": every policy in closed form, LSTD-Q on
+    # random ReLU features of the flattened observations (calibration.linear_policy_values, prediction_fits draws).
+    # results/prediction/ compares them.
     retention_estimator: str = "joint"
     prediction_fits: int = 3
     prediction_horizon: Optional[int] = None  # joint: the return within this many steps instead of the discounted one
@@ -83,15 +85,20 @@ class CalibrationRules:
                 f"fusion.calibration.adherence_estimator must be one of {list(ADHERENCE_ESTIMATORS)}, got "
                 f"{self.adherence_estimator!r}."
             )
-        if self.adherence_estimator == "fitted" and self.retention_estimator != "joint":
+        if self.adherence_estimator == "fitted" and self.retention_estimator == "task_copy":
             raise ConfigError(
-                "fusion.calibration.adherence_estimator=fitted (the default) needs retention_estimator=joint; with "
+                "fusion.calibration.adherence_estimator=fitted (the default) needs retention_estimator=joint or linear; with "
                 f"retention_estimator={self.retention_estimator} set fusion.calibration.adherence_estimator=first_order."
             )
         if self.prediction_horizon is not None:
             _positive("fusion.calibration", prediction_horizon=self.prediction_horizon)
             if self.retention_estimator != "joint":
                 raise ConfigError("fusion.calibration.prediction_horizon needs retention_estimator=joint.")
+        if self.retention_estimator == "linear" and self.prediction_gamma == 1.0:
+            raise ConfigError(
+                "fusion.calibration.retention_estimator=linear values discounted returns: prediction_gamma must be < 1 "
+                "(or null: the task's γ)."
+            )
         if self.prediction_gamma is not None and not 0.0 < self.prediction_gamma <= 1.0:
             raise ConfigError(
                 f"fusion.calibration.prediction_gamma must lie in (0, 1] or be null, got {self.prediction_gamma}."
