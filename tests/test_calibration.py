@@ -119,6 +119,18 @@ def test_deterministic():
     assert calibrate_fusion(episodes, *modules).to_dict() == calibrate_fusion(episodes.clone(), *modules).to_dict()
 
 
+def test_a_task_temperature_from_an_earlier_call_gives_the_same_calibration():
+    # Rule 1 reads only the task's values: the front searches T_φ once for all its candidates.
+    episodes = _episodes()
+    modules = _modules(*_tables())
+    first = calibrate_fusion(episodes, *modules)
+    other = calibrate_fusion(episodes, *modules, intent_decides=0.9, task_temperature=first.t_task)
+    assert other.to_dict() == calibrate_fusion(episodes, *modules, intent_decides=0.9).to_dict()
+    for bad in (0.0, float("nan")):
+        with pytest.raises(ValueError, match="task_temperature"):
+            calibrate_fusion(episodes, *modules, task_temperature=bad)
+
+
 def test_recurrent_intent_values_follow_the_stored_actions():
     """Q' along a stored episode, replayed step by step, equals the intent model's sequence-mode values."""
     torch.manual_seed(0)

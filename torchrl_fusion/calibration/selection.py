@@ -164,7 +164,7 @@ def predicted_front(
     actions = action_to_index(episodes.get(keys.action), action_space, episodes.batch_size, q.shape[-1], "action")
     legal = legal | ~valid.unsqueeze(-1)
     pairs = list(itertools.product(quantiles["intent_decides"], quantiles["task_decides"]))
-    candidates = []
+    candidates, task_temperature = [], None  # T_φ reads only the task's values: searched once for every candidate
     for name, module in sources.items():
         if module is not intent_module:
             source_values = stored_action_values(episodes, task_module, module, keys=keys, window=intent_window)
@@ -180,8 +180,10 @@ def predicted_front(
                 action_space=action_space,
                 intent_window=intent_window,
                 action_values=source_values,
+                task_temperature=task_temperature,
                 **{**DEFAULT_RULES, **rules, "intent_decides": intent_decides, "task_decides": task_decides},
             )
+            task_temperature = calibration.t_task
             settings = calibration.fusion_settings()
             first_order = predict_greedy_fusion(q, q_source, legal, valid, actions, **settings, fusion=fusion)
             log_prob, _ = replay_fused_log_prob(

@@ -15,6 +15,7 @@ import torch
 from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase
 
+from torchrl_fusion._checks import check_finite_float
 from torchrl_fusion.calibration.prediction import shifted_intent_reward
 from torchrl_fusion.calibration.stored_values import stored_action_values
 from torchrl_fusion.modules.actions import action_to_index
@@ -190,6 +191,7 @@ def calibrate_fusion(
     mask_key: str = "mask",
     intent_window: int | None = None,
     action_values: tuple[torch.Tensor, ...] | None = None,
+    task_temperature: float | None = None,
 ) -> FusionCalibration:
     """Chooses the dynamic-fusion settings from stored, scored episodes and the two trained modules; no env step.
 
@@ -256,6 +258,8 @@ def calibrate_fusion(
         action_values (tuple, optional): ``(q_task, q_intent, legal, valid)`` from :func:`stored_action_values` on
             the same episodes and modules, to calibrate several rule settings without replaying the intent model
             again (:func:`~torchrl_fusion.calibration.predicted_front`).
+        task_temperature (float, optional): ``T_φ`` from an earlier call on the same episodes and task module with the
+            same ``task_entropy`` (rule 1 reads nothing else), to skip its search. Defaults to ``None``: searched.
 
     Returns:
         a :class:`FusionCalibration`.
@@ -314,7 +318,12 @@ def calibrate_fusion(
         )
 
     # Rule 1: T_φ from the task policy's mean normalised entropy.
-    t_task = _temperature_for_entropy(q, lg, task_entropy, float(spread.mean()))
+    if task_temperature is None:
+        t_task = _temperature_for_entropy(q, lg, task_entropy, float(spread.mean()))
+    else:
+        t_task = check_finite_float(task_temperature, "task_temperature")
+        if t_task <= 0:
+            raise ValueError(f"task_temperature must be > 0, got {t_task}.")
 
     # Rule 2: λ* per conflict state.
     greedy = q.masked_fill(~lg, -math.inf).argmax(-1, keepdim=True)
