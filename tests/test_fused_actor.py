@@ -237,3 +237,27 @@ def test_a_plain_gym_env_with_one_hot_actions():
     rollout = env.rollout(5, actor)
     assert rollout["action"].shape == (5, 2) and (rollout["action"].sum(-1) == 1).all()
     assert rollout["next", "intent_state"].abs().sum() > 0  # the intent state advanced with the one-hot action
+
+
+def test_the_policies_are_the_checked_boltzmann_policies_bit_for_bit():
+    # PolicyFusion checks every value in one reduction before the softmax; what it computes is boltzmann_log_prob's.
+    from torchrl_fusion.modules import boltzmann_log_prob
+
+    torch.manual_seed(0)
+    q, qi = torch.randn(6, 4), torch.randn(6, 4)
+    mask = torch.rand(6, 4) > 0.3
+    mask[:, 0] = True
+    temperature = torch.rand(6, 1) + 0.1
+    out = PolicyFusion(0.3)(
+        TensorDict(
+            {"action_value": q, "intent_action_value": qi, "action_mask": mask, "intent_temperature": temperature},
+            [6],
+        )
+    )
+    assert torch.equal(out["task_log_prob"], boltzmann_log_prob(q, 0.3, mask))
+    assert torch.equal(out["intent_log_prob"], boltzmann_log_prob(qi, temperature, mask))
+    for bad, match in ((torch.zeros(6, 1), "temperature"), (torch.full((6, 1), float("nan")), "temperature")):
+        with pytest.raises(ValueError, match=match):
+            PolicyFusion(0.3)(
+                TensorDict({"action_value": q, "intent_action_value": qi, "intent_temperature": bad}, [6])
+            )

@@ -17,7 +17,7 @@ from torchrl_fusion._checks import (
 from torchrl_fusion.modules.actions import action_space_name, index_to_action
 from torchrl_fusion.modules.fusion import FusionOperator, make_fusion_operator
 from torchrl_fusion.modules.keys import FusionKeys
-from torchrl_fusion.modules.policies import boltzmann_log_prob
+from torchrl_fusion.modules.policies import _as_row_temperature, boltzmann_log_prob, masked_log_softmax
 
 __all__ = ["PolicyFusion", "FusedActor"]
 
@@ -109,26 +109,42 @@ class PolicyFusion(TensorDictModuleBase):
             )
         return temperature
 
-    def _check_inputs(self, q_task, q_intent, mask, intent_temperature) -> None:
-        """NaN or Inf action values, a row of the mask without a legal action, a temperature that is not finite and
-        positive: all of them as one reduction, so that a step pays one host synchronisation for its checks; the
-        check that names the problem runs only when that reduction fails."""
+    def _checked_dtypes(self, q_task, q_intent, mask) -> None:
+        """What Python sees without touching the values: a bool or complex dtype, a mask of the wrong dtype or width."""
         keys = self.keys
         names = (f"task action values {keys.action_value!r}", f"intent action values {keys.intent_action_value!r}")
         for values, name in zip((q_task, q_intent), names):
             if values.dtype == torch.bool or values.is_complex():
                 check_finite_tensor(values, name)  # raises the TypeError naming the dtype
-        valid = torch.isfinite(q_task).all() & torch.isfinite(q_intent).all()
+        if mask is not None and (mask.dtype != torch.bool or mask.shape[-1] != q_task.shape[-1]):
+            check_action_mask(mask, q_task.shape[-1], f"action mask {keys.action_mask!r}")  # raises
+
+    def _log_probs(self, q_task, q_intent, mask, intent_temperature):
+        """Both Boltzmann policies, with every check of the values in one reduction and one host synchronisation:
+        the logits are finite only where the values and temperatures are (NaN and ±inf reach their sum), and the
+        temperatures must be positive and each mask row hold a legal action. ``None`` where that reduction fails —
+        bad input, or finite values whose logits overflow: the caller then takes the checked path, which names the
+        problem or handles the overflow."""
+        temperature = _as_row_temperature(intent_temperature, q_intent, validate=False)
+        task_logits, intent_logits = q_task / self.task_temperature, q_intent / temperature
+        total = task_logits.sum() + intent_logits.sum()
+        valid = (
+            total - total
+        ) == 0  # NaN where any logit is not finite (a finite sum that overflows: the checked path)
+        if isinstance(temperature, torch.Tensor):
+            valid = valid & (temperature.min() > 0)
         if mask is not None:
-            if mask.dtype != torch.bool or mask.shape[-1] != q_task.shape[-1]:
-                check_action_mask(mask, q_task.shape[-1], f"action mask {keys.action_mask!r}")  # raises
             valid = valid & mask.any(-1).all()
-        if isinstance(intent_temperature, torch.Tensor):
-            valid = valid & (torch.isfinite(intent_temperature) & (intent_temperature > 0)).all()
-        if bool(valid):
-            return
-        for values, name in zip((q_task, q_intent), names):
-            check_finite_tensor(values, name)
+        if not bool(valid):
+            return None
+        return masked_log_softmax(task_logits, mask), masked_log_softmax(intent_logits, mask)
+
+    def _check_inputs(self, q_task, q_intent, mask, intent_temperature) -> None:
+        """Names what failed :meth:`_log_probs`' reduction — NaN or Inf action values, a row of the mask without a legal
+        action, a temperature that is not finite and positive — and returns where none did (the logits overflowed)."""
+        keys = self.keys
+        check_finite_tensor(q_task, f"task action values {keys.action_value!r}")
+        check_finite_tensor(q_intent, f"intent action values {keys.intent_action_value!r}")
         if mask is not None:
             check_action_mask(mask, q_task.shape[-1], f"action mask {keys.action_mask!r}")
         if isinstance(intent_temperature, torch.Tensor):
@@ -146,10 +162,16 @@ class PolicyFusion(TensorDictModuleBase):
         mask = tensordict.get(keys.action_mask, None) if keys.action_mask is not None else None
         intent_temperature = self._intent_temperature(tensordict)
         if self.validate:
-            self._check_inputs(q_task, q_intent, mask, intent_temperature)
-
-        task_log_prob = boltzmann_log_prob(q_task, self.task_temperature, mask, validate=False)
-        intent_log_prob = boltzmann_log_prob(q_intent, intent_temperature, mask, validate=False)
+            self._checked_dtypes(q_task, q_intent, mask)
+        log_probs = self._log_probs(q_task, q_intent, mask, intent_temperature)
+        if log_probs is None:  # bad input (named here) or an overflow (handled by boltzmann_log_prob)
+            if self.validate:
+                self._check_inputs(q_task, q_intent, mask, intent_temperature)
+            log_probs = (
+                boltzmann_log_prob(q_task, self.task_temperature, mask, validate=False),
+                boltzmann_log_prob(q_intent, intent_temperature, mask, validate=False),
+            )
+        task_log_prob, intent_log_prob = log_probs
         fused_log_prob = self.fusion(task_log_prob, intent_log_prob, mask)
 
         interaction = exploration_type() or self.default_interaction_type

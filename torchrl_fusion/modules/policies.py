@@ -13,7 +13,7 @@ from torchrl_fusion._checks import (
     check_temperature_tensor,
 )
 
-__all__ = ["boltzmann_log_prob", "policy_entropy", "normalized_entropy"]
+__all__ = ["boltzmann_log_prob", "masked_log_softmax", "policy_entropy", "normalized_entropy"]
 
 
 def _as_row_temperature(
@@ -82,6 +82,16 @@ def boltzmann_log_prob(
         legal = action_values if action_mask is None else action_values.masked_fill(~action_mask, -math.inf)
         shifted = (action_values - legal.amax(-1, keepdim=True)) / temperature
         logits = torch.where(overflow, shifted, logits)
+    return masked_log_softmax(logits, action_mask)
+
+
+def masked_log_softmax(logits: torch.Tensor, action_mask: torch.Tensor | None = None) -> torch.Tensor:
+    """``log_softmax`` over the last dimension with illegal actions at ``-inf`` (probability exactly 0).
+
+    Examples:
+        >>> masked_log_softmax(torch.zeros(1, 3), torch.tensor([[True, True, False]])).exp()
+        tensor([[0.5000, 0.5000, 0.0000]])
+    """
     if action_mask is not None:
         logits = logits.masked_fill(~action_mask, -math.inf)
     return torch.log_softmax(logits, dim=-1)
