@@ -22,7 +22,7 @@ from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
 from torchrl.envs.transforms import Transform
 
 from torchrl_fusion.calibration.policy_value import _fit_policy_value
-from torchrl_fusion.calibration.transitions import _reward_and_ends, _transitions
+from torchrl_fusion.calibration.transitions import _check_policies, _several_rewards, _transitions
 from torchrl_fusion.objectives.fitted_q import FittedQEvaluationLoss
 
 __all__ = ["IndependentMLPs", "RandomStepsToGo", "fitted_policy_values", "policy_value_ensemble"]
@@ -294,10 +294,7 @@ def fitted_policy_values(
         >>> values.shape
         torch.Size([4, 1, 2])
     """
-    if policies.ndim != 4 or policies.shape[1:3] != episodes.shape:
-        raise ValueError(
-            f"policies must be [P, K, T, n] with [K, T] = {tuple(episodes.shape)}, got {tuple(policies.shape)}."
-        )
+    _check_policies(policies, episodes)
     if horizon is None and not gamma < 1.0:
         raise ValueError("without a horizon the values are discounted: gamma must be < 1 (or give the horizon).")
     if not 0.0 < gamma <= 1.0:
@@ -308,15 +305,10 @@ def fitted_policy_values(
     fits = int(fits)
     observation_keys = list(observation_keys)
     episodes, observation_size = _flat_observations(episodes, observation_keys)
-    several = reward is not None and reward.ndim == 3
-    rewards = list(reward) if several else [reward]
-    if several and not rewards:
-        raise ValueError("reward is [R, K, T] with R = 0: give at least one reward.")
-    checked = [_reward_and_ends(episodes, policies[0], valid, r, bootstrap_truncated) for r in rewards]
-    terminated = checked[0][1]
-    reward, scale = checked[0][0], torch.ones(1)
+    rewards, terminated, several = _several_rewards(episodes, policies[0], valid, reward, bootstrap_truncated)
+    reward, scale = rewards[0], torch.ones(1)
     if several:
-        reward = torch.stack([r for r, _ in checked], -1).to(torch.get_default_dtype())  # [K, T, R]
+        reward = torch.stack(rewards, -1).to(torch.get_default_dtype())  # [K, T, R]
         scale = reward[valid].std(0)
         scale = torch.where(torch.isfinite(scale) & (scale > 0), scale, torch.ones_like(scale))
         reward = reward / scale

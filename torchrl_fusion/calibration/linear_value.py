@@ -18,7 +18,7 @@ import torch
 from tensordict import TensorDictBase, unravel_key
 
 from torchrl_fusion.calibration.horizon_value import _flat_observations
-from torchrl_fusion.calibration.transitions import _reward_and_ends
+from torchrl_fusion.calibration.transitions import _check_policies, _several_rewards
 
 __all__ = ["linear_policy_values", "lstd_weights", "random_relu_features"]
 
@@ -156,21 +156,14 @@ def linear_policy_values(
         >>> values.shape
         torch.Size([4, 3, 2])
     """
-    if policies.ndim != 4 or policies.shape[1:3] != episodes.shape:
-        raise ValueError(
-            f"policies must be [P, K, T, n] with [K, T] = {tuple(episodes.shape)}, got {tuple(policies.shape)}."
-        )
+    _check_policies(policies, episodes)
     if not 0.0 < gamma < 1.0:
         raise ValueError(f"linear_policy_values values discounted returns: gamma must lie in (0, 1), got {gamma}.")
     if isinstance(fits, bool) or int(fits) != fits or fits < 1:
         raise ValueError(f"fits must be an integer >= 1, got {fits!r}.")
-    several = reward is not None and reward.ndim == 3
-    rewards = list(reward) if several else [reward]
-    if not rewards:
-        raise ValueError("reward is [R, K, T] with R = 0: give at least one reward.")
-    checked = [_reward_and_ends(episodes, policies[0], valid, r, bootstrap_truncated) for r in rewards]
-    continues = ~checked[0][1][valid]
-    stacked = torch.stack([r[valid] for r, _ in checked])  # [R, N]
+    rewards, ends, several = _several_rewards(episodes, policies[0], valid, reward, bootstrap_truncated)
+    continues = ~ends[valid]
+    stacked = torch.stack([r[valid] for r in rewards])  # [R, N]
     keys = list(observation_keys)
     flat, _ = _flat_observations(episodes, keys)
     current = torch.cat([flat.get(key) for key in keys], -1)  # [K, T, d]

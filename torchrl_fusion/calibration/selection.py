@@ -126,10 +126,12 @@ def predicted_front(
             (small networks trained from scratch on flattened observations, ``fitting["fits"]`` each), discounted by
             ``gamma``, or within ``fitting["horizon"]`` steps when given. ``"task_copy"``: one
             :func:`~torchrl_fusion.calibration.fitted_policy_value` per candidate, each from a copy of the task's
-            Q-network (any observation; about 25 times slower on the grid).
-        adherence (str, optional): ``"fitted"`` (default; joint estimator only): the candidates are ranked by
+            Q-network (any observation; about 25 times slower on the grid). ``"linear"``: every policy in closed form,
+            :func:`~torchrl_fusion.calibration.linear_policy_values` (``fitting["fits"]`` draws of random features;
+            discounted only), the task reward and ``r'`` in the same solve.
+        adherence (str, optional): ``"fitted"`` (default; joint or linear estimator): the candidates are ranked by
             :attr:`CandidatePrediction.intent_value`, ``r'`` valued by one more joint fit (the same policies, ``r'`` as
-            the reward). ``"first_order"``: by the first-order intent gain (needed with ``estimator="task_copy"``).
+            the reward; with ``"linear"``, a second right-hand side of the same solve). ``"first_order"``: by the first-order intent gain (needed with ``estimator="task_copy"``).
         intent_values (Mapping[str, TensorDictModuleBase], optional): named modules writing the intent's action values
             the fusion may read instead of ``intent_module``'s (e.g. ``{"rudder": intent_module,
             "task_continuation": continuation}``): every candidate quantile pair is calibrated and fused with each, and
@@ -269,7 +271,7 @@ def _retention_estimates(
         )
         return [PolicyValueEstimate(candidate=v, reference=values[-1]) for v in values[:-1]]  # [fits, K] each
     if estimator != "task_copy":
-        raise ValueError(f"estimator must be 'task_copy' or 'joint', got {estimator!r}.")
+        raise ValueError(f"estimator must be 'joint', 'linear' or 'task_copy', got {estimator!r}.")
     estimates, reference = [], None
     for log_prob in tqdm(log_probs, desc="predicted retention", disable=not progress):
         estimate = predict_retention(

@@ -70,3 +70,28 @@ def _reward_and_ends(
     ended = episodes.get(("next", "terminated")).reshape(episodes.shape).bool()
     last = valid & ~torch.cat([valid[:, 1:], torch.zeros_like(valid[:, :1])], 1)  # each episode's last stored step
     return reward, ended | (last & (not bootstrap_truncated))
+
+
+def _check_policies(policies: torch.Tensor, episodes: TensorDictBase) -> None:
+    """``policies`` must be ``[P, K, T, n]`` over the ``[K, T]`` stored episodes."""
+    if policies.ndim != 4 or policies.shape[1:3] != episodes.shape:
+        raise ValueError(
+            f"policies must be [P, K, T, n] with [K, T] = {tuple(episodes.shape)}, got {tuple(policies.shape)}."
+        )
+
+
+def _several_rewards(
+    episodes: TensorDictBase,
+    policy: torch.Tensor,
+    valid: torch.Tensor,
+    reward: torch.Tensor | None,
+    bootstrap_truncated: bool,
+) -> tuple[list[torch.Tensor], torch.Tensor, bool]:
+    """:func:`_reward_and_ends` for a ``[K, T]`` reward, or each of a ``[R, K, T]`` stack: ``(rewards, ends, several)``,
+    ``rewards`` a list of ``[K, T]`` and ``several`` whether a stack was given."""
+    several = reward is not None and reward.ndim == 3
+    rewards = list(reward) if several else [reward]
+    if not rewards:
+        raise ValueError("reward is [R, K, T] with R = 0: give at least one reward.")
+    checked = [_reward_and_ends(episodes, policy, valid, r, bootstrap_truncated) for r in rewards]
+    return [r for r, _ in checked], checked[0][1], several
