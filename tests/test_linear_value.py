@@ -45,6 +45,33 @@ def test_lstd_sums_the_bootstrap_over_the_next_actions_a_policy_takes():
     assert theta[0, 0, 0, 0].item() == pytest.approx(2.0, abs=1e-5)
 
 
+def test_each_policys_system_is_its_own_lstd_system_whatever_the_others_take():
+    # lstd_weights builds each policy's bootstrap term from another's (where the two differ); every policy's θ must be
+    # the solution of its own LSTD system written out in full: greedy policies that mostly agree, one that differs
+    # everywhere, a stochastic one and one with no bootstrap at all.
+    generator = torch.Generator().manual_seed(0)
+    num, n, d, gamma, ridge = 300, 3, 5, 0.9, 1e-3
+    x, x_next = torch.randn(num, d, generator=generator), torch.randn(num, d, generator=generator)
+    actions = torch.randint(n, (num,), generator=generator)
+    continues = torch.rand(num, generator=generator) > 0.1
+    base = torch.randint(n, (num,), generator=generator)
+    greedy = []
+    for flip in (0.0, 0.05, 0.3, 1.0):
+        chosen = torch.where(torch.rand(num, generator=generator) < flip, (base + 1) % n, base)
+        greedy.append(torch.nn.functional.one_hot(chosen, n).double())
+    stochastic = torch.softmax(torch.randn(num, n, generator=generator), -1).double()
+    following = torch.stack([*greedy, stochastic, torch.zeros(num, n, dtype=torch.float64)])
+    rewards = torch.randn(2, num, generator=generator)
+    theta = lstd_weights(x, x_next, actions, following, rewards, gamma=gamma, continues=continues, ridge=ridge)
+    psi = (torch.nn.functional.one_hot(actions, n).double().unsqueeze(-1) * x.double().unsqueeze(1)).reshape(num, -1)
+    for policy, solved in zip(following, theta):
+        psi_next = (policy.unsqueeze(-1) * x_next.double().unsqueeze(1)).reshape(num, -1)
+        matrix = psi.T @ (psi - gamma * continues.double().unsqueeze(-1) * psi_next)
+        lam = ridge * float(x.double().square().sum(-1).mean())
+        exact = torch.linalg.solve(matrix + lam * torch.eye(n * d, dtype=torch.float64), psi.T @ rewards.double().T)
+        torch.testing.assert_close(solved.reshape(2, -1), exact.T, rtol=1e-9, atol=1e-9)
+
+
 def test_the_draws_are_seeded_and_leave_the_callers_rng_alone():
     episodes, action, valid = _episodes()
     state = torch.get_rng_state()

@@ -67,7 +67,8 @@ def lstd_weights(
 
     Solves ``(Σ_t ψ_t ψ_tᵀ − γ Σ_t c_t ψ_t Σ_a' π_t(a') ψ'_{t,a'}ᵀ + λ I) θ = Σ_t ψ_t r_t`` with ``ψ = e_a ⊗ φ``,
     ``c_t`` whether the transition continues and ``λ`` ``ridge`` times the mean feature energy. The first term is
-    shared by the policies; the second is summed only over the next actions a policy takes (one for a greedy policy).
+    shared by the policies; the second is summed only over the next actions a policy takes (one for a greedy policy),
+    and each policy's is the closest other policy's corrected where the two differ (exact, in another order of sums).
 
     Args:
         x, x_next (torch.Tensor): ``φ(s_t)``, ``φ(s_{t+1})`` ``[N, d]``.
@@ -95,18 +96,52 @@ def lstd_weights(
         shared[a, :, a] = x[rows].T @ x[rows]
         vector[:, a] = rewards[:, rows].double() @ x[rows]
     lam = ridge * float(x.square().sum(-1).mean()) * torch.eye(n * d, dtype=torch.float64)
-    weights = []
-    for p in range(num_policies):
-        matrix = shared.clone()
-        discount = gamma * continues.double().unsqueeze(-1) * following[p].double()  # [N, n]
-        for a, rows in enumerate(by_action):
-            for a_next in range(n):
-                taken = rows & (discount[:, a_next] > 0)
-                if bool(taken.any()):
-                    matrix[a, :, a_next] -= x[taken].T @ (discount[taken, a_next].unsqueeze(-1) * x_next[taken])
+    discounts = gamma * continues.double().view(1, -1, 1) * following.double()  # [P, N, n]
+    # The policies mostly agree on the next action (a fused policy leaves most of the task's greedy actions alone):
+    # the bootstrap term is built once for each step's commonest next action, and each policy's from the closest one
+    # built before it (a spanning tree over where they differ), correcting only the steps where the two differ —
+    # on the grid and Pong fronts a tenth of the products of one term per policy.
+    commonest = torch.nn.functional.one_hot(discounts.argmax(-1).mode(0).values, n).double()
+    nodes = torch.cat([(gamma * continues.double().unsqueeze(-1) * commonest).unsqueeze(0), discounts])
+    _subtract_bootstrap(shared, x, x_next, by_action, nodes[0])
+    matrices, weights = {0: shared}, [None] * num_policies
+    parents = _closest_first(nodes)
+    children = {node: sum(parent == node for parent in parents.values()) for node in [0, *parents]}
+    for node, parent in parents.items():
+        matrix = matrices[parent].clone()
+        _subtract_bootstrap(matrix, x, x_next, by_action, nodes[node] - nodes[parent])
+        children[parent] -= 1
+        if children[parent] == 0:
+            del matrices[parent]
+        if children[node]:
+            matrices[node] = matrix
         solved = torch.linalg.solve(matrix.reshape(n * d, n * d) + lam, vector.reshape(-1, n * d).T)  # [n·d, R]
-        weights.append(solved.T.reshape(-1, n, d))
+        weights[node - 1] = solved.T.reshape(-1, n, d)
     return torch.stack(weights)
+
+
+def _closest_first(nodes: torch.Tensor) -> dict[int, int]:
+    """``{node: parent}`` of a minimum spanning tree rooted at node 0 (Prim's), in the order the nodes join it; the
+    distance of two nodes ``[N, n]`` is the number of rows where they differ."""
+    distance = torch.stack([(nodes != node).any(-1).sum(-1) for node in nodes])
+    best, parent_of = distance[0].clone(), torch.zeros(len(nodes), dtype=torch.long)
+    joined, parents = torch.zeros(len(nodes), dtype=torch.bool), {}
+    joined[0] = True
+    for _ in range(len(nodes) - 1):
+        node = int(best.masked_fill(joined, torch.iinfo(best.dtype).max).argmin())
+        parents[node], joined[node] = int(parent_of[node]), True
+        closer = distance[node] < best
+        best, parent_of = torch.where(closer, distance[node], best), torch.where(closer, node, parent_of)
+    return parents
+
+
+def _subtract_bootstrap(matrix, x, x_next, by_action, discount) -> None:
+    """``matrix[a, :, a'] −= Σ_{t: a_t = a} discount[t, a'] φ(s_t) φ(s_{t+1})ᵀ``, over the steps where it is not 0."""
+    for a, rows in enumerate(by_action):
+        for a_next in range(discount.shape[-1]):
+            taken = rows & (discount[:, a_next] != 0)
+            if bool(taken.any()):
+                matrix[a, :, a_next] -= x[taken].T @ (discount[taken, a_next].unsqueeze(-1) * x_next[taken])
 
 
 @torch.no_grad()

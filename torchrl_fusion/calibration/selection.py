@@ -169,7 +169,9 @@ def predicted_front(
     candidates, task_temperature = [], None  # T_φ reads only the task's values: searched once for every candidate
     for name, module in sources.items():
         if module is not intent_module:
-            source_values = stored_action_values(episodes, task_module, module, keys=keys, window=intent_window)
+            source_values = stored_action_values(
+                episodes, task_module, module, keys=keys, window=intent_window, task_values=q
+            )
         else:
             source_values = values
         q_source = source_values[1]

@@ -22,6 +22,7 @@ def stored_action_values(
     mask_key: str = "mask",
     is_init_key: str = "is_init",
     window: int | None = None,
+    task_values: torch.Tensor | None = None,
 ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
     """``Q`` and ``Q'`` for every candidate action along stored episodes, replaying the stored actions.
 
@@ -39,6 +40,8 @@ def stored_action_values(
     Keyword Args:
         window (int, optional): restart the intent model's state every ``window`` steps, as
             :class:`~torchrl_fusion.transforms.IntentWindow` does at run time. Defaults to ``None`` (whole episodes).
+        task_values (torch.Tensor, optional): ``q_task`` of an earlier call on the same episodes and task module
+            (e.g. to replay another intent module): the task module is not run again.
 
     Returns:
         ``(q_task, q_intent, legal, valid)``: ``[K, T, n]``, ``[K, T, n]``, the legal-action mask ``[K, T, n]``
@@ -66,14 +69,18 @@ def stored_action_values(
         step.set(is_init_key, torch.full((episodes.shape[0], 1), restart, dtype=torch.bool))
         for key, value in state.items():
             step.set(key, value)
-        task_module(step)
+        if task_values is None:
+            task_module(step)
+            q_task.append(step.get(keys.action_value))
+        else:  # written as the task module would, for an intent module that reads it
+            step.set(keys.action_value, task_values[:, t])
         intent_module(step)
         if update is not None:
             update(step)
             state = {key: step.get(unravel_key(("next", key))) for key in carried}
-        q_task.append(step.get(keys.action_value))
         q_intent.append(step.get(keys.intent_action_value))
-    q_task, q_intent = torch.stack(q_task, 1).float(), torch.stack(q_intent, 1).float()
+    q_task = torch.stack(q_task, 1).float() if task_values is None else task_values
+    q_intent = torch.stack(q_intent, 1).float()
     if q_task.shape != q_intent.shape:
         raise ValueError(
             f"the task module writes {tuple(q_task.shape[2:])} action values per step but the intent module "

@@ -93,7 +93,8 @@ def _temperature_for_entropy(values: torch.Tensor, legal: torch.Tensor, target: 
 
 def _quantiles(values: torch.Tensor, qs=(0.1, 0.25, 0.5, 0.75, 0.9)) -> dict[str, float]:
     values = values.double()
-    return {f"q{int(q * 100):02d}": float(torch.quantile(values, q)) for q in qs}
+    at = torch.quantile(values, torch.tensor(qs, dtype=torch.float64)).tolist()  # one sort for all (equal bit for bit)
+    return {f"q{int(q * 100):02d}": value for q, value in zip(qs, at)}
 
 
 def _split_by_score(scores: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
