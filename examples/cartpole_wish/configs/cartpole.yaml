@@ -36,6 +36,6 @@ morl:
 # temperatures an earlier version set by hand from the stored action-value spreads.
 evaluate:
   methods: [dqn, rudder, morl, static, dynamic]
-  seeds: 5
+  seeds: 10
   episodes: 32
   num_envs: 8

@@ -32,6 +32,6 @@ morl:
   updates: 3000
 evaluate:
   methods: [dqn, rudder, morl, static, dynamic]
-  seeds: 5
+  seeds: 10
   episodes: 32
   num_envs: 8
