@@ -1,18 +1,22 @@
 """Recipe `prediction_coverage`: how often a predicted front's 95 % retention interval holds the retention measured.
 
-Usage: python recipes/prediction_coverage.py [--out results/prediction/coverage.md]
+Usage: python recipes/prediction_coverage.py [--fronts results/prediction] [--out results/prediction/coverage.md]
 
 Reads committed files only (no model, no environment step): each pair below is a predicted front
 (``recipes/fusion_front.py ... --json``) and the evaluation of some of its candidates on tuning seeds
 (``recipes/tune_fusion.py ... --out``, with a DQN row). A measured candidate is matched to its front's candidate by its
 ``T_min``, ``T_max`` and slope; its measured retention is its mean score over the DQN's mean score on the same seeds.
-Prints a markdown table and the share of candidates whose measured retention lies in the predicted interval.
+Prints a markdown table, the share of candidates whose measured retention lies in the predicted interval, the error
+and rank correlation of the predictions, and how often the budget's reading (the interval's lower end at 0.95) agrees
+with the measurement. ``--fronts DIR`` reads each front from ``DIR`` under the same relative path instead (e.g. the
+same candidates predicted by another estimator); the measurements are always ``results/prediction``'s.
 """
 
 import argparse
 import json
 from pathlib import Path
 
+from torchrl_fusion.evaluation.statistics import rank_correlation
 from torchrl_fusion.pipeline.cli import recipe_main
 
 PREDICTION = Path(__file__).resolve().parents[1] / "results" / "prediction"
@@ -28,15 +32,19 @@ PAIRS = [  # (what, front, the tuning evaluation of some of its candidates), all
 ]
 
 
+BUDGET = 0.95  # the default retention budget, which the selection compares with the interval's lower end
+
+
 def _setting(settings: dict) -> tuple:
     return round(settings["t_min"], 4), round(settings["t_max"], 4), round(settings["slope"], 3)
 
 
-def coverage_rows(pairs=PAIRS, root: Path = PREDICTION) -> list[dict]:
-    """One row per measured candidate: its predicted retention and interval, and the retention measured."""
+def coverage_rows(pairs=PAIRS, root: Path = PREDICTION, fronts: Path | None = None) -> list[dict]:
+    """One row per measured candidate: its predicted retention and interval, and the retention measured; the fronts
+    are read from ``fronts`` (default ``root``) under their relative paths."""
     rows = []
     for what, front_file, tune_file in pairs:
-        front = json.loads((root / front_file).read_text())["front"]
+        front = json.loads(((fronts or root) / front_file).read_text())["front"]
         tuned = json.loads((root / tune_file).read_text())
         dqn = [entry for entry in tuned if entry["method"] == "dqn"]
         if not dqn:
@@ -83,19 +91,28 @@ def coverage_lines(rows: list[dict]) -> list[str]:
         for r in rows
         if r["interval"][0] <= r["measured_interval"][1] and r["measured_interval"][0] <= r["interval"][1]
     ]
+    errors = sorted(abs(r["predicted"] - r["measured"]) for r in rows)
+    agree = [r for r in rows if (r["interval"][0] >= BUDGET) == (r["measured"] >= BUDGET)]
     lines += [
         "",
         f"- measured retention inside the predicted 95 % interval: {len(inside)} of {len(rows)}",
         f"- predicted and measured intervals overlapping: {len(overlap)} of {len(rows)}",
+        f"- |predicted − measured|: mean {sum(errors) / len(errors):.3f}, median "
+        f"{(errors[(len(errors) - 1) // 2] + errors[len(errors) // 2]) / 2:.3f}",
+        f"- Spearman's ρ of predicted and measured retention, all fronts pooled: "
+        f"{rank_correlation([r['predicted'] for r in rows], [r['measured'] for r in rows]):.3f}",
+        f"- the budget's reading (lower end ≥ {BUDGET}) agrees with the measurement (measured ≥ {BUDGET}): "
+        f"{len(agree)} of {len(rows)}",
     ]
     return lines
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(prog="recipes/prediction_coverage.py", description=__doc__.splitlines()[0])
+    parser.add_argument("--fronts", type=Path, help="read the fronts from here (default: results/prediction)")
     parser.add_argument("--out", type=Path, help="also write the table here (markdown)")
     args = parser.parse_args()
-    text = "\n".join(coverage_lines(coverage_rows())) + "\n"
+    text = "\n".join(coverage_lines(coverage_rows(fronts=args.fronts))) + "\n"
     print(text, end="")
     if args.out is not None:
         args.out.write_text(text)

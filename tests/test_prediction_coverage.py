@@ -36,8 +36,18 @@ def test_measured_retention_is_matched_by_setting_and_counted(tmp_path):
     assert rows[0]["interval"] == (0.97, 1.0) and rows[0]["measured_interval"] == pytest.approx((0.8, 1.0))
     lines = recipe["coverage_lines"](rows)
     assert "no, measured below" in lines[2] and lines[3].endswith("| yes |")
-    assert "inside the predicted 95 % interval: 1 of 2" in lines[-2]
-    assert "overlapping: 2 of 2" in lines[-1]
+    summary = "\n".join(lines[-5:])
+    assert "inside the predicted 95 % interval: 1 of 2" in summary and "overlapping: 2 of 2" in summary
+    assert "|predicted − measured|: mean 0.055, median 0.055" in summary
+    # 0.5's lower end keeps the budget but its measurement does not; 0.25's does neither.
+    assert "agrees with the measurement (measured ≥ 0.95): 1 of 2" in summary
+    # Another estimator's front of the same candidates, read from its own folder.
+    other = tmp_path / "other"
+    other.mkdir()
+    front["front"][0]["retention"] = 0.92
+    (other / "front.json").write_text(json.dumps(front))
+    again = recipe["coverage_rows"]([("toy", "front.json", "tune.json")], tmp_path, fronts=other)
+    assert [r["predicted"] for r in again] == [0.99, 0.92] and [r["measured"] for r in again] == pytest.approx([0.9, 0.92])
 
 
 def test_a_measured_setting_that_is_no_candidate_is_refused(tmp_path):
