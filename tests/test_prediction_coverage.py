@@ -47,7 +47,8 @@ def test_measured_retention_is_matched_by_setting_and_counted(tmp_path):
     front["front"][0]["retention"] = 0.92
     (other / "front.json").write_text(json.dumps(front))
     again = recipe["coverage_rows"]([("toy", "front.json", "tune.json")], tmp_path, fronts=other)
-    assert [r["predicted"] for r in again] == [0.99, 0.92] and [r["measured"] for r in again] == pytest.approx([0.9, 0.92])
+    assert [r["predicted"] for r in again] == [0.99, 0.92]
+    assert [r["measured"] for r in again] == pytest.approx([0.9, 0.92])
 
 
 def test_a_measured_setting_that_is_no_candidate_is_refused(tmp_path):
