@@ -21,6 +21,7 @@ from torchrl_fusion.labelling import LabelStore, build_labelling, labelling_queu
 from torchrl_fusion.labelling.app import MAX_BODY_BYTES, SECURITY_HEADERS, TOKEN_HEADER
 from torchrl_fusion.labelling.labels import LabelsDamaged
 from torchrl_fusion.pipeline import ConfigError, load_config, train_intent
+from torchrl_fusion.pipeline.run import RunDirectory
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -83,6 +84,36 @@ def test_an_answer_is_undone_or_revised_and_skips_are_counted_apart(grid_run, tm
     assert (state["done"], state["skipped"], state["next"]) == (0, 0, first)
     assert client.post("/api/labels/undo", json={"annotator": "x" * 100}).status_code == 422
     assert client.post("/api/labels/undo", json={}).status_code == 400
+
+
+def test_the_page_gets_the_wish_the_legend_and_each_frame_of_the_replay(grid_run):
+    import imageio.v3 as iio
+
+    config, _ = grid_run
+    app, store = build_labelling(config)
+    client = _page_client(app)
+    state = client.get("/api/state", params={"annotator": "ada"}).json()
+    assert state["wish"] == "preference: +1 for each step in_desired"
+    assert {"label": "the agent", "colour": "#285adc"} in state["legend"] and len(state["legend"]) == 4
+    episode = state["next"]
+    info = client.get(f"/api/episodes/{episode}/frames").json()
+    stored = RunDirectory(config).open_trajectories().episodes([episode])[0]
+    length = int(stored["mask"].sum())
+    assert info["frames"] == length and info["steps"] == list(range(length)) and info["fps"] == 8
+    first, last = (client.get(f"/api/episodes/{episode}/frames/{i}.png") for i in (0, length - 1))
+    assert first.headers["content-type"] == "image/png" and iio.imread(first.content).shape == (240, 240, 3)
+    assert not (iio.imread(first.content) == iio.imread(last.content)).all()  # the agent moved
+    gif = iio.imread(client.get(f"/api/episodes/{episode}.gif").content)  # drawn as the GIF is
+    assert (gif[0][..., :3] == iio.imread(first.content)).all()
+    answers = {
+        f"/api/episodes/{episode}/frames/{length}.png": (404, f"frames 0 to {length - 1}"),
+        f"/api/episodes/{episode}/frames/x.png": (404, "not 'x'"),
+        "/api/episodes/abc/frames": (400, "not an episode id"),
+        f"/api/episodes/{max(store.queue) + 100}/frames": (404, "not in the labelling queue"),
+    }
+    for url, (status, words) in answers.items():
+        answer = client.get(url)
+        assert answer.status_code == status and words in answer.json()["error"], url
 
 
 def test_scores_are_checked_stored_per_annotator_and_merged_for_train_intent(grid_run):
@@ -351,13 +382,38 @@ def test_label_five_episodes_in_a_real_browser_and_restart(grid_run, tmp_path):
         driver.find_element(By.ID, "annotator").send_keys("ada" + Keys.ENTER)  # Enter in the name field starts
         progress = lambda: driver.find_element(By.ID, "progress").text  # noqa: E731
         wait.until(lambda d: progress() == "0 of 10 labelled")
-        # The episode plays: the GIF loaded and has a size.
+        # The episode plays: a frame loaded and has a size, and the frames move on.
         wait.until(
             lambda d: d.execute_script(
                 "const i = document.getElementById('replay'); return i.complete && i.naturalWidth > 0;"
             )
         )
+        frame = lambda: driver.find_element(By.ID, "frame").text  # noqa: E731  "step 3 · frame 4 of 20"
+        shown = frame()
+        wait.until(lambda d: frame() != shown)
+        # The page says which wish is scored, and what the replay's colours mean.
+        assert (
+            "The wish you score for — preference: +1 for each step in_desired"
+            in driver.find_element(By.ID, "wish").text
+        )
+        legend = [item.text for item in driver.find_elements(By.CSS_SELECTOR, "#legend li")]
+        assert legend == ["desired cells", "undesired cells", "the target", "the agent"]
         body = driver.find_element(By.TAG_NAME, "body")
+        # Pause, step on and back, and speed: the keys the buttons name.
+        body.send_keys("p")
+        paused = frame()
+        time.sleep(0.6)  # 4.8 frames at 8 per second, had it kept playing
+        assert frame() == paused and driver.find_element(By.ID, "play-label").text == "Play"
+        index = lambda: int(frame().split("frame ")[1].split(" of")[0])  # noqa: E731
+        before = index()
+        body.send_keys(".")
+        assert index() == before % int(frame().split(" of ")[1]) + 1
+        body.send_keys(",")
+        assert index() == before
+        body.send_keys("]")
+        assert driver.find_element(By.ID, "speed").get_attribute("value") == "2"
+        body.send_keys("p")
+        assert driver.find_element(By.ID, "play-label").text == "Pause"
         for n in range(5):
             body.send_keys(Keys.ARROW_RIGHT * n)  # 0.5, 0.55, 0.6, ... by keyboard
             if n % 2:

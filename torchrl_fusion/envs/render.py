@@ -2,7 +2,8 @@
 
 Each renderer maps a ``[T]`` tensordict of steps, as the trajectory storage holds them, to ``[T, H, W, 3]`` uint8 RGB
 frames, from the stored observation and signals only (no live environment). An :class:`EnvRegistration` names one
-as its ``render``.
+as its ``render``. A renderer may say what its colours mean in a ``legend`` attribute, ``((meaning, (r, g, b)), ...)``:
+the labelling page shows it beside the replay.
 """
 
 from __future__ import annotations
@@ -16,7 +17,7 @@ from tensordict import TensorDictBase
 from torchrl_fusion.envs.pong import PONG_OBSERVATION_SCALE
 from torchrl_fusion.envs.regions import GRID_DESIRED, GRID_UNDESIRED, HIGHWAY_LANES, PONG_BANDS
 
-__all__ = ["GridRenderer", "HighwayRenderer", "PongRenderer", "replay_gif"]
+__all__ = ["GridRenderer", "HighwayRenderer", "PongRenderer", "png_frame", "replay_frames", "replay_gif"]
 
 WHITE, GREY, DARK = (255, 255, 255), (200, 200, 200), (60, 60, 60)
 GREEN, RED, GOLD, BLUE = (150, 220, 150), (240, 150, 150), (240, 200, 40), (40, 90, 220)
@@ -47,6 +48,8 @@ class GridRenderer:
         >>> GridRenderer()(GridNavigationEnv(seed=0).rollout(5)).shape
         torch.Size([5, 240, 240, 3])
     """
+
+    legend = (("desired cells", GREEN), ("undesired cells", RED), ("the target", GOLD), ("the agent", BLUE))
 
     def __init__(self, grid_size: int = 10, cell: int = 24) -> None:
         self.grid_size, self.cell = int(grid_size), int(cell)
@@ -84,6 +87,12 @@ class PongRenderer:
     """
 
     WIDTH, HEIGHT, PADDLE_HALF, AGENT_X, CPU_X = 64.0, 48.0, 3.5, 4.5, 59.5
+    legend = (
+        ("the agent's paddle (left)", BLUE),
+        ("the CPU's paddle (right) and the ball", DARK),
+        ("the desired centre band", GREEN),
+        ("the undesired edges", RED),
+    )
 
     def __init__(self, scale: int = 4) -> None:
         self.scale = int(scale)
@@ -123,6 +132,7 @@ class HighwayRenderer:
     """
 
     AHEAD, BEHIND, PX_PER_M, LANE_PX, CAR_M, X_RANGE, Y_RANGE = 100.0, 50.0, 3.0, 24, 5.0, 100.0, 100.0
+    legend = (("the ego car", BLUE), ("other cars", DARK), ("the desired lane", GREEN), ("the avoided lane", RED))
 
     def __init__(self, lanes: int = 4, lane_width: float = 4.0) -> None:
         self.lanes, self.lane_width = int(lanes), float(lane_width)
@@ -158,15 +168,45 @@ class HighwayRenderer:
         return frames
 
 
-def replay_gif(steps: TensorDictBase, render, max_frames: int = 300, fps: int = 8) -> bytes:
-    """One episode's ``[T]`` steps as an animated GIF (imageio) drawn by ``render``; every k-th step when the episode
-    has more than ``max_frames`` steps, the last step always shown."""
-    import imageio.v3 as iio
+def replay_frames(steps: TensorDictBase, render, max_frames: int = 300) -> tuple[torch.Tensor, torch.Tensor]:
+    """One episode's ``[T]`` steps drawn by ``render``: ``(frames [F, H, W, 3] uint8, step [F])``, every k-th step
+    when the episode has more than ``max_frames`` steps, the last step always shown; ``step`` is each frame's step.
 
+    Examples:
+        >>> from torchrl_fusion.envs import GridNavigationEnv
+        >>> frames, step = replay_frames(GridNavigationEnv(seed=0).rollout(8), GridRenderer(), max_frames=3)
+        >>> frames.shape, step.tolist()
+        (torch.Size([4, 240, 240, 3]), [0, 3, 6, 7])
+    """
+    if isinstance(max_frames, bool) or int(max_frames) != max_frames or max_frames < 1:
+        raise ValueError(f"max_frames must be a whole number >= 1, got {max_frames!r}.")
     stride = max(1, math.ceil(steps.shape[0] / max_frames))
     index = torch.arange(0, steps.shape[0], stride)
     if index[-1] != steps.shape[0] - 1:
         index = torch.cat([index, torch.tensor([steps.shape[0] - 1])])
+    frames = render(steps[index])
+    if frames.dtype != torch.uint8 or frames.ndim != 4 or frames.shape[0] != index.numel() or frames.shape[-1] != 3:
+        raise ValueError(
+            f"the render function must return [{index.numel()}, H, W, 3] uint8 frames for {index.numel()} steps, got "
+            f"{tuple(frames.shape)} {frames.dtype}."
+        )
+    return frames, index
+
+
+def png_frame(frame: torch.Tensor) -> bytes:
+    """One ``[H, W, 3]`` uint8 frame as PNG bytes (imageio)."""
+    import imageio.v3 as iio
+
     buffer = io.BytesIO()
-    iio.imwrite(buffer, render(steps[index]).numpy(), extension=".gif", duration=int(1000 / fps), loop=0)
+    iio.imwrite(buffer, frame.numpy(), extension=".png")
+    return buffer.getvalue()
+
+
+def replay_gif(steps: TensorDictBase, render, max_frames: int = 300, fps: int = 8) -> bytes:
+    """One episode's ``[T]`` steps as an animated GIF (imageio) of :func:`replay_frames`."""
+    import imageio.v3 as iio
+
+    frames, _ = replay_frames(steps, render, max_frames)
+    buffer = io.BytesIO()
+    iio.imwrite(buffer, frames.numpy(), extension=".gif", duration=int(1000 / fps), loop=0)
     return buffer.getvalue()

@@ -115,6 +115,26 @@ class SignalWish:
         """The scores ``[B]`` of padded episodes ``[B, T]``."""
         return self.step_scores(episodes, mask_key).sum(-1)
 
+    def describe(self) -> str:
+        """The wish in words, for a person scoring by it.
+
+        Examples:
+            >>> SignalWish({"in_desired": 1.0, "in_undesired": -1.0}).describe()
+            '+1 for each step in_desired; −1 for each step in_undesired'
+            >>> SignalWish([{"signal": "speed", "above": 25.0, "weight": -0.5}]).describe()
+            '−0.5 for each step with speed above 25'
+        """
+
+        def term(t: WishTerm) -> str:
+            weight = f"{'+' if t.weight >= 0 else '−'}{abs(t.weight):g}"
+            if t.above is not None:
+                return f"{weight} for each step with {t.signal} above {t.above:g}"
+            if t.below is not None:
+                return f"{weight} for each step with {t.signal} below {t.below:g}"
+            return f"{weight} for each step {t.signal}"
+
+        return "; ".join(term(t) for t in self.terms)
+
     def __repr__(self) -> str:
         return f"SignalWish({list(self.terms)})"
 
@@ -168,6 +188,13 @@ class EpisodeScoreWish:
                 f"expected one score per episode, ({episodes.shape[0]},)."
             )
         return scores
+
+    def describe(self) -> str:
+        """The wish in words: the scoring function's name and the first sentence of its docstring."""
+        name = getattr(self.score_fn, "__qualname__", repr(self.score_fn))
+        doc = " ".join((getattr(self.score_fn, "__doc__", None) or "").split())
+        first = doc.split(". ")[0].rstrip(".")
+        return f"the episode's score by {name}" + (f": {first}" if first else "")
 
     def __repr__(self) -> str:
         return f"EpisodeScoreWish({getattr(self.score_fn, '__qualname__', self.score_fn)!r})"

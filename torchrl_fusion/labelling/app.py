@@ -31,10 +31,10 @@ from starlette.responses import HTMLResponse, JSONResponse, Response
 from starlette.routing import Route
 
 from torchrl_fusion.data import TrajectoryStorage
-from torchrl_fusion.envs.render import replay_gif
+from torchrl_fusion.envs.render import png_frame, replay_frames, replay_gif
 from torchrl_fusion.labelling.labels import LabelsDamaged, LabelStore
 
-__all__ = ["LOCAL_HOSTS", "MAX_BODY_BYTES", "TOKEN_HEADER", "episode_gif", "make_app"]
+__all__ = ["LOCAL_HOSTS", "MAX_BODY_BYTES", "TOKEN_HEADER", "episode_frames", "episode_gif", "make_app"]
 
 LOCAL_HOSTS = ("127.0.0.1", "localhost")
 """The ``Host`` names a server bound to the loopback interface answers to."""
@@ -62,6 +62,20 @@ def episode_gif(storage: TrajectoryStorage, episode_id: int, render, max_frames:
     """A stored episode as an animated GIF (:func:`~torchrl_fusion.envs.render.replay_gif`)."""
     episode = storage.episodes([episode_id])[0]
     return replay_gif(episode[episode["mask"]], render, max_frames)
+
+
+def episode_frames(storage: TrajectoryStorage, episode_id: int, render, max_frames: int = 300):
+    """A stored episode's frames and the step each shows (:func:`~torchrl_fusion.envs.render.replay_frames`)."""
+    episode = storage.episodes([episode_id])[0]
+    return replay_frames(episode[episode["mask"]], render, max_frames)
+
+
+def _legend(render) -> list[dict]:
+    """The renderer's ``legend`` as ``[{"label", "colour": "#rrggbb"}]`` (empty without one)."""
+    return [
+        {"label": str(label), "colour": "#" + "".join(f"{int(c):02x}" for c in colour)}
+        for label, colour in getattr(render, "legend", ())
+    ]
 
 
 class _SecurityHeaders:
@@ -110,9 +124,11 @@ def make_app(
     allowed_hosts=LOCAL_HOSTS,
     token: str | None = None,
     next_command: str | None = None,
+    wish: str | None = None,
 ) -> Starlette:
     """The app: ``GET /`` the page (and its ``/page.js``, ``/page.css``), ``GET /api/state?annotator=NAME``,
-    ``GET /api/episodes/{id}.gif``, ``POST /api/labels`` (``{"annotator", "episode_id", "score"}``, ``score: null``
+    ``GET /api/episodes/{id}.gif``, ``GET /api/episodes/{id}/frames`` (``{"frames", "steps", "fps"}``: what the page's
+    player pauses, steps and speeds through) and ``GET /api/episodes/{id}/frames/{i}.png``, ``POST /api/labels`` (``{"annotator", "episode_id", "score"}``, ``score: null``
     to skip; a second score of an episode revises the first), ``POST /api/labels/undo`` (``{"annotator"}``: the
     annotator's latest answer withdrawn, its episode queued again); writes are JSON with the page's token in
     ``X-Labelling-Token``.
@@ -132,9 +148,15 @@ def make_app(
             :data:`LOCAL_HOSTS`.
         token (str, optional): the write token the page carries. Defaults to a fresh random one per app.
         next_command (str, optional): what to run once the queue is labelled (shown on the finished page).
+        wish (str, optional): the wish being scored, in words (shown above the replay).
     """
     token = token if token is not None else secrets.token_urlsafe(24)
     gif = functools.lru_cache(maxsize=64)(lambda episode_id: episode_gif(storage, episode_id, render, max_frames))
+    frames_of = functools.lru_cache(maxsize=8)(
+        lambda episode_id: episode_frames(storage, episode_id, render, max_frames)
+    )
+    png = functools.lru_cache(maxsize=1024)(lambda episode_id, index: png_frame(frames_of(episode_id)[0][index]))
+    legend = _legend(render)
     page_html = (_STATIC / "page.html").read_text().replace("{{TOKEN}}", token)
 
     def state(annotator: str) -> dict:
@@ -149,6 +171,8 @@ def make_app(
             "range": [store.low, store.high],
             "agreement": store.agreement(),
             "title": title,
+            "wish": wish,
+            "legend": legend,
             "next_command": next_command,
         }
 
@@ -170,14 +194,36 @@ def make_app(
         except LabelsDamaged as err:
             return _error(str(err), 503)
 
-    async def get_gif(request: Request) -> Response:
-        text = request.path_params["episode_id"]
+    def _queued(text: str):
+        """The queued episode ``text`` names, or the error answer."""
         if not (text.isdigit() and len(text) <= 18):
             return _error(f"not an episode id: {text[:40]!r}", 400)
         episode_id = int(text)
         if episode_id not in store.queue:
             return _error(f"episode {episode_id} is not in the labelling queue.", 404)
+        return episode_id
+
+    async def get_gif(request: Request) -> Response:
+        episode_id = _queued(request.path_params["episode_id"])
+        if isinstance(episode_id, Response):
+            return episode_id
         return Response(gif(episode_id), media_type="image/gif")
+
+    async def get_frames(request: Request) -> Response:
+        episode_id = _queued(request.path_params["episode_id"])
+        if isinstance(episode_id, Response):
+            return episode_id
+        steps = frames_of(episode_id)[1]
+        return JSONResponse({"frames": steps.numel(), "steps": steps.tolist(), "fps": 8})
+
+    async def get_frame(request: Request) -> Response:
+        episode_id = _queued(request.path_params["episode_id"])
+        if isinstance(episode_id, Response):
+            return episode_id
+        text, count = request.path_params["index"], frames_of(episode_id)[1].numel()
+        if not (text.isdigit() and int(text) < count):
+            return _error(f"episode {episode_id} has frames 0 to {count - 1}, not {text[:40]!r}.", 404)
+        return Response(png(episode_id, int(text)), media_type="image/png")
 
     async def _write_request(request: Request, required: set):
         """The JSON body of a write from the labelling page itself, or the error answer that refuses it."""
@@ -231,6 +277,8 @@ def make_app(
         Route("/page.css", style),
         Route("/api/state", get_state),
         Route("/api/episodes/{episode_id}.gif", get_gif),
+        Route("/api/episodes/{episode_id}/frames", get_frames),
+        Route("/api/episodes/{episode_id}/frames/{index}.png", get_frame),
         Route("/api/labels", post_label, methods=["POST"]),
         Route("/api/labels/undo", post_undo, methods=["POST"]),
     ]

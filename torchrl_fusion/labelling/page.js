@@ -32,13 +32,26 @@ function show(s) {
     }
     agreement.appendChild(table);
   }
+  $("wish").textContent = s.wish ? `The wish you score for — ${s.wish}. ` + (s.feedback === "binary"
+    ? "Good: the episode does what the wish asks; bad: it does not." : "Score an episode higher the more it does "
+    + "what the wish asks.") : "";
+  const legend = $("legend");
+  legend.replaceChildren();
+  for (const item of s.legend || []) {
+    const entry = document.createElement("li");
+    const swatch = document.createElement("span");
+    swatch.className = "swatch";
+    swatch.style.backgroundColor = item.colour;  // CSSOM, not an inline style attribute: the CSP allows it
+    entry.append(swatch, item.label);
+    legend.appendChild(entry);
+  }
   if (!s.annotator) return;
   $("finished").hidden = s.next !== null;
   $("next-command").textContent = s.next_command || "";
   $("work").hidden = s.next === null;
   if (s.next === null) return;
   $("episode").textContent = s.next;
-  $("replay").src = `/api/episodes/${s.next}.gif`;
+  if (player.episode !== s.next) load(s.next);
   $("graded").hidden = s.feedback !== "graded";
   $("binary").hidden = s.feedback !== "binary";
   const slider = $("slider");
@@ -57,6 +70,46 @@ async function call(url, options) {
 async function refresh() {
   const s = await call(`/api/state?annotator=${encodeURIComponent(name())}`);
   if (s) show(s);
+}
+
+// The replay: the episode's frames (PNG each, preloaded), played, paused, stepped and sped up by the page.
+const player = {episode: null, steps: [], fps: 8, index: 0, playing: true, timer: null, images: []};
+
+async function load(episode) {
+  player.episode = episode;
+  clearInterval(player.timer);
+  const info = await call(`/api/episodes/${episode}/frames`);
+  if (!info || player.episode !== episode) return;
+  player.steps = info.steps;
+  player.fps = info.fps;
+  player.images = info.steps.map((_, i) => {
+    const image = new Image();
+    image.src = `/api/episodes/${episode}/frames/${i}.png`;
+    return image;
+  });
+  seek(0);
+  play(true);
+}
+
+function seek(index) {
+  const count = player.images.length;
+  if (count === 0) return;
+  player.index = ((index % count) + count) % count;
+  $("replay").src = player.images[player.index].src;
+  $("frame").textContent = `step ${player.steps[player.index]} · frame ${player.index + 1} of ${count}`;
+}
+
+function play(on) {
+  player.playing = on;
+  $("play-label").textContent = on ? "Pause" : "Play";
+  clearInterval(player.timer);
+  if (on) player.timer = setInterval(() => seek(player.index + 1), 1000 / (player.fps * Number($("speed").value)));
+}
+
+function faster(by) {
+  const speed = $("speed");
+  speed.selectedIndex = Math.min(Math.max(speed.selectedIndex + by, 0), speed.options.length - 1);
+  play(player.playing);
 }
 
 // Writes carry the page's token: a page of another origin cannot read it, so it cannot write scores.
@@ -88,7 +141,11 @@ $("undo").onclick = async () => {
     body: JSON.stringify({annotator: name()})});
   if (s) show(s);
 };
-$("again").onclick = () => { $("replay").src = `/api/episodes/${state.next}.gif?again=${Date.now()}`; };
+$("again").onclick = () => { seek(0); play(true); };
+$("play").onclick = () => play(!player.playing);
+$("back").onclick = () => { play(false); seek(player.index - 1); };
+$("forward").onclick = () => { play(false); seek(player.index + 1); };
+$("speed").onchange = () => play(player.playing);
 document.addEventListener("keydown", (event) => {
   if (event.target === $("annotator") || !state || state.next === null) return;
   if (event.ctrlKey || event.metaKey || event.altKey) return;  // the browser's shortcuts (Ctrl+S) record nothing
@@ -100,6 +157,10 @@ document.addEventListener("keydown", (event) => {
   else if (event.key === "s") label(null);
   else if (event.key === "r") $("again").onclick();
   else if (event.key === "u") $("undo").onclick();
+  else if (event.key === "p") $("play").onclick();
+  else if (event.key === ",") $("back").onclick();
+  else if (event.key === ".") $("forward").onclick();
+  else if (event.key === "[" || event.key === "]") faster(event.key === "]" ? 1 : -1);
   else if (event.key === "ArrowRight" || event.key === "ArrowLeft") {
     slider.value = Number(slider.value) + (event.key === "ArrowRight" ? step : -step);
     slider.oninput();

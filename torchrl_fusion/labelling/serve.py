@@ -10,7 +10,7 @@ from torchrl_fusion.pipeline.cli import Stage
 from torchrl_fusion.pipeline.config import ConfigError, episodes_to_label
 from torchrl_fusion.pipeline.factories import registration
 from torchrl_fusion.pipeline.run import RunDirectory
-from torchrl_fusion.pipeline.wishes import wish_name
+from torchrl_fusion.pipeline.wishes import make_wish, wish_name
 
 __all__ = ["allowed_hosts", "build_labelling", "serve_labelling"]
 
@@ -53,6 +53,8 @@ def build_labelling(config: dict):
     except LabelsDamaged as err:
         raise ConfigError(str(err)) from None
     title = f"{reg.name}: {wish_name(config)} ({intent['feedback']} feedback) — {run.path}"
+    wish = make_wish(config)
+    described = wish.describe() if hasattr(wish, "describe") else repr(wish)
     scores = Path(store.directory) / SCORES_FILE
     app = make_app(
         storage,
@@ -62,6 +64,7 @@ def build_labelling(config: dict):
         max_frames=label["max_frames"],
         allowed_hosts=allowed_hosts(label),
         next_command=f"python recipes/train_intent.py run.dir={run.path} intent.score_file={scores}",
+        wish=f"{wish_name(config)}: {described}",
     )
     return app, store
 
