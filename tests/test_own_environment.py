@@ -315,3 +315,31 @@ def test_the_cliffwalking_example_registers_its_one_hot_cell_and_edge_signal(mon
         cells.append(int(td["observation"][0].argmax()))
         edge.append(bool(td["on_edge"][0]))
     assert cells[-1] == 47 and sum(edge) == len([c for c in cells if c in EDGE]) == 10
+
+
+def test_the_frozenlake_example_starts_in_the_top_left_quarter_and_marks_the_right_shore(monkeypatch):
+    """The example's env passes torchrl's spec check, starts each episode on a frozen cell of the top-left quarter
+    (seeded), reads the one-hot cell, and ``on_right_shore`` marks the rightmost column on the way to the goal."""
+    from torchrl.envs import TransformedEnv
+    from torchrl.envs.utils import check_env_specs
+
+    repo = Path(__file__).resolve().parents[1]
+    monkeypatch.syspath_prepend(str(repo / "examples"))
+    from frozenlake_wish.registration import CellFeatures, _make_one
+
+    config = load_config(repo / "examples" / "frozenlake_wish" / "configs" / "frozenlake.yaml", ["run.dir=unused"])
+    check_env_specs(registration(config).make_env(2, 0))
+    starts = registration(config).make_env(4, 0).reset()["observation"].argmax(-1)
+    assert all(cell // 8 < 4 and cell % 8 < 4 and cell != 19 for cell in starts.tolist())  # 19 = (2, 3), a hole
+    assert torch.equal(registration(config).make_env(4, 0).reset()["observation"].argmax(-1), starts)  # seeded
+    # From (0, 0): right along the top to the shore, then down it to the goal.
+    env = TransformedEnv(_make_one(0, 100), CellFeatures())
+    td = env.reset()
+    env.base_env._env.unwrapped.s = 0
+    td["observation"] = torch.nn.functional.one_hot(torch.tensor(0), 64).float()
+    shore, reward = [], 0.0
+    for action in [2] * 7 + [1] * 7:  # FrozenLake's actions: 0 left, 1 down, 2 right, 3 up
+        td = env.step(td.set("action", torch.tensor(action)))["next"]
+        shore.append(bool(td["on_right_shore"]))
+        reward += float(td["reward"])
+    assert shore == [False] * 6 + [True] * 8 and reward == 1.0 and bool(td["terminated"])
