@@ -325,7 +325,9 @@ def test_the_frozenlake_example_starts_in_the_top_left_quarter_and_marks_the_rig
 
     repo = Path(__file__).resolve().parents[1]
     monkeypatch.syspath_prepend(str(repo / "examples"))
-    from frozenlake_wish.registration import CellFeatures, _make_one
+    from frozenlake_wish.registration import RIGHT_SHORE, _make_one
+
+    from torchrl_fusion.envs import CellFeatures
 
     config = load_config(repo / "examples" / "frozenlake_wish" / "configs" / "frozenlake.yaml", ["run.dir=unused"])
     check_env_specs(registration(config).make_env(2, 0))
@@ -333,7 +335,7 @@ def test_the_frozenlake_example_starts_in_the_top_left_quarter_and_marks_the_rig
     assert all(cell // 8 < 4 and cell % 8 < 4 and cell != 19 for cell in starts.tolist())  # 19 = (2, 3), a hole
     assert torch.equal(registration(config).make_env(4, 0).reset()["observation"].argmax(-1), starts)  # seeded
     # From (0, 0): right along the top to the shore, then down it to the goal.
-    env = TransformedEnv(_make_one(0, 100), CellFeatures())
+    env = TransformedEnv(_make_one(0, 100), CellFeatures(64, {"on_right_shore": RIGHT_SHORE}))
     td = env.reset()
     env.base_env._env.unwrapped.s = 0
     td["observation"] = torch.nn.functional.one_hot(torch.tensor(0), 64).float()

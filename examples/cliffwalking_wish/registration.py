@@ -4,45 +4,12 @@ from __future__ import annotations
 
 import functools
 
-import torch
-from torchrl.data import Categorical, Unbounded
 from torchrl.envs import GymEnv, SerialEnv, TransformedEnv
-from torchrl.envs.transforms import Transform
 
-from torchrl_fusion.envs import EnvRegistration, Metric, episode_return, mean_signal_metric
+from torchrl_fusion.envs import CellFeatures, EnvRegistration, Metric, episode_return, mean_signal_metric
 
 ROWS, COLUMNS = 4, 12  # CliffWalking-v1: start at the bottom-left, the goal at the bottom-right, the cliff between
 EDGE = tuple(range(2 * COLUMNS + 1, 3 * COLUMNS - 1))  # the cells right above the cliff (row 2, columns 1–10)
-
-
-class CellFeatures(Transform):
-    """Replaces the cell index with its one-hot (``observation``, 48 floats: what the Q-network and the intent model
-    read) and records the wish's signal ``on_edge``: the agent stands right above the cliff."""
-
-    def __init__(self) -> None:
-        super().__init__(in_keys=["observation"], out_keys=["observation", "on_edge"])
-        self.register_buffer("edge", torch.tensor(EDGE))
-
-    def _features(self, tensordict):
-        cell = tensordict.get("observation")
-        if cell.is_floating_point():  # already one-hot (a transform applied twice)
-            return tensordict
-        tensordict.set("on_edge", torch.isin(cell, self.edge).unsqueeze(-1))
-        tensordict.set("observation", torch.nn.functional.one_hot(cell, ROWS * COLUMNS).float())
-        return tensordict
-
-    def _call(self, next_tensordict):
-        return self._features(next_tensordict)
-
-    def _reset(self, tensordict, tensordict_reset):
-        return self._features(tensordict_reset)
-
-    def transform_observation_spec(self, observation_spec):
-        shape = observation_spec["observation"].shape
-        device = observation_spec.device
-        observation_spec["observation"] = Unbounded((*shape, ROWS * COLUMNS), device=device)
-        observation_spec["on_edge"] = Categorical(2, (*shape, 1), dtype=torch.bool, device=device)
-        return observation_spec
 
 
 def _make_one(seed: int, max_steps: int) -> GymEnv:
@@ -53,7 +20,8 @@ def _make_one(seed: int, max_steps: int) -> GymEnv:
 
 def _make_env(num_envs: int, seed: int, *, max_steps: int) -> TransformedEnv:
     factories = [functools.partial(_make_one, seed + i, max_steps) for i in range(num_envs)]
-    return TransformedEnv(SerialEnv(num_envs, factories), CellFeatures())
+    # The one-hot cell is what the networks read; on_edge, the agent right above the cliff, what the wish reads.
+    return TransformedEnv(SerialEnv(num_envs, factories), CellFeatures(ROWS * COLUMNS, {"on_edge": EDGE}))
 
 
 def cliffwalking(max_steps: int = 100) -> EnvRegistration:

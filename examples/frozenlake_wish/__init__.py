@@ -5,6 +5,6 @@ in ``configs/frozenlake.yaml``) and the episode-level wish :func:`shore_share`; 
 environment.
 """
 
-from frozenlake_wish.registration import CellFeatures, RandomStart, frozenlake, shore_share
+from frozenlake_wish.registration import RandomStart, frozenlake, shore_share
 
-__all__ = ["CellFeatures", "RandomStart", "frozenlake", "shore_share"]
+__all__ = ["RandomStart", "frozenlake", "shore_share"]

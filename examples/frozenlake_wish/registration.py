@@ -6,11 +6,9 @@ import functools
 
 import gymnasium as gym
 import torch
-from torchrl.data import Categorical, Unbounded
 from torchrl.envs import GymWrapper, SerialEnv, TransformedEnv
-from torchrl.envs.transforms import Transform
 
-from torchrl_fusion.envs import EnvRegistration, Metric, episode_return, mean_signal_metric
+from torchrl_fusion.envs import CellFeatures, EnvRegistration, Metric, episode_return, mean_signal_metric
 
 SIZE = 8  # FrozenLake-v1's 8 × 8 map, not slippery: the goal at the bottom-right, holes end an episode
 RIGHT_SHORE = tuple(row * SIZE + SIZE - 1 for row in range(SIZE))  # the cells of the rightmost column
@@ -32,36 +30,6 @@ class RandomStart(gym.Wrapper):
         return cell, info
 
 
-class CellFeatures(Transform):
-    """Replaces the cell index with its one-hot (``observation``, 64 floats: what the Q-network and the intent model
-    read) and records the wish's signal ``on_right_shore``: the agent stands in the rightmost column."""
-
-    def __init__(self) -> None:
-        super().__init__(in_keys=["observation"], out_keys=["observation", "on_right_shore"])
-        self.register_buffer("shore", torch.tensor(RIGHT_SHORE))
-
-    def _features(self, tensordict):
-        cell = tensordict.get("observation")
-        if cell.is_floating_point():  # already one-hot (a transform applied twice)
-            return tensordict
-        tensordict.set("on_right_shore", torch.isin(cell, self.shore).unsqueeze(-1))
-        tensordict.set("observation", torch.nn.functional.one_hot(cell, SIZE * SIZE).float())
-        return tensordict
-
-    def _call(self, next_tensordict):
-        return self._features(next_tensordict)
-
-    def _reset(self, tensordict, tensordict_reset):
-        return self._features(tensordict_reset)
-
-    def transform_observation_spec(self, observation_spec):
-        shape = observation_spec["observation"].shape
-        device = observation_spec.device
-        observation_spec["observation"] = Unbounded((*shape, SIZE * SIZE), device=device)
-        observation_spec["on_right_shore"] = Categorical(2, (*shape, 1), dtype=torch.bool, device=device)
-        return observation_spec
-
-
 def shore_share(episodes, valid) -> torch.Tensor:
     """The user's episode-level wish: the percentage of an episode's steps in the rightmost column. A share, not a
     sum: a sum of shore steps rates highest the episodes that stay on the shore and never reach the goal (measured:
@@ -79,7 +47,8 @@ def _make_one(seed: int, max_steps: int) -> GymWrapper:
 
 def _make_env(num_envs: int, seed: int, *, max_steps: int) -> TransformedEnv:
     factories = [functools.partial(_make_one, seed + i, max_steps) for i in range(num_envs)]
-    return TransformedEnv(SerialEnv(num_envs, factories), CellFeatures())
+    # The one-hot cell is what the networks read; on_right_shore, the rightmost column, what the wish reads.
+    return TransformedEnv(SerialEnv(num_envs, factories), CellFeatures(SIZE * SIZE, {"on_right_shore": RIGHT_SHORE}))
 
 
 def frozenlake(max_steps: int = 100) -> EnvRegistration:

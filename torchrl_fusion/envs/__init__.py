@@ -1,5 +1,6 @@
 """The paper's environments as TorchRL envs, each recording the per-step signals the user's feedback needs."""
 
+from torchrl_fusion.envs.cells import CellFeatures
 from torchrl_fusion.envs.grid_navigation import GRID_ACTIONS, GridNavigationEnv
 from torchrl_fusion.envs.highway import (
     HIGHWAY_ACTIONS,
@@ -29,6 +30,7 @@ from torchrl_fusion.envs.registration import (
 )
 
 __all__ = [
+    "CellFeatures",
     "EnvRegistration",
     "IntentFeatures",
     "Metric",
