@@ -14,7 +14,8 @@ intent reward r' valued following it) and task retention (fitted Q evaluation,
 3 fits each; with a 95 % bootstrap interval over the stored episodes and the fits); the one
 ``fusion.calibration.select=predicted`` would choose at ``--budget`` is marked. This is what to
 look at before running anything: if no candidate keeps the budget, or the chosen one gains little over the rules'
-own (``intent_decides 0.5, task_decides 0.75``), set the temperatures by hand or label more episodes.
+own (``intent_decides 0.5, task_decides 0.75``) or is not predicted to gain over the DQN at all (said below the
+table), set the temperatures by hand or label more episodes.
 """
 
 import argparse
@@ -124,6 +125,13 @@ def main() -> None:
             "(the rules' own) is chosen."
         )
     )
+    if fitted and chosen.intent_value_interval[1] <= 0:
+        low, high = chosen.intent_value_interval
+        print(
+            f"the chosen candidate is not predicted to follow the wish more than the DQN (fitted intent value "
+            f"{chosen.intent_value:.4g} [{low:.4g}, {high:.4g}] ≤ 0): expect no gain from it; relax the budget, set the "
+            "temperatures by hand, or label more episodes."
+        )
     if args.png:
         _plot(front, chosen, budget, f"{args.config} ({episodes.shape[0]} stored episodes)", args.png, fitted)
         print(f"front plotted to {args.png}")
