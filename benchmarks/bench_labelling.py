@@ -26,7 +26,7 @@ def refresh_and_score(annotators: int = 150, episodes: int = 10) -> dict:
         refreshes = []
         for _ in range(20):
             started = time.perf_counter()
-            store.agreement(), store.next_episode("annotator3"), store.progress("annotator3")
+            store.agreement(), store.next_item("annotator3"), store.progress("annotator3")
             refreshes.append(time.perf_counter() - started)
         started = time.perf_counter()
         store.record("annotator5", episodes, 0.5)

@@ -14,10 +14,10 @@ import pytest
 import torch
 from starlette.testclient import TestClient
 
-from torchrl_fusion.data import TrajectoryStorage, read_score_file
+from torchrl_fusion.data import TrajectoryStorage, read_pair_file, read_score_file
 from torchrl_fusion.envs import GridNavigationEnv
 from torchrl_fusion.envs.registrations import grid, highway, pong
-from torchrl_fusion.labelling import LabelStore, build_labelling, labelling_queue
+from torchrl_fusion.labelling import LabelStore, build_labelling, labelling_queue, pair_queue
 from torchrl_fusion.labelling.app import MAX_BODY_BYTES, SECURITY_HEADERS, TOKEN_HEADER
 from torchrl_fusion.labelling.labels import LabelsDamaged
 from torchrl_fusion.pipeline import ConfigError, load_config, train_intent
@@ -163,12 +163,60 @@ def test_scores_are_checked_stored_per_annotator_and_merged_for_train_intent(gri
     assert pair["annotators"] == ["ada", "bob"] and pair["episodes"] == 5 and pair["pearson"] == pytest.approx(-1.0)
     # A restart resumes the queue from the files.
     _, restarted = build_labelling(config)
-    assert restarted.next_episode("ada") == store.queue[6] and restarted.next_episode("carol") == store.queue[0]
+    assert restarted.next_item("ada") == store.queue[6] and restarted.next_item("carol") == store.queue[0]
     # The scores train the intent model.
     summary = train_intent(
         {**config, "intent": {**config["intent"], "episodes": 5, "score_file": str(run_dir / "labels" / "scores.json")}}
     )
     assert summary["labelled_episodes"] == 5
+
+
+def test_pairs_are_shown_side_by_side_answered_stored_and_read_by_train_intent(grid_run):
+    config, run_dir = grid_run
+    config = {**config, "intent": {**config["intent"], "feedback": "pairwise", "pairs": 6}}
+    app, store = build_labelling(config)
+    client = _page_client(app)
+    # The queue: the simulated user's draw of pairs among the intent stage's episodes, each question once.
+    assert store.queue == pair_queue(torch.arange(12), 10, 6, config["intent"]["seed"])
+    assert len({frozenset(pair) for pair in store.queue}) == len(store.queue) > 1
+    episodes = set(labelling_queue(torch.arange(12), 10, config["intent"]["seed"]))
+    assert all(a != b and {a, b} <= episodes for a, b in store.queue)
+    state = client.get("/api/state", params={"annotator": "ada"}).json()
+    assert (state["feedback"], state["next"], state["total"]) == ("pairwise", list(store.queue[0]), len(store.queue))
+    comparisons = run_dir / "labels" / "comparisons.json"
+    assert state["next_command"].endswith(f"intent.feedback=pairwise intent.pair_file={comparisons}")
+    for episode in state["next"]:  # both replays are served
+        assert client.get(f"/api/episodes/{episode}/frames").json()["frames"] > 0
+    # Bad answers get a clear error and change nothing.
+    first = list(store.queue[0])
+    for body, status, message in [
+        ({"annotator": "ada", "pair": first, "preference": 0.7}, 422, r"takes 1 \(the first is closer\), 0.5"),
+        ({"annotator": "ada", "pair": first[::-1], "preference": 1}, 404, "is not in the labelling queue"),
+        ({"annotator": "ada", "pair": first[0], "preference": 1}, 422, "a pair is two episode ids"),
+        ({"annotator": "ada", "episode_id": first[0], "score": 1}, 400, "annotator, pair, preference"),
+    ]:
+        answer = client.post("/api/labels", json=body)
+        assert answer.status_code == status and __import__("re").search(message, answer.json()["error"]), answer.json()
+    assert not comparisons.exists()
+    # Left, equal, skip, right; a second annotator disagrees on the first pair; the file holds the mean per pair.
+    for pair, preference in zip(store.queue[:4], (1, 0.5, None, 0)):
+        state = client.post("/api/labels", json={"annotator": "ada", "pair": list(pair), "preference": preference})
+    client.post("/api/labels", json={"annotator": "bob", "pair": first, "preference": 0})
+    state = client.get("/api/state", params={"annotator": "ada"}).json()
+    assert (state["done"], state["skipped"], state["next"]) == (4, 1, list(store.queue[4]))
+    expected = {store.queue[0]: 0.5, store.queue[1]: 0.5, store.queue[3]: 0.0}
+    assert {(a, b): y for a, b, y in read_pair_file(comparisons)} == expected
+    (pair,) = state["agreement"]["pairs"]
+    assert pair["annotators"] == ["ada", "bob"] and pair["episodes"] == 1 and pair["mean_abs_difference"] == 1.0
+    # Undo withdraws the latest answer; a restart resumes from the files.
+    assert client.post("/api/labels/undo", json={"annotator": "ada"}).json()["next"] == list(store.queue[3])
+    client.post("/api/labels", json={"annotator": "ada", "pair": list(store.queue[3]), "preference": 0})
+    _, restarted = build_labelling(config)
+    assert restarted.next_item("ada") == store.queue[4] and restarted.next_item("carol") == store.queue[0]
+    # The comparisons train the intent model (every one of them, BradleyTerryLoss).
+    intent = {**config["intent"], "pairs": None, "pair_file": str(comparisons)}
+    summary = train_intent({**config, "intent": intent})
+    assert (summary["pairs"], summary["labelled_episodes"]) == (3, len({e for p in expected for e in p}))
 
 
 def test_the_app_refuses_other_hosts_origins_and_untokened_or_oversized_writes(grid_run):
@@ -318,44 +366,28 @@ def _free_port() -> int:
 CHROMIUM, CHROMEDRIVER = shutil.which("chromium"), shutil.which("chromedriver")
 
 
-@pytest.mark.slow
-def test_label_five_episodes_in_a_real_browser_and_restart(grid_run, tmp_path):
-    """Headless Chromium (Debian's, driven by selenium; nothing downloaded) plays an episode, scores five with the
-    keyboard and the buttons, the server restarts, and the page resumes at the sixth; the score file holds the five.
-    Skipped without Chromium, except in CI (``CI=true``), where a skip is a failure."""
+def _label_server(command: list[str], port: int) -> subprocess.Popen:
+    """``recipes/label.py`` started with ``command``, once it accepts connections on ``port``."""
+    server = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    deadline = time.time() + 120
+    while True:
+        try:
+            socket.create_connection(("127.0.0.1", port), timeout=1).close()
+            return server
+        except OSError:
+            assert server.poll() is None and time.time() < deadline, server.stdout.read()
+            time.sleep(0.2)
+
+
+def _headless_chromium(tmp_path):
+    """Debian's Chromium driven by selenium (nothing downloaded); skipped without it, except in CI (``CI=true``),
+    where a skip is a failure."""
     if not (CHROMIUM and CHROMEDRIVER):
         if os.environ.get("CI") == "true":
             pytest.fail("CI must install chromium and chromium-driver (apt-get) for the browser test")
         pytest.skip("Debian's chromium and chromium-driver are not installed")
     from selenium import webdriver
     from selenium.webdriver.chrome.service import Service
-    from selenium.webdriver.common.by import By
-    from selenium.webdriver.common.keys import Keys
-    from selenium.webdriver.support.ui import WebDriverWait
-
-    config, run_dir = grid_run
-    port = _free_port()
-    command = [
-        sys.executable,
-        str(REPO / "recipes" / "label.py"),
-        "--config-name",
-        "quickstart",
-        f"run.dir={run_dir}",
-        "intent.episodes=10",
-        "env.registration.start=null",
-        f"label.port={port}",
-    ]
-
-    def start_server():
-        server = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-        deadline = time.time() + 120
-        while True:
-            try:
-                socket.create_connection(("127.0.0.1", port), timeout=1).close()
-                return server
-            except OSError:
-                assert server.poll() is None and time.time() < deadline, server.stdout.read()
-                time.sleep(0.2)
 
     options = webdriver.ChromeOptions()
     options.binary_location = CHROMIUM
@@ -373,9 +405,38 @@ def test_label_five_episodes_in_a_real_browser_and_restart(grid_run, tmp_path):
         "--host-resolver-rules=MAP evil.example 127.0.0.1",  # a DNS-rebinding name for the Host check
     ):
         options.add_argument(flag)
-    server = start_server()
+    return webdriver.Chrome(service=Service(CHROMEDRIVER), options=options)
+
+
+def _label_command(run_dir, port: int, *overrides: str) -> list[str]:
+    return [
+        sys.executable,
+        str(REPO / "recipes" / "label.py"),
+        "--config-name",
+        "quickstart",
+        f"run.dir={run_dir}",
+        "intent.episodes=10",
+        "env.registration.start=null",
+        f"label.port={port}",
+        *overrides,
+    ]
+
+
+@pytest.mark.slow
+def test_label_five_episodes_in_a_real_browser_and_restart(grid_run, tmp_path):
+    """Headless Chromium (Debian's, driven by selenium; nothing downloaded) plays an episode, scores five with the
+    keyboard and the buttons, the server restarts, and the page resumes at the sixth; the score file holds the five.
+    Skipped without Chromium, except in CI (``CI=true``), where a skip is a failure."""
+    from selenium.webdriver.common.by import By
+    from selenium.webdriver.common.keys import Keys
+    from selenium.webdriver.support.ui import WebDriverWait
+
+    config, run_dir = grid_run
+    port = _free_port()
+    command = _label_command(run_dir, port)
+    driver = _headless_chromium(tmp_path)
+    server = _label_server(command, port)
     started = time.perf_counter()
-    driver = webdriver.Chrome(service=Service(CHROMEDRIVER), options=options)
     try:
         wait = WebDriverWait(driver, 30)
         driver.get(f"http://127.0.0.1:{port}/")
@@ -432,7 +493,7 @@ def test_label_five_episodes_in_a_real_browser_and_restart(grid_run, tmp_path):
         driver.save_screenshot(str(tmp_path / "labelling.png"))
         server.terminate()
         server.wait(timeout=30)
-        server = start_server()  # a restart: the page resumes where the files say
+        server = _label_server(command, port)  # a restart: the page resumes where the files say
         driver.refresh()
         wait.until(lambda d: progress() == "5 of 10 labelled")
         # An annotator's name is user data: one that is HTML is shown as text in the agreement table, never run.
@@ -501,3 +562,62 @@ def test_label_five_episodes_in_a_real_browser_and_restart(grid_run, tmp_path):
         shutil.copy(tmp_path / "labelling.png", screenshot)
     print(f"browser test: {time.perf_counter() - started:.1f} s after the first server start")
     assert json.loads((run_dir / "labels" / "labels.json").read_text())["ada"]
+
+
+@pytest.mark.slow
+def test_compare_five_pairs_in_a_real_browser_and_restart(grid_run, tmp_path):
+    """Pairwise mode in headless Chromium: both replays play side by side, five pairs are answered with the keyboard
+    and the buttons (left, right, equal), the server restarts, and the page resumes at the sixth pair; the comparison
+    file holds the five answers."""
+    from selenium.webdriver.common.by import By
+    from selenium.webdriver.common.keys import Keys
+    from selenium.webdriver.support.ui import WebDriverWait
+
+    config, run_dir = grid_run
+    port = _free_port()
+    command = _label_command(run_dir, port, "intent.feedback=pairwise", "intent.pairs=8")
+    queue = pair_queue(torch.arange(12), 10, 8, config["intent"]["seed"])
+    driver = _headless_chromium(tmp_path)
+    server = _label_server(command, port)
+    try:
+        wait = WebDriverWait(driver, 30)
+        driver.get(f"http://127.0.0.1:{port}/")
+        driver.find_element(By.ID, "annotator").send_keys("ada" + Keys.ENTER)
+        progress = lambda: driver.find_element(By.ID, "progress").text  # noqa: E731
+        wait.until(lambda d: progress() == f"0 of {len(queue)} labelled")
+        for image in ("replay", "replay-right"):  # both episodes play
+            wait.until(
+                lambda d, image=image: d.execute_script(
+                    f"const i = document.getElementById('{image}'); return i.complete && i.naturalWidth > 0;"
+                )
+            )
+        right = lambda: driver.find_element(By.ID, "frame-right").text  # noqa: E731  "right: step 3 · frame 4 of 20"
+        shown = right()
+        wait.until(lambda d: right() != shown and right().startswith("right: step "))
+        assert driver.find_element(By.ID, "frame").text.startswith("left: step ")
+        what = driver.find_element(By.ID, "what").text
+        assert what.startswith(f"Left: episode {queue[0][0]} · right: episode {queue[0][1]}")
+        assert "Choose the replay that does more of what the wish asks" in driver.find_element(By.ID, "wish").text
+        assert driver.find_element(By.ID, "pairwise").is_displayed()
+        assert not driver.find_element(By.ID, "graded").is_displayed()
+        body = driver.find_element(By.TAG_NAME, "body")
+        answers = [Keys.ARROW_LEFT, Keys.ARROW_RIGHT, "e", "right", "left"]  # keys, then buttons
+        for n, answer in enumerate(answers):
+            if len(answer) == 1:
+                body.send_keys(answer)
+            else:
+                driver.find_element(By.ID, answer).click()
+            wait.until(lambda d, n=n: progress() == f"{n + 1} of {len(queue)} labelled")
+        assert driver.find_element(By.ID, "what").text.startswith(f"Left: episode {queue[5][0]} ")
+        server.terminate()
+        server.wait(timeout=30)
+        server = _label_server(command, port)  # a restart: the page resumes at the sixth pair
+        driver.refresh()
+        wait.until(lambda d: progress() == f"5 of {len(queue)} labelled")
+        assert driver.find_element(By.ID, "what").text.startswith(f"Left: episode {queue[5][0]} ")
+    finally:
+        driver.quit()
+        server.terminate()
+        server.wait(timeout=30)
+    answered = {(a, b): y for a, b, y in read_pair_file(run_dir / "labels" / "comparisons.json")}
+    assert answered == dict(zip(queue[:5], (1.0, 0.0, 0.5, 0.0, 1.0)))

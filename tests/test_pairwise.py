@@ -10,6 +10,7 @@ from tensordict import TensorDict
 from test_user_env import TINY
 from torch import nn
 
+from torchrl_fusion.data import read_pair_file
 from torchrl_fusion.feedback import FeedbackNoise, SimulatedHuman
 from torchrl_fusion.objectives import BradleyTerryLoss
 from torchrl_fusion.pipeline import load_config, run_pipeline
@@ -104,15 +105,66 @@ def test_pairwise_feedback_runs_the_pipeline_and_is_refused_with_scores(tmp_path
     results = json.loads((tmp_path / "evaluation" / "results.json").read_text())
     assert set(results["results"]) == {"dqn", "rudder", "dynamic"}
     assert results["fusion_sources"]["t_min"] == "calibrated"  # the calibration read the pairs' win rates
-    with pytest.raises(ConfigError, match="takes no intent.score_file"):
+
+
+def test_a_users_comparison_file_is_read_checked_and_named_when_wrong(tmp_path):
+    (tmp_path / "pairs.csv").write_text("first,second,preference,annotator\n3,7,1,ada\n7,3,0.5,bob\n")
+    assert read_pair_file(tmp_path / "pairs.csv") == [(3, 7, 1.0), (7, 3, 0.5)]  # other named columns are ignored
+    (tmp_path / "pairs.json").write_text(json.dumps([{"first": 1, "second": 2, "preference": 0}]))
+    assert read_pair_file(tmp_path / "pairs.json") == [(1, 2, 0.0)]
+    for name, text, message in [
+        ("self.csv", "first,second,preference\n4,4,1\n", "row 1: compares episode 4 with itself"),
+        ("range.csv", "first,second,preference\n1,2,1.5\n", r"row 1: the preference must lie in \[0, 1\]"),
+        ("short.csv", "first,second,preference\n1,2\n", "row 1: expected the fields first, second, preference"),
+        ("header.csv", "a,b,preference\n1,2,1\n", "must name the columns first, second, preference"),
+        (
+            "text.json",
+            '[{"first": 1, "second": 2, "preference": "1"}]',
+            "entry 0 'preference': the score must be a number",
+        ),
+        (
+            "id.json",
+            '[{"first": 1.5, "second": 2, "preference": 1}]',
+            "entry 0 'first': the episode id must be an integer",
+        ),
+        ("object.json", '{"1": 0.5}', "expected a JSON list of {first, second, preference}"),
+        ("nan.json", '[{"first": 1, "second": 2, "preference": NaN}]', "preference"),
+    ]:
+        (tmp_path / name).write_text(text)
+        with pytest.raises(ValueError, match=message):
+            read_pair_file(tmp_path / name)
+    with pytest.raises(FileNotFoundError, match="missing.json"):
+        read_pair_file(tmp_path / "missing.json")
+
+
+def test_a_comparison_file_needs_pairwise_feedback_and_episodes_the_storage_holds(tmp_path):
+    with pytest.raises(ConfigError, match="intent.pair_file = pairs.json holds comparisons: it needs intent.feedback"):
+        load_config("config", ["intent.pair_file=pairs.json"])
+    with pytest.raises(ConfigError, match="give intent.pair_file"):
         load_config("config", ["intent.feedback=pairwise", "intent.score_file=scores.csv"])
+    from torchrl_fusion.data import TrajectoryStorage
+    from torchrl_fusion.envs import GridNavigationEnv
+    from torchrl_fusion.pipeline.intent import label_pairs
 
-
-def test_the_labelling_app_refuses_pairwise_feedback_in_one_line(tmp_path):
-    from torchrl_fusion.labelling import build_labelling
-
-    with pytest.raises(ConfigError, match="scores episodes one at a time"):
-        build_labelling(load_config("config", [f"run.dir={tmp_path}", "intent.feedback=pairwise"]))
+    storage = TrajectoryStorage(1_000, tmp_path / "trajectories")
+    for seed in range(3):
+        storage.extend(GridNavigationEnv(start=None, target=(0, 9), seed=seed).rollout(25))
+    pairs = tmp_path / "pairs.json"
+    pairs.write_text(
+        json.dumps([{"first": 0, "second": 2, "preference": 1}, {"first": 2, "second": 9, "preference": 0}])
+    )
+    config = load_config("config", ["intent.feedback=pairwise", f"intent.pair_file={pairs}"])
+    with pytest.raises(
+        ValueError, match=r"pairs.json: compares episodes \[9\] that the trajectory storage does not hold"
+    ):
+        label_pairs(config, storage, torch.Generator())
+    pairs.write_text(
+        json.dumps([{"first": 0, "second": 2, "preference": 1}, {"first": 2, "second": 1, "preference": 0.5}])
+    )
+    episodes, answered = label_pairs(config, storage, torch.Generator())
+    assert episodes["episode_id"][:, 0].tolist() == [0, 1, 2] and episodes["score"][:, 0].tolist() == [1.0, 0.5, 0.25]
+    assert answered["episode_id"][:, :, 0].tolist() == [[0, 2], [2, 1]]
+    assert answered["preference"][:, :, 0].tolist() == [[1.0, 0.0], [0.5, 0.5]]
 
 
 def test_the_simulated_users_noise_is_a_setting_checked_like_the_others():

@@ -47,6 +47,8 @@ class Personalisation:
             ``{"format": "minari", "dataset_id": ..., "path": ...}`` or ``{"format": "replay_buffer", "path": ...}``.
         score_file (path, optional): a user's scores of stored episodes (``intent.score_file``); without it the
             simulated human scores them from the wish.
+        pair_file (path, optional): a user's comparisons of stored episodes instead (``intent.pair_file``, e.g. the
+            labelling app's ``labels/comparisons.json``); sets ``intent.feedback=pairwise``.
         config (str or path, optional): the base config, ``"config"`` (the defaults), ``"quickstart"`` or a YAML
             file. Defaults to ``"config"``.
         overrides (sequence of str, optional): hydra overrides on top (``"intent.updates=2000"``).
@@ -79,6 +81,7 @@ class Personalisation:
         policy: str | os.PathLike | None = None,
         episodes: dict | None = None,
         score_file: str | os.PathLike | None = None,
+        pair_file: str | os.PathLike | None = None,
         config: str | os.PathLike = "config",
         overrides: Sequence[str] = (),
     ) -> None:
@@ -96,6 +99,8 @@ class Personalisation:
             settings["task"]["episodes"] = dict(episodes)
         if score_file is not None:
             settings["intent"]["score_file"] = str(score_file)
+        if pair_file is not None:
+            settings["intent"].update(feedback="pairwise", pair_file=str(pair_file))
         self.config = validate(settings)
 
     @property

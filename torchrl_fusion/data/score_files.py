@@ -1,4 +1,4 @@
-"""Scores beside a trajectory storage, and a user's score file (CSV or JSON), every entry checked."""
+"""Scores beside a trajectory storage, and a user's score or comparison file (CSV or JSON), every entry checked."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ import torch
 
 from torchrl_fusion._checks import check_finite_float
 
-__all__ = ["ScoreFileError", "read_score_file"]
+__all__ = ["ScoreFileError", "read_pair_file", "read_score_file"]
 
 
 class ScoreFileError(ValueError):
@@ -108,3 +108,57 @@ def read_score_file(path: str | os.PathLike) -> dict[int, float]:
                     where,
                 )
     return scores
+
+
+PAIR_FIELDS = ("first", "second", "preference")
+"""The fields of a comparison (:func:`read_pair_file`)."""
+
+
+def read_pair_file(path: str | os.PathLike) -> list[tuple[int, int, float]]:
+    """Reads a user's comparisons of stored episodes: a CSV with columns ``first,second,preference`` or a JSON list of
+    ``{"first": id, "second": id, "preference": y}`` — what the labelling app writes in pairwise mode.
+
+    ``preference`` is how much the first episode is the closer one to the wish: 1 the first, 0 the second, 0.5 equal
+    (a mean over annotators lies between). Every entry is checked: integer episode ids, two different episodes, a
+    finite number in [0, 1] (JSON: a number, not a string or a boolean), no missing or unnamed field (other named
+    fields, an annotator's name say, are ignored). A bad entry is a
+    ``ValueError`` naming the row (CSV, 1-based after the header) or the entry (JSON, 0-based). A pair may appear more
+    than once (two annotators' answers).
+
+    Returns:
+        list of ``(first, second, preference)``, in the file's order.
+    """
+    path = Path(path)
+    if not path.exists():
+        raise FileNotFoundError(f"comparison file {path} does not exist.")
+    if path.suffix.lower() == ".json":
+        try:
+            payload = json.loads(path.read_text(), parse_constant=lambda name: name)
+        except json.JSONDecodeError as err:
+            raise ScoreFileError(f"{path}: not valid JSON ({err}).") from None
+        if not isinstance(payload, list) or not all(isinstance(entry, dict) for entry in payload):
+            raise ScoreFileError(f"{path}: expected a JSON list of {{first, second, preference}} objects.")
+        rows, from_text = [(f"entry {i}", entry) for i, entry in enumerate(payload)], False
+    else:
+        with open(path, newline="") as f:
+            reader = csv.DictReader(f)
+            if reader.fieldnames is None or not set(PAIR_FIELDS) <= set(reader.fieldnames):
+                raise ScoreFileError(
+                    f"{path}: the CSV header must name the columns {', '.join(PAIR_FIELDS)}, got {reader.fieldnames}."
+                )
+            rows, from_text = [(f"row {n}", row) for n, row in enumerate(reader, start=1)], True
+    comparisons = []
+    for where, row in rows:
+        if None in row or any(row.get(key) is None for key in PAIR_FIELDS):  # a CSV row's unnamed or missing field
+            raise ScoreFileError(f"{path}: {where}: expected the fields {', '.join(PAIR_FIELDS)}, got {row}.")
+        first, second = (_episode_id(row[key], f"{where} {key!r}", path) for key in PAIR_FIELDS[:2])
+        if first == second:
+            raise ScoreFileError(f"{path}: {where}: compares episode {first} with itself.")
+        preference = _score(row["preference"], f"{where} 'preference'", path, from_text=from_text)
+        if not 0.0 <= preference <= 1.0:
+            raise ScoreFileError(
+                f"{path}: {where}: the preference must lie in [0, 1] (1: the first is closer, 0: the second, "
+                f"0.5: equal), got {preference}."
+            )
+        comparisons.append((first, second, preference))
+    return comparisons

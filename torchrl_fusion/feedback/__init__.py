@@ -1,5 +1,6 @@
-"""Feedback on stored trajectories: wishes, the simulated human, noise models, snippets and users' score files."""
+"""Feedback on stored trajectories: wishes, the simulated human, noise models, snippets and the pairs compared."""
 
+from torchrl_fusion.feedback.pairs import draw_pairs
 from torchrl_fusion.feedback.simulated_human import FEEDBACK_TYPES, FeedbackNoise, SimulatedHuman, snippets
 from torchrl_fusion.feedback.wish import MODES, EpisodeScoreWish, SignalWish, Wish, WishTerm, as_wish
 
@@ -13,5 +14,6 @@ __all__ = [
     "Wish",
     "WishTerm",
     "as_wish",
+    "draw_pairs",
     "snippets",
 ]

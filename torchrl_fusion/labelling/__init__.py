@@ -1,7 +1,7 @@
-"""Labelling by people: a local web app over a run's stored episodes, and the scores it writes."""
+"""Labelling by people: a local web app over a run's stored episodes, and the scores or comparisons it writes."""
 
 from torchrl_fusion.labelling.app import episode_frames, episode_gif, make_app
-from torchrl_fusion.labelling.labels import LabelStore, labelling_queue
+from torchrl_fusion.labelling.labels import LabelStore, labelling_queue, pair_queue
 from torchrl_fusion.labelling.serve import LABEL, build_labelling, serve_labelling
 
 __all__ = [
@@ -12,5 +12,6 @@ __all__ = [
     "episode_gif",
     "labelling_queue",
     "make_app",
+    "pair_queue",
     "serve_labelling",
 ]

@@ -1,4 +1,5 @@
-"""A local web app over a run's stored episodes: a person watches each one and scores it (Starlette + uvicorn).
+"""A local web app over a run's stored episodes: a person watches each one and scores it, or watches two side by side
+and says which is closer to the wish (Starlette + uvicorn).
 
 Everything the page needs is served by the app itself (no CDN): it works offline.
 
@@ -129,16 +130,16 @@ def make_app(
     """The app: ``GET /`` the page (and its ``/page.js``, ``/page.css``), ``GET /api/state?annotator=NAME``,
     ``GET /api/episodes/{id}.gif``, ``GET /api/episodes/{id}/frames`` (``{"frames", "steps", "fps"}``: what the page's
     player pauses, steps and speeds through) and ``GET /api/episodes/{id}/frames/{i}.png``, ``POST /api/labels`` (``{"annotator", "episode_id", "score"}``, ``score: null``
-    to skip; a second score of an episode revises the first), ``POST /api/labels/undo`` (``{"annotator"}``: the
-    annotator's latest answer withdrawn, its episode queued again); writes are JSON with the page's token in
-    ``X-Labelling-Token``.
+    to skip; a second score of an episode revises the first; in pairwise mode ``{"annotator", "pair": [first, second],
+    "preference"}`` with 1, 0.5 or 0), ``POST /api/labels/undo`` (``{"annotator"}``: the annotator's latest answer
+    withdrawn, its episode or pair queued again); writes are JSON with the page's token in ``X-Labelling-Token``.
 
     A bad request (unknown episode, score out of range or not finite, no annotator, no token, another origin, too
     large) gets a 4xx answer whose ``error`` names the problem, and changes nothing.
 
     Args:
         storage (TrajectoryStorage): the stored episodes (read only).
-        store (LabelStore): where the scores go.
+        store (LabelStore): where the scores go (a pairwise store's queue holds pairs: the page shows two replays).
         render: steps → ``[T, H, W, 3]`` uint8 frames (the registration's).
 
     Keyword Args:
@@ -161,13 +162,14 @@ def make_app(
 
     def state(annotator: str) -> dict:
         done, total = store.progress(annotator) if annotator else (0, len(store.queue))
+        item = store.next_item(annotator) if annotator else None
         return {
             "annotator": annotator,
-            "next": store.next_episode(annotator) if annotator else None,
+            "next": list(item) if store.pairwise and item is not None else item,  # an episode id, or [first, second]
             "done": done,
             "total": total,
             "skipped": store.skipped(annotator) if annotator else 0,
-            "feedback": "binary" if store.binary else "graded",
+            "feedback": "pairwise" if store.pairwise else "binary" if store.binary else "graded",
             "range": [store.low, store.high],
             "agreement": store.agreement(),
             "title": title,
@@ -199,7 +201,7 @@ def make_app(
         if not (text.isdigit() and len(text) <= 18):
             return _error(f"not an episode id: {text[:40]!r}", 400)
         episode_id = int(text)
-        if episode_id not in store.queue:
+        if episode_id not in store.episode_ids:
             return _error(f"episode {episode_id} is not in the labelling queue.", 404)
         return episode_id
 
@@ -246,11 +248,12 @@ def make_app(
         return body
 
     async def post_label(request: Request) -> JSONResponse:
-        body = await _write_request(request, {"annotator", "episode_id", "score"})
+        item, answer = ("pair", "preference") if store.pairwise else ("episode_id", "score")
+        body = await _write_request(request, {"annotator", item, answer})
         if isinstance(body, JSONResponse):
             return body
         try:
-            store.record(body["annotator"], body["episode_id"], body["score"])
+            store.record(body["annotator"], body[item], body[answer])
         except KeyError as err:
             return _error(str(err.args[0]), 404)
         except LabelsDamaged as err:

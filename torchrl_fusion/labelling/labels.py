@@ -1,4 +1,4 @@
-"""Scores given by people, per annotator, written atomically as they are given."""
+"""Scores (or comparisons) given by people, per annotator, written atomically as they are given."""
 
 from __future__ import annotations
 
@@ -13,10 +13,14 @@ from pathlib import Path
 import torch
 
 from torchrl_fusion._io import atomic_write_json
+from torchrl_fusion.feedback import draw_pairs
 
-__all__ = ["LabelStore", "LabelsDamaged", "labelling_queue"]
+__all__ = ["LabelStore", "LabelsDamaged", "labelling_queue", "pair_queue"]
 
-LABELS_FILE, SCORES_FILE = "labels.json", "scores.json"
+LABELS_FILE, SCORES_FILE, COMPARISONS_FILE = "labels.json", "scores.json", "comparisons.json"
+
+PREFERENCES = (1.0, 0.5, 0.0)
+"""A person's answers to "which of the two is closer to the wish": the first, equal, the second."""
 
 
 class LabelsDamaged(ValueError):
@@ -37,9 +41,30 @@ def labelling_queue(episode_ids: torch.Tensor, count: int, seed: int) -> list[in
     return episode_ids[order[:count]].tolist()
 
 
+def pair_queue(episode_ids: torch.Tensor, count: int, pairs: int, seed: int) -> list[tuple[int, int]]:
+    """``pairs`` comparisons among the first ``count`` episodes of :func:`labelling_queue`, drawn as the simulated
+    user's are (:func:`~torchrl_fusion.feedback.draw_pairs`, seeded by ``seed``), each unordered pair once.
+
+    Examples:
+        >>> queue = pair_queue(torch.arange(10), 6, 8, seed=0)
+        >>> len(queue) <= 8 and all(a != b for a, b in queue)
+        True
+    """
+    episodes = labelling_queue(episode_ids, count, seed)
+    first, second = draw_pairs(len(episodes), pairs, torch.Generator().manual_seed(seed))
+    queue, seen = [], set()
+    for a, b in zip(first.tolist(), second.tolist()):
+        if frozenset((a, b)) not in seen:  # a person is not asked the same question twice
+            seen.add(frozenset((a, b)))
+            queue.append((episodes[a], episodes[b]))
+    return queue
+
+
 class LabelStore:
     """Every annotator's scores (or skips) by episode id, in ``<directory>/labels.json``, and their mean per episode
-    in ``<directory>/scores.json`` — the file ``intent.score_file`` reads.
+    in ``<directory>/scores.json`` — the file ``intent.score_file`` reads. In pairwise mode the queue holds pairs of
+    episodes, an answer says which of the two is closer to the wish (:data:`PREFERENCES`: 1 the first, 0.5 equal, 0
+    the second), and the mean per pair goes to ``<directory>/comparisons.json`` — the file ``intent.pair_file`` reads.
 
     Each :meth:`record` reads the files, changes one entry and replaces both atomically while holding a lock on the
     directory (``fcntl.flock``, and a thread lock for one server's concurrent requests), so that two browser tabs, two
@@ -49,17 +74,25 @@ class LabelStore:
 
     Args:
         directory (path): where the two files live (created if missing).
-        queue (list of int): the episode ids that may be scored.
+        queue (list of int, or of (int, int) pairs): the episode ids that may be scored, or the pairs compared.
         score_range (tuple of float): the allowed scores, inclusive.
         binary (bool): scores are 0 (bad) or 1 (good) only.
+        pairwise (bool): the queue holds pairs and the answers are :data:`PREFERENCES`.
     """
 
-    def __init__(self, directory, queue: list[int], score_range: tuple[float, float], binary: bool = False) -> None:
+    def __init__(
+        self, directory, queue: list, score_range: tuple[float, float], binary: bool = False, pairwise: bool = False
+    ) -> None:
+        if binary and pairwise:
+            raise ValueError("feedback is binary or pairwise, not both.")
         self.directory = Path(directory)
         self.directory.mkdir(parents=True, exist_ok=True)
-        self.queue, self.binary = list(queue), bool(binary)
-        self.low, self.high = (0.0, 1.0) if binary else (float(score_range[0]), float(score_range[1]))
+        self.binary, self.pairwise = bool(binary), bool(pairwise)
+        self.queue = [tuple(int(e) for e in item) for item in queue] if pairwise else list(queue)
+        self.low, self.high = (0.0, 1.0) if binary or pairwise else (float(score_range[0]), float(score_range[1]))
         self._known = set(self.queue)
+        #: the episodes the queue shows (each pair's two, when pairwise)
+        self.episode_ids = {e for item in self.queue for e in item} if pairwise else set(self.queue)
         self._thread_lock = threading.Lock()
         self._cached: tuple[tuple, dict] | None = None  # (file signature, labels)
         self._pairs: dict[tuple[str, str], list[float]] = {}  # the agreement sums of the cached labels
@@ -92,8 +125,9 @@ class LabelStore:
             return None
         return stat.st_size, stat.st_ino, stat.st_mtime_ns
 
-    def labels(self) -> dict[str, dict[int, float | None]]:
-        """``{annotator: {episode id: score, or None for a skip}}`` (do not modify the returned dict).
+    def labels(self) -> dict[str, dict]:
+        """``{annotator: {item: score, or None for a skip}}`` — an item is an episode id, or a pair ``(first, second)``
+        in pairwise mode (do not modify the returned dict).
 
         Raises:
             LabelsDamaged: the file is not what :meth:`record` writes (truncated, edited by hand, another program's).
@@ -106,7 +140,17 @@ class LabelStore:
         self._pairs = _pair_sums(labels)
         return labels
 
-    def _read(self) -> dict[str, dict[int, float | None]]:
+    def _item(self, key: str):
+        """The queue item a ``labels.json`` key names (``"12"``, or ``"12,40"`` for a pair)."""
+        if self.pairwise:
+            first, second = key.split(",")
+            return int(first), int(second)
+        return int(key)
+
+    def _key(self, item) -> str:
+        return f"{item[0]},{item[1]}" if self.pairwise else str(item)
+
+    def _read(self) -> dict[str, dict]:
         path = self.directory / LABELS_FILE
         try:
             payload = json.loads(path.read_text())
@@ -122,7 +166,7 @@ class LabelStore:
                         isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value)
                     ):
                         raise ValueError(f"annotator {name[:64]!r}, episode {key[:20]!r}: {value!r} is not a score")
-                    scores[int(key)] = value
+                    scores[self._item(key)] = value
                 labels[name] = scores
         except (ValueError, RecursionError, UnicodeDecodeError) as err:
             raise LabelsDamaged(
@@ -131,33 +175,47 @@ class LabelStore:
             ) from None
         return labels
 
-    def check(self, annotator, episode_id, score) -> tuple[str, int, float | None]:
-        """The validated entry, or a ``ValueError`` naming what is wrong (``KeyError`` for an unknown episode)."""
+    def check(self, annotator, item, score) -> tuple[str, int | tuple[int, int], float | None]:
+        """The validated entry, or a ``ValueError`` naming what is wrong (``KeyError`` for an item not queued).
+
+        ``item`` is an episode id, or in pairwise mode the pair ``[first, second]`` as queued."""
         if not isinstance(annotator, str) or not annotator.strip() or len(annotator) > 64:
             raise ValueError(f"the annotator must be a name of 1 to 64 characters, got {str(annotator)[:80]!r}.")
-        if isinstance(episode_id, bool) or not isinstance(episode_id, int):
-            raise ValueError(f"the episode id must be an integer, got {str(episode_id)[:40]!r}.")
-        if episode_id not in self._known:
-            raise KeyError(f"episode {episode_id} is not in the labelling queue.")
+        if self.pairwise:
+            if not isinstance(item, (list, tuple)) or len(item) != 2 or not all(_integer(e) for e in item):
+                raise ValueError(f"a pair is two episode ids [first, second], got {str(item)[:60]!r}.")
+            item = (item[0], item[1])
+            if item not in self._known:
+                raise KeyError(f"the pair {list(item)} is not in the labelling queue.")
+        else:
+            if not _integer(item):
+                raise ValueError(f"the episode id must be an integer, got {str(item)[:40]!r}.")
+            if item not in self._known:
+                raise KeyError(f"episode {item} is not in the labelling queue.")
         if score is None:
-            return annotator.strip(), episode_id, None
+            return annotator.strip(), item, None
+        what = "preference" if self.pairwise else "score"
         if isinstance(score, bool) or not isinstance(score, (int, float)) or not _finite(score):
-            raise ValueError(f"the score must be a finite number, got {str(score)[:40]!r}.")
+            raise ValueError(f"the {what} must be a finite number, got {str(score)[:40]!r}.")
         if self.binary and score not in (0, 1):
             raise ValueError(f"binary feedback takes 0 (bad) or 1 (good), got {score!r}.")
+        if self.pairwise and score not in PREFERENCES:
+            raise ValueError(
+                f"a comparison takes 1 (the first is closer), 0.5 (equal) or 0 (the second), got {score!r}."
+            )
         if not self.low <= score <= self.high:
             raise ValueError(f"the score must lie in [{self.low}, {self.high}], got {score!r}.")
-        return annotator.strip(), episode_id, float(score)
+        return annotator.strip(), item, float(score)
 
-    def record(self, annotator, episode_id, score) -> None:
-        """Stores ``annotator``'s score of ``episode_id`` (``None``: skipped), after :meth:`check`; a second score of
-        the same episode revises the first."""
-        annotator, episode_id, score = self.check(annotator, episode_id, score)
-        self._write(annotator, episode_id, score)
+    def record(self, annotator, item, score) -> None:
+        """Stores ``annotator``'s score of ``item`` (an episode id, or a pair; ``None``: skipped), after
+        :meth:`check`; a second answer for the same item revises the first."""
+        annotator, item, score = self.check(annotator, item, score)
+        self._write(annotator, item, score)
 
     def undo(self, annotator) -> int | None:
-        """Withdraws ``annotator``'s most recent score or skip; returns its episode id (queued again), or None when
-        there is nothing to undo."""
+        """Withdraws ``annotator``'s most recent score or skip; returns its item (queued again), or None when there is
+        nothing to undo."""
         if not isinstance(annotator, str) or not annotator.strip() or len(annotator) > 64:
             raise ValueError(f"the annotator must be a name of 1 to 64 characters, got {str(annotator)[:80]!r}.")
         entries = self.labels().get(annotator.strip(), {})
@@ -167,7 +225,7 @@ class LabelStore:
         self._write(annotator.strip(), episode_id, None, withdraw=True)
         return episode_id
 
-    def _write(self, annotator: str, episode_id: int, score, withdraw: bool = False) -> None:
+    def _write(self, annotator: str, episode_id, score, withdraw: bool = False) -> None:
         with self._locked():
             labels = {name: dict(entries) for name, entries in self.labels().items()}
             mine = labels.setdefault(annotator, {})
@@ -178,9 +236,14 @@ class LabelStore:
                 del labels[annotator]
             atomic_write_json(
                 self.directory / LABELS_FILE,
-                {name: {str(k): v for k, v in entries.items()} for name, entries in labels.items()},
+                {name: {self._key(k): v for k, v in entries.items()} for name, entries in labels.items()},
             )
-            atomic_write_json(self.directory / SCORES_FILE, {str(k): v for k, v in self.mean_scores(labels).items()})
+            means = self.mean_scores(labels)
+            if self.pairwise:  # what read_pair_file reads
+                merged = [{"first": a, "second": b, "preference": y} for (a, b), y in means.items()]
+                atomic_write_json(self.directory / COMPARISONS_FILE, merged)
+            else:
+                atomic_write_json(self.directory / SCORES_FILE, {str(k): v for k, v in means.items()})
             # Only the pairs of this annotator and those who scored this episode change.
             for other, entries in labels.items():
                 given = entries.get(episode_id)
@@ -192,8 +255,8 @@ class LabelStore:
                     _add_pair(self._pairs, annotator, score, other, given, sign=1.0)
             self._cached = (self._signature(), labels)
 
-    def mean_scores(self, labels: dict | None = None) -> dict[int, float]:
-        """The mean over annotators of every scored (not skipped) episode, by id."""
+    def mean_scores(self, labels: dict | None = None) -> dict:
+        """The mean over annotators of every scored (not skipped) item, by item."""
         labels = self.labels() if labels is None else labels
         given: dict[int, list[float]] = {}
         for entries in labels.values():
@@ -202,15 +265,16 @@ class LabelStore:
                     given.setdefault(episode_id, []).append(score)
         return {episode_id: sum(scores) / len(scores) for episode_id, scores in sorted(given.items())}
 
-    def next_episode(self, annotator: str) -> int | None:
-        """The first queued episode ``annotator`` has neither scored nor skipped, or None when done."""
+    def next_item(self, annotator: str):
+        """The first queued item (episode id, or pair) ``annotator`` has neither answered nor skipped, or None when
+        done."""
         done = self.labels().get(annotator.strip(), {})
-        return next((episode_id for episode_id in self.queue if episode_id not in done), None)
+        return next((item for item in self.queue if item not in done), None)
 
     def progress(self, annotator: str) -> tuple[int, int]:
-        """``(answered, queued)``: the queued episodes ``annotator`` has scored or skipped, and the queue's length."""
+        """``(answered, queued)``: the queued items ``annotator`` has answered or skipped, and the queue's length."""
         done = self.labels().get(annotator.strip(), {})
-        return sum(episode_id in done for episode_id in self.queue), len(self.queue)
+        return sum(item in done for item in self.queue), len(self.queue)
 
     def skipped(self, annotator: str) -> int:
         """How many of its answers ``annotator`` skipped (counted in :meth:`progress`, never a score)."""
@@ -231,6 +295,10 @@ class LabelStore:
                 pair["pearson"] = max(-1.0, min(1.0, (sxy - sx * sy / n) / math.sqrt(var_x * var_y)))
             pairs.append(pair)
         return {"annotators": names, "pairs": pairs}
+
+
+def _integer(value) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool)
 
 
 def _finite(number) -> bool:

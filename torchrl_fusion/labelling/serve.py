@@ -5,9 +5,16 @@ from __future__ import annotations
 from pathlib import Path
 
 from torchrl_fusion.labelling.app import LOCAL_HOSTS, make_app
-from torchrl_fusion.labelling.labels import SCORES_FILE, LabelsDamaged, LabelStore, labelling_queue
+from torchrl_fusion.labelling.labels import (
+    COMPARISONS_FILE,
+    SCORES_FILE,
+    LabelsDamaged,
+    LabelStore,
+    labelling_queue,
+    pair_queue,
+)
 from torchrl_fusion.pipeline.cli import Stage
-from torchrl_fusion.pipeline.config import ConfigError, episodes_to_label
+from torchrl_fusion.pipeline.config import DEFAULT_PAIRS, ConfigError, episodes_to_label
 from torchrl_fusion.pipeline.factories import registration
 from torchrl_fusion.pipeline.run import RunDirectory
 from torchrl_fusion.pipeline.wishes import make_wish, wish_name
@@ -27,12 +34,11 @@ def allowed_hosts(label: dict) -> list[str]:
 def build_labelling(config: dict):
     """``(app, store)`` for ``config``'s run: the queue is the intent stage's draw (``intent.seed``, ``label.episodes``
     or ``intent.episodes`` long) from the run's trajectory storage (its own or an inherited run's, read only); the
-    scores go to ``run.dir/labels/`` — ``scores.json`` there is the file to give ``intent.score_file``."""
-    if config["intent"]["feedback"] == "pairwise":
-        raise ConfigError(
-            "the labelling app scores episodes one at a time (graded or binary); pairwise comparisons come from the "
-            "simulated user only so far: set intent.feedback=graded or binary to label."
-        )
+    scores go to ``run.dir/labels/`` — ``scores.json`` there is the file to give ``intent.score_file``.
+
+    With ``intent.feedback=pairwise`` the queue holds ``intent.pairs`` (null:
+    :data:`~torchrl_fusion.pipeline.config.DEFAULT_PAIRS`) pairs among those episodes (:func:`pair_queue`), the page
+    shows the two side by side, and the answers go to ``comparisons.json`` — the file to give ``intent.pair_file``."""
     run = RunDirectory(config)
     storage = run.open_trajectories()
     reg = registration(config)
@@ -44,9 +50,21 @@ def build_labelling(config: dict):
     label, intent = config["label"], config["intent"]
     asked = label["episodes"] or intent["episodes"]
     count = min(asked, len(storage)) if isinstance(asked, int) else episodes_to_label(asked, len(storage))
-    queue = labelling_queue(storage.episode_ids, count, intent["seed"])
+    feedback = intent["feedback"]
+    if feedback == "pairwise":
+        if count < 2:
+            raise ConfigError(
+                f"pairwise labelling compares two episodes: label.episodes / intent.episodes gives {count}."
+            )
+        queue = pair_queue(storage.episode_ids, count, intent["pairs"] or DEFAULT_PAIRS, intent["seed"])
+    else:
+        queue = labelling_queue(storage.episode_ids, count, intent["seed"])
     store = LabelStore(
-        run.path / "labels", queue, (label["score_min"], label["score_max"]), binary=intent["feedback"] == "binary"
+        run.path / "labels",
+        queue,
+        (label["score_min"], label["score_max"]),
+        binary=feedback == "binary",
+        pairwise=feedback == "pairwise",
     )
     try:
         store.labels()  # a damaged labels.json is refused here, naming the file, rather than at the first request
@@ -55,7 +73,14 @@ def build_labelling(config: dict):
     title = f"{reg.name}: {wish_name(config)} ({intent['feedback']} feedback) — {run.path}"
     wish = make_wish(config)
     described = wish.describe() if hasattr(wish, "describe") else repr(wish)
-    scores = Path(store.directory) / SCORES_FILE
+    if feedback == "pairwise":
+        written = Path(store.directory) / COMPARISONS_FILE
+        next_command = (
+            f"python recipes/train_intent.py run.dir={run.path} intent.feedback=pairwise intent.pair_file={written}"
+        )
+    else:
+        written = Path(store.directory) / SCORES_FILE
+        next_command = f"python recipes/train_intent.py run.dir={run.path} intent.score_file={written}"
     app = make_app(
         storage,
         store,
@@ -63,7 +88,7 @@ def build_labelling(config: dict):
         title=title,
         max_frames=label["max_frames"],
         allowed_hosts=allowed_hosts(label),
-        next_command=f"python recipes/train_intent.py run.dir={run.path} intent.score_file={scores}",
+        next_command=next_command,
         wish=f"{wish_name(config)}: {described}",
     )
     return app, store
@@ -75,10 +100,13 @@ def serve_labelling(config: dict) -> None:
 
     app, store = build_labelling(config)
     run = RunDirectory(config)
+    if store.pairwise:
+        what, key, written = "pairs of episodes", "intent.pair_file", Path(store.directory) / COMPARISONS_FILE
+    else:
+        what, key, written = "episodes", "intent.score_file", Path(store.directory) / SCORES_FILE
     with run.lock("label"):
         print(
-            f"[label] {len(store.queue)} episodes queued; scores go to {Path(store.directory) / SCORES_FILE} "
-            f"(train with intent.score_file={Path(store.directory) / SCORES_FILE}); "
+            f"[label] {len(store.queue)} {what} queued; answers go to {written} (train with {key}={written}); "
             f"open http://{config['label']['host']}:{config['label']['port']}/",
             flush=True,
         )

@@ -24,7 +24,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 from torchrl_fusion.data import ScoreFileError, StorageDamaged
-from torchrl_fusion.pipeline.config import CONFIG_SEARCH_PATH, ConfigError, validate
+from torchrl_fusion.pipeline.config import CONFIG_SEARCH_PATH, ConfigError, user_labels_file, validate
 from torchrl_fusion.pipeline.run import CheckpointDamaged, RunDirectoryInUse
 
 __all__ = ["CONFIG_PATH", "Stage", "preflight", "print_summary", "recipe_main", "run_stage", "stage_main"]
@@ -90,7 +90,7 @@ def preflight(config: dict) -> None:
         reg.probe()
     except (ValueError, TypeError) as err:
         raise ConfigError(f"env.registration: {err}") from None
-    if not config["intent"]["score_file"]:
+    if not user_labels_file(config["intent"]):
         make_simulated_human(config)
     features = config["intent"]["features"]
     if isinstance(features, str) and features != "vae":
@@ -117,7 +117,7 @@ _LOGGER_MODULES = {"tensorboard": "tensorboard", "wandb": "wandb", "mlflow": "ml
 
 def _check_paths_and_logger(config: dict) -> None:
     """The files and packages a config names exist, before a stage writes anything: inherited runs, the user's score
-    file, and the logger's package."""
+    or comparison file, and the logger's package."""
     import importlib.util
     from pathlib import Path
 
@@ -126,9 +126,10 @@ def _check_paths_and_logger(config: dict) -> None:
             raise ConfigError(f"run.inherit names run.dir itself ({path}): a run inherits from other runs.")
         if not Path(path).is_dir():
             raise ConfigError(f"run.inherit names {path}, which is not a directory (train that run first).")
-    score_file = config["intent"]["score_file"]
-    if score_file and not Path(score_file).is_file():
-        raise ConfigError(f"intent.score_file names {score_file}, which does not exist (write it, or label episodes).")
+    for key in ("score_file", "pair_file"):
+        path = config["intent"].get(key)
+        if path and not Path(path).is_file():
+            raise ConfigError(f"intent.{key} names {path}, which does not exist (write it, or label episodes).")
     module = _LOGGER_MODULES.get(config["run"]["logger"])
     if module is not None and importlib.util.find_spec(module) is None:
         raise ConfigError(

@@ -8,11 +8,11 @@ from tensordict import TensorDict
 from tqdm.auto import tqdm
 
 from torchrl_fusion._io import sha256_of
-from torchrl_fusion.data import TrajectoryStorage
-from torchrl_fusion.feedback import snippets
+from torchrl_fusion.data import ScoreFileError, TrajectoryStorage, read_pair_file
+from torchrl_fusion.feedback import draw_pairs, snippets
 from torchrl_fusion.modules import VAE, IntentLSTM
 from torchrl_fusion.objectives import OptimConfig, VAELoss, make_optimizer, optimisation_step
-from torchrl_fusion.pipeline.config import DEFAULT_PAIRS, ConfigError, episodes_to_label
+from torchrl_fusion.pipeline.config import DEFAULT_PAIRS, ConfigError, episodes_to_label, user_labels_file
 from torchrl_fusion.pipeline.factories import make_intent_loss, make_intent_model, registration, uses_vae
 from torchrl_fusion.pipeline.run import RunDirectory, load_state_dict_checked, locked_stage, seed_everything
 from torchrl_fusion.pipeline.wishes import make_simulated_human
@@ -99,8 +99,11 @@ def label_episodes(config: dict, storage: TrajectoryStorage, generator: torch.Ge
 
 
 def label_pairs(config: dict, storage: TrajectoryStorage, generator: torch.Generator) -> tuple[TensorDict, TensorDict]:
-    """Pairwise feedback: ``intent.pairs`` (null: :data:`~torchrl_fusion.pipeline.config.DEFAULT_PAIRS`) pairs of distinct episodes among ``intent.episodes`` drawn, answered by the
-    simulated user (:meth:`~torchrl_fusion.feedback.SimulatedHuman.compare`).
+    """Pairwise feedback: ``intent.pairs`` (null: :data:`~torchrl_fusion.pipeline.config.DEFAULT_PAIRS`) pairs of
+    distinct episodes among ``intent.episodes`` drawn (:func:`~torchrl_fusion.feedback.draw_pairs`), answered by the
+    simulated user (:meth:`~torchrl_fusion.feedback.SimulatedHuman.compare`) — or, with ``intent.pair_file``, the
+    comparisons a person gave (:func:`~torchrl_fusion.data.read_pair_file`, the labelling app's
+    ``labels/comparisons.json``), every one of them.
 
     Returns ``(episodes, pairs)``: the compared episodes ``[K, T]`` with ``"score"``, each one's share of its
     comparisons won (a tie counts half) — the per-episode score the calibration reads —, and the answered pairs
@@ -108,15 +111,35 @@ def label_pairs(config: dict, storage: TrajectoryStorage, generator: torch.Gener
     :class:`~torchrl_fusion.objectives.BradleyTerryLoss` learns from.
     """
     intent = config["intent"]
+    if intent.get("pair_file"):
+        return _pairs_of_file(intent["pair_file"], storage)
     count = intent["pairs"] or DEFAULT_PAIRS
     drawn = storage.sample_episodes(episodes_to_label(intent["episodes"], len(storage)), generator=generator)
     if drawn.shape[0] < 2:
         raise ConfigError(f"intent.feedback=pairwise needs at least 2 episodes to compare; {drawn.shape[0]} drawn.")
-    first = torch.randint(drawn.shape[0], (count,), generator=generator)
-    # The second of each pair is another episode: an offset of 1 .. K-1 from the first.
-    second = (first + 1 + torch.randint(drawn.shape[0] - 1, (count,), generator=generator)) % drawn.shape[0]
+    first, second = draw_pairs(drawn.shape[0], count, generator)
     preference, answered = make_simulated_human(config).compare(drawn[first], drawn[second], generator)
-    first, second, preference = first[answered], second[answered], preference[answered]
+    return _compared(drawn, first[answered], second[answered], preference[answered])
+
+
+def _pairs_of_file(path, storage: TrajectoryStorage) -> tuple[TensorDict, TensorDict]:
+    """:func:`label_pairs`'s output for the comparisons of a user's file (its ids checked against the storage)."""
+    comparisons = read_pair_file(path)
+    if not comparisons:
+        raise ConfigError(f"intent.pair_file {path} holds no comparison (label some pairs first).")
+    ids = torch.tensor([(first, second) for first, second, _ in comparisons], dtype=torch.long)
+    unique, position = torch.unique(ids, return_inverse=True)
+    unknown = unique[~torch.isin(unique, storage.episode_ids)]
+    if unknown.numel():
+        raise ScoreFileError(
+            f"{path}: compares episodes {unknown[:5].tolist()} that the trajectory storage does not hold."
+        )
+    preference = torch.tensor([answer for *_, answer in comparisons], dtype=torch.float32)
+    return _compared(storage.episodes(unique), position[:, 0], position[:, 1], preference)
+
+
+def _compared(drawn: TensorDict, first: torch.Tensor, second: torch.Tensor, preference: torch.Tensor):
+    """``(episodes, pairs)`` of :func:`label_pairs` from the answered pairs' positions in ``drawn``."""
     compared = torch.unique(torch.cat([first, second]))
     won = torch.zeros(drawn.shape[0]).index_add_(0, first, preference).index_add_(0, second, 1 - preference)
     played = torch.zeros(drawn.shape[0]).index_add_(0, torch.cat([first, second]), torch.ones(2 * first.numel()))
@@ -194,8 +217,8 @@ def train_intent(config: dict) -> dict:
     intent = config["intent"]
     seed_everything(intent["seed"])
     run = RunDirectory(config)
-    # A user's score file can change under the same path: with one, the stage always runs.
-    finished = None if intent["score_file"] else run.finished("intent", ("intent", "task"))
+    # A user's score or comparison file can change under the same path: with one, the stage always runs.
+    finished = None if user_labels_file(intent) else run.finished("intent", ("intent", "task"))
     if finished is not None:
         print(
             f"[train_intent] {finished['from']} already holds the intent model of this config; nothing to do "
@@ -203,7 +226,7 @@ def train_intent(config: dict) -> dict:
         )
         return finished
     storage = run.open_trajectories()
-    if not intent["score_file"]:  # a count the storage cannot give is refused before anything is written
+    if not user_labels_file(intent):  # a count the storage cannot give is refused before anything is written
         episodes_to_label(intent["episodes"], len(storage))
     run.save_config("intent")
     generator = torch.Generator().manual_seed(intent["seed"])

@@ -9,6 +9,7 @@ from tqdm.auto import tqdm
 
 from torchrl_fusion.data import TrajectoryStorage
 from torchrl_fusion.modules import RewardRedistribution
+from torchrl_fusion.pipeline.config import user_labels_file
 from torchrl_fusion.pipeline.factories import action_spec, make_qvalue_actor, make_reward_shaping
 from torchrl_fusion.pipeline.intent import load_intent_model
 from torchrl_fusion.pipeline.run import RunDirectory, locked_stage, seed_everything
@@ -63,8 +64,8 @@ def train_morl(config: dict) -> dict:
     _checked_alpha(config)  # before any loading
     seed_everything(morl["seed"])
     run = RunDirectory(config)
-    # Its rewards come from the intent model: with a user's score file (which may have changed) it always trains.
-    finished = None if config["intent"]["score_file"] else run.finished("morl", ("morl", "intent", "task"))
+    # Its rewards come from the intent model: with a user's labels file (which may have changed) it always trains.
+    finished = None if user_labels_file(config["intent"]) else run.finished("morl", ("morl", "intent", "task"))
     if finished is not None:
         print(f"[train_morl] {finished['from']} already holds the MORL policy of this config; nothing to do.")
         return finished

@@ -57,6 +57,7 @@ from torchrl_fusion.pipeline.config.stages import (
     TaskConfig,
     VAEConfig,
     episodes_to_label,
+    user_labels_file,
 )
 
 __all__ = [
@@ -91,6 +92,7 @@ __all__ = [
     "apply_overrides",
     "composition_error",
     "episodes_to_label",
+    "user_labels_file",
     "load_config",
     "save_config",
     "validate",

@@ -85,7 +85,9 @@ class LabelConfig:
     # The Host names the app answers to (DNS-rebinding defence); null: 127.0.0.1 and localhost for a loopback host, the
     # host itself otherwise. Required when host serves every interface (0.0.0.0): the names annotators will type.
     allowed_hosts: Optional[List[str]] = None
-    episodes: Optional[int] = None  # the queue's length; null: intent.episodes (the intent stage's draw, in its order)
+    # The queue's length; null: intent.episodes (the intent stage's draw, in its order). Pairwise: the episodes the
+    # intent.pairs comparisons are drawn among.
+    episodes: Optional[int] = None
     score_min: float = 0.0  # the graded slider's range (binary feedback scores 0 = bad, 1 = good)
     score_max: float = 1.0
     max_frames: int = 300  # longer episodes are shown every k-th step

@@ -22,6 +22,7 @@ __all__ = [
     "TaskConfig",
     "VAEConfig",
     "episodes_to_label",
+    "user_labels_file",
 ]
 
 
@@ -210,6 +211,9 @@ class IntentConfig:
     snippet_length: Optional[int] = None  # train on random snippets of this many steps (Pong: 50)
     features: Any = "observation"  # a featuriser the registration names, "vae" (pixels), or a _target_
     score_file: Optional[str] = None  # a real user's scores: CSV episode_id,score or JSON {"id": score}
+    # A real user's comparisons (intent.feedback=pairwise): CSV first,second,preference or a JSON list of them — the
+    # labelling app's labels/comparisons.json.
+    pair_file: Optional[str] = None
     # The simulated user's errors, for robustness studies: {flip_probability, score_std, skip_probability}
     # (FeedbackNoise; each 0 when left out). Null (no noise), not a node of zeros, so that earlier configs compare equal.
     noise: Any = None
@@ -254,8 +258,13 @@ class IntentConfig:
         _non_negative("intent", weight_decay=self.weight_decay)
         if self.feedback == "pairwise" and (self.score_file or self.snippet_length):
             raise ConfigError(
-                "intent.feedback=pairwise compares whole stored episodes drawn for the simulated user: it takes no "
-                "intent.score_file (scores, not comparisons) and no intent.snippet_length."
+                "intent.feedback=pairwise compares whole stored episodes: it takes no intent.score_file (scores, not "
+                "comparisons: give intent.pair_file) and no intent.snippet_length."
+            )
+        if self.pair_file and self.feedback != "pairwise":
+            raise ConfigError(
+                f"intent.pair_file = {self.pair_file} holds comparisons: it needs intent.feedback=pairwise "
+                "(scores of single episodes go in intent.score_file)."
             )
         if self.feedback not in FEEDBACK_TYPES:
             raise ConfigError(f"intent.feedback must be one of {FEEDBACK_TYPES}, got {self.feedback!r}.")
@@ -263,6 +272,13 @@ class IntentConfig:
             _positive("intent", snippet_length=self.snippet_length)
         if not isinstance(self.loss, dict) or "_target_" not in self.loss:
             raise ConfigError(f"intent.loss must be a node with a _target_ (a LossModule), got {self.loss!r}.")
+
+
+def user_labels_file(intent: dict) -> str | None:
+    """The file of a real user's labels the intent stage reads (``intent.score_file`` or ``intent.pair_file``), or
+    None when the simulated user answers. Such a file can change under the same path: a stage reading it always runs.
+    """
+    return intent.get("score_file") or intent.get("pair_file")
 
 
 def episodes_to_label(
