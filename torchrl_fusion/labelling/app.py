@@ -126,6 +126,7 @@ def make_app(
     token: str | None = None,
     next_command: str | None = None,
     wish: str | None = None,
+    order=None,
 ) -> Starlette:
     """The app: ``GET /`` the page (and its ``/page.js``, ``/page.css``), ``GET /api/state?annotator=NAME``,
     ``GET /api/episodes/{id}.gif``, ``GET /api/episodes/{id}/frames`` (``{"frames", "steps", "fps"}``: what the page's
@@ -150,6 +151,8 @@ def make_app(
         token (str, optional): the write token the page carries. Defaults to a fresh random one per app.
         next_command (str, optional): what to run once the queue is labelled (shown on the finished page).
         wish (str, optional): the wish being scored, in words (shown above the replay).
+        order (ActiveOrder, optional): reorders the queue as scores arrive (``label.order=active``); without it the
+            queue keeps the intent stage's draw order.
     """
     token = token if token is not None else secrets.token_urlsafe(24)
     gif = functools.lru_cache(maxsize=64)(lambda episode_id: episode_gif(storage, episode_id, render, max_frames))
@@ -176,6 +179,7 @@ def make_app(
             "wish": wish,
             "legend": legend,
             "next_command": next_command,
+            "order": order.status() if order is not None else {"order": "draw"},
         }
 
     async def page(request: Request) -> HTMLResponse:
@@ -254,6 +258,8 @@ def make_app(
             return body
         try:
             store.record(body["annotator"], body[item], body[answer])
+            if order is not None:
+                order.notify()
         except KeyError as err:
             return _error(str(err.args[0]), 404)
         except LabelsDamaged as err:
@@ -268,6 +274,8 @@ def make_app(
             return body
         try:
             store.undo(body["annotator"])
+            if order is not None:
+                order.notify()
         except LabelsDamaged as err:
             return _error(str(err), 503)
         except ValueError as err:

@@ -17,7 +17,7 @@ from torchrl_fusion.feedback import draw_pairs
 
 __all__ = ["LabelStore", "LabelsDamaged", "labelling_queue", "pair_queue"]
 
-LABELS_FILE, SCORES_FILE, COMPARISONS_FILE = "labels.json", "scores.json", "comparisons.json"
+LABELS_FILE, SCORES_FILE, COMPARISONS_FILE, QUEUE_FILE = "labels.json", "scores.json", "comparisons.json", "queue.json"
 
 PREFERENCES = (1.0, 0.5, 0.0)
 """A person's answers to "which of the two is closer to the wish": the first, equal, the second."""
@@ -91,12 +91,32 @@ class LabelStore:
         self.queue = [tuple(int(e) for e in item) for item in queue] if pairwise else list(queue)
         self.low, self.high = (0.0, 1.0) if binary or pairwise else (float(score_range[0]), float(score_range[1]))
         self._known = set(self.queue)
+        self.queue = self._saved_order() or self.queue
         #: the episodes the queue shows (each pair's two, when pairwise)
         self.episode_ids = {e for item in self.queue for e in item} if pairwise else set(self.queue)
         self._thread_lock = threading.Lock()
         self._cached: tuple[tuple, dict] | None = None  # (file signature, labels)
         self._pairs: dict[tuple[str, str], list[float]] = {}  # the agreement sums of the cached labels
         self._remove_stale_temporaries()
+
+    def _saved_order(self) -> list | None:
+        """The order :meth:`reorder` saved, when it holds exactly this queue's items (else it is ignored: the queue
+        was drawn again with other settings)."""
+        try:
+            order = [self._item(key) for key in json.loads((self.directory / QUEUE_FILE).read_text())]
+        except (FileNotFoundError, ValueError, TypeError, AttributeError):
+            return None
+        return order if len(order) == len(self._known) and set(order) == self._known else None
+
+    def reorder(self, order: list) -> None:
+        """Puts the queue in ``order`` (the same items, each once), saved to ``queue.json`` so that a restart keeps
+        it: an active ordering moves the episodes it wants scored next to the front."""
+        order = [tuple(item) for item in order] if self.pairwise else list(order)
+        if len(order) != len(self._known) or set(order) != self._known:
+            raise ValueError("a new order of the labelling queue must hold each of its items once.")
+        with self._locked():
+            atomic_write_json(self.directory / QUEUE_FILE, [self._key(item) for item in order])
+            self.queue = order
 
     def _remove_stale_temporaries(self) -> None:
         """Deletes the half-written temporaries (``.labels.json.<pid>.<thread>.tmp``) of writers that were killed."""
@@ -143,8 +163,12 @@ class LabelStore:
     def _item(self, key: str):
         """The queue item a ``labels.json`` key names (``"12"``, or ``"12,40"`` for a pair)."""
         if self.pairwise:
+            if "," not in key:
+                raise ValueError(f"key {key[:20]!r} names one episode: these are scores, not comparisons")
             first, second = key.split(",")
             return int(first), int(second)
+        if "," in key:
+            raise ValueError(f"key {key[:20]!r} names a pair: these are comparisons (intent.feedback=pairwise)")
         return int(key)
 
     def _key(self, item) -> str:

@@ -2,8 +2,12 @@
 
 from __future__ import annotations
 
+import itertools
 from pathlib import Path
 
+import torch
+
+from torchrl_fusion.labelling.active_order import ActiveOrder
 from torchrl_fusion.labelling.app import LOCAL_HOSTS, make_app
 from torchrl_fusion.labelling.labels import (
     COMPARISONS_FILE,
@@ -13,9 +17,11 @@ from torchrl_fusion.labelling.labels import (
     labelling_queue,
     pair_queue,
 )
+from torchrl_fusion.pipeline.active import rank_by_disagreement
 from torchrl_fusion.pipeline.cli import Stage
 from torchrl_fusion.pipeline.config import DEFAULT_PAIRS, ConfigError, episodes_to_label
 from torchrl_fusion.pipeline.factories import registration
+from torchrl_fusion.pipeline.intent import load_vae
 from torchrl_fusion.pipeline.run import RunDirectory
 from torchrl_fusion.pipeline.wishes import make_wish, wish_name
 
@@ -51,6 +57,8 @@ def build_labelling(config: dict):
     asked = label["episodes"] or intent["episodes"]
     count = min(asked, len(storage)) if isinstance(asked, int) else episodes_to_label(asked, len(storage))
     feedback = intent["feedback"]
+    if label["order"] == "active" and feedback == "pairwise":
+        raise ConfigError("label.order=active ranks episodes to score; pairwise comparisons keep the draw order.")
     if feedback == "pairwise":
         if count < 2:
             raise ConfigError(
@@ -70,6 +78,7 @@ def build_labelling(config: dict):
         store.labels()  # a damaged labels.json is refused here, naming the file, rather than at the first request
     except LabelsDamaged as err:
         raise ConfigError(str(err)) from None
+    order = ActiveOrder(store, _ranking(config, storage), label["refit_every"]) if label["order"] == "active" else None
     title = f"{reg.name}: {wish_name(config)} ({intent['feedback']} feedback) — {run.path}"
     wish = make_wish(config)
     described = wish.describe() if hasattr(wish, "describe") else repr(wish)
@@ -90,8 +99,21 @@ def build_labelling(config: dict):
         allowed_hosts=allowed_hosts(label),
         next_command=next_command,
         wish=f"{wish_name(config)}: {described}",
+        order=order,
     )
     return app, store
+
+
+def _ranking(config: dict, storage):
+    """``label.order=active``'s ranking: :func:`~torchrl_fusion.pipeline.active.rank_by_disagreement` with the run's
+    intent settings (its VAE for pixels), each ranking seeded by ``intent.seed`` and its count."""
+    vae, count = load_vae(config), itertools.count()
+
+    def rank(scores: dict, unscored: list) -> list:
+        generator = torch.Generator().manual_seed(config["intent"]["seed"] * 1000 + next(count))
+        return rank_by_disagreement(config, storage, scores, unscored, generator, vae=vae)
+
+    return rank
 
 
 def serve_labelling(config: dict) -> None:

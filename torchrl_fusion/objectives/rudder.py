@@ -162,6 +162,13 @@ class RUDDERLoss(LossModule):
             loss_lookahead = value.sum() * 0
         return loss_continuous, loss_lookahead
 
+    @torch.no_grad()
+    def predicted_returns(self, tensordict: TensorDictBase) -> torch.Tensor:
+        """Each of the ``[B, T]`` episodes' predicted return ``Q̃_H`` ``[B]``: the model's prediction at its last valid
+        step (what :meth:`forward` fits to the score), without gradients. Active selection compares an ensemble's."""
+        _, value, _, mask = self._predictions(tensordict)
+        return self._final(value, mask.to(value.dtype))
+
     @staticmethod
     def _final(value: torch.Tensor, valid: torch.Tensor) -> torch.Tensor:
         """Each episode's prediction at its last valid step, ``Q̃_H`` ``[B]``."""

@@ -12,6 +12,7 @@ from torchrl_fusion.data import ScoreFileError, TrajectoryStorage, read_pair_fil
 from torchrl_fusion.feedback import draw_pairs, snippets
 from torchrl_fusion.modules import VAE, IntentLSTM
 from torchrl_fusion.objectives import OptimConfig, VAELoss, make_optimizer, optimisation_step
+from torchrl_fusion.pipeline.active import label_actively
 from torchrl_fusion.pipeline.config import DEFAULT_PAIRS, ConfigError, episodes_to_label, user_labels_file
 from torchrl_fusion.pipeline.factories import make_intent_loss, make_intent_model, registration, uses_vae
 from torchrl_fusion.pipeline.run import RunDirectory, load_state_dict_checked, locked_stage, seed_everything
@@ -73,7 +74,9 @@ def label_episodes(config: dict, storage: TrajectoryStorage, generator: torch.Ge
     With ``intent.snippet_length`` (Pong), each episode contributes one random snippet scored on its own steps.
     With ``intent.score_file``, the scores come from that file instead (a real user's, by episode id; see
     :func:`torchrl_fusion.data.read_score_file`) and only the scored episodes are sampled. With pairwise feedback,
-    the compared episodes with their share of comparisons won as score (:func:`label_pairs`).
+    the compared episodes with their share of comparisons won as score (:func:`label_pairs`). With ``intent.active``,
+    the episodes are chosen in rounds by what an ensemble of intent models disagrees on
+    (:func:`~torchrl_fusion.pipeline.active.label_actively`) instead of at random.
     """
     intent = config["intent"]
     score_file = intent["score_file"]
@@ -85,6 +88,8 @@ def label_episodes(config: dict, storage: TrajectoryStorage, generator: torch.Ge
         return episodes
     if intent["feedback"] == "pairwise":
         return label_pairs(config, storage, generator)[0]
+    if intent.get("active") is not None:  # the episodes chosen in rounds by an ensemble's disagreement
+        return label_actively(config, storage, generator, load_vae(config))
     human = make_simulated_human(config)
     episodes = storage.sample_episodes(episodes_to_label(intent["episodes"], len(storage)), generator=generator)
     if intent["snippet_length"]:

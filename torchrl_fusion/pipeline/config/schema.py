@@ -76,6 +76,10 @@ ALL_INTERFACES = ("0.0.0.0", "::", "")
 """``label.host`` values that bind every network interface."""
 
 
+LABEL_ORDERS = ("draw", "active")
+"""The orders the labelling queue can be in (``label.order``)."""
+
+
 @dataclass
 class LabelConfig:
     """The labelling app (``recipes/label.py``): a person scores stored episodes in a browser."""
@@ -91,6 +95,10 @@ class LabelConfig:
     score_min: float = 0.0  # the graded slider's range (binary feedback scores 0 = bad, 1 = good)
     score_max: float = 1.0
     max_frames: int = 300  # longer episodes are shown every k-th step
+    # draw: the intent stage's draw order; active: after every refit_every new scores, the unscored episodes an
+    # ensemble of intent models (trained on the scores so far) disagrees on most come first.
+    order: str = "draw"
+    refit_every: int = 10
 
     def __post_init__(self):
         _finite("label", score_min=self.score_min, score_max=self.score_max)
@@ -106,7 +114,9 @@ class LabelConfig:
         for name in self.allowed_hosts or ():
             if not isinstance(name, str) or not name or any(c in name for c in "/:@ "):
                 raise ConfigError(f"label.allowed_hosts holds {name!r}; give host names without scheme or port.")
-        _positive("label", max_frames=self.max_frames)
+        _positive("label", max_frames=self.max_frames, refit_every=self.refit_every)
+        if self.order not in LABEL_ORDERS:
+            raise ConfigError(f"label.order must be one of {LABEL_ORDERS}, got {self.order!r}.")
         if self.episodes is not None:
             _positive("label", episodes=self.episodes)
 

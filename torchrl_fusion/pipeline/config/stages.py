@@ -217,6 +217,10 @@ class IntentConfig:
     # The simulated user's errors, for robustness studies: {flip_probability, score_std, skip_probability}
     # (FeedbackNoise; each 0 when left out). Null (no noise), not a node of zeros, so that earlier configs compare equal.
     noise: Any = None
+    # Active selection: {rounds, ensemble, updates} (ActiveSelection; {} for its defaults) chooses the episodes the
+    # simulated user scores in rounds, by an ensemble's disagreement; null: at random. Null, not a node, so that
+    # earlier configs compare equal.
+    active: Any = None
     hidden_size: int = 64
     updates: int = 3000
     batch_size: int = 64
@@ -251,6 +255,20 @@ class IntentConfig:
                 FeedbackNoise(**self.noise)
             except (TypeError, ValueError) as err:
                 raise ConfigError(f"intent.noise: {err}") from None
+        if self.active is not None:
+            from torchrl_fusion.feedback import ActiveSelection
+
+            if not isinstance(self.active, dict):
+                raise ConfigError(f"intent.active must be a mapping (ActiveSelection's fields), got {self.active!r}.")
+            try:
+                ActiveSelection(**self.active)
+            except (TypeError, ValueError) as err:
+                raise ConfigError(f"intent.active: {err}") from None
+            if self.feedback == "pairwise" or self.score_file or self.pair_file:
+                raise ConfigError(
+                    "intent.active chooses the episodes the simulated user scores (graded or binary): it takes no "
+                    "pairwise feedback, intent.score_file or intent.pair_file."
+                )
         if self.pairs is not None:
             _positive("intent", pairs=self.pairs)
             if self.feedback != "pairwise":
