@@ -621,3 +621,52 @@ def test_compare_five_pairs_in_a_real_browser_and_restart(grid_run, tmp_path):
         server.wait(timeout=30)
     answered = {(a, b): y for a, b, y in read_pair_file(run_dir / "labels" / "comparisons.json")}
     assert answered == dict(zip(queue[:5], (1.0, 0.0, 0.5, 0.0, 1.0)))
+
+
+@pytest.mark.slow
+def test_the_queue_in_active_order_in_a_real_browser_and_restart(grid_run, tmp_path):
+    """``label.order=active`` in headless Chromium: after three scores the server ranks the unscored episodes by a
+    real ensemble's disagreement; the page then shows the episode the saved order puts first, and after a restart the
+    same one."""
+    from selenium.webdriver.common.by import By
+    from selenium.webdriver.common.keys import Keys
+    from selenium.webdriver.support.ui import WebDriverWait
+
+    config, run_dir = grid_run
+    port = _free_port()
+    command = _label_command(run_dir, port, "label.order=active", "label.refit_every=3")
+    drawn = labelling_queue(torch.arange(12), 10, config["intent"]["seed"])
+    driver = _headless_chromium(tmp_path)
+    server = _label_server(command, port)
+    try:
+        wait = WebDriverWait(driver, 30)
+        driver.get(f"http://127.0.0.1:{port}/")
+        driver.find_element(By.ID, "annotator").send_keys("ada" + Keys.ENTER)
+        progress = lambda: driver.find_element(By.ID, "progress").text  # noqa: E731
+        order = lambda: driver.find_element(By.ID, "order").text  # noqa: E731
+        wait.until(lambda d: progress() == "0 of 10 labelled")
+        assert order() == "active order: ranked 0× (every 3 scores)"
+        body = driver.find_element(By.TAG_NAME, "body")
+        for n in range(3):
+            body.send_keys(Keys.ARROW_RIGHT * (2 * n) + Keys.ENTER)  # 0.5, 0.6, 0.7
+            wait.until(lambda d, n=n: progress() == f"{n + 1} of 10 labelled")
+        deadline = time.time() + 180  # the ensemble's training: seconds here, longer on a loaded machine
+        while "ranked 1×" not in order() or "ranking" in order():
+            assert time.time() < deadline, order()
+            time.sleep(1.0)
+            driver.refresh()
+            wait.until(lambda d: progress() == "3 of 10 labelled")
+        saved = json.loads((run_dir / "labels" / "queue.json").read_text())
+        assert [int(e) for e in saved[:3]] == drawn[:3] and sorted(int(e) for e in saved) == sorted(drawn)
+        what = lambda: driver.find_element(By.ID, "what").text  # noqa: E731
+        assert what().startswith(f"Episode {saved[3]} ")
+        server.terminate()
+        server.wait(timeout=30)
+        server = _label_server(command, port)  # a restart resumes the active order
+        driver.refresh()
+        wait.until(lambda d: progress() == "3 of 10 labelled")
+        assert what().startswith(f"Episode {saved[3]} ") and "ranked 0×" in order()
+    finally:
+        driver.quit()
+        server.terminate()
+        server.wait(timeout=30)

@@ -9,6 +9,9 @@ function show(s) {
   const skipped = s.skipped ? ` (${s.skipped} skipped)` : "";
   $("progress").textContent = s.annotator ? `${s.done} of ${s.total} labelled${skipped}` : "";
   $("undo").disabled = !s.annotator || s.done === 0;
+  const order = s.order;
+  $("order").textContent = order.order !== "active" ? "" : `active order: ranked ${order.refits}× (every `
+    + `${order.every} scores)${order.ranking ? ", ranking…" : ""}${order.error ? ` — ${order.error}` : ""}`;
   const pairs = s.agreement.pairs;
   // Built from text nodes only: annotator names are user data and must never be parsed as HTML.
   const agreement = $("agreement");
