@@ -145,3 +145,25 @@ def test_the_labelling_queue_is_ranked_by_a_real_ensemble(grid_storage, tmp_path
         client.post("/api/labels", json={"annotator": "ada", "episode_id": episode, "score": score})
     _ranked(client, 1)
     assert store.queue[:2] == drawn[:2] and sorted(store.queue) == sorted(drawn)
+
+
+def test_the_intent_model_keeps_the_active_choice_and_the_calibration_rebuilds_it(grid_storage, tmp_path):
+    from torchrl_fusion.pipeline import train_intent
+    from torchrl_fusion.pipeline.active import active_choice, chosen_episodes
+    from torchrl_fusion.pipeline.run import RunDirectory
+
+    overrides = [
+        f"run.dir={tmp_path}",
+        "intent.episodes=5",
+        "intent.updates=5",
+        "intent.snippet_length=8",
+        "intent.active={rounds: 2, ensemble: 2, updates: 2}",
+    ]
+    config = load_config("quickstart", overrides)
+    summary = train_intent(config)
+    choice = RunDirectory(config).load_trained("intent")["active_choice"]
+    assert summary["labelled_episodes"] == choice["episode_id"].numel() == 5
+    again = label_episodes(config, grid_storage, torch.Generator().manual_seed(config["intent"]["seed"]))
+    rebuilt = chosen_episodes(choice, grid_storage, 8)  # the same snippets and scores, without choosing again
+    assert (rebuilt.exclude("snippet_start") == again.exclude("snippet_start")).all()
+    assert active_choice(rebuilt)["snippet_start"].tolist() == choice["snippet_start"].tolist()

@@ -191,12 +191,14 @@ def snippets(
     *,
     mask_key: NestedKey = "mask",
     generator: torch.Generator | None = None,
+    start: torch.Tensor | None = None,
 ) -> TensorDict:
     """One random window of ``length`` steps from each padded episode (Pong's 50-step snippets).
 
     Episodes shorter than ``length`` are kept whole (padded). The windows come back as a
     ``[B, length]`` TensorDict with their own ``mask``, ready to be scored on their own steps by
-    :meth:`SimulatedHuman.score`; ``"snippet_start"`` records where each one starts.
+    :meth:`SimulatedHuman.score`; ``"snippet_start"`` records where each one starts. ``start`` (``[B]``) cuts the
+    windows at given steps instead (the same snippets again, from their recorded starts).
     """
     if length < 1:
         raise ValueError(f"snippet length must be >= 1, got {length}.")
@@ -204,7 +206,10 @@ def snippets(
     mask = episodes.get(mask_key, None)
     lengths = mask.reshape(batch, horizon).sum(-1) if mask is not None else torch.full((batch,), horizon)
     latest_start = (lengths - length).clamp_min(0)
-    start = (torch.rand(batch, generator=generator) * (latest_start + 1)).floor().long().clamp_max(latest_start)
+    if start is None:
+        start = (torch.rand(batch, generator=generator) * (latest_start + 1)).floor().long().clamp_max(latest_start)
+    else:
+        start = torch.as_tensor(start, dtype=torch.long).reshape(batch).clamp(min=0).minimum(latest_start)
     offsets = torch.arange(length)
     index = start.unsqueeze(-1) + offsets  # [B, length]
     valid = index < lengths.unsqueeze(-1)

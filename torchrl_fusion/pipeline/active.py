@@ -15,7 +15,7 @@ from torchrl_fusion.pipeline.config import ConfigError, episodes_to_label
 from torchrl_fusion.pipeline.factories import make_intent_loss, make_intent_model
 from torchrl_fusion.pipeline.wishes import make_simulated_human
 
-__all__ = ["label_actively", "rank_by_disagreement"]
+__all__ = ["active_choice", "chosen_episodes", "label_actively", "rank_by_disagreement"]
 
 _CHUNK = 256  # stored episodes read (and cut into snippets) at a time
 
@@ -59,6 +59,27 @@ def label_actively(config: dict, storage: TrajectoryStorage, generator: torch.Ge
         storage.set_scores(ids[answered], scores[answered], name=f"{intent['mode']}_{intent['feedback']}")
     episodes = pool[answered]
     episodes.set("score", scores[answered].unsqueeze(-1).expand(episodes.shape).clone())
+    return episodes
+
+
+def active_choice(episodes: TensorDict) -> dict:
+    """What :func:`label_actively` chose, to keep with the intent model: the episode ids, the snippets' starts (or
+    None) and the scores — :func:`chosen_episodes` rebuilds the same labelled episodes from it."""
+    starts = episodes.get("snippet_start", None)
+    return {
+        "episode_id": episodes["episode_id"][:, 0].clone(),
+        "snippet_start": None if starts is None else starts[:, 0].clone(),
+        "score": episodes["score"][:, 0].clone(),
+    }
+
+
+def chosen_episodes(choice: dict, storage: TrajectoryStorage, snippet_length: int | None) -> TensorDict:
+    """The labelled episodes :func:`active_choice` recorded, from the storage, with their scores: the calibration
+    reads the episodes the intent model learned from without choosing them again."""
+    episodes = storage.episodes(choice["episode_id"])
+    if snippet_length:
+        episodes = snippets(episodes, snippet_length, start=choice["snippet_start"])
+    episodes.set("score", choice["score"].float().unsqueeze(-1).expand(episodes.shape).clone())
     return episodes
 
 

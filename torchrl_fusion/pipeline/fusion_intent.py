@@ -12,6 +12,7 @@ import torch
 
 from torchrl_fusion._io import sha256_of
 from torchrl_fusion.calibration import ContinuationIntent, fit_continuation_intent
+from torchrl_fusion.pipeline.active import chosen_episodes
 from torchrl_fusion.pipeline.config import episodes_to_label
 from torchrl_fusion.pipeline.factories import registration
 from torchrl_fusion.pipeline.fusion_settings import intent_window
@@ -32,7 +33,13 @@ def calibration_inputs(config: dict, fusion_intent: bool = True):
     generator = torch.Generator().manual_seed(config["intent"]["seed"])
     asked = config["intent"]["episodes"]
     drawn = min(asked, len(storage)) if isinstance(asked, int) else episodes_to_label(asked, len(storage))
-    episodes = label_episodes({**config, "intent": {**config["intent"], "episodes": drawn}}, storage, generator)
+    choice = (
+        RunDirectory(config).load_trained("intent").get("active_choice") if config["intent"].get("active") else None
+    )
+    if choice is not None:  # the episodes active selection chose for the intent model, as they were scored
+        episodes = chosen_episodes(choice, storage, config["intent"]["snippet_length"])
+    else:
+        episodes = label_episodes({**config, "intent": {**config["intent"], "episodes": drawn}}, storage, generator)
     task_module, intent = load_task_actor(config).module[0], load_intent_model(config)
     if fusion_intent and config["fusion"]["intent_values"] != "auto":  # auto: the trained model, the front compares
         intent = load_fusion_intent(config, (episodes, task_module, intent))

@@ -12,7 +12,7 @@ from torchrl_fusion.data import ScoreFileError, TrajectoryStorage, read_pair_fil
 from torchrl_fusion.feedback import draw_pairs, snippets
 from torchrl_fusion.modules import VAE, IntentLSTM
 from torchrl_fusion.objectives import OptimConfig, VAELoss, make_optimizer, optimisation_step
-from torchrl_fusion.pipeline.active import label_actively
+from torchrl_fusion.pipeline.active import active_choice, label_actively
 from torchrl_fusion.pipeline.config import DEFAULT_PAIRS, ConfigError, episodes_to_label, user_labels_file
 from torchrl_fusion.pipeline.factories import make_intent_loss, make_intent_model, registration, uses_vae
 from torchrl_fusion.pipeline.run import RunDirectory, load_state_dict_checked, locked_stage, seed_everything
@@ -238,6 +238,7 @@ def train_intent(config: dict) -> dict:
     pairwise = intent["feedback"] == "pairwise"
     # Pairwise feedback trains on the answered pairs [P, 2, T]; the other feedback types on scored episodes [K, T].
     data = label_pairs(config, storage, generator)[1] if pairwise else label_episodes(config, storage, generator)
+    active = active_choice(data) if intent.get("active") is not None else None
     model = make_intent_model(config, load_vae(config))
     if model.featuriser_is_frozen:  # the VAE's encoder: its features of the labelled episodes, once, not per update
         data = model.cache_features(data).exclude(model.keys.observation)
@@ -315,6 +316,8 @@ def train_intent(config: dict) -> dict:
             }
         )
     published = {"model": _published_state(model), "labelled_episodes": labelled, "summary": summary}
+    if active is not None:  # the episodes active selection chose: the calibration reads them, not a second choice
+        published["active_choice"] = active
     if model.featuriser_is_frozen:  # which VAE's features it learned on: a retrained VAE must not slip in
         published["featuriser_sha256"] = _featuriser_digest(run)
     run.save_checkpoint("intent", published)
