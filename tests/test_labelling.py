@@ -408,6 +408,20 @@ def _headless_chromium(tmp_path):
     return webdriver.Chrome(service=Service(CHROMEDRIVER), options=options)
 
 
+def _start_labelling(driver, port: int, total: int):
+    """Opens the page as annotator ``ada`` (Enter in the name field starts); returns ``(wait, progress)``."""
+    from selenium.webdriver.common.by import By
+    from selenium.webdriver.common.keys import Keys
+    from selenium.webdriver.support.ui import WebDriverWait
+
+    wait = WebDriverWait(driver, 30)
+    driver.get(f"http://127.0.0.1:{port}/")
+    driver.find_element(By.ID, "annotator").send_keys("ada" + Keys.ENTER)
+    progress = lambda: driver.find_element(By.ID, "progress").text  # noqa: E731
+    wait.until(lambda d: progress() == f"0 of {total} labelled")
+    return wait, progress
+
+
 def _label_command(run_dir, port: int, *overrides: str) -> list[str]:
     return [
         sys.executable,
@@ -571,7 +585,6 @@ def test_compare_five_pairs_in_a_real_browser_and_restart(grid_run, tmp_path):
     file holds the five answers."""
     from selenium.webdriver.common.by import By
     from selenium.webdriver.common.keys import Keys
-    from selenium.webdriver.support.ui import WebDriverWait
 
     config, run_dir = grid_run
     port = _free_port()
@@ -580,11 +593,7 @@ def test_compare_five_pairs_in_a_real_browser_and_restart(grid_run, tmp_path):
     driver = _headless_chromium(tmp_path)
     server = _label_server(command, port)
     try:
-        wait = WebDriverWait(driver, 30)
-        driver.get(f"http://127.0.0.1:{port}/")
-        driver.find_element(By.ID, "annotator").send_keys("ada" + Keys.ENTER)
-        progress = lambda: driver.find_element(By.ID, "progress").text  # noqa: E731
-        wait.until(lambda d: progress() == f"0 of {len(queue)} labelled")
+        wait, progress = _start_labelling(driver, port, len(queue))
         for image in ("replay", "replay-right"):  # both episodes play
             wait.until(
                 lambda d, image=image: d.execute_script(
@@ -630,7 +639,6 @@ def test_the_queue_in_active_order_in_a_real_browser_and_restart(grid_run, tmp_p
     same one."""
     from selenium.webdriver.common.by import By
     from selenium.webdriver.common.keys import Keys
-    from selenium.webdriver.support.ui import WebDriverWait
 
     config, run_dir = grid_run
     port = _free_port()
@@ -639,12 +647,8 @@ def test_the_queue_in_active_order_in_a_real_browser_and_restart(grid_run, tmp_p
     driver = _headless_chromium(tmp_path)
     server = _label_server(command, port)
     try:
-        wait = WebDriverWait(driver, 30)
-        driver.get(f"http://127.0.0.1:{port}/")
-        driver.find_element(By.ID, "annotator").send_keys("ada" + Keys.ENTER)
-        progress = lambda: driver.find_element(By.ID, "progress").text  # noqa: E731
+        wait, progress = _start_labelling(driver, port, 10)
         order = lambda: driver.find_element(By.ID, "order").text  # noqa: E731
-        wait.until(lambda d: progress() == "0 of 10 labelled")
         assert order() == "active order: ranked 0× (every 3 scores)"
         body = driver.find_element(By.TAG_NAME, "body")
         for n in range(3):

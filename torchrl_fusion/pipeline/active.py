@@ -13,7 +13,7 @@ from torchrl_fusion.modules import VAE
 from torchrl_fusion.objectives import OptimConfig, make_optimizer, optimisation_step
 from torchrl_fusion.pipeline.config import ConfigError, episodes_to_label
 from torchrl_fusion.pipeline.factories import make_intent_loss, make_intent_model
-from torchrl_fusion.pipeline.wishes import make_simulated_human
+from torchrl_fusion.pipeline.wishes import keep_scores, make_simulated_human
 
 __all__ = ["active_choice", "chosen_episodes", "label_actively", "rank_by_disagreement"]
 
@@ -54,12 +54,7 @@ def label_actively(config: dict, storage: TrajectoryStorage, generator: torch.Ge
             chosen = unasked[most_uncertain(predictions, take)]
         score, ok = human.score(pool[chosen], generator)
         asked[chosen], answered[chosen[ok]], scores[chosen[ok]] = True, True, score[ok]
-    if not intent["snippet_length"]:
-        ids = pool["episode_id"][:, 0]
-        storage.set_scores(ids[answered], scores[answered], name=f"{intent['mode']}_{intent['feedback']}")
-    episodes = pool[answered]
-    episodes.set("score", scores[answered].unsqueeze(-1).expand(episodes.shape).clone())
-    return episodes
+    return keep_scores(config, storage, pool, scores, answered)
 
 
 def active_choice(episodes: TensorDict) -> dict:

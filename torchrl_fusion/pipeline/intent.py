@@ -16,7 +16,7 @@ from torchrl_fusion.pipeline.active import active_choice, label_actively
 from torchrl_fusion.pipeline.config import DEFAULT_PAIRS, ConfigError, episodes_to_label, user_labels_file
 from torchrl_fusion.pipeline.factories import make_intent_loss, make_intent_model, registration, uses_vae
 from torchrl_fusion.pipeline.run import RunDirectory, load_state_dict_checked, locked_stage, seed_everything
-from torchrl_fusion.pipeline.wishes import make_simulated_human
+from torchrl_fusion.pipeline.wishes import keep_scores, make_simulated_human
 
 __all__ = ["train_vae", "train_intent", "load_intent_model", "load_vae", "label_episodes", "label_pairs"]
 
@@ -95,12 +95,7 @@ def label_episodes(config: dict, storage: TrajectoryStorage, generator: torch.Ge
     if intent["snippet_length"]:
         episodes = snippets(episodes, intent["snippet_length"], generator=generator)
     score, labelled = human.score(episodes, generator)  # the generator draws the noise, if any
-    if not intent["snippet_length"]:
-        ids = episodes["episode_id"][:, 0]
-        storage.set_scores(ids[labelled], score[labelled], name=f"{intent['mode']}_{intent['feedback']}")
-    episodes = episodes[labelled]
-    episodes.set("score", score[labelled].unsqueeze(-1).expand(episodes.shape).clone())
-    return episodes
+    return keep_scores(config, storage, episodes, score, labelled)
 
 
 def label_pairs(config: dict, storage: TrajectoryStorage, generator: torch.Generator) -> tuple[TensorDict, TensorDict]:

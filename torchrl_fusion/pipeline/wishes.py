@@ -108,3 +108,15 @@ def make_simulated_human(config: dict) -> SimulatedHuman:
         feedback=config["intent"]["feedback"],
         noise=FeedbackNoise(**noise) if noise else None,
     )
+
+
+def keep_scores(config: dict, storage, episodes, score, labelled):
+    """The simulated user's answered episodes with their ``"score"`` at every step, the skipped ones left out; whole
+    episodes' scores are also kept on the storage (under ``<mode>_<feedback>``), snippets' are not."""
+    intent = config["intent"]
+    if not intent["snippet_length"]:
+        ids = episodes["episode_id"][:, 0]
+        storage.set_scores(ids[labelled], score[labelled], name=f"{intent['mode']}_{intent['feedback']}")
+    episodes = episodes[labelled]
+    episodes.set("score", score[labelled].unsqueeze(-1).expand(episodes.shape).clone())
+    return episodes

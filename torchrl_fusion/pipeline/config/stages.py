@@ -235,7 +235,7 @@ class IntentConfig:
 
     def __post_init__(self):
         _seed("intent", seed=self.seed)
-        from torchrl_fusion.feedback import FEEDBACK_TYPES
+        from torchrl_fusion.feedback import FEEDBACK_TYPES, ActiveSelection, FeedbackNoise
 
         episodes_to_label(self.episodes, None)  # the form only: the storage's size is not known yet
         _positive(
@@ -246,29 +246,13 @@ class IntentConfig:
             lr=self.lr,
             checkpoint_every=self.checkpoint_every,
         )
-        if self.noise is not None:
-            from torchrl_fusion.feedback import FeedbackNoise
-
-            if not isinstance(self.noise, dict):
-                raise ConfigError(f"intent.noise must be a mapping (FeedbackNoise's fields), got {self.noise!r}.")
-            try:
-                FeedbackNoise(**self.noise)
-            except (TypeError, ValueError) as err:
-                raise ConfigError(f"intent.noise: {err}") from None
-        if self.active is not None:
-            from torchrl_fusion.feedback import ActiveSelection
-
-            if not isinstance(self.active, dict):
-                raise ConfigError(f"intent.active must be a mapping (ActiveSelection's fields), got {self.active!r}.")
-            try:
-                ActiveSelection(**self.active)
-            except (TypeError, ValueError) as err:
-                raise ConfigError(f"intent.active: {err}") from None
-            if self.feedback == "pairwise" or self.score_file or self.pair_file:
-                raise ConfigError(
-                    "intent.active chooses the episodes the simulated user scores (graded or binary): it takes no "
-                    "pairwise feedback, intent.score_file or intent.pair_file."
-                )
+        _checked_node("intent.noise", self.noise, FeedbackNoise)
+        _checked_node("intent.active", self.active, ActiveSelection)
+        if self.active is not None and (self.feedback == "pairwise" or self.score_file or self.pair_file):
+            raise ConfigError(
+                "intent.active chooses the episodes the simulated user scores (graded or binary): it takes no "
+                "pairwise feedback, intent.score_file or intent.pair_file."
+            )
         if self.pairs is not None:
             _positive("intent", pairs=self.pairs)
             if self.feedback != "pairwise":
@@ -290,6 +274,18 @@ class IntentConfig:
             _positive("intent", snippet_length=self.snippet_length)
         if not isinstance(self.loss, dict) or "_target_" not in self.loss:
             raise ConfigError(f"intent.loss must be a node with a _target_ (a LossModule), got {self.loss!r}.")
+
+
+def _checked_node(what: str, node, schema) -> None:
+    """A mapping of ``schema``'s fields (or null), checked by building it: a ConfigError naming ``what`` otherwise."""
+    if node is None:
+        return
+    if not isinstance(node, dict):
+        raise ConfigError(f"{what} must be a mapping ({schema.__name__}'s fields), got {node!r}.")
+    try:
+        schema(**node)
+    except (TypeError, ValueError) as err:
+        raise ConfigError(f"{what}: {err}") from None
 
 
 def user_labels_file(intent: dict) -> str | None:
