@@ -48,6 +48,12 @@ def grid_storage(tmp_path):
     return storage
 
 
+def _spread_by_id(config, selection, labelled, candidates, generator, vae):
+    """A constructed two-member ensemble whose members' predictions spread by the candidate's episode id."""
+    ids = candidates["episode_id"][:, 0].float()
+    return torch.stack([ids, -ids])
+
+
 def test_each_round_asks_for_the_candidates_the_ensemble_disagrees_on_most(grid_storage, tmp_path, monkeypatch):
     """A constructed ensemble whose disagreement is the candidate's episode id: after the random first round, every
     round takes the highest unasked ids."""
@@ -57,8 +63,7 @@ def test_each_round_asks_for_the_candidates_the_ensemble_disagrees_on_most(grid_
 
     def constructed(config, selection, labelled, candidates, generator, vae):
         rounds.append((labelled["episode_id"][:, 0].tolist(), candidates["episode_id"][:, 0].tolist()))
-        spread = candidates["episode_id"][:, 0].float()
-        return torch.stack([spread, -spread])
+        return _spread_by_id(config, selection, labelled, candidates, generator, vae)
 
     monkeypatch.setattr(active_module, "_ensemble_predictions", constructed)
     episodes = label_episodes(config, grid_storage, torch.Generator().manual_seed(0))
@@ -147,19 +152,18 @@ def test_the_labelling_queue_is_ranked_by_a_real_ensemble(grid_storage, tmp_path
     assert store.queue[:2] == drawn[:2] and sorted(store.queue) == sorted(drawn)
 
 
-def test_the_intent_model_keeps_the_active_choice_and_the_calibration_rebuilds_it(grid_storage, tmp_path):
-    from torchrl_fusion.pipeline import train_intent
+@pytest.mark.parametrize("active", ["{rounds: 2, ensemble: 2, updates: 2}", "{}"])  # {}: the defaults, a falsy node
+def test_the_intent_model_keeps_the_active_choice_and_the_calibration_rebuilds_it(
+    grid_storage, tmp_path, monkeypatch, active
+):
+    from torchrl_fusion.pipeline import fusion_intent, train_intent
     from torchrl_fusion.pipeline.active import active_choice, chosen_episodes
     from torchrl_fusion.pipeline.run import RunDirectory
 
-    overrides = [
-        f"run.dir={tmp_path}",
-        "intent.episodes=5",
-        "intent.updates=5",
-        "intent.snippet_length=8",
-        "intent.active={rounds: 2, ensemble: 2, updates: 2}",
-    ]
-    config = load_config("quickstart", overrides)
+    overrides = ["intent.episodes=5", "intent.updates=5", "intent.snippet_length=8", f"intent.active={active}"]
+    config = load_config("quickstart", [f"run.dir={tmp_path}", *overrides])
+    # A constructed ensemble (the real one is trained above): the candidates' ids as their disagreement.
+    monkeypatch.setattr(active_module, "_ensemble_predictions", _spread_by_id)
     summary = train_intent(config)
     choice = RunDirectory(config).load_trained("intent")["active_choice"]
     assert summary["labelled_episodes"] == choice["episode_id"].numel() == 5
@@ -167,3 +171,9 @@ def test_the_intent_model_keeps_the_active_choice_and_the_calibration_rebuilds_i
     rebuilt = chosen_episodes(choice, grid_storage, 8)  # the same snippets and scores, without choosing again
     assert (rebuilt.exclude("snippet_start") == again.exclude("snippet_start")).all()
     assert active_choice(rebuilt)["snippet_start"].tolist() == choice["snippet_start"].tolist()
+    # The calibration reads the kept choice: it neither chooses again nor needs the simulated user.
+    monkeypatch.setattr(fusion_intent, "label_episodes", lambda *args: pytest.fail("the episodes were chosen again"))
+    monkeypatch.setattr(fusion_intent, "load_task_actor", lambda config: type("Actor", (), {"module": [None]}))
+    monkeypatch.setattr(fusion_intent, "load_intent_model", lambda config: None)
+    _, episodes, _, _ = fusion_intent.calibration_inputs(config, fusion_intent=False)
+    assert (episodes.exclude("snippet_start") == again.exclude("snippet_start")).all()

@@ -33,9 +33,8 @@ def calibration_inputs(config: dict, fusion_intent: bool = True):
     generator = torch.Generator().manual_seed(config["intent"]["seed"])
     asked = config["intent"]["episodes"]
     drawn = min(asked, len(storage)) if isinstance(asked, int) else episodes_to_label(asked, len(storage))
-    choice = (
-        RunDirectory(config).load_trained("intent").get("active_choice") if config["intent"].get("active") else None
-    )
+    active = config["intent"].get("active") is not None  # {}: active selection with its defaults
+    choice = RunDirectory(config).load_trained("intent").get("active_choice") if active else None
     if choice is not None:  # the episodes active selection chose for the intent model, as they were scored
         episodes = chosen_episodes(choice, storage, config["intent"]["snippet_length"])
     else:
