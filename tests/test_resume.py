@@ -122,12 +122,13 @@ def test_ctrl_c_stops_a_stage_with_exit_130_and_says_how_to_resume(tmp_path):
     """SIGINT (Ctrl-C) during train_task: exit status 130, one line saying what is kept and that the same command
     resumes, no traceback; the same command then finishes the stage."""
     run = tmp_path / "run"
-    # 4800 frames: the interrupt must land while the stage still runs, also on a loaded machine, where the poll below
-    # sees the first checkpoint late (with 2400 the stage once finished first, exit 0).
-    args = ["task.total_frames=4800", "task.eval_every=5", "task.learning_starts=200", "task.eval_episodes=2"]
+    # The interrupt must land while the stage still runs, also on a loaded machine: the poll below only asks whether
+    # the first progress checkpoint exists (loading the storage at each poll once let the stage finish first, exit 0),
+    # and 3600 frames leave ~2800 after it.
+    args = ["task.total_frames=3600", "task.eval_every=5", "task.learning_starts=200", "task.eval_episodes=2"]
     process = subprocess.Popen(recipe("train_task", run, *args), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     deadline = time.time() + 240
-    while not (run / "trajectories" / "trajectories.json").exists() or not _stored_beyond_checkpoint(run):
+    while not (run / "checkpoints" / "task_progress.pt").exists():
         assert process.poll() is None and time.time() < deadline, "train_task ended before it could be interrupted"
         time.sleep(0.05)
     for _ in range(3):  # as a user would press Ctrl-C again if a library swallowed the first one

@@ -89,6 +89,10 @@ def compares_intent_values(config: dict) -> bool:
     )
 
 
+_LATER_INTENT_KEYS = ("pairs", "noise", "pair_file", "active")
+"""``intent`` settings a calibration's inputs hold only when set (null in every calibration written before them)."""
+
+
 def _inputs(config: dict, run) -> dict:
     """What a calibration depends on: the checkpoints it reads and the labelling that picks its episodes."""
     inputs = {}
@@ -106,11 +110,12 @@ def _inputs(config: dict, run) -> dict:
         # order) keep their inputs, and are recomputed under the fitted default.
         if inputs["rules"]["adherence_estimator"] == "first_order":
             del inputs["rules"]["adherence_estimator"]
-    # intent.pairs and intent.noise only when set: calibrations written before they existed keep their inputs.
+    # The keys added after the first calibrations only when set: calibrations written before they existed keep their
+    # inputs.
     inputs["intent"] = {
         k: v
         for k, v in config["intent"].items()
-        if k not in ("updates", "resume", "checkpoint_every") and not (k in ("pairs", "noise") and v is None)
+        if k not in ("updates", "resume", "checkpoint_every") and not (k in _LATER_INTENT_KEYS and v is None)
     }
     values = config["fusion"]["intent_values"]
     if values == "auto" and not compares_intent_values(config):
