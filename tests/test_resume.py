@@ -122,13 +122,17 @@ def test_ctrl_c_stops_a_stage_with_exit_130_and_says_how_to_resume(tmp_path):
     """SIGINT (Ctrl-C) during train_task: exit status 130, one line saying what is kept and that the same command
     resumes, no traceback; the same command then finishes the stage."""
     run = tmp_path / "run"
-    # The interrupt must land while the stage still runs, also on a loaded machine: the poll below only asks whether
-    # the first progress checkpoint exists (loading the storage at each poll once let the stage finish first, exit 0),
-    # and 3600 frames leave ~2800 after it.
-    args = ["task.total_frames=3600", "task.eval_every=5", "task.learning_starts=200", "task.eval_episodes=2"]
-    process = subprocess.Popen(recipe("train_task", run, *args), stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    args = ["task.total_frames=2400", "task.eval_every=5", "task.learning_starts=200", "task.eval_episodes=2"]
+    # SIGINT as a terminal delivers it: a runner started in the background of a non-interactive shell (`... &`) passes
+    # SIGINT on as ignored, and a Python started so never raises KeyboardInterrupt (the stage then ran to the end).
+    process = subprocess.Popen(
+        recipe("train_task", run, *args),
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+    )
     deadline = time.time() + 240
-    while not (run / "checkpoints" / "task_progress.pt").exists():
+    while not (run / "trajectories" / "trajectories.json").exists() or not _stored_beyond_checkpoint(run):
         assert process.poll() is None and time.time() < deadline, "train_task ended before it could be interrupted"
         time.sleep(0.05)
     for _ in range(3):  # as a user would press Ctrl-C again if a library swallowed the first one
