@@ -43,11 +43,24 @@ SELECTIONS = {"graded": "random", "active": "active"}
 
 
 def _results(run: Path) -> dict:
-    return json.loads((run / "evaluation" / "results.json").read_text())["results"]
+    """A run's ``evaluation/results.json`` (its ``results`` means and, when kept, its ``per_seed`` rows)."""
+    return json.loads((run / "evaluation" / "results.json").read_text())
 
 
 def _mean(results: dict, method: str, metric: str) -> float:
-    return results[method][metric]["mean"]
+    return results["results"][method][metric]["mean"]
+
+
+def _paired(results: dict, dqn: dict, metric: str) -> dict | None:
+    """Dynamic fusion against DQN seed by seed: the gain in ``metric`` and the retention (score ratio), each the mean
+    and 95 % t-interval over seeds; None without both runs' per-seed rows."""
+    mine, theirs = results.get("per_seed", {}).get("dynamic"), dqn.get("per_seed", {}).get("dqn")
+    if not mine or not theirs or len(mine) != len(theirs):
+        return None
+    return {
+        "gain": interval([a[metric] - b[metric] for a, b in zip(mine, theirs)]),
+        "retention": interval([a["score"] / b["score"] for a, b in zip(mine, theirs)]),
+    }
 
 
 def curve_rows(root: Path = ROOT, groups=GROUPS) -> list[dict]:
@@ -66,11 +79,12 @@ def curve_rows(root: Path = ROOT, groups=GROUPS) -> list[dict]:
         reference = _results(root / dqn_from) if dqn_from else None
         full = _results(root / full_from)
         for (budget, selection), draws in sorted(runs.items()):
-            values, retentions, dqn_values = {}, [], []
+            values, retentions, dqn_values, paired = {}, [], [], {}
             for draw, run in sorted(draws.items()):
                 results = _results(run)
                 dqn = reference or results  # the same task checkpoint and seeds in every run: one DQN
                 values[draw] = _mean(results, "dynamic", metric)
+                paired[draw] = _paired(results, dqn, metric)
                 retentions.append(_mean(results, "dynamic", "score") / _mean(dqn, "dqn", "score"))
                 dqn_values.append(_mean(dqn, "dqn", metric))
             dqn_value = sum(dqn_values) / len(dqn_values)
@@ -88,6 +102,7 @@ def curve_rows(root: Path = ROOT, groups=GROUPS) -> list[dict]:
                     "kept": (mean - dqn_value) / full_gain,
                     "dqn": dqn_value,
                     "lowest_retention": min(retentions),
+                    "per_draw": paired,
                 }
             )
     for row in rows:  # active − random, paired by draw
@@ -130,6 +145,21 @@ def render(rows: list[dict]) -> str:
                 f"| {row['budget']} | {row['selection']} | {draws} | {spread} | {row['kept']:.2f} | "
                 f"{row['lowest_retention']:.3f} | {versus} |"
             )
+        per_draw = [(row, draw, p) for row in group for draw, p in row["per_draw"].items() if p is not None]
+        if per_draw:
+            lines += [
+                "",
+                "Each draw against DQN, seed by seed (95 % over seeds):",
+                "",
+                "| labels | chosen | draw | gain over DQN | retention |",
+                "|---|---|---|---|---|",
+            ]
+            for row, draw, p in per_draw:
+                (g, gl, gh), (r, rl, rh) = p["gain"], p["retention"]
+                lines.append(
+                    f"| {row['budget']} | {row['selection']} | {draw} | {g:+.3f} [{gl:+.3f}, {gh:+.3f}] | "
+                    f"{r:.3f} [{rl:.3f}, {rh:.3f}] |"
+                )
         lines.append("")
     return "\n".join(lines)
 

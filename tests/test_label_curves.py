@@ -11,10 +11,13 @@ RECIPE = str(Path(__file__).resolve().parents[1] / "recipes" / "label_curves.py"
 
 def _run(root: Path, name: str, dynamic: float, score: float = 1.0, dqn: float | None = 0.2) -> None:
     results = {"dynamic": {"reached": {"mean": dynamic}, "score": {"mean": score}}}
+    # Two seeds, the mean's value ± 0.1 each (DQN: ± 0.05), so a paired gain has a spread.
+    per_seed = {"dynamic": [{"reached": dynamic + d, "score": score} for d in (-0.1, 0.1)]}
     if dqn is not None:
         results["dqn"] = {"reached": {"mean": dqn}, "score": {"mean": 1.0}}
+        per_seed["dqn"] = [{"reached": dqn + d, "score": 1.0} for d in (-0.05, 0.05)]
     (root / name / "evaluation").mkdir(parents=True)
-    (root / name / "evaluation" / "results.json").write_text(json.dumps({"results": results}))
+    (root / name / "evaluation" / "results.json").write_text(json.dumps({"results": results, "per_seed": per_seed}))
 
 
 def test_each_budget_and_selection_is_summarised_over_draws_and_active_is_paired_with_random(tmp_path):
@@ -38,5 +41,8 @@ def test_each_budget_and_selection_is_summarised_over_draws_and_active_is_paired
     mean, low, high = active["versus_random"]  # draws 0 and 1: +0.3 and +0.1
     assert mean == pytest.approx(0.2) and low < 0.2 < high and active["paired_draws"] == 2
     assert "versus_random" not in rows[150, "active"]  # no random run at 150 to pair with
+    gain, retention = random["per_draw"][1]["gain"], random["per_draw"][1]["retention"]  # 0.8 − 0.2 by seed
+    assert gain[0] == pytest.approx(0.6) and gain[1] < 0.6 < gain[2] and retention[:1] == (pytest.approx(0.98),)
     table = curves["render"](list(rows.values()))
+    assert "| 50 | random | 1 | +0.600 [" in table
     assert "| 50 | active | 0.900, 0.900 | 0.900 [0.900, 0.900] | 0.70 | 1.000 | +0.200 [" in table
