@@ -223,3 +223,14 @@ def test_bad_settings():
         DynamicTemperature(schedule=lambda g: g.exp())
     with pytest.raises(NotImplementedError, match="TransformedEnv"):
         DynamicTemperature(1.0, 2.0)(LineWorldEnv().reset())
+
+
+@pytest.mark.parametrize("bad_action", [3, -1])
+def test_an_action_out_of_range_is_named(bad_action):
+    # The per-step pick of the taken action's reward leaves the range check to gather, then names the index.
+    env = transformed(ENV_A())
+    td = env.reset()
+    td = make_actor()(td)
+    td["action"] = torch.tensor(bad_action)
+    with pytest.raises(ValueError, match=f"index {bad_action} is out of range for 3 actions"):
+        env.step(td)

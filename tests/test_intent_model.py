@@ -271,6 +271,12 @@ class TestIntentLSTM:
             sequence_outputs(model, bad)
         with pytest.raises(ValueError, match="empty batch"):
             sequence_outputs(model, episodes[:0])
+        step = episodes[:, 0].select("observation", "action").clone().set("is_init", torch.ones(3, 1, dtype=torch.bool))
+        for bad_index in (4, -1):  # the step update leaves the range check to gather, then names the index
+            candidates = model(step.clone())
+            candidates["action"] = torch.full((3,), bad_index)
+            with pytest.raises(ValueError, match=f"index {bad_index} is out of range for 4 actions"):
+                model.update_module()(candidates)
         bad = episodes.clone()
         bad["mask"][2, 5] = False
         with pytest.raises(ValueError, match="hole in row 2: step 5 is padding but step 6 is valid"):

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import torch
 from tensordict import TensorDictBase
 from tensordict.nn import TensorDictModuleBase, TensorDictSequential
@@ -16,8 +18,8 @@ from torchrl_fusion._checks import (
 )
 from torchrl_fusion.modules.actions import action_space_name, index_to_action
 from torchrl_fusion.modules.fusion import FusionOperator, make_fusion_operator
-from torchrl_fusion.modules.keys import FusionKeys
-from torchrl_fusion.modules.policies import _as_row_temperature, boltzmann_log_prob, masked_log_softmax
+from torchrl_fusion.modules.keys import FusionKeys, set_derived
+from torchrl_fusion.modules.policies import _as_row_temperature, boltzmann_log_prob, scalar_like
 
 __all__ = ["PolicyFusion", "FusedActor"]
 
@@ -112,32 +114,36 @@ class PolicyFusion(TensorDictModuleBase):
     def _checked_dtypes(self, q_task, q_intent, mask) -> None:
         """What Python sees without touching the values: a bool or complex dtype, a mask of the wrong dtype or width."""
         keys = self.keys
-        names = (f"task action values {keys.action_value!r}", f"intent action values {keys.intent_action_value!r}")
-        for values, name in zip((q_task, q_intent), names):
+        for values, key, what in ((q_task, keys.action_value, "task"), (q_intent, keys.intent_action_value, "intent")):
             if values.dtype == torch.bool or values.is_complex():
-                check_finite_tensor(values, name)  # raises the TypeError naming the dtype
+                check_finite_tensor(values, f"{what} action values {key!r}")  # raises the TypeError naming the dtype
         if mask is not None and (mask.dtype != torch.bool or mask.shape[-1] != q_task.shape[-1]):
             check_action_mask(mask, q_task.shape[-1], f"action mask {keys.action_mask!r}")  # raises
 
-    def _log_probs(self, q_task, q_intent, mask, intent_temperature):
+    def _log_probs(self, q_task, q_intent, illegal, intent_temperature):
         """Both Boltzmann policies, with every check of the values in one reduction and one host synchronisation:
-        the logits are finite only where the values and temperatures are (NaN and ±inf reach their sum), and the
-        temperatures must be positive and each mask row hold a legal action. ``None`` where that reduction fails —
-        bad input, or finite values whose logits overflow: the caller then takes the checked path, which names the
-        problem or handles the overflow."""
+        the logits are finite only where the values and temperatures are (NaN and ±inf reach their sum), the log of
+        a temperature is finite only where it is positive, and a row of the mask without a legal action leaves the
+        row's log-probabilities NaN (their maximum carries it). ``None`` where that reduction fails — bad input, or
+        finite values whose logits overflow: the caller then takes the checked path, which names the problem or
+        handles the overflow. ``illegal`` is the mask's complement (computed once per step)."""
         temperature = _as_row_temperature(intent_temperature, q_intent, validate=False)
-        task_logits, intent_logits = q_task / self.task_temperature, q_intent / temperature
-        total = task_logits.sum() + intent_logits.sum()
-        valid = (
-            total - total
-        ) == 0  # NaN where any logit is not finite (a finite sum that overflows: the checked path)
-        if isinstance(temperature, torch.Tensor):
-            valid = valid & (temperature.min() > 0)
-        if mask is not None:
-            valid = valid & mask.any(-1).all()
-        if not bool(valid):
+        per_row = isinstance(temperature, torch.Tensor)  # dynamic fusion; a float was checked when it was set
+        task_logits = q_task / scalar_like(self.task_temperature, q_task)
+        intent_logits = q_intent / (temperature if per_row else scalar_like(temperature, q_intent))
+        # Before masking (a NaN behind the mask is bad input too); log T is NaN or -inf where T is not positive.
+        both = task_logits + intent_logits
+        total = (both + temperature.log() if per_row else both).sum()
+        if illegal is not None:  # in place: both logits are fresh tensors of this step
+            task_logits.masked_fill_(illegal, -math.inf)
+            intent_logits.masked_fill_(illegal, -math.inf)
+        task_log_prob = torch.log_softmax(task_logits, dim=-1)
+        intent_log_prob = torch.log_softmax(intent_logits, dim=-1)
+        if illegal is not None:
+            total = total + task_log_prob.amax()  # NaN where a row holds no legal action
+        if not math.isfinite(total.item()):  # one scalar read (torch.isfinite is four ops)
             return None
-        return masked_log_softmax(task_logits, mask), masked_log_softmax(intent_logits, mask)
+        return task_log_prob, intent_log_prob
 
     def _check_inputs(self, q_task, q_intent, mask, intent_temperature) -> None:
         """Names what failed :meth:`_log_probs`' reduction — NaN or Inf action values, a row of the mask without a legal
@@ -163,7 +169,8 @@ class PolicyFusion(TensorDictModuleBase):
         intent_temperature = self._intent_temperature(tensordict)
         if self.validate:
             self._checked_dtypes(q_task, q_intent, mask)
-        log_probs = self._log_probs(q_task, q_intent, mask, intent_temperature)
+        illegal = None if mask is None else ~mask
+        log_probs = self._log_probs(q_task, q_intent, illegal, intent_temperature)
         if log_probs is None:  # bad input (named here) or an overflow (handled by boltzmann_log_prob)
             if self.validate:
                 self._check_inputs(q_task, q_intent, mask, intent_temperature)
@@ -172,7 +179,7 @@ class PolicyFusion(TensorDictModuleBase):
                 boltzmann_log_prob(q_intent, intent_temperature, mask, validate=False),
             )
         task_log_prob, intent_log_prob = log_probs
-        fused_log_prob = self.fusion(task_log_prob, intent_log_prob, mask)
+        fused_log_prob = self.fusion(task_log_prob, intent_log_prob, mask, illegal=illegal, inputs_masked=True)
 
         interaction = exploration_type() or self.default_interaction_type
         if interaction == ExplorationType.RANDOM:
@@ -184,11 +191,11 @@ class PolicyFusion(TensorDictModuleBase):
         last_value = tensordict.get(keys.last_intent_value, None)
         redistributed_reward = q_intent if last_value is None else q_intent - last_value
 
-        tensordict.set(keys.action, index_to_action(index, self.action_space, q_task.shape[-1]))
-        tensordict.set(keys.task_log_prob, task_log_prob)
-        tensordict.set(keys.intent_log_prob, intent_log_prob)
-        tensordict.set(keys.fused_log_prob, fused_log_prob)
-        tensordict.set(keys.redistributed_reward, redistributed_reward)
+        set_derived(tensordict, keys.action, index_to_action(index, self.action_space, q_task.shape[-1]))
+        set_derived(tensordict, keys.task_log_prob, task_log_prob)
+        set_derived(tensordict, keys.intent_log_prob, intent_log_prob)
+        set_derived(tensordict, keys.fused_log_prob, fused_log_prob)
+        set_derived(tensordict, keys.redistributed_reward, redistributed_reward)
         return tensordict
 
     def extra_repr(self) -> str:

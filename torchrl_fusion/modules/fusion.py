@@ -25,7 +25,7 @@ import torch
 from torch import nn
 
 from torchrl_fusion._checks import check_finite_float
-from torchrl_fusion.modules.policies import normalized_entropy, policy_entropy
+from torchrl_fusion.modules.policies import normalized_entropy, policy_entropy, scalar_like
 
 __all__ = [
     "FUSION_OPERATORS",
@@ -82,6 +82,9 @@ class FusionOperator(nn.Module):
     """
 
     name: str = "custom"
+    #: ``True`` when :meth:`fuse` gives ``-inf`` wherever both inputs are ``-inf`` (every built-in operator): then
+    #: masked inputs need no second mask. A subclass that smooths or shifts log-weights leaves it ``False``.
+    keeps_masked_actions: bool = False
 
     def fuse(self, task_log_prob: torch.Tensor, intent_log_prob: torch.Tensor) -> torch.Tensor:
         raise NotImplementedError
@@ -91,6 +94,9 @@ class FusionOperator(nn.Module):
         task_log_prob: torch.Tensor,
         intent_log_prob: torch.Tensor,
         action_mask: torch.Tensor | None = None,
+        *,
+        illegal: torch.Tensor | None = None,
+        inputs_masked: bool = False,
     ) -> torch.Tensor:
         """Fuses two policies given as log-probabilities of shape ``[*batch, num_actions]``.
 
@@ -98,6 +104,12 @@ class FusionOperator(nn.Module):
             task_log_prob (torch.Tensor): ``log π_φ``.
             intent_log_prob (torch.Tensor): ``log π_ψ``.
             action_mask (torch.Tensor, optional): boolean, ``True`` where the action is legal.
+
+        Keyword Args:
+            illegal (torch.Tensor, optional): ``~action_mask``, when the caller has it already (one negation per
+                step instead of one per use).
+            inputs_masked (bool, optional): both inputs are already ``-inf`` on the illegal actions; an operator
+                that :attr:`keeps_masked_actions` then skips the mask. Defaults to ``False``.
 
         Returns:
             the fused policy's normalised log-probabilities, ``-inf`` on illegal actions.
@@ -108,8 +120,8 @@ class FusionOperator(nn.Module):
                 f"{tuple(task_log_prob.shape)} and {tuple(intent_log_prob.shape)}."
             )
         log_weights = self.fuse(task_log_prob, intent_log_prob)
-        if action_mask is not None:
-            log_weights = log_weights.masked_fill(~action_mask, -math.inf)
+        if action_mask is not None and not (inputs_masked and self.keeps_masked_actions):
+            log_weights = log_weights.masked_fill(~action_mask if illegal is None else illegal, -math.inf)
         return torch.log_softmax(log_weights, dim=-1)
 
     def extra_repr(self) -> str:
@@ -124,13 +136,18 @@ class GeometricFusion(FusionOperator):
     (Lemma 1).
     """
 
+    keeps_masked_actions = True
+
     def fuse(self, task_log_prob, intent_log_prob):
-        return 0.5 * (task_log_prob + intent_log_prob)
+        both = task_log_prob + intent_log_prob
+        return both * scalar_like(0.5, both)
 
 
 @register_fusion_operator("product")
 class ProductFusion(FusionOperator):
     """Product fusion ``π_f ∝ π_φ · π_ψ`` (Sestini et al.); not invariant for identical policies (Lemma 2)."""
+
+    keeps_masked_actions = True
 
     def fuse(self, task_log_prob, intent_log_prob):
         return task_log_prob + intent_log_prob
@@ -139,6 +156,8 @@ class ProductFusion(FusionOperator):
 @register_fusion_operator("mixture")
 class MixtureFusion(FusionOperator):
     """Mixture fusion ``π_f = (π_φ + π_ψ) / 2`` (Sestini et al.); acts on the union of the supports."""
+
+    keeps_masked_actions = True
 
     def fuse(self, task_log_prob, intent_log_prob):
         return torch.logaddexp(task_log_prob, intent_log_prob) - math.log(2.0)
@@ -154,6 +173,8 @@ class EntropyThresholdFusion(FusionOperator):
     Args:
         epsilon (float, optional): the margin ``ε``. Defaults to ``0.05``.
     """
+
+    keeps_masked_actions = True
 
     def __init__(self, epsilon: float = 0.05) -> None:
         super().__init__()
@@ -176,6 +197,8 @@ class EntropyWeightedFusion(FusionOperator):
     ``log(#legal actions)``, putting ``H*`` in ``[0, 1]`` (the paper leaves the scale implicit).
     """
 
+    keeps_masked_actions = True
+
     def fuse(self, task_log_prob, intent_log_prob):
         weight = torch.minimum(normalized_entropy(task_log_prob), normalized_entropy(intent_log_prob)).unsqueeze(-1)
         # log(w·p + (1−w)·q) without leaving log space; log(0) = -inf is handled by logaddexp.
@@ -186,6 +209,8 @@ class EntropyWeightedFusion(FusionOperator):
 class TaskOnlyFusion(FusionOperator):
     """Ignores the intent policy: the DQN baseline as a configuration of the fused actor."""
 
+    keeps_masked_actions = True
+
     def fuse(self, task_log_prob, intent_log_prob):
         return task_log_prob
 
@@ -193,6 +218,8 @@ class TaskOnlyFusion(FusionOperator):
 @register_fusion_operator("intent")
 class IntentOnlyFusion(FusionOperator):
     """Ignores the task policy: the RUDDER baseline as a configuration of the fused actor."""
+
+    keeps_masked_actions = True
 
     def fuse(self, task_log_prob, intent_log_prob):
         return intent_log_prob

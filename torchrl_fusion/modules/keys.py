@@ -4,9 +4,25 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from tensordict import TensorDict, TensorDictBase
 from tensordict.utils import NestedKey
 
-__all__ = ["FusionKeys"]
+__all__ = ["FusionKeys", "set_derived"]
+
+
+def set_derived(tensordict: TensorDictBase, key: NestedKey, value) -> TensorDictBase:
+    """``tensordict.set(key, value)`` without tensordict's per-write validation, for a per-step entry computed from
+    the tensordict's own entries (its leading dims are the batch shape, its device theirs, by construction).
+
+    At batch 1 the validation costs more than the op that made the value; TorchRL's env step writes its outputs
+    the same way. A nested key, another tensordict type, or a value on another device than the tensordict's (which
+    ``set`` would move) takes the public, validated ``set``.
+    """
+    if isinstance(key, str) and type(tensordict) is TensorDict:
+        device = tensordict.device
+        if device is None or value.device == device:
+            return tensordict._set_str(key, value, inplace=False, validated=True)
+    return tensordict.set(key, value)
 
 
 @dataclass(frozen=True)

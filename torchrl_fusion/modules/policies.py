@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import math
 
 import torch
@@ -14,6 +15,18 @@ from torchrl_fusion._checks import (
 )
 
 __all__ = ["boltzmann_log_prob", "masked_log_softmax", "policy_entropy", "normalized_entropy"]
+
+
+@functools.lru_cache(maxsize=64)
+def _cached_scalar(value: float, dtype: torch.dtype, device: torch.device) -> torch.Tensor:
+    return torch.tensor(value, dtype=dtype, device=device)
+
+
+def scalar_like(value: float, like: torch.Tensor) -> torch.Tensor:
+    """``value`` as a 0-dim tensor of ``like``'s dtype and device (cached): the same result as the Python float in an
+    elementwise op with ``like``, bit for bit, without the conversion of the float that each such op makes (four
+    aten calls, more than the op itself at batch 1)."""
+    return _cached_scalar(float(value), like.dtype, like.device)
 
 
 def _as_row_temperature(
@@ -34,7 +47,7 @@ def _as_row_temperature(
             f"temperature of shape {tuple(temperature.shape)} does not broadcast against action values "
             f"of shape {tuple(values.shape)}; give a float, one value per row ([*batch] or [*batch, 1])."
         )
-    return temperature.to(values.dtype)
+    return temperature if temperature.dtype == values.dtype else temperature.to(values.dtype)
 
 
 def boltzmann_log_prob(

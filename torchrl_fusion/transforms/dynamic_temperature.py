@@ -9,8 +9,8 @@ from tensordict import TensorDictBase
 from torchrl.data import Composite, Unbounded
 from torchrl.envs.transforms import Transform
 
-from torchrl_fusion.modules.actions import action_space_name, action_to_index
-from torchrl_fusion.modules.keys import FusionKeys
+from torchrl_fusion.modules.actions import action_space_name, take_along_action
+from torchrl_fusion.modules.keys import FusionKeys, set_derived
 from torchrl_fusion.modules.temperature import SigmoidTemperatureSchedule
 
 __all__ = ["DynamicTemperature"]
@@ -123,12 +123,16 @@ class DynamicTemperature(Transform):
                 self._action_space_name = space
         return space
 
-    def _action_index(self, tensordict: TensorDictBase, num_actions: int) -> torch.Tensor:
-        space = self._action_space()
-        index = action_to_index(
-            tensordict.get(self.keys.action), space, tensordict.batch_size, num_actions, repr(self.keys.action)
+    def _taken(self, tensordict: TensorDictBase, rewards: torch.Tensor) -> torch.Tensor:
+        """The redistributed reward of the action taken, ``[*batch, 1]``."""
+        return take_along_action(
+            rewards,
+            tensordict.get(self.keys.action),
+            self._action_space(),
+            tensordict.batch_size,
+            repr(self.keys.action),
+            keepdim=True,
         )
-        return index.unsqueeze(-1)
 
     def _step(self, tensordict: TensorDictBase, next_tensordict: TensorDictBase) -> TensorDictBase:
         keys = self.keys
@@ -145,10 +149,9 @@ class DynamicTemperature(Transform):
             rewards = rewards.detach()
             candidate = tensordict.get(keys.candidate_index, None)
             if candidate is not None:  # continuous actions: one reward per candidate, the taken one named by index
-                index = candidate.long().reshape(*tensordict.batch_size, 1)
+                taken = rewards.gather(-1, candidate.long().reshape(*tensordict.batch_size, 1))
             else:
-                index = self._action_index(tensordict, rewards.shape[-1])
-            taken = rewards.gather(-1, index)
+                taken = self._taken(tensordict, rewards)
             mask = tensordict.get(keys.action_mask, None) if keys.action_mask is not None else None
             if mask is None:
                 baseline = rewards.mean(-1, keepdim=True)
@@ -156,9 +159,10 @@ class DynamicTemperature(Transform):
                 baseline = (rewards * mask).sum(-1, keepdim=True) / mask.sum(-1, keepdim=True).clamp_min(1)
             g = g + (taken - baseline)
             last_value = last_value + taken  # = Q'_t(a_t), since r_t(a_t) = Q'_t(a_t) − Q'_{t−1}(a_{t−1})
-        next_tensordict.set(keys.accumulated_intent_reward, g)
+        set_derived(next_tensordict, keys.accumulated_intent_reward, g)
+        # The schedule may be a user's callable: its output takes the validated write.
         next_tensordict.set(keys.intent_temperature, self.schedule(g).to(g.dtype))
-        next_tensordict.set(keys.last_intent_value, last_value)
+        set_derived(next_tensordict, keys.last_intent_value, last_value)
         return next_tensordict
 
     def transform_observation_spec(self, observation_spec: Composite) -> Composite:

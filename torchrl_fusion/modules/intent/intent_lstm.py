@@ -9,10 +9,11 @@ from torch import nn
 from torchrl.data import TensorSpec, Unbounded
 from torchrl.modules import recurrent_mode
 
-from torchrl_fusion.modules.actions import action_space_name, action_to_index
+from torchrl_fusion.modules.actions import action_space_name, action_to_index, take_along_action
 from torchrl_fusion.modules.intent.film import FiLM
 from torchrl_fusion.modules.intent.keys import IntentKeys
 from torchrl_fusion.modules.intent.rudder_cell import RUDDERCell
+from torchrl_fusion.modules.keys import set_derived
 
 __all__ = ["IntentLSTM", "IntentStateUpdate"]
 
@@ -338,8 +339,8 @@ class IntentLSTM(TensorDictModuleBase):
         if is_init is not None:
             state = torch.where(is_init.reshape(*batch_shape, 1), 0.0, state)
         candidates = self.cell.step(self._candidate_cell_inputs(features, tensordict), state)
-        tensordict.set(keys.action_value, self.value_head(candidates).squeeze(-1))
-        tensordict.set(keys.state_candidates, candidates)
+        set_derived(tensordict, keys.action_value, self.value_head(candidates).squeeze(-1))
+        set_derived(tensordict, keys.state_candidates, candidates)
         return tensordict
 
     def update_module(self) -> IntentStateUpdate:
@@ -369,13 +370,9 @@ class IntentStateUpdate(TensorDictModuleBase):
 
     def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
         candidates = tensordict.pop(self.keys.state_candidates)
-        index = action_to_index(
-            tensordict.get(self.keys.action),
-            self.action_space,
-            tensordict.batch_size,
-            self.num_actions,
-            repr(self.keys.action),
+        action = tensordict.get(self.keys.action)
+        taken = take_along_action(
+            candidates, action, self.action_space, tensordict.batch_size, repr(self.keys.action), dim=-2
         )
-        gather_index = index.reshape(*index.shape, 1, 1).expand(*index.shape, 1, candidates.shape[-1])
-        tensordict.set(self.out_keys[0], candidates.gather(-2, gather_index).squeeze(-2))
+        tensordict.set(self.out_keys[0], taken)
         return tensordict
