@@ -154,9 +154,15 @@ class TestPolicyFusion:
         bad["action_mask"][7] = False
         with pytest.raises(ValueError, match=r"no legal action in row \(7,\)"):
             PolicyFusion(1.0)(bad)
+        for temperature in [0.0, -0.5, float("inf"), float("nan")]:  # each reaches the one reduction's check
+            bad = td.clone()
+            bad["intent_temperature"][2] = temperature
+            with pytest.raises(ValueError, match="temperature must be finite and > 0"):
+                PolicyFusion(1.0)(bad)
         bad = td.clone()
-        bad["intent_temperature"][2] = 0.0
-        with pytest.raises(ValueError, match="temperature must be finite and > 0"):
+        bad["action_value"][4, 0] = float("nan")  # behind the mask: still bad input
+        bad["action_mask"][4, 0] = False
+        with pytest.raises(ValueError, match="contains a non-finite value"):
             PolicyFusion(1.0)(bad)
         with pytest.raises(KeyError, match="DynamicTemperature"):
             PolicyFusion(1.0)(td.exclude("intent_temperature"))
