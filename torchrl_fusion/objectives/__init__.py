@@ -5,7 +5,9 @@ from torchrl_fusion.objectives.optim import (
     RUDDER_AUTHORS_CODE,
     RUDDER_PAPER,
     VAE_PAPER,
+    HeldOut,
     OptimConfig,
+    held_out_loss,
     make_optimizer,
     optimisation_step,
 )
@@ -19,9 +21,11 @@ __all__ = [
     "VAE_PAPER",
     "BradleyTerryLoss",
     "FittedQEvaluationLoss",
+    "HeldOut",
     "OptimConfig",
     "RUDDERLoss",
     "VAELoss",
+    "held_out_loss",
     "make_optimizer",
     "optimisation_step",
 ]

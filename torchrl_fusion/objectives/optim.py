@@ -10,7 +10,16 @@ from tensordict import TensorDictBase
 
 from torchrl_fusion._checks import check_positive_float
 
-__all__ = ["OptimConfig", "RUDDER_PAPER", "RUDDER_AUTHORS_CODE", "VAE_PAPER", "make_optimizer", "optimisation_step"]
+__all__ = [
+    "HeldOut",
+    "OptimConfig",
+    "RUDDER_PAPER",
+    "RUDDER_AUTHORS_CODE",
+    "VAE_PAPER",
+    "held_out_loss",
+    "make_optimizer",
+    "optimisation_step",
+]
 
 
 @dataclass(frozen=True)
@@ -64,7 +73,7 @@ def optimisation_step(
     Returns the loss module's output, detached, with ``grad_norm`` added when clipping is on.
     """
     losses = loss_module(batch)
-    total = sum(value for key, value in losses.items() if key.startswith("loss_"))
+    total = _summed(losses)
     optimizer.zero_grad(set_to_none=True)
     total.backward()
     if config.grad_clip is not None:
@@ -73,3 +82,58 @@ def optimisation_step(
     optimizer.step()
     losses.set("loss", total)
     return losses.detach()
+
+
+def _summed(losses: TensorDictBase) -> torch.Tensor:
+    return sum(value for key, value in losses.items() if key.startswith("loss_"))
+
+
+def held_out_loss(loss_module: torch.nn.Module, batch: TensorDictBase) -> float:
+    """The loss :func:`optimisation_step` minimises (the sum of the ``loss_*`` entries), on ``batch``, without a
+    gradient."""
+    with torch.no_grad():
+        return float(_summed(loss_module(batch)))
+
+
+@dataclass(frozen=True)
+class HeldOut:
+    """Early stopping on held-out labelled examples: ``fraction`` of them (at least one, and at least one left to
+    train on) are kept out of training, the training loss is measured on them every ``every`` updates and after the
+    last, and the weights at its lowest are the ones kept.
+
+    Labels a model can fit one by one — a few hundred scored episodes, some of them wrong — are memorised late in
+    training; the loss on examples it never saw tells when that starts, from the stored data alone.
+
+    Args:
+        fraction (float, optional): the share held out, in (0, 1). Defaults to ``0.2``.
+        every (int, optional): updates between two measurements. Defaults to ``100``.
+        criterion (str, optional): what is measured on them: ``"loss"`` (the training loss, the default) or
+            ``"ranking"`` (how well the model's predicted episode returns rank the held-out scores, Spearman's ρ:
+            what fusion reads is the order of the values, and noisy labels keep it in expectation while their loss
+            stops falling early).
+
+    Examples:
+        >>> train, held = HeldOut(fraction=0.25).split(8, torch.Generator().manual_seed(0))
+        >>> len(train), len(held), sorted(train.tolist() + held.tolist()) == list(range(8))
+        (6, 2, True)
+    """
+
+    fraction: float = 0.2
+    every: int = 100
+    criterion: str = "loss"
+
+    def __post_init__(self):
+        if self.criterion not in ("loss", "ranking"):
+            raise ValueError(f"criterion must be 'loss' or 'ranking', got {self.criterion!r}.")
+        if not 0.0 < float(self.fraction) < 1.0:
+            raise ValueError(f"fraction must lie in (0, 1), got {self.fraction}.")
+        if int(self.every) != self.every or self.every < 1:
+            raise ValueError(f"every must be an integer >= 1, got {self.every}.")
+
+    def split(self, count: int, generator: torch.Generator) -> tuple[torch.Tensor, torch.Tensor]:
+        """Indices ``(train, held_out)`` of ``count`` examples, a random split drawn from ``generator``."""
+        if count < 2:
+            raise ValueError(f"holding examples out needs at least 2 of them, got {count}.")
+        held = min(max(1, round(self.fraction * count)), count - 1)
+        order = torch.randperm(count, generator=generator)
+        return order[held:].sort().values, order[:held].sort().values

@@ -89,7 +89,7 @@ def compares_intent_values(config: dict) -> bool:
     )
 
 
-_LATER_INTENT_KEYS = ("pairs", "noise", "pair_file", "active")
+_LATER_INTENT_KEYS = ("pairs", "noise", "pair_file", "active", "holdout")
 """``intent`` settings a calibration's inputs hold only when set (null in every calibration written before them)."""
 
 

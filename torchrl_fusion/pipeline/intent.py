@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import torch
 from matplotlib.figure import Figure  # no pyplot: no backend or global figure state
 from tensordict import TensorDict
@@ -9,9 +11,10 @@ from tqdm.auto import tqdm
 
 from torchrl_fusion._io import sha256_of
 from torchrl_fusion.data import ScoreFileError, TrajectoryStorage, read_pair_file
+from torchrl_fusion.evaluation.statistics import rank_correlation
 from torchrl_fusion.feedback import draw_pairs, snippets
 from torchrl_fusion.modules import VAE, IntentLSTM
-from torchrl_fusion.objectives import OptimConfig, VAELoss, make_optimizer, optimisation_step
+from torchrl_fusion.objectives import HeldOut, OptimConfig, VAELoss, held_out_loss, make_optimizer, optimisation_step
 from torchrl_fusion.pipeline.active import active_choice, label_actively
 from torchrl_fusion.pipeline.config import DEFAULT_PAIRS, ConfigError, episodes_to_label, user_labels_file
 from torchrl_fusion.pipeline.factories import make_intent_loss, make_intent_model, registration, uses_vae
@@ -205,6 +208,20 @@ def _plot_losses(history: list[dict], path) -> None:
     figure.savefig(path, dpi=100)
 
 
+def _held_out_measure(holdout: HeldOut, loss, held: TensorDict) -> float:
+    """What early stopping minimises on the held-out examples: their loss, or minus the rank correlation of the
+    model's predicted returns with their scores."""
+    if holdout.criterion == "loss":
+        return held_out_loss(loss, held)
+    predicted = loss.predicted_returns(held)
+    rho = rank_correlation(predicted.tolist(), held["score"][:, 0].tolist())
+    return float("inf") if math.isnan(rho) else -rho
+
+
+def _weights(model: torch.nn.Module) -> dict:
+    return {key: value.detach().clone() for key, value in model.state_dict().items()}
+
+
 @locked_stage("intent")
 def train_intent(config: dict) -> dict:
     """Labels stored episodes with the simulated human and trains the intent model on them.
@@ -212,7 +229,9 @@ def train_intent(config: dict) -> dict:
     Reads only the trajectory storage (no environment is created). Writes ``checkpoints/intent.pt``,
     ``logs/intent`` and ``intent_loss.png``. Every ``intent.checkpoint_every`` updates it saves its progress
     (weights, optimiser, sampling RNG); started again after a kill it continues from there (``intent.resume``). The loss module is ``intent.loss.target`` (any
-    ``LossModule`` taking the model as first argument), so a user's loss plugs in by config.
+    ``LossModule`` taking the model as first argument), so a user's loss plugs in by config. With ``intent.holdout``
+    (:class:`~torchrl_fusion.objectives.HeldOut`) a share of the labelled examples is held out of training and the
+    weights at the lowest loss on them are published (early stopping; the summary names the update).
     """
     intent = config["intent"]
     seed_everything(intent["seed"])
@@ -238,6 +257,16 @@ def train_intent(config: dict) -> dict:
     if model.featuriser_is_frozen:  # the VAE's encoder: its features of the labelled episodes, once, not per update
         data = model.cache_features(data).exclude(model.keys.observation)
     loss = make_intent_loss(config, model)
+    holdout = HeldOut(**intent["holdout"]) if intent.get("holdout") is not None else None
+    if holdout is not None and holdout.criterion == "ranking" and (pairwise or not hasattr(loss, "predicted_returns")):
+        raise ConfigError(
+            "intent.holdout.criterion=ranking ranks held-out scored episodes by the loss's predicted returns "
+            "(RUDDERLoss.predicted_returns): it takes graded or binary feedback and such a loss."
+        )
+    held, best = None, {"loss": float("inf"), "update": 0, "model": None}
+    if holdout is not None:  # its own generator: the split leaves the batches' draws as they were
+        train_index, held_index = holdout.split(data.shape[0], torch.Generator().manual_seed(intent["seed"] + 1))
+        data, held = data[train_index], data[held_index]
     delta = getattr(loss, "delta", None)  # RUDDER's look-ahead; a user's loss may have none
     longest = int(data["mask"].sum(-1).max())
     if delta is not None and delta >= longest:
@@ -260,6 +289,7 @@ def train_intent(config: dict) -> dict:
         optimizer.load_state_dict(state["optimizer"])
         generator.set_state(state["generator"])
         history, first_update = state["history"], state["update"]
+        best = state.get("holdout_best", best)
     every = intent["checkpoint_every"]
     batch_size = min(intent["batch_size"], data.shape[0])
     progress = tqdm(
@@ -279,6 +309,11 @@ def train_intent(config: dict) -> dict:
                 if key != "update":
                     logger.log_scalar(key, value, step=update)
             progress.set_postfix(loss=round(record["loss"], 4), refresh=False)
+        if held is not None and ((update + 1) % holdout.every == 0 or update == intent["updates"] - 1):
+            held_loss = _held_out_measure(holdout, loss, held)
+            logger.log_scalar(f"holdout_{holdout.criterion}", held_loss, step=update)
+            if held_loss < best["loss"]:
+                best = {"loss": held_loss, "update": update + 1, "model": _weights(model)}
         if (update + 1) % every == 0 and update + 1 < intent["updates"]:
             run.save_checkpoint(
                 "intent_progress",
@@ -288,10 +323,13 @@ def train_intent(config: dict) -> dict:
                     "generator": generator.get_state(),
                     "history": history,
                     "update": update + 1,
+                    **({"holdout_best": best} if held is not None else {}),
                 },
             )
     if history:
         _plot_losses(history, run.path / "intent_loss.png")
+    if best["model"] is not None:  # early stopping: the weights at the lowest held-out loss
+        load_state_dict_checked(model, best["model"], "intent")
     final = history[-1] if history else {}
     labelled = int(torch.unique(data["episode_id"][..., 0]).numel()) if pairwise else int(data.shape[0])
     summary = {"intent_loss": final.get("loss", float("nan")), "labelled_episodes": labelled}
@@ -308,6 +346,15 @@ def train_intent(config: dict) -> dict:
             {
                 "final_prediction_mae": final.get("final_prediction_mae", float("nan")),
                 "score_mean": float(data["score"][:, 0].mean()),
+            }
+        )
+    if held is not None:
+        summary.update(
+            {
+                "holdout_examples": int(held.shape[0]),
+                "holdout_criterion": holdout.criterion,
+                "holdout_best": best["loss"],  # the loss, or minus Spearman's rho
+                "holdout_best_update": best["update"],
             }
         )
     published = {"model": _published_state(model), "labelled_episodes": labelled, "summary": summary}

@@ -221,6 +221,10 @@ class IntentConfig:
     # simulated user scores in rounds, by an ensemble's disagreement; null: at random. Null, not a node, so that
     # earlier configs compare equal.
     active: Any = None
+    # Early stopping on held-out labelled examples: {fraction, every} (HeldOut; {} for its defaults) keeps the weights
+    # at the lowest loss on the examples held out of training; null: every example trains, the last weights are kept.
+    # Null, not a node, so that earlier configs compare equal.
+    holdout: Any = None
     hidden_size: int = 64
     updates: int = 3000
     batch_size: int = 64
@@ -236,6 +240,7 @@ class IntentConfig:
     def __post_init__(self):
         _seed("intent", seed=self.seed)
         from torchrl_fusion.feedback import FEEDBACK_TYPES, ActiveSelection, FeedbackNoise
+        from torchrl_fusion.objectives import HeldOut
 
         episodes_to_label(self.episodes, None)  # the form only: the storage's size is not known yet
         _positive(
@@ -248,6 +253,12 @@ class IntentConfig:
         )
         _checked_node("intent.noise", self.noise, FeedbackNoise)
         _checked_node("intent.active", self.active, ActiveSelection)
+        _checked_node("intent.holdout", self.holdout, HeldOut)
+        if self.holdout is not None and self.holdout.get("criterion") == "ranking" and self.feedback == "pairwise":
+            raise ConfigError(
+                "intent.holdout.criterion=ranking ranks held-out scored episodes: it takes graded or binary feedback "
+                "(pairwise comparisons: criterion=loss)."
+            )
         if self.active is not None and (self.feedback == "pairwise" or self.score_file or self.pair_file):
             raise ConfigError(
                 "intent.active chooses the episodes the simulated user scores (graded or binary): it takes no "
