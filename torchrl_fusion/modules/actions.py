@@ -81,15 +81,18 @@ def take_along_action(
     """The entry of ``values`` of the action taken, along the action dimension ``dim`` (``values`` is
     ``[*batch_shape, num_actions, *rest]`` for ``dim=-1 - len(rest)``).
 
-    The per-step form of :func:`action_to_index` followed by ``gather``: the index range is checked by ``gather``
-    itself, and only when it refuses is the action checked again to name the problem (an index out of range).
+    The per-step form of :func:`action_to_index` followed by ``gather``: on the CPU the index range is checked by
+    ``gather`` itself, and only when it refuses is the action checked again to name the problem (an index out of
+    range); on an accelerator, where an index out of range is a device-side assert rather than an error, it is
+    checked first.
 
     Examples:
         >>> take_along_action(torch.tensor([[1.0, 2.0, 3.0]]), torch.tensor([2]), "categorical", torch.Size([1]))
         tensor([3.])
     """
     dim = dim % values.ndim
-    index = action_to_index(action, action_space, batch_shape, values.shape[dim], name, check_range=False)
+    on_cpu = values.device.type == "cpu"
+    index = action_to_index(action, action_space, batch_shape, values.shape[dim], name, check_range=not on_cpu)
     rest = values.shape[dim + 1 :]
     index = index.reshape(*index.shape, 1, *(1 for _ in rest)).expand(*index.shape, 1, *rest)
     try:
