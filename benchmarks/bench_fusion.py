@@ -75,31 +75,42 @@ def per_step_overhead(batches=(1, 64, 1024), repeats=7) -> list[dict]:
     return rows
 
 
-def highway_loop(steps: int = 150) -> dict:
-    """A full evaluation loop (env.step + policy) on Highway: fused actor against a random policy."""
+def highway_loop(steps: int = 150, repeats: int = 3) -> dict:
+    """A full evaluation loop (env.step + policy) on Highway: the fused actor's loop against a random policy's.
+
+    Both loops drive the same env, from the same seed, through the same pre-drawn random actions — the fused actor
+    computes its action (and carries its state) and the drawn one is executed — so the env's cost, which depends on
+    where the episode goes (a reset costs many steps), is the same in both and the ratio is the actor's cost. The
+    loops alternate, ``repeats`` times each, and each keeps its fastest."""
     config = load_config("config", ["env=highway", "fusion.calibrate=false"])
     settings = resolve_fusion_settings(config)  # untrained networks: the paper's settings
     torch.manual_seed(0)
     intent = make_intent_model(config)
     actor = build_actor(settings, "dynamic", make_qvalue_actor(config), intent)
+    actions = torch.randint(5, (steps + 5,), generator=torch.Generator().manual_seed(0))
+    one_hot = actor.policy_fusion.action_space == "one_hot"
 
     def loop(policy) -> float:
         env = TransformedEnv(make_highway_env(seed=0), FusionTransforms.for_actor(settings, intent).build())
         td = env.reset()
-        for _ in range(5):
-            td = policy(td)
-            _, td = env.step_and_maybe_reset(td)
-        start = time.perf_counter()
+        start = None
         with torch.no_grad():
-            for _ in range(steps):
+            for step in range(steps + 5):
+                if step == 5:  # after a warm-up
+                    start = time.perf_counter()
                 td = policy(td)
+                action = actions[step]
+                td.set("action", torch.nn.functional.one_hot(action, 5).bool() if one_hot else action)
                 _, td = env.step_and_maybe_reset(td)
+        elapsed = time.perf_counter() - start
         env.close()
-        return steps / (time.perf_counter() - start)
+        return steps / elapsed
 
-    random_policy = lambda td: td.set("action", torch.randint(5, ()))  # noqa: E731
-    random_sps = loop(random_policy)
-    fused_sps = loop(actor)
+    best = {"random": 0.0, "fused": 0.0}
+    for _ in range(repeats):
+        best["random"] = max(best["random"], loop(lambda td: td))
+        best["fused"] = max(best["fused"], loop(actor))
+    random_sps, fused_sps = best["random"], best["fused"]
     return {"random_steps_per_s": random_sps, "fused_steps_per_s": fused_sps, "ratio": fused_sps / random_sps}
 
 
