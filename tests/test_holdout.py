@@ -56,7 +56,7 @@ def test_the_published_weights_are_those_at_the_best_held_out_measure(tmp_path, 
     ]
     config = load_config("quickstart", overrides)
     summary = train_intent(config)
-    assert summary["holdout_examples"] == 3 and summary["labelled_episodes"] == 7
+    assert summary["holdout_examples"] == 3 and summary["labelled_episodes"] == 10  # every labelled one is counted
     assert summary["holdout_best_update"] in (20, 40, 60)
     # The same held-out episodes, drawn as the stage draws them: the published model's loss on them is the best one.
     seed = config["intent"]["seed"]

@@ -264,6 +264,7 @@ def train_intent(config: dict) -> dict:
             "(RUDDERLoss.predicted_returns): it takes graded or binary feedback and such a loss."
         )
     held, best = None, {"loss": float("inf"), "update": 0, "model": None}
+    labelled_data = data  # what the summary counts: every labelled example, held out or not
     if holdout is not None:  # its own generator: the split leaves the batches' draws as they were
         train_index, held_index = holdout.split(data.shape[0], torch.Generator().manual_seed(intent["seed"] + 1))
         data, held = data[train_index], data[held_index]
@@ -331,21 +332,23 @@ def train_intent(config: dict) -> dict:
     if best["model"] is not None:  # early stopping: the weights at the lowest held-out loss
         load_state_dict_checked(model, best["model"], "intent")
     final = history[-1] if history else {}
-    labelled = int(torch.unique(data["episode_id"][..., 0]).numel()) if pairwise else int(data.shape[0])
+    labelled = (
+        int(torch.unique(labelled_data["episode_id"][..., 0]).numel()) if pairwise else int(labelled_data.shape[0])
+    )
     summary = {"intent_loss": final.get("loss", float("nan")), "labelled_episodes": labelled}
     if pairwise:
         summary.update(
             {
-                "pairs": int(data.shape[0]),
+                "pairs": int(labelled_data.shape[0]),
                 "pair_accuracy": final.get("pair_accuracy", float("nan")),
-                "preference_mean": float(data["preference"][:, 0, 0].mean()),
+                "preference_mean": float(labelled_data["preference"][:, 0, 0].mean()),
             }
         )
     else:
         summary.update(
             {
                 "final_prediction_mae": final.get("final_prediction_mae", float("nan")),
-                "score_mean": float(data["score"][:, 0].mean()),
+                "score_mean": float(labelled_data["score"][:, 0].mean()),
             }
         )
     if held is not None:
