@@ -482,6 +482,29 @@ def test_settings_are_validated(grid_run):
 
 
 @uses_grid_run
+def test_a_full_task_advantage_budget_gives_the_dqns_episodes_and_a_bad_one_is_refused(grid_run, tmp_path):
+    """``fusion.budget=1``: the fusing methods may take no action the task values less than its greedy one, so they
+    act as the DQN; the grid's wish has no score floor, so a failed episode is worth 0."""
+    config, _ = grid_run
+    child = apply_overrides(
+        config,
+        [
+            f"run.dir={tmp_path / 'budget'}",
+            f"run.inherit=[{config['run']['dir']}]",
+            "evaluate.methods=[dqn,static,dynamic]",
+            "fusion.budget=1.0",
+        ],
+    )
+    settings = resolve_fusion_settings(child)
+    assert (settings.budget, settings.budget_floor, settings.sources["budget_floor"]) == (1.0, 0.0, "no score floor")
+    assert any(type(t).__name__ == "TaskBudgetTracker" for t in FusionTransforms(settings, 8, "state").build())
+    results = evaluate(child)["results"]
+    assert results["static"] == results["dqn"] and results["dynamic"] == results["dqn"]
+    with pytest.raises(ValueError, match=r"fusion.budget must lie in \[0, 1\]"):
+        apply_overrides(config, ["fusion.budget=1.5"])
+
+
+@uses_grid_run
 def test_static_fusion_needs_no_valid_schedule_and_a_zero_static_temperature_is_an_error(grid_run):
     # Before: static fusion still built a DynamicTemperature(t_min, t_max), so t_min > t_max failed a static-only run;
     # and fusion.static_temperature=0 silently became T_max / 2.

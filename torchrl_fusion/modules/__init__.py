@@ -39,6 +39,7 @@ from torchrl_fusion.modules.intent import (
 from torchrl_fusion.modules.keys import FusionKeys
 from torchrl_fusion.modules.policies import boltzmann_log_prob, normalized_entropy, policy_entropy
 from torchrl_fusion.modules.sampled_fusion import CandidateSampler, SampledPolicyFusion
+from torchrl_fusion.modules.task_budget import TaskAdvantageBudget
 from torchrl_fusion.modules.temperature import ConstantTemperatureSchedule, SigmoidTemperatureSchedule
 from torchrl_fusion.modules.vae import VAE, VAEMeanEncoder
 
@@ -76,6 +77,7 @@ __all__ = [
     "ProductFusion",
     "ConstantTemperatureSchedule",
     "SigmoidTemperatureSchedule",
+    "TaskAdvantageBudget",
     "TaskOnlyFusion",
     "VAE",
     "VAEMeanEncoder",

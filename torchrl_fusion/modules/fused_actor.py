@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import torch
@@ -20,6 +21,7 @@ from torchrl_fusion.modules.actions import action_space_name, index_to_action
 from torchrl_fusion.modules.fusion import FusionOperator, make_fusion_operator
 from torchrl_fusion.modules.keys import FusionKeys, set_derived
 from torchrl_fusion.modules.policies import _as_row_temperature, boltzmann_log_prob, scalar_like
+from torchrl_fusion.modules.task_budget import TaskAdvantageBudget
 
 __all__ = ["PolicyFusion", "FusedActor"]
 
@@ -235,6 +237,9 @@ class FusedActor(TensorDictSequential):
         intent_update_module (TensorDictModuleBase, optional): run after the action is chosen. Defaults
             to ``intent_module.update_module()`` when the intent module has one (as
             :class:`~torchrl_fusion.modules.IntentLSTM` does, to advance its recurrent state).
+        budget (TaskAdvantageBudget, optional): run before the fusion, which then chooses among the legal actions
+            the episode's task-advantage budget allows (the env needs
+            :class:`~torchrl_fusion.transforms.TaskBudgetTracker` to carry what is left of it). Defaults to none.
         **kwargs: the keyword arguments of :class:`PolicyFusion` (``task_temperature`` is required).
 
     Examples:
@@ -246,9 +251,9 @@ class FusedActor(TensorDictSequential):
         >>> task = TensorDictModule(torch.nn.Linear(6, 3), ["observation"], ["action_value"])
         >>> intent = TensorDictModule(torch.nn.Linear(6, 3), ["observation"], ["intent_action_value"])
         >>> actor = FusedActor(task, intent, task_temperature=0.5)
-        >>> rollout = env.rollout(10, actor)
+        >>> rollout = env.rollout(4, actor)  # the goal, 5 cells away, cannot end it sooner
         >>> rollout["next", "intent_temperature"].shape
-        torch.Size([10, 1])
+        torch.Size([4, 1])
     """
 
     def __init__(
@@ -257,12 +262,19 @@ class FusedActor(TensorDictSequential):
         intent_module: TensorDictModuleBase,
         *,
         intent_update_module: TensorDictModuleBase | None = None,
+        budget: TaskAdvantageBudget | None = None,
         **kwargs,
     ) -> None:
+        if budget is not None:
+            keys = kwargs.get("keys") or FusionKeys()
+            if budget.keys != keys:
+                raise ValueError(f"the budget's keys {budget.keys} differ from the actor's {keys}: pass the same keys.")
+            # The fusion chooses among the actions the budget allows (the env's legal ones among them).
+            kwargs["keys"] = dataclasses.replace(keys, action_mask=keys.budget_action_mask)
         fusion = PolicyFusion(**kwargs)
         if intent_update_module is None and hasattr(intent_module, "update_module"):
             intent_update_module = intent_module.update_module()
-        modules = [task_module, intent_module, fusion]
+        modules = [task_module, intent_module, *([budget] if budget is not None else []), fusion]
         if intent_update_module is not None:
             modules.append(intent_update_module)
         super().__init__(*modules)
@@ -270,4 +282,9 @@ class FusedActor(TensorDictSequential):
     @property
     def policy_fusion(self) -> PolicyFusion:
         """The :class:`PolicyFusion` step of this actor."""
-        return self.module[2]
+        return next(module for module in self.module if isinstance(module, PolicyFusion))
+
+    @property
+    def budget(self) -> TaskAdvantageBudget | None:
+        """The :class:`~torchrl_fusion.modules.TaskAdvantageBudget` step of this actor, if it has one."""
+        return next((module for module in self.module if isinstance(module, TaskAdvantageBudget)), None)

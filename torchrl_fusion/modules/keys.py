@@ -49,6 +49,13 @@ class FusionKeys:
             :class:`~torchrl_fusion.modules.SampledPolicyFusion`). When the tensordict holds it,
             ``redistributed_reward`` has one entry per candidate and the transform reads the taken one at this index
             instead of from the action.
+        task_budget: what is left of the episode's task-advantage budget, ``[*batch, 1]``, NaN at an episode's
+            first step (carried by :class:`~torchrl_fusion.transforms.TaskBudgetTracker`, read by
+            :class:`~torchrl_fusion.modules.TaskAdvantageBudget`).
+        budget_action_mask: the legal actions the budget allows, ``[*batch, num_actions]`` (written by the budget,
+            read by the fused policy as its mask).
+        task_budget_after: the budget left after each candidate action (written by the budget, read by the
+            transform).
     """
 
     action_value: NestedKey = "action_value"
@@ -63,3 +70,6 @@ class FusionKeys:
     accumulated_intent_reward: NestedKey = "accumulated_intent_reward"
     last_intent_value: NestedKey = "last_intent_value"
     candidate_index: NestedKey = "candidate_index"
+    task_budget: NestedKey = "task_budget"
+    budget_action_mask: NestedKey = "budget_action_mask"
+    task_budget_after: NestedKey = "task_budget_after"

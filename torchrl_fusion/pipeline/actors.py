@@ -3,7 +3,7 @@ operators, built from the task and intent modules with the resolved fusion setti
 
 from __future__ import annotations
 
-from torchrl_fusion.modules import FUSION_OPERATORS, FusedActor, FusionOperator
+from torchrl_fusion.modules import FUSION_OPERATORS, FusedActor, FusionOperator, TaskAdvantageBudget
 from torchrl_fusion.pipeline.config import METHODS, ConfigError
 from torchrl_fusion.pipeline.factories import build
 from torchrl_fusion.pipeline.fusion_settings import FusionSettings
@@ -30,7 +30,9 @@ def build_actor(
     """The fused actor configured as ``method`` (one of :data:`~torchrl_fusion.pipeline.config.METHODS`) with the
     resolved ``settings`` (:func:`~torchrl_fusion.pipeline.calibration.resolve_fusion_settings`): DQN and MORL act on their Q-network alone, RUDDER on the
     intent policy at ``T_min``, static fusion and the other operators at a fixed ``T_ψ``, dynamic fusion with the
-    schedule (its transform, :class:`~torchrl_fusion.pipeline.fusion_settings.FusionTransforms`)."""
+    schedule (its transform, :class:`~torchrl_fusion.pipeline.fusion_settings.FusionTransforms`). With
+    ``settings.budget`` the fusing methods (not the DQN, MORL or RUDDER baselines) choose within the task-advantage
+    budget (:class:`~torchrl_fusion.modules.TaskAdvantageBudget`)."""
     common = dict(
         task_temperature=settings.t_task,
         intent_temperature=settings.intent_temperature(method),
@@ -45,6 +47,8 @@ def build_actor(
         return FusedActor(morl_actor.module[0], intent, fusion="task", **common)
     if method == "rudder":
         return FusedActor(task_values, intent, fusion="intent", **common)
+    if settings.budget is not None:
+        common["budget"] = TaskAdvantageBudget(settings.budget, floor=settings.budget_floor)
     if method in ("static", "dynamic"):
         return FusedActor(task_values, intent, fusion=fusion_operator(settings.operator), **common)
     if method in ("product", "mixture", "entropy_threshold", "entropy_weighted"):

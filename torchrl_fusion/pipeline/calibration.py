@@ -43,9 +43,11 @@ from torchrl_fusion.pipeline.factories import registration
 from torchrl_fusion.pipeline.fusion_intent import calibration_inputs, load_fusion_intent
 from torchrl_fusion.pipeline.fusion_settings import FusionSettings, intent_window
 from torchrl_fusion.pipeline.run import RunDirectory
+from torchrl_fusion.pipeline.wishes import wish_targets
 
 __all__ = [
     "CALIBRATION_FILE",
+    "budget_floor_of",
     "calibrate_run",
     "predicted_choice",
     "prediction_gamma_of",
@@ -272,6 +274,38 @@ def calibrate_run(config: dict) -> dict:
     return payload
 
 
+def budget_floor_of(config: dict) -> tuple[float, str]:
+    """``fusion.budget_floor`` resolved, and its source: a number given wins (``"explicit"``); without a
+    ``score_floor`` in the wish's target a failed episode is worth nothing (0, ``"no score floor"``); with one — the
+    return of an episode that fails the task, a time-out without success — its discounted value when the floor's
+    return is spread evenly over the longest stored episode's ``L`` steps, ``floor / L · (1 − γ^L) / (1 − γ)``
+    (``"stored episodes"``): exact for a task that pays the same every step until it times out (CliffWalking's −1 a
+    step for 100 steps: −63.4 at γ = 0.99, where the undiscounted −100 would double the budget).
+
+    Raises:
+        ConfigError: a score floor, but no stored episode (or no storage) to read ``L`` from.
+    """
+    given = config["fusion"].get("budget_floor")
+    if given is not None:
+        return float(given), "explicit"
+    score_floor = (wish_targets(config, default=False) or {}).get("score_floor")
+    if score_floor is None:
+        return 0.0, "no score floor"
+    run = RunDirectory(config)
+    hint = "give fusion.budget_floor (a failed episode's value in the units of the task's Q) explicitly"
+    if not (run.trajectories / "trajectories.json").exists():
+        raise ConfigError(
+            f"fusion.budget needs the stored trajectories (looked in {run.trajectories}) to value the score floor "
+            f"{score_floor:g}; {hint}."
+        )
+    lengths = run.open_trajectories().episode_lengths
+    if not lengths.numel():
+        raise ConfigError(f"fusion.budget: the trajectory storage {run.trajectories} holds no episode; {hint}.")
+    steps, gamma = int(lengths.max()), float(config["task"]["gamma"])
+    discounted_steps = steps if gamma == 1.0 else (1.0 - gamma**steps) / (1.0 - gamma)
+    return float(score_floor) / steps * discounted_steps, "stored episodes"
+
+
 def resolve_fusion(config: dict) -> tuple[dict, dict]:
     """``config`` with every null fusion setting filled in, and where each value came from.
 
@@ -308,7 +342,10 @@ def resolve_fusion(config: dict) -> tuple[dict, dict]:
             f"fusion.t_min = {settings['t_min']:.4g} ({sources['t_min']}) exceeds fusion.t_max = "
             f"{settings['t_max']:.4g} ({sources['t_max']}); give both, or neither."
         )
-    names = (*FUSION_SETTINGS, *(["intent_values"] if "intent_values" in sources else []))
+    if fusion.get("budget") is not None:
+        resolved["fusion"]["budget_floor"], sources["budget_floor"] = budget_floor_of(config)
+    extra = [name for name in ("intent_values", "budget_floor") if name in sources]
+    names = (*FUSION_SETTINGS, *extra)
     return resolved, {"settings": {name: sources[name] for name in names}, "calibration": calibration}
 
 

@@ -18,7 +18,7 @@ from torchrl.envs import Compose, InitTracker, TensorDictPrimer
 
 from torchrl_fusion.modules import ConstantTemperatureSchedule
 from torchrl_fusion.pipeline.config import FUSION_SETTINGS, ConfigError
-from torchrl_fusion.transforms import DynamicTemperature, IntentWindow
+from torchrl_fusion.transforms import DynamicTemperature, IntentWindow, TaskBudgetTracker
 
 __all__ = ["FusionSettings", "FusionTransforms", "intent_window"]
 
@@ -44,6 +44,9 @@ class FusionSettings:
             the paper's).
         operator (str or dict): a registered fusion operator's name, or a ``_target_`` node.
         intent_window (int, optional): the steps between restarts of the intent model (:func:`intent_window`).
+        budget (float, optional): the share of the task's value the fused methods keep by a per-episode budget of
+            task advantage (:class:`~torchrl_fusion.modules.TaskAdvantageBudget`); none: no budget.
+        budget_floor (float, optional): a failed episode's value in the units of the task's ``Q``. Defaults to 0.
         sources (mapping, optional): per setting, ``"explicit"``, ``"calibrated"`` or ``"paper"``.
 
     Examples:
@@ -63,6 +66,8 @@ class FusionSettings:
     static_temperature: float
     operator: Any = "geometric"
     intent_window: int | None = None
+    budget: float | None = None
+    budget_floor: float = 0.0
     sources: Mapping[str, str] = field(default_factory=dict, compare=False)
 
     @classmethod
@@ -86,6 +91,8 @@ class FusionSettings:
             static_temperature=float(static if static is not None else fusion["t_max"] / 2),
             operator=fusion["operator"],
             intent_window=intent_window(config),
+            budget=None if fusion.get("budget") is None else float(fusion["budget"]),
+            budget_floor=float(fusion.get("budget_floor") or 0.0),
             sources=dict(sources or {}),
         )
 
@@ -100,7 +107,7 @@ class FusionSettings:
 @dataclass(frozen=True)
 class FusionTransforms:
     """The transforms an env needs under a fused actor (``InitTracker``, ``DynamicTemperature``, the intent state's
-    primer and, with an intent window, :class:`~torchrl_fusion.transforms.IntentWindow`); picklable, so that each
+    primer, with a budget :class:`~torchrl_fusion.transforms.TaskBudgetTracker` and, with an intent window, :class:`~torchrl_fusion.transforms.IntentWindow`); picklable, so that each
     collector worker builds its own (:meth:`build`).
 
     Args:
@@ -138,6 +145,8 @@ class FusionTransforms:
             temperature,
             TensorDictPrimer({self.state_key: Unbounded(shape=(self.hidden_size,))}, expand_specs=True),
         ]
+        if s.budget is not None:
+            transforms.append(TaskBudgetTracker())
         if s.intent_window is not None:  # after DynamicTemperature: it resets the last intent value that one writes
             transforms.append(IntentWindow(s.intent_window, state_key=self.state_key))
         return Compose(*transforms)

@@ -81,6 +81,10 @@ def fusion_line(fusion: dict, sources: dict | None = None) -> str:
     values = fusion.get("intent_values", "rudder")
     if values != "rudder" or "intent_values" in sources:  # the paper's values, unless chosen or asked for otherwise
         line += f"; intent values {values}" + (f" ({sources['intent_values']})" if "intent_values" in sources else "")
+    if fusion.get("budget") is not None:
+        floor = fusion.get("budget_floor") or 0.0
+        source = f", {sources['budget_floor']}" if "budget_floor" in sources else ""
+        line += f"; task-advantage budget: keeps {fusion['budget']:g} of the value above {floor:.4g}{source}"
     return line
 
 

@@ -3,5 +3,6 @@
 from torchrl_fusion.transforms.dynamic_temperature import DynamicTemperature
 from torchrl_fusion.transforms.intent_window import IntentWindow
 from torchrl_fusion.transforms.reward_shaping import RewardShaping
+from torchrl_fusion.transforms.task_budget import TaskBudgetTracker
 
-__all__ = ["DynamicTemperature", "IntentWindow", "RewardShaping"]
+__all__ = ["DynamicTemperature", "IntentWindow", "RewardShaping", "TaskBudgetTracker"]

@@ -7,16 +7,15 @@ from typing import Callable
 import torch
 from tensordict import TensorDictBase
 from torchrl.data import Composite, Unbounded
-from torchrl.envs.transforms import Transform
 
-from torchrl_fusion.modules.actions import action_space_name, take_along_action
 from torchrl_fusion.modules.keys import FusionKeys, set_derived
 from torchrl_fusion.modules.temperature import SigmoidTemperatureSchedule
+from torchrl_fusion.transforms._taken_action import TakenActionTransform
 
 __all__ = ["DynamicTemperature"]
 
 
-class DynamicTemperature(Transform):
+class DynamicTemperature(TakenActionTransform):
     """Tracks the accumulated human-induced reward ``g`` and the intent temperature ``T_ψ`` (Algorithm 1).
 
     Three entries of shape ``[*batch, 1]`` are registered in the observation spec, so rollouts,
@@ -113,27 +112,6 @@ class DynamicTemperature(Transform):
         tensordict_reset.set(self.keys.last_intent_value, zeros.clone())
         return tensordict_reset
 
-    def _action_space(self) -> str:
-        # Read once from the parent's action spec: building transformed specs is too slow for every step.
-        space = self.__dict__.get("_action_space_name")
-        if space is None:
-            spec = self.parent.full_action_spec[self.keys.action] if self.parent is not None else None
-            space = action_space_name(spec) if spec is not None else "categorical"
-            if self.parent is not None:
-                self._action_space_name = space
-        return space
-
-    def _taken(self, tensordict: TensorDictBase, rewards: torch.Tensor) -> torch.Tensor:
-        """The redistributed reward of the action taken, ``[*batch, 1]``."""
-        return take_along_action(
-            rewards,
-            tensordict.get(self.keys.action),
-            self._action_space(),
-            tensordict.batch_size,
-            repr(self.keys.action),
-            keepdim=True,
-        )
-
     def _step(self, tensordict: TensorDictBase, next_tensordict: TensorDictBase) -> TensorDictBase:
         keys = self.keys
         shape = (*tensordict.batch_size, 1)
@@ -170,12 +148,6 @@ class DynamicTemperature(Transform):
         for key in self._state_keys:
             observation_spec[key] = Unbounded(shape=shape, dtype=torch.float32, device=observation_spec.device)
         return observation_spec
-
-    def forward(self, tensordict: TensorDictBase) -> TensorDictBase:
-        raise NotImplementedError(
-            f"{type(self).__name__} carries state across the steps of an environment; append it to a "
-            f"TransformedEnv rather than calling it on a tensordict."
-        )
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}(schedule={self.schedule!r})"

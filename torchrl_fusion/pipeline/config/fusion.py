@@ -137,6 +137,11 @@ class FusionConfig:
     # settings, select: rules, adherence_estimator: first_order).
     intent_values: str = "auto"
     continuation_updates: int = 3000
+    # A per-episode budget of task advantage (modules.TaskAdvantageBudget): null (off) or the share of the task's
+    # value over the floor the fused methods keep (0.95). budget_floor: a failed episode's value in Q's units; null:
+    # 0 without a score_floor in the wish's target, else the best discounted return of a stored episode that failed.
+    budget: Optional[float] = None
+    budget_floor: Optional[float] = None
 
     def __post_init__(self):
         if self.intent_values not in INTENT_VALUES:
@@ -149,6 +154,11 @@ class FusionConfig:
             and (isinstance(window, bool) or not isinstance(window, int) or window < 1)
         ):
             raise ConfigError(f"fusion.intent_window must be 'snippet', null or a whole number >= 1, got {window!r}.")
+        if self.budget is not None and not 0.0 <= self.budget <= 1.0:
+            raise ConfigError(
+                f"fusion.budget must lie in [0, 1] (the share of the task's value kept) or be null, got {self.budget}."
+            )
+        _finite("fusion", budget_floor=self.budget_floor)
         _finite("fusion", t_task=self.t_task, t_min=self.t_min, t_max=self.t_max, eta=self.eta, slope=self.slope)
         for name in ("t_task", "t_min", "t_max", "slope", "static_temperature"):
             if getattr(self, name) is not None:
