@@ -24,7 +24,7 @@ import time
 from pathlib import Path
 
 from torchrl_fusion.pipeline import load_config
-from torchrl_fusion.pipeline.calibration import predicted_choice, prediction_gamma_of
+from torchrl_fusion.pipeline.calibration import guarded_by_budget, predicted_choice, prediction_gamma_of
 from torchrl_fusion.pipeline.cli import recipe_main
 from torchrl_fusion.pipeline.fusion_intent import calibration_inputs
 
@@ -116,15 +116,24 @@ def main() -> None:
             f"{s['t_max']:.4g} | {s['slope']:.4g} | {candidate.intent_gain:.4g} | {value}{candidate.overturned:.3f} | "
             f"{candidate.retention:.3f} [{low:.3f}, {high:.3f}] | {mark} |"
         )
-    print(
-        f"\nbudget {budget:g}: "
-        + (
-            "the most wish-following candidate that keeps it is chosen."
-            if within
-            else "no candidate keeps it with confidence (its interval's lower end); the one giving the intent the least say "
+    if guarded_by_budget(config, within):
+        how = (
+            "no candidate keeps it with confidence (its interval's lower end), so"
+            if not within
+            else f"fusion.budget={config['fusion']['budget']}:"
+        )
+        outcome = (
+            f"{how} the fusion runs under a task-advantage budget that keeps it at run time, and the most "
+            "wish-following candidate is chosen."
+        )
+    elif within:
+        outcome = "the most wish-following candidate that keeps it is chosen."
+    else:
+        outcome = (
+            "no candidate keeps it with confidence (its interval's lower end); the one giving the intent the least say "
             "(the rules' own) is chosen."
         )
-    )
+    print(f"\nbudget {budget:g}: {outcome}")
     if fitted and chosen.intent_value_interval[1] <= 0:
         low, high = chosen.intent_value_interval
         print(

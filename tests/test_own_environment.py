@@ -345,3 +345,24 @@ def test_the_frozenlake_example_starts_in_the_top_left_quarter_and_marks_the_rig
         shore.append(bool(td["on_right_shore"]))
         reward += float(td["reward"])
     assert shore == [False] * 6 + [True] * 8 and reward == 1.0 and bool(td["terminated"])
+
+
+def test_the_taxi_example_reads_the_one_hot_state_and_marks_the_middle_row(monkeypatch):
+    """The example's env passes torchrl's spec check, starts in a seeded random state, reads the one-hot state, and
+    ``in_middle_row`` marks exactly the states with the taxi in row 2 (Taxi's state: ((row · 5 + column) · 5 +
+    passenger) · 4 + destination; action 0 moves south, 1 north)."""
+    from torchrl.envs.utils import check_env_specs
+
+    repo = Path(__file__).resolve().parents[1]
+    monkeypatch.syspath_prepend(str(repo / "examples"))
+    config = load_config(repo / "examples" / "taxi_wish" / "configs" / "taxi.yaml", ["run.dir=unused"])
+    check_env_specs(registration(config).make_env(2, 0))
+    env = registration(config).make_env(2, 0)
+    td = env.reset()
+    assert td["observation"].shape == (2, 500)
+    assert torch.equal(registration(config).make_env(2, 0).reset()["observation"], td["observation"])  # seeded
+    for action in [0, 0, 0, 0, 1, 1, 1, 1]:  # south to the wall, then north to it
+        td = env.step(td.set("action", torch.full((2,), action)))["next"]
+        state = td["observation"].argmax(-1)
+        assert torch.equal(td["in_middle_row"].squeeze(-1), state // 100 == 2)
+    assert (td["observation"].argmax(-1) // 100 == 0).all()  # four steps north from the bottom: the top row

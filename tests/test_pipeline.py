@@ -500,7 +500,7 @@ def test_a_full_task_advantage_budget_gives_the_dqns_episodes_and_a_bad_one_is_r
     assert any(type(t).__name__ == "TaskBudgetTracker" for t in FusionTransforms(settings, 8, "state").build())
     results = evaluate(child)["results"]
     assert results["static"] == results["dqn"] and results["dynamic"] == results["dqn"]
-    with pytest.raises(ValueError, match=r"fusion.budget must lie in \[0, 1\]"):
+    with pytest.raises(ValueError, match=r"fusion.budget must be 'auto', null or a number in \[0, 1\]"):
         apply_overrides(config, ["fusion.budget=1.5"])
 
 

@@ -131,3 +131,25 @@ def test_bad_input_is_named():
             task_temperature=0.05,
             budget=TaskAdvantageBudget(0.9, keys=FusionKeys(action_value="q")),
         )
+
+
+def test_the_budget_floor_is_explicit_zero_or_the_score_floor_valued_over_the_longest_stored_episode(tmp_path):
+    from torchrl_fusion.data import TrajectoryStorage
+    from torchrl_fusion.envs import GridNavigationEnv
+    from torchrl_fusion.pipeline import load_config
+    from torchrl_fusion.pipeline.calibration import budget_floor_of
+    from torchrl_fusion.pipeline.config import ConfigError
+
+    storage = TrajectoryStorage(1_000, tmp_path / "run" / "trajectories")
+    for seed, steps in ((0, 12), (1, 20)):
+        storage.extend(GridNavigationEnv(start=None, target=(0, 9), seed=seed, max_steps=steps).rollout(steps))
+    base = [f"run.dir={tmp_path / 'run'}", "fusion.budget=0.95", "task.gamma=0.9"]
+    assert budget_floor_of(load_config("quickstart", base)) == (0.0, "no score floor")
+    assert budget_floor_of(load_config("quickstart", [*base, "fusion.budget_floor=-3"])) == (-3.0, "explicit")
+    wish = "intent.wish={checkpoint: 1.0, targets: {score_floor: -20, score_ratio: 0.95}}"
+    longest = int(storage.episode_lengths.max())
+    floor, source = budget_floor_of(load_config("quickstart", [*base, wish]))
+    assert source == "stored episodes" and longest > 1
+    assert floor == pytest.approx(-20 / longest * (1 - 0.9**longest) / (1 - 0.9))
+    with pytest.raises(ConfigError, match="give fusion.budget_floor"):
+        budget_floor_of(load_config("quickstart", [*base, wish, f"run.dir={tmp_path / 'empty'}"]))

@@ -7,6 +7,8 @@ defaults:
 run:
   dir: results/grid/task
 fusion:
+  # The committed tables are evaluated without a task-advantage budget (fusion.budget, docs/calibration.md).
+  budget: null
   # Tuned for the grid tables (results/grid_sensitivity holds the sweep): the quickstart's temperatures with a
   # steeper sigmoid, so that g (in units of the intent Q', spread ≈ 0.3) moves T_ψ across [T_min, T_max].
   t_task: 0.05

@@ -12,3 +12,6 @@ task:
   total_frames: 60000
   eps_anneal_frames: 30000
   learning_starts: 1000
+fusion:
+  # The committed tables are evaluated without a task-advantage budget (fusion.budget, docs/calibration.md).
+  budget: null

@@ -9,3 +9,6 @@ run:
   dir: results/pong/task
 task:
   total_frames: 300000       # env/pong.yaml: 200k (greedy score 0.36 there, 1,224 stored episodes)
+fusion:
+  # The committed tables are evaluated without a task-advantage budget (fusion.budget, docs/calibration.md).
+  budget: null

@@ -293,7 +293,9 @@ def _retention_estimates(
     return estimates
 
 
-def choose_by_prediction(front: list[CandidatePrediction], budget: float = 0.95) -> tuple[CandidatePrediction, bool]:
+def choose_by_prediction(
+    front: list[CandidatePrediction], budget: float = 0.95, *, guarded: bool = False
+) -> tuple[CandidatePrediction, bool]:
     """The candidate with the largest predicted adherence (:attr:`CandidatePrediction.adherence`: the fitted intent
     value where there is one, else the first-order intent gain) among those whose predicted retention keeps ``budget``
     with confidence — the lower end of its 95 % interval at least ``budget``; where none does, the candidate that gives
@@ -305,6 +307,11 @@ def choose_by_prediction(front: list[CandidatePrediction], budget: float = 0.95)
     50-step snippets of 1000-step games: intervals as wide as ``[0.57, 10.4]``) falls back to the cautious setting
     instead of choosing on noise. Both the bound and the fallback were set on the tuning fronts of
     ``results/prediction/README.md`` (grid and Highway, seeds 900–901), where they choose as the point estimate did.
+
+    With ``guarded=True`` the fused policy's retention is kept at run time instead — by a task-advantage budget
+    (:class:`~torchrl_fusion.modules.TaskAdvantageBudget`), which the predicted retention does not model — so the
+    candidate with the largest predicted adherence is chosen, whatever its predicted retention (``within_budget`` is
+    then ``True``).
 
     Returns:
         ``(chosen, within_budget)``.
@@ -320,6 +327,8 @@ def choose_by_prediction(front: list[CandidatePrediction], budget: float = 0.95)
         >>> chosen, ok = choose_by_prediction([c(0.1, 0.99, 0.9), c(0.3, 1.4, 0.6, 0.9)])  # too uncertain: the cautious one
         >>> chosen.intent_gain, ok
         (0.1, False)
+        >>> choose_by_prediction([c(0.1, 0.99, 0.9), c(0.3, 1.4, 0.6, 0.9)], guarded=True)[0].intent_gain
+        0.3
     """
     if not front:
         raise ValueError("choose_by_prediction got no candidate.")
@@ -328,6 +337,8 @@ def choose_by_prediction(front: list[CandidatePrediction], budget: float = 0.95)
     defined = [c for c in front if c.retention is not None]
     if not defined:
         raise ValueError("no candidate has a defined predicted retention (the reference's predicted return is 0).")
+    if guarded:
+        return max(front, key=lambda c: c.adherence), True
     within = [c for c in defined if c.retention_interval[0] >= budget]
     if within:
         return max(within, key=lambda c: c.adherence), True

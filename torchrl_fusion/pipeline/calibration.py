@@ -12,6 +12,9 @@ section, the rules) are unchanged, so a run directory published without its traj
 fitted-Q predicted retention keeps ``fusion.calibration.retention_budget`` at its 95 % interval's lower end, else the
 rules' own setting (:func:`~torchrl_fusion.calibration.choose_by_prediction`); ``calibration.json`` then holds the
 whole predicted front and which candidate was chosen (20–60 s on a 2-core CPU: one joint fitted Q evaluation).
+Under a task-advantage budget (``fusion.budget``: a number, or ``auto``, the default, where no candidate is predicted
+within ``retention_budget``) the budget keeps the retention at run time, and the candidate with the largest predicted
+adherence is chosen whatever its predicted retention (:func:`guarded_by_budget`).
 ``select: rules`` keeps the rules' own setting without a prediction. With ``fusion.intent_values: auto`` (the default)
 the front holds every candidate twice, on the trained model's values and on their continuation under the task policy
 (fitted once), and the choice names which the fusion reads (2–4 minutes).
@@ -48,6 +51,7 @@ from torchrl_fusion.pipeline.wishes import wish_targets
 __all__ = [
     "CALIBRATION_FILE",
     "budget_floor_of",
+    "guarded_by_budget",
     "calibrate_run",
     "predicted_choice",
     "prediction_gamma_of",
@@ -125,6 +129,8 @@ def _inputs(config: dict, run) -> dict:
     if values != "rudder":  # only then: earlier calibrations keep their inputs
         inputs["intent_values"] = values
         inputs["continuation_updates"] = config["fusion"]["continuation_updates"]
+    if config["fusion"].get("budget") is not None and _rules(config)["select"] == "predicted":
+        inputs["budget"] = config["fusion"]["budget"]  # only then: calibrations without a budget keep their inputs
     window = intent_window(config)
     if window is not None:  # only then: calibrations of whole-episode runs keep their inputs
         inputs["intent_window"] = window
@@ -196,7 +202,20 @@ def predicted_choice(config: dict, episodes, task_module, intent, budget: float,
         fitting=_fitting(config, updates),
         **rules,
     )
-    return (front, *choose_by_prediction(front, budget))
+    chosen, within = choose_by_prediction(front, budget)
+    if guarded_by_budget(config, within):  # retention is then the task-advantage budget's to keep
+        chosen, _ = choose_by_prediction(front, budget, guarded=True)
+    return front, chosen, within
+
+
+def guarded_by_budget(config: dict, within_budget: bool) -> bool:
+    """Whether the fusion runs under a task-advantage budget after a predicted selection whose unguarded choice was
+    ``within_budget``: always for a number in ``fusion.budget``; for ``auto`` (the default) exactly when no candidate
+    was predicted to keep ``fusion.calibration.retention_budget`` — the budget then keeps the retention the prediction
+    cannot vouch for, at ``retention_budget``, and the most wish-following candidate is chosen
+    (:func:`~torchrl_fusion.calibration.choose_by_prediction` with ``guarded=True``)."""
+    budget = config["fusion"].get("budget")
+    return budget is not None and (budget != "auto" or not within_budget)
 
 
 def _fitting(config: dict, updates: int) -> dict:
@@ -252,7 +271,11 @@ def calibrate_run(config: dict) -> dict:
     }
     if select == "predicted":
         front, chosen, within = predicted_choice(config, episodes, task_module, intent, budget, updates)
+        guarded = guarded_by_budget(config, within)
         payload["settings"] = chosen.settings
+        if guarded:  # the task-advantage budget the fusion runs under
+            auto = config["fusion"]["budget"] == "auto"
+            payload["budget"] = min(float(budget), 1.0) if auto else float(config["fusion"]["budget"])
         if chosen.intent_values is not None:
             payload["intent_values"] = chosen.intent_values
         payload["selection"] = {
@@ -263,6 +286,7 @@ def calibrate_run(config: dict) -> dict:
             "prediction_horizon": selection["prediction_horizon"],
             "adherence_estimator": selection["adherence_estimator"],
             "within_budget": within,
+            "guarded_by_budget": guarded,
             "chosen": front.index(chosen),
             "front": [candidate.to_dict() for candidate in front],
         }
@@ -342,9 +366,13 @@ def resolve_fusion(config: dict) -> tuple[dict, dict]:
             f"fusion.t_min = {settings['t_min']:.4g} ({sources['t_min']}) exceeds fusion.t_max = "
             f"{settings['t_max']:.4g} ({sources['t_max']}); give both, or neither."
         )
-    if fusion.get("budget") is not None:
+    if fusion.get("budget") == "auto":  # a budget where the calibration's front chose one (guarded_by_budget)
+        resolved["fusion"]["budget"] = (calibration or {}).get("budget")
+        if resolved["fusion"]["budget"] is not None:
+            sources["budget"] = "calibrated: no candidate predicted within the retention budget"
+    if resolved["fusion"].get("budget") is not None:
         resolved["fusion"]["budget_floor"], sources["budget_floor"] = budget_floor_of(config)
-    extra = [name for name in ("intent_values", "budget_floor") if name in sources]
+    extra = [name for name in ("intent_values", "budget", "budget_floor") if name in sources]
     names = (*FUSION_SETTINGS, *extra)
     return resolved, {"settings": {name: sources[name] for name in names}, "calibration": calibration}
 

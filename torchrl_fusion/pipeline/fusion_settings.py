@@ -30,6 +30,11 @@ def intent_window(config: dict) -> int | None:
     return config["intent"].get("snippet_length") if window == "snippet" else window
 
 
+def _resolved_budget(budget) -> float | None:
+    """``fusion.budget`` of a resolved config: ``auto`` is left there only where no calibration chose a budget."""
+    return None if budget in (None, "auto") else float(budget)
+
+
 @dataclass(frozen=True)
 class FusionSettings:
     """The fusion settings of one run, resolved: the temperatures, the schedule, the operator and the intent window.
@@ -91,7 +96,7 @@ class FusionSettings:
             static_temperature=float(static if static is not None else fusion["t_max"] / 2),
             operator=fusion["operator"],
             intent_window=intent_window(config),
-            budget=None if fusion.get("budget") is None else float(fusion["budget"]),
+            budget=_resolved_budget(fusion.get("budget")),
             budget_floor=float(fusion.get("budget_floor") or 0.0),
             sources=dict(sources or {}),
         )

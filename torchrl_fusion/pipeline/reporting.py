@@ -160,6 +160,8 @@ def _calibration_summary(payload: dict | None) -> dict | None:
             **{k: selection[k] for k in ("select", "retention_budget", "within_budget")},
             "chosen": selection["front"][selection["chosen"]],
         }
+        if selection.get("guarded_by_budget"):  # only then: results evaluated without a budget keep their summary
+            summary["selection"]["guarded_by_budget"] = True
     if "intent_values" in payload:  # fusion.intent_values: auto, the values the front chose
         summary["intent_values"] = payload["intent_values"]
     return summary

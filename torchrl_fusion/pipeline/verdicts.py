@@ -259,10 +259,16 @@ def verdict_block(config: dict, evaluated: dict) -> list[str]:
         chosen = selection["chosen"]
         low, high = chosen["retention_interval"]
         mean, m_low, m_high = _interval(retention_per_seed(per_seed["dynamic"], per_seed["dqn"]))
+        guarded = selection.get("guarded_by_budget")
+        how = (
+            "the most wish-following candidate: the task-advantage budget keeps its retention"
+            if guarded
+            else (f"budget {selection['retention_budget']:g}")
+        )
         lines.append(
-            f"predicted before running (fusion.calibration.select=predicted, budget {selection['retention_budget']:g}): "
-            f"retention {chosen['retention']:.3f} [{low:.3f}, {high:.3f}] (fitted Q, bootstrap over stored episodes); "
-            f"measured {mean:.3f} [{m_low:.3f}, {m_high:.3f}]"
+            f"predicted before running (fusion.calibration.select=predicted, {how}): retention "
+            f"{chosen['retention']:.3f} [{low:.3f}, {high:.3f}] (fitted Q{' without the budget' if guarded else ''}, "
+            f"bootstrap over stored episodes); measured {mean:.3f} [{m_low:.3f}, {m_high:.3f}]"
         )
     return lines
 

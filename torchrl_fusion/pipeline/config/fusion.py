@@ -49,7 +49,8 @@ class CalibrationRules:
     eta_rule: str = DEFAULT_RULES["eta_rule"]  # zero | midpoint
     # "predicted" (the default): among the rules at other quantiles (calibration.CANDIDATE_QUANTILES), the one with the
     # largest predicted intent gain whose fitted-Q predicted retention keeps retention_budget at its interval's lower
-    # end, else the rules' own (calibration.choose_by_prediction). "rules": the rules' own setting above.
+    # end, else the rules' own (calibration.choose_by_prediction); with fusion.budget (which keeps the retention at
+    # run time) the largest predicted gain of all. "rules": the rules' own setting above.
     select: str = "predicted"
     retention_budget: float = 0.95
     fitted_updates: int = 3000  # the fitted Q evaluation's updates (calibration.fitted_policy_value(s))
@@ -137,10 +138,12 @@ class FusionConfig:
     # settings, select: rules, adherence_estimator: first_order).
     intent_values: str = "auto"
     continuation_updates: int = 3000
-    # A per-episode budget of task advantage (modules.TaskAdvantageBudget): null (off) or the share of the task's
-    # value over the floor the fused methods keep (0.95). budget_floor: a failed episode's value in Q's units; null:
-    # 0 without a score_floor in the wish's target, else the best discounted return of a stored episode that failed.
-    budget: Optional[float] = None
+    # A per-episode budget of task advantage (modules.TaskAdvantageBudget) for the fusing methods: the share of the
+    # task's value over the floor they keep (e.g. 0.95); "auto": calibration.retention_budget, where the predicted
+    # front holds no candidate predicted to keep it (pipeline.calibration.guarded_by_budget); null: none.
+    # budget_floor: a failed episode's value in Q's units; null: 0 without a score_floor in the wish's target, else
+    # the score floor spread over the longest stored episode (pipeline.calibration.budget_floor_of).
+    budget: Any = "auto"
     budget_floor: Optional[float] = None
 
     def __post_init__(self):
@@ -154,10 +157,13 @@ class FusionConfig:
             and (isinstance(window, bool) or not isinstance(window, int) or window < 1)
         ):
             raise ConfigError(f"fusion.intent_window must be 'snippet', null or a whole number >= 1, got {window!r}.")
-        if self.budget is not None and not 0.0 <= self.budget <= 1.0:
-            raise ConfigError(
-                f"fusion.budget must lie in [0, 1] (the share of the task's value kept) or be null, got {self.budget}."
-            )
+        budget = self.budget
+        if budget is not None and budget != "auto":
+            if isinstance(budget, bool) or not isinstance(budget, (int, float)) or not 0.0 <= budget <= 1.0:
+                raise ConfigError(
+                    f"fusion.budget must be 'auto', null or a number in [0, 1] (the share of the task's value kept), "
+                    f"got {budget!r}."
+                )
         _finite("fusion", budget_floor=self.budget_floor)
         _finite("fusion", t_task=self.t_task, t_min=self.t_min, t_max=self.t_max, eta=self.eta, slope=self.slope)
         for name in ("t_task", "t_min", "t_max", "slope", "static_temperature"):
