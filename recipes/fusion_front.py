@@ -24,7 +24,12 @@ import time
 from pathlib import Path
 
 from torchrl_fusion.pipeline import load_config
-from torchrl_fusion.pipeline.calibration import guarded_by_budget, predicted_choice, prediction_gamma_of
+from torchrl_fusion.pipeline.calibration import (
+    guarded_by_budget,
+    predicted_choice,
+    prediction_gamma_of,
+    reward_density,
+)
 from torchrl_fusion.pipeline.cli import recipe_main
 from torchrl_fusion.pipeline.fusion_intent import calibration_inputs
 
@@ -116,7 +121,7 @@ def main() -> None:
             f"{s['t_max']:.4g} | {s['slope']:.4g} | {candidate.intent_gain:.4g} | {value}{candidate.overturned:.3f} | "
             f"{candidate.retention:.3f} [{low:.3f}, {high:.3f}] | {mark} |"
         )
-    if guarded_by_budget(config, within):
+    if guarded_by_budget(config, within, reward_density(episodes)):
         how = (
             "no candidate keeps it with confidence (its interval's lower end), so"
             if not within

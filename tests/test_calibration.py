@@ -12,7 +12,7 @@ from test_pipeline import TINY_GRID
 from torchrl_fusion.calibration import calibrate_fusion, stored_action_values
 from torchrl_fusion.modules.intent import IntentLSTM
 from torchrl_fusion.pipeline import load_config, train_intent, train_task
-from torchrl_fusion.pipeline.calibration import CALIBRATION_FILE, calibrate_run, resolve_fusion, resolve_fusion_settings
+from torchrl_fusion.pipeline.calibration import CALIBRATION_FILE, calibrate_run, resolve_fusion
 from torchrl_fusion.pipeline.config import ConfigError, apply_overrides
 from torchrl_fusion.testing import tabular_q_module
 
@@ -233,6 +233,7 @@ def test_pipeline_calibration_steps_no_env_and_is_cached(trained_run, monkeypatc
         "intent_values",  # auto, the default: the front compares the continuation values too
         "continuation_updates",
         "budget",  # auto, the default: a task-advantage budget where no candidate is predicted within the retention one
+        "dense_rewards",  # ... and the task rewards most stored steps
     }
     assert saved["selection"]["select"] == "predicted"
     # Reused without the storage while the checkpoints are unchanged; recomputed (and refused without it) otherwise.
@@ -317,16 +318,17 @@ def test_predicted_selection_chooses_the_most_wishful_candidate_within_budget(tr
     strict = calibrate_run(apply_overrides(config, ["fusion.calibration.retention_budget=1.5", "fusion.budget=null"]))
     assert strict["settings"] == pytest.approx(rules) and strict["selection"]["within_budget"] is False
     assert "budget" not in strict and strict["selection"]["guarded_by_budget"] is False
-    # With fusion.budget=auto (the default) the task-advantage budget keeps the retention the prediction cannot
-    # vouch for (at the retention budget, at most 1), and the most wish-following candidate is chosen.
-    guarded = calibrate_run(apply_overrides(config, ["fusion.calibration.retention_budget=1.5"]))
-    assert guarded["budget"] == 1.0 and guarded["selection"]["guarded_by_budget"] is True
+    # fusion.budget=auto (the default) on the grid, whose reward comes at the target alone: no budget either.
+    sparse = calibrate_run(apply_overrides(config, ["fusion.calibration.retention_budget=1.5"]))
+    assert sparse["selection"]["reward_density"] < 0.5 and sparse["selection"]["guarded_by_budget"] is False
+    assert sparse["settings"] == pytest.approx(rules) and "budget" not in sparse
+    # A budget asked for: it keeps the retention, and the most wish-following candidate is chosen.
+    guarded = calibrate_run(apply_overrides(config, ["fusion.calibration.retention_budget=1.5", "fusion.budget=0.9"]))
+    assert guarded["budget"] == 0.9 and guarded["selection"]["guarded_by_budget"] is True
     guarded_front = guarded["selection"]["front"]
     assert guarded_front[guarded["selection"]["chosen"]]["intent_value"] == max(
         c["intent_value"] for c in guarded_front
     )
-    resolved = resolve_fusion_settings(apply_overrides(config, ["fusion.calibration.retention_budget=1.5"]))
-    assert resolved.budget == 1.0 and resolved.sources["budget"].startswith("calibrated")
     # Its inputs differ from the rules' (a cached rules calibration is not reused for it, nor the reverse).
     assert (
         payload["inputs"]["rules"]["select"] == "predicted"

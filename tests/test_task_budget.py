@@ -153,3 +153,32 @@ def test_the_budget_floor_is_explicit_zero_or_the_score_floor_valued_over_the_lo
     assert floor == pytest.approx(-20 / longest * (1 - 0.9**longest) / (1 - 0.9))
     with pytest.raises(ConfigError, match="give fusion.budget_floor"):
         budget_floor_of(load_config("quickstart", [*base, wish, f"run.dir={tmp_path / 'empty'}"]))
+
+
+@pytest.mark.parametrize(
+    ("budget", "within", "density", "guarded"),
+    [
+        (None, False, 1.0, False),  # no budget asked for
+        (0.9, True, 0.0, True),  # a number always guards
+        ("auto", True, 1.0, False),  # a candidate is predicted within the retention budget: trust the prediction
+        ("auto", False, 1.0, True),  # none is, and the task rewards every step: the budget keeps the retention
+        ("auto", False, 0.06, False),  # none is, but the reward comes at the end alone (the grid): no budget
+    ],
+)
+def test_when_auto_runs_under_the_budget(budget, within, density, guarded):
+    from torchrl_fusion.pipeline.calibration import guarded_by_budget
+
+    assert guarded_by_budget({"fusion": {"budget": budget}}, within, density) is guarded
+
+
+def test_the_reward_density_counts_valid_steps_only():
+    from torchrl_fusion.pipeline.calibration import reward_density
+
+    episodes = TensorDict(
+        {
+            "next": {"reward": torch.tensor([[[1.0], [0.0], [0.0]], [[-1.0], [-1.0], [5.0]]])},
+            "mask": torch.tensor([[True, True, False], [True, True, True]]),
+        },
+        [2, 3],
+    )
+    assert reward_density(episodes) == pytest.approx(4 / 5)

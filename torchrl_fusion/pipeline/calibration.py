@@ -13,7 +13,7 @@ fitted-Q predicted retention keeps ``fusion.calibration.retention_budget`` at it
 rules' own setting (:func:`~torchrl_fusion.calibration.choose_by_prediction`); ``calibration.json`` then holds the
 whole predicted front and which candidate was chosen (20–60 s on a 2-core CPU: one joint fitted Q evaluation).
 Under a task-advantage budget (``fusion.budget``: a number, or ``auto``, the default, where no candidate is predicted
-within ``retention_budget``) the budget keeps the retention at run time, and the candidate with the largest predicted
+within ``retention_budget`` and the task rewards most stored steps) the budget keeps the retention at run time, and the candidate with the largest predicted
 adherence is chosen whatever its predicted retention (:func:`guarded_by_budget`).
 ``select: rules`` keeps the rules' own setting without a prediction. With ``fusion.intent_values: auto`` (the default)
 the front holds every candidate twice, on the trained model's values and on their continuation under the task policy
@@ -52,6 +52,7 @@ __all__ = [
     "CALIBRATION_FILE",
     "budget_floor_of",
     "guarded_by_budget",
+    "reward_density",
     "calibrate_run",
     "predicted_choice",
     "prediction_gamma_of",
@@ -131,6 +132,8 @@ def _inputs(config: dict, run) -> dict:
         inputs["continuation_updates"] = config["fusion"]["continuation_updates"]
     if config["fusion"].get("budget") is not None and _rules(config)["select"] == "predicted":
         inputs["budget"] = config["fusion"]["budget"]  # only then: calibrations without a budget keep their inputs
+        if inputs["budget"] == "auto":
+            inputs["dense_rewards"] = DENSE_REWARDS
     window = intent_window(config)
     if window is not None:  # only then: calibrations of whole-episode runs keep their inputs
         inputs["intent_window"] = window
@@ -203,19 +206,36 @@ def predicted_choice(config: dict, episodes, task_module, intent, budget: float,
         **rules,
     )
     chosen, within = choose_by_prediction(front, budget)
-    if guarded_by_budget(config, within):  # retention is then the task-advantage budget's to keep
+    if guarded_by_budget(config, within, reward_density(episodes)):  # retention is then the budget's to keep
         chosen, _ = choose_by_prediction(front, budget, guarded=True)
     return front, chosen, within
 
 
-def guarded_by_budget(config: dict, within_budget: bool) -> bool:
+DENSE_REWARDS = 0.5
+"""``fusion.budget: auto`` guards a run only where at least this share of the stored steps carries a task reward."""
+
+
+def reward_density(episodes) -> float:
+    """The share of the stored (valid) steps of ``episodes`` whose task reward is not zero."""
+    reward = episodes.get(("next", "reward")).reshape(*episodes.shape)
+    mask = episodes.get("mask")
+    return float((reward[mask] != 0).float().mean()) if mask.any() else 0.0
+
+
+def guarded_by_budget(config: dict, within_budget: bool, density: float) -> bool:
     """Whether the fusion runs under a task-advantage budget after a predicted selection whose unguarded choice was
-    ``within_budget``: always for a number in ``fusion.budget``; for ``auto`` (the default) exactly when no candidate
-    was predicted to keep ``fusion.calibration.retention_budget`` — the budget then keeps the retention the prediction
-    cannot vouch for, at ``retention_budget``, and the most wish-following candidate is chosen
-    (:func:`~torchrl_fusion.calibration.choose_by_prediction` with ``guarded=True``)."""
+    ``within_budget``, on stored episodes whose steps carry a task reward at ``density``
+    (:func:`reward_density`): always for a number in ``fusion.budget``; for ``auto`` (the default) exactly when no
+    candidate was predicted to keep ``fusion.calibration.retention_budget`` *and* the task rewards most steps
+    (:data:`DENSE_REWARDS`) — the budget then keeps the retention the prediction cannot vouch for, at
+    ``retention_budget``, and the most wish-following candidate is chosen
+    (:func:`~torchrl_fusion.calibration.choose_by_prediction` with ``guarded=True``). The budget bounds the task's
+    *discounted* value; where the reward comes at the end alone (the grid's target, Pong's points) that value counts
+    the time a success takes, which the score does not, and the budget would refuse detours that cost no score."""
     budget = config["fusion"].get("budget")
-    return budget is not None and (budget != "auto" or not within_budget)
+    if budget is None:
+        return False
+    return budget != "auto" or (not within_budget and density >= DENSE_REWARDS)
 
 
 def _fitting(config: dict, updates: int) -> dict:
@@ -271,7 +291,8 @@ def calibrate_run(config: dict) -> dict:
     }
     if select == "predicted":
         front, chosen, within = predicted_choice(config, episodes, task_module, intent, budget, updates)
-        guarded = guarded_by_budget(config, within)
+        density = reward_density(episodes)
+        guarded = guarded_by_budget(config, within, density)
         payload["settings"] = chosen.settings
         if guarded:  # the task-advantage budget the fusion runs under
             auto = config["fusion"]["budget"] == "auto"
@@ -287,6 +308,7 @@ def calibrate_run(config: dict) -> dict:
             "adherence_estimator": selection["adherence_estimator"],
             "within_budget": within,
             "guarded_by_budget": guarded,
+            "reward_density": round(density, 4),
             "chosen": front.index(chosen),
             "front": [candidate.to_dict() for candidate in front],
         }
