@@ -24,14 +24,10 @@ import time
 from pathlib import Path
 
 from torchrl_fusion.pipeline import load_config
-from torchrl_fusion.pipeline.calibration import (
-    guarded_by_budget,
-    predicted_choice,
-    prediction_gamma_of,
-    reward_density,
-)
+from torchrl_fusion.pipeline.calibration import predicted_choice, prediction_gamma_of
 from torchrl_fusion.pipeline.cli import recipe_main
 from torchrl_fusion.pipeline.fusion_intent import calibration_inputs
+from torchrl_fusion.pipeline.task_budget import guarded_by_budget, reward_density
 
 
 def _plot(front, chosen, budget: float, title: str, path: Path, fitted: bool) -> None:

@@ -137,8 +137,8 @@ def test_the_budget_floor_is_explicit_zero_or_the_score_floor_valued_over_the_lo
     from torchrl_fusion.data import TrajectoryStorage
     from torchrl_fusion.envs import GridNavigationEnv
     from torchrl_fusion.pipeline import load_config
-    from torchrl_fusion.pipeline.calibration import budget_floor_of
     from torchrl_fusion.pipeline.config import ConfigError
+    from torchrl_fusion.pipeline.task_budget import budget_floor_of
 
     storage = TrajectoryStorage(1_000, tmp_path / "run" / "trajectories")
     for seed, steps in ((0, 12), (1, 20)):
@@ -166,13 +166,13 @@ def test_the_budget_floor_is_explicit_zero_or_the_score_floor_valued_over_the_lo
     ],
 )
 def test_when_auto_runs_under_the_budget(budget, within, density, guarded):
-    from torchrl_fusion.pipeline.calibration import guarded_by_budget
+    from torchrl_fusion.pipeline.task_budget import guarded_by_budget
 
     assert guarded_by_budget({"fusion": {"budget": budget}}, within, density) is guarded
 
 
 def test_the_reward_density_counts_valid_steps_only():
-    from torchrl_fusion.pipeline.calibration import reward_density
+    from torchrl_fusion.pipeline.task_budget import reward_density
 
     episodes = TensorDict(
         {

@@ -19,8 +19,9 @@ from tensordict import TensorDictBase, unravel_key
 from tensordict.nn import TensorDictModule
 from torch import nn
 from torchrl.data import LazyTensorStorage, TensorDictReplayBuffer
-from torchrl.envs.transforms import Transform
+from torchrl.envs.transforms import Compose, Transform
 
+from torchrl_fusion.calibration.member_replay import ExpandMembers
 from torchrl_fusion.calibration.policy_value import _fit_policy_value
 from torchrl_fusion.calibration.transitions import _check_policies, _several_rewards, _transitions
 from torchrl_fusion.objectives.fitted_q import FittedQEvaluationLoss
@@ -321,7 +322,7 @@ def fitted_policy_values(
     target_policy = data.get(("next", "target_policy"))  # [N, P (or P·fits), n]
     if several:  # [N, 1 (policies), R]: each reward broadcast over the policies
         data.set(("next", "reward"), data.get(("next", "reward")).reshape(data.shape[0], 1, len(rewards)))
-    data = data.exclude(("next", "target_policy")).unsqueeze(1).expand(data.shape[0], members).contiguous()
+    data = data.exclude(("next", "target_policy"))  # stored once; ExpandMembers gives each sample its members
     if share_policies:
         target_policy = target_policy.unsqueeze(1).expand(-1, members, -1, -1)  # [N, fits, P, n]
         if several:
@@ -329,9 +330,10 @@ def fitted_policy_values(
     elif several:
         target_policy = target_policy.unsqueeze(-2)  # [N, P·fits, 1, n]
     data.set(("next", "target_policy"), target_policy.contiguous())
+    expand = ExpandMembers(members, per_member=[("next", "target_policy")])
     replay = TensorDictReplayBuffer(
         storage=LazyTensorStorage(data.shape[0]),  # _fit_policy_value sizes each draw
-        transform=RandomStepsToGo(horizon) if horizon is not None else None,
+        transform=Compose(expand, RandomStepsToGo(horizon)) if horizon is not None else expand,
     )
     replay.extend(data)
     heads = (*((num_policies,) if share_policies else ()), *((len(rewards),) if several else ()))

@@ -141,9 +141,9 @@ class FusionConfig:
     # A per-episode budget of task advantage (modules.TaskAdvantageBudget) for the fusing methods: the share of the
     # task's value over the floor they keep (e.g. 0.95); "auto": calibration.retention_budget, where the predicted
     # front holds no candidate predicted to keep it and the task rewards most stored steps
-    # (pipeline.calibration.guarded_by_budget); null: none.
+    # (pipeline.task_budget.guarded_by_budget); null: none.
     # budget_floor: a failed episode's value in Q's units; null: 0 without a score_floor in the wish's target, else
-    # the score floor spread over the longest stored episode (pipeline.calibration.budget_floor_of).
+    # the score floor spread over the longest stored episode (pipeline.task_budget.budget_floor_of).
     budget: Any = "auto"
     budget_floor: Optional[float] = None
 
