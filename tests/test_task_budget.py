@@ -182,3 +182,21 @@ def test_the_reward_density_counts_valid_steps_only():
         [2, 3],
     )
     assert reward_density(episodes) == pytest.approx(4 / 5)
+
+
+def test_a_calibrated_budget_and_its_floor_resolve_without_the_storage(tmp_path, monkeypatch):
+    """``fusion.budget: auto``: the budget the calibration chose and the floor it valued from the stored episodes are
+    read back from its payload, so a run published without its trajectory storage evaluates under them."""
+    from torchrl_fusion.pipeline import calibration, load_config
+
+    settings = {"t_task": 0.1, "t_min": 0.2, "t_max": 0.4, "eta": 0.0, "slope": 1.0}
+    payload = {"settings": settings, "budget": 0.95, "budget_floor": {"value": -63.4, "source": "stored episodes"}}
+    monkeypatch.setattr(calibration, "calibrate_run", lambda config: payload)
+    config = load_config("quickstart", [f"run.dir={tmp_path / 'published'}"])  # no storage there
+    resolved = calibration.resolve_fusion_settings(config)
+    assert (resolved.budget, resolved.budget_floor) == (0.95, -63.4)
+    assert resolved.sources["budget"].startswith("calibrated") and resolved.sources["budget_floor"] == "stored episodes"
+    explicit = calibration.resolve_fusion_settings(
+        load_config("quickstart", [f"run.dir={tmp_path}", "fusion.budget_floor=-1"])
+    )
+    assert explicit.budget_floor == -1.0 and explicit.sources["budget_floor"] == "explicit"

@@ -267,6 +267,8 @@ def calibrate_run(config: dict) -> dict:
         if guarded:  # the task-advantage budget the fusion runs under
             auto = config["fusion"]["budget"] == "auto"
             payload["budget"] = min(float(budget), 1.0) if auto else float(config["fusion"]["budget"])
+            # Valued now, while the storage is here: a run published without it still evaluates.
+            payload["budget_floor"] = dict(zip(("value", "source"), budget_floor_of(config)))
         if chosen.intent_values is not None:
             payload["intent_values"] = chosen.intent_values
         payload["selection"] = {
@@ -331,7 +333,11 @@ def resolve_fusion(config: dict) -> tuple[dict, dict]:
         if resolved["fusion"]["budget"] is not None:
             sources["budget"] = "calibrated: no candidate predicted within the retention budget"
     if resolved["fusion"].get("budget") is not None:
-        resolved["fusion"]["budget_floor"], sources["budget_floor"] = budget_floor_of(config)
+        cached = (calibration or {}).get("budget_floor")
+        if fusion.get("budget_floor") is None and cached is not None:  # valued with the stored episodes
+            resolved["fusion"]["budget_floor"], sources["budget_floor"] = float(cached["value"]), cached["source"]
+        else:
+            resolved["fusion"]["budget_floor"], sources["budget_floor"] = budget_floor_of(config)
     extra = [name for name in ("intent_values", "budget", "budget_floor") if name in sources]
     names = (*FUSION_SETTINGS, *extra)
     return resolved, {"settings": {name: sources[name] for name in names}, "calibration": calibration}
