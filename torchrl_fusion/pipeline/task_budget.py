@@ -43,7 +43,7 @@ def budget_floor_of(config: dict) -> tuple[float, str]:
     return of an episode that fails the task, a time-out without success — its discounted value when the floor's
     return is spread evenly over the longest stored episode's ``L`` steps, ``floor / L · (1 − γ^L) / (1 − γ)``
     (``"stored episodes"``): exact for a task that pays the same every step until it times out (CliffWalking's −1 a
-    step for 100 steps: −63.4 at γ = 0.99, where the undiscounted −100 would double the budget).
+    step for 100 steps: −63.4 at γ = 0.99, where the undiscounted −100 would raise its budget by 70 %).
 
     Raises:
         ConfigError: a score floor, but no stored episode (or no storage) to read ``L`` from.
