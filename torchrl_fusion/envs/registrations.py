@@ -26,7 +26,7 @@ from torchrl_fusion.envs.registration import (
 )
 from torchrl_fusion.envs.render import GridRenderer, HighwayRenderer, PongRenderer
 
-__all__ = ["GridCNN", "GridCellOneHot", "grid", "highway", "legacy_registration", "pong"]
+__all__ = ["GridCNN", "GridCellOneHot", "grid", "highway", "pong"]
 
 # This project's target for dynamic fusion (beyond the paper), per wish: the adherence metrics and, for each,
 # the share of the DQN → best-adhering-baseline gap to close ("gap") or an absolute floor ("at_least"); and the
@@ -230,17 +230,3 @@ def highway(config: dict | None = None, speed_limit: float = HIGHWAY_LANES.speed
             "mixed": {"adherence": {**lanes, "undesired_lane_visits": _GAP}, "score_ratio": 0.95},
         },
     )
-
-
-def legacy_registration(env: dict) -> dict:
-    """The ``env.registration`` node of a 0.1 env section (``name``, ``observation`` and an ``<name>`` options node),
-    which it removes from ``env``: how checkpoints trained before the registrations keep comparing with today's
-    configs (:func:`~torchrl_fusion.pipeline.run.upgrade_legacy_config`)."""
-    name = env.pop("name")
-    observation = env.pop("observation", "coordinates")
-    options = {built_in: env.pop(built_in, None) for built_in in ("grid", "pong", "highway")}[name] or {}
-    if name == "grid":
-        options = {**options, "observation": observation}
-    elif name == "highway":
-        options = {"config": options or None}
-    return {"_target_": f"{__name__}.{name}", **options}

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import contextlib
-import copy
 import fcntl
 import functools
 import os
@@ -25,7 +24,6 @@ __all__ = [
     "load_state_dict_checked",
     "locked_stage",
     "seed_everything",
-    "upgrade_legacy_config",
 ]
 
 # Settings that change how a stage is run, checkpointed or logged, not what it learns.
@@ -46,54 +44,6 @@ def env_interface(config: dict) -> dict:
     reg = registration(config).probe()
     key = reg.observation_key
     return {"env": reg.name, "observation": key if isinstance(key, str) else list(key), "num_actions": reg.num_actions}
-
-
-_RUDDER_DEFAULTS = {"delta": 3, "main_weight": 1.0, "continuous_weight": 0.1, "lookahead_weight": 0.1}
-
-
-def upgrade_legacy_config(config: dict) -> dict:
-    """A config saved by torchrl_fusion 0.1 (before the hydra schema) in today's layout, for comparisons.
-
-    0.1 named the env (``env.name`` + an ``env.<name>`` options node), gave the loss as ``intent.loss.target`` with
-    RUDDER's keyword arguments spelled out, shaping as ``{term: <path>, scale}``, Highway's speed limit as
-    ``intent.speed_limit`` and a user's fusion operator's arguments as ``fusion.operator_kwargs``. Checkpoints keep
-    the config they were trained with, so this is how the committed ones stay loadable; today's configs pass unchanged.
-    """
-    env = config.get("env", {})
-    if "name" not in env:
-        return config
-    config = copy.deepcopy(config)
-    from torchrl_fusion.envs.registrations import legacy_registration
-
-    env = config["env"]
-    env["registration"] = legacy_registration(env)
-    task = config.get("task", {})
-    shaping = task.get("shaping")
-    if isinstance(shaping, dict) and "term" in shaping and "_target_" not in shaping:
-        task["shaping"] = {
-            "_target_": "torchrl_fusion.transforms.RewardShaping",
-            "term": {"_target_": shaping["term"], "_partial_": True},
-            "scale": shaping.get("scale", 1.0),
-        }
-    intent = config.get("intent", {})
-    loss = intent.get("loss")
-    if isinstance(loss, dict) and "target" in loss:
-        loss = dict(loss)
-        target = loss.pop("target")
-        if target == "torchrl_fusion.objectives.RUDDERLoss":
-            loss = {k: v for k, v in loss.items() if _RUDDER_DEFAULTS.get(k, object()) != v}
-        intent["loss"] = {"_target_": target, **loss}
-    speed_limit = intent.pop("speed_limit", None)
-    if speed_limit is not None:
-        from torchrl_fusion.feedback import MODES
-
-        terms = [{"signal": signal, "weight": weight} for signal, weight in MODES[intent["mode"]].items()]
-        intent["wish"] = terms + [{"signal": "speed", "above": speed_limit, "weight": -1.0}]
-    fusion = config.get("fusion", {})
-    kwargs = fusion.pop("operator_kwargs", None)
-    if kwargs and isinstance(fusion.get("operator"), str) and "." in fusion["operator"]:
-        fusion["operator"] = {"_target_": fusion["operator"], **kwargs}
-    return config
 
 
 def load_state_dict_checked(module: torch.nn.Module, state: dict, what: str) -> None:
@@ -315,7 +265,7 @@ class RunDirectory:
             ) from None
         if not isinstance(payload, dict) or payload.get("stage") != stage:
             raise CheckpointDamaged(f"{path} is not a {stage!r} checkpoint.")
-        payload["config"] = upgrade_legacy_config(payload.get("config", {}))
+        payload.setdefault("config", {})
         saved, current = payload.get("env_interface"), env_interface(self.config)
         if saved is not None and saved != current:
             raise ValueError(f"{path} was trained for {saved} but the current config describes {current}.")
@@ -344,9 +294,7 @@ class RunDirectory:
                     f"training this run's own in {self.path}."
                 )
             return None
-        state = payload["state"]
-        legacy = {"labelled_episodes": state["labelled_episodes"]} if "labelled_episodes" in state else {}
-        return {**legacy, **state.get("summary", {}), "resumed": True, "from": str(path.parents[1])}
+        return {**payload["state"].get("summary", {}), "resumed": True, "from": str(path.parents[1])}
 
     def load_trained(self, stage: str) -> dict:
         """The state of a finished ``stage``, checked against the current config's ``stage`` section.
