@@ -239,6 +239,8 @@ def test_pong_pipeline_smoke(tmp_path):
             "evaluate.seeds=1",
             "evaluate.episodes=2",
             "evaluate.num_envs=2",
+            "fusion.calibration.fitted_updates=60",  # the predicted front at a test's scale (3000 updates by default)
+            "fusion.continuation_updates=60",  # the continuation values the front compares (intent_values: auto)
         ],
     )
     summary = run_pipeline(config, log=lambda *_: None)
@@ -363,6 +365,10 @@ def test_grid_pixels_pipeline_with_the_vae(tmp_path):
             "task.eval_every=100",
             "evaluate.methods=[dqn,dynamic]",
             "evaluate.seeds=1",
+            # The predicted front on frames, with one source of intent values and one fit per policy (auto's
+            # continuation and the fits' spread are test_calibration's and the grid run's to cover).
+            "fusion.intent_values=rudder",
+            "fusion.calibration.prediction_fits=1",
         ],
     )
     summary = run_pipeline(config, log=lambda *_: None)
