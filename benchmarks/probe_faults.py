@@ -423,9 +423,8 @@ def probes() -> list[Probe]:
         "reproduce: no such table": [
             python,
             str(REPO / "recipes/reproduce.py"),
-            "--only",
-            "nosuchtable",
-            "--no-evaluate",
+            "reproduce.only=[nosuchtable]",
+            "reproduce.evaluate=false",
         ],
         "export_episodes: no such run": [
             python,

@@ -4,7 +4,7 @@ Usage: python recipes/prediction_coverage.py [--fronts results/prediction] [--ou
 
 Reads committed files only (no model, no environment step): each pair below is a predicted front
 (``recipes/fusion_front.py ... --json``) and the evaluation of some of its candidates on tuning seeds
-(``recipes/tune_fusion.py ... --out``, with a DQN row). A measured candidate is matched to its front's candidate by its
+(``recipes/tune_fusion.py ... tune.out=FILE``, with a DQN row). A measured candidate is matched to its front's candidate by its
 ``T_min``, ``T_max`` and slope; its measured retention is its mean score over the DQN's mean score on the same seeds.
 Prints a markdown table, the share of candidates whose measured retention lies in the predicted interval, the error
 and rank correlation of the predictions, and how often the budget's reading (the interval's lower end at 0.95) agrees

@@ -155,13 +155,13 @@ def test_what_hydra_itself_would_call_is_checked_before_hydra_runs(tmp_path, nod
     """Hydra instantiates ``hydra.callbacks`` and configures logging from ``hydra.job_logging`` before the task
     function (and so before the slots' checks): the stage recipes compose the config as ``hydra.main`` will and refuse
     those first. Overrides on the command line are composed the same way."""
-    from torchrl_fusion.pipeline.cli import _check_hydra_node
+    from torchrl_fusion.pipeline.hydra_checks import check_hydra_command
 
     victim = _victim(tmp_path)
     with pytest.raises(ConfigError, match="builtins.open' is not allowed here"):
-        _check_hydra_node(_their_config(tmp_path, node.format(victim=victim)), "config", "recipes/train_task.py")
+        check_hydra_command(_their_config(tmp_path, node.format(victim=victim)), "config", "recipes/train_task.py")
     with pytest.raises(ConfigError, match=r"hydra.callbacks.x: .builtins.open."):
-        _check_hydra_node(
+        check_hydra_command(
             [
                 "--config-name",
                 "quickstart",
@@ -176,7 +176,7 @@ def test_what_hydra_itself_would_call_is_checked_before_hydra_runs(tmp_path, nod
 
 def test_hydras_own_callbacks_and_logging_still_run(tmp_path):
     """A Hydra ``Callback`` class and Hydra's default logging (logging handler classes) pass; so does a sweep."""
-    from torchrl_fusion.pipeline.cli import _check_hydra_node
+    from torchrl_fusion.pipeline.hydra_checks import check_hydra_command
 
     for argv in (
         [
@@ -186,7 +186,7 @@ def test_hydras_own_callbacks_and_logging_still_run(tmp_path):
         ["--config-name", "quickstart", "-m", "fusion.t_max=0.25,0.5", "run.dir=runs/sweep_${fusion.t_max}"],
         _their_config(tmp_path, "  job_logging:\n    version: 1\n    root: null\n"),
     ):
-        _check_hydra_node(argv, "config", "recipes/train_task.py")
+        check_hydra_command(argv, "config", "recipes/train_task.py")
 
 
 def test_a_recipe_refuses_their_hydra_callback_in_one_line(tmp_path):
@@ -218,17 +218,17 @@ def test_a_recipe_refuses_their_hydra_callback_in_one_line(tmp_path):
 def test_what_hydra_cannot_compose_is_one_line(override, message):
     """Hydra's own error for an override it cannot merge was several lines ending in a HYDRA_FULL_ERROR hint; the
     stage recipes' composition check (which composes as ``hydra.main`` will) gives it as one ``ConfigError``."""
-    from torchrl_fusion.pipeline.cli import _check_hydra_node
+    from torchrl_fusion.pipeline.hydra_checks import check_hydra_command
 
     with pytest.raises(ConfigError, match=message) as err:
-        _check_hydra_node(["--config-name", "quickstart", override], "config", "recipes/train_task.py")
+        check_hydra_command(["--config-name", "quickstart", override], "config", "recipes/train_task.py")
     assert "\n" not in str(err.value)
 
 
 def test_a_python_tag_in_their_yaml_is_refused_in_one_line(tmp_path):
     """OmegaConf reads YAML safely (a ``!!python`` tag is never constructed); the refusal is one line, not yaml's
     traceback, in the stage recipes' check and in ``load_config``."""
-    from torchrl_fusion.pipeline.cli import _check_hydra_node
+    from torchrl_fusion.pipeline.hydra_checks import check_hydra_command
 
     marker = tmp_path / "ran"
     folder = tmp_path / "theirs"
@@ -237,7 +237,7 @@ def test_a_python_tag_in_their_yaml_is_refused_in_one_line(tmp_path):
         f"defaults:\n  - /quickstart@_here_\ntask:\n  seed: !!python/object/apply:os.system ['touch {marker}']\n"
     )
     with pytest.raises(ConfigError, match="could not determine a constructor for the tag"):
-        _check_hydra_node(["--config-dir", str(folder), "--config-name", "run"], "config", "recipes/train_task.py")
+        check_hydra_command(["--config-dir", str(folder), "--config-name", "run"], "config", "recipes/train_task.py")
     with pytest.raises(ConfigError, match="could not determine a constructor for the tag"):
         load_config(folder / "run.yaml")
     assert not marker.exists()

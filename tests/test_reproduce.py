@@ -171,7 +171,7 @@ def _write_task_table(results: Path, tables: list[str], **task) -> None:
 
 @pytest.mark.slow
 def test_reproduce_trains_once_and_regenerates_the_same_tables(tmp_path, monkeypatch):
-    """A task folder and a table that inherits it: --train, then an evaluation-only run gives identical tables."""
+    """A task folder and a table that inherits it: trained, then an evaluation-only run gives identical tables."""
     monkeypatch.chdir(tmp_path)
     results = tmp_path / "res"
     _write_task_table(results, ["task_run", "table"])
@@ -447,8 +447,8 @@ def test_the_committed_checkpoints_are_those_the_manifest_lists_and_hold_no_resu
 @pytest.mark.slow
 def test_trajectories_regenerate_by_one_command_checked_against_the_committed_policy(tmp_path, monkeypatch):
     """A fresh clone has no trajectory storage: ``regenerate_trajectories`` (``recipes/reproduce.py
-    --regenerate-trajectories``) collects it again, the same episodes bit for bit, and refuses — moving nothing — when
-    the retrained policy is not the committed one."""
+    reproduce.regenerate_trajectories=true``) collects it again, the same episodes bit for bit, and refuses — moving
+    nothing — when the retrained policy is not the committed one."""
     from torchrl_fusion.data import TrajectoryStorage
     from torchrl_fusion.reproduction import regenerate_trajectories
 

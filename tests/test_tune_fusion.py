@@ -20,22 +20,27 @@ def refused(monkeypatch, capsys, *args) -> str:
 def test_refuses_tuning_seeds_that_are_reported(monkeypatch, capsys):
     assert re.search(
         r"tuning seeds 108…110 overlap the seeds .* reports \(100…109\): \[108, 109\]",
-        refused(monkeypatch, capsys, GRID_RUN, "--seed", "108", "--seeds", "3"),
+        refused(monkeypatch, capsys, f"tune.config={GRID_RUN}", "tune.seed=108", "tune.seeds=3"),
     )
 
 
-def test_refuses_a_malformed_grid(monkeypatch, capsys):
+def test_refuses_a_malformed_grid_and_a_missing_seed(monkeypatch, capsys):
     assert re.search(
-        "--grid entries are SECTION.KEY=V1,V2",
-        refused(monkeypatch, capsys, GRID_RUN, "--seed", "900", "--grid", "fusion.t_max"),
+        r"tune.grid entries are section.key: \[values\], got fusion: \[\]",
+        refused(monkeypatch, capsys, f"tune.config={GRID_RUN}", "tune.seed=900", "tune.grid={fusion: []}"),
+    )
+    assert "tune.seed must be a tuning seed" in refused(monkeypatch, capsys, f"tune.config={GRID_RUN}")
+    # A setting of the runs is checked against the pipeline's schema, as a stage recipe checks it.
+    assert "did you mean fusion.t_max" in refused(
+        monkeypatch, capsys, f"tune.config={GRID_RUN}", "tune.seed=900", "fusion.t_mx=2"
     )
 
 
 def test_a_grid_on_the_committed_grid_run(monkeypatch, tmp_path, capsys):
     out = tmp_path / "tune.json"
     run_recipe(
-        monkeypatch, GRID_RUN, "--seed", "900", "--seeds", "2", "--episodes", "4",
-        "--grid", "fusion.t_max=0.5,1.0", "--baselines", "dqn", "--out", str(out),
+        monkeypatch, f"tune.config={GRID_RUN}", "tune.seed=900", "tune.seeds=2", "tune.episodes=4",
+        "tune.grid={fusion.t_max: [0.5, 1.0]}", "tune.baselines=[dqn]", f"tune.out={out}",
     )  # fmt: skip
     rows = json.loads(out.read_text())
     assert [r["setting"] for r in rows] == ["dqn", "fusion.t_max=0.5", "fusion.t_max=1.0"]

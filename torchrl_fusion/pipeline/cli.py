@@ -24,10 +24,27 @@ from collections.abc import Callable
 from dataclasses import dataclass
 
 from torchrl_fusion.data import ScoreFileError, StorageDamaged
-from torchrl_fusion.pipeline.config import CONFIG_SEARCH_PATH, ConfigError, user_labels_file, validate
+from torchrl_fusion.pipeline.config import (
+    CONFIG_SEARCH_PATH,
+    ConfigError,
+    PipelineConfig,
+    ReproduceConfig,
+    TuneConfig,
+    user_labels_file,
+    validate,
+)
 from torchrl_fusion.pipeline.run import CheckpointDamaged, RunDirectoryInUse
 
-__all__ = ["CONFIG_PATH", "Stage", "preflight", "print_summary", "recipe_main", "run_stage", "stage_main"]
+__all__ = [
+    "CONFIG_PATH",
+    "Stage",
+    "driver_main",
+    "preflight",
+    "print_summary",
+    "recipe_main",
+    "run_stage",
+    "stage_main",
+]
 
 CONFIG_PATH = CONFIG_SEARCH_PATH
 
@@ -264,72 +281,26 @@ def recipe_main(main) -> None:
         raise
 
 
-def _checked_values(node):
-    """The ``_target_``, ``()`` and ``class`` entries of a composed Hydra node, each resolved, in the node's shape
-    (nothing else is resolved: Hydra's own interpolations, ``${hydra:runtime...}``, are only set once it runs)."""
-    from omegaconf import DictConfig, ListConfig
+def _hydra_command(task, config_name: str, schema: type | None = None):
+    """``main()`` of a ``hydra.main`` recipe over the package's configs: the command line checked first
+    (:func:`~torchrl_fusion.pipeline.hydra_checks.check_hydra_command`; a refusal is one line, exit 2), then ``task``
+    called on the composed config."""
+    import hydra
 
-    if isinstance(node, ListConfig):
-        return [_checked_values(node._get_node(i)) for i in range(len(node))]
-    if not isinstance(node, DictConfig) or node._is_none():
-        return None
-    values = {}
-    for key in node.keys():
-        if key in ("_target_", "()", "class"):
-            try:
-                values[key] = node[key]
-            except Exception as err:  # an interpolation that does not resolve
-                raise ConfigError(f"{node._get_full_key(key)}: cannot be resolved to check it ({err}).") from None
-        else:
-            values[key] = _checked_values(node._get_node(key))
-    return values
+    from torchrl_fusion.pipeline.hydra_checks import check_hydra_command
 
+    task.__module__ = "__main__"  # hydra names the job after the calling script
+    hydra_main = hydra.main(config_path=CONFIG_PATH, config_name=config_name, version_base=None)(task)
 
-def _check_hydra_node(argv, config_name: str, calling_file: str) -> None:
-    """Composes the config as ``hydra.main`` will (its argument parser, config search path, ``--config-dir`` and run
-    mode, as ``hydra._internal.utils._run_hydra`` does in hydra-core 1.3) and checks what Hydra would call from its
-    ``hydra`` node. A config Hydra cannot compose (an override that does not parse or merge, a missing config) is
-    refused here in one line, as :func:`~torchrl_fusion.pipeline.load_config` refuses it."""
-    import os
+    def main() -> None:
+        try:
+            check_hydra_command(sys.argv[1:], config_name, sys.argv[0], CONFIG_PATH, schema or PipelineConfig)
+        except ConfigError as err:
+            print(f"error: {err}", file=sys.stderr)
+            sys.exit(2)
+        hydra_main()
 
-    import yaml
-    from hydra._internal.hydra import Hydra
-    from hydra._internal.utils import create_automatic_config_search_path, get_args_parser
-    from hydra.core.config_search_path import SearchPathQuery
-    from hydra.core.global_hydra import GlobalHydra
-    from hydra.errors import HydraException
-    from hydra.types import RunMode
-    from omegaconf.errors import OmegaConfBaseException
-
-    from torchrl_fusion.pipeline.config import composition_error
-    from torchrl_fusion.pipeline.targets import check_hydra_node
-
-    try:
-        args = get_args_parser().parse_args(argv)
-    except SystemExit:  # hydra.main prints its own usage error
-        return
-    search_path = create_automatic_config_search_path(calling_file, None, args.config_path or CONFIG_PATH)
-    if args.config_dir is not None:
-        search_path.prepend("command-line", f"file://{os.path.abspath(args.config_dir)}", SearchPathQuery("schema"))
-    GlobalHydra.instance().clear()
-    try:
-        composed = Hydra.create_main_hydra2(task_name="check", config_search_path=search_path).compose_config(
-            config_name=args.config_name or config_name,
-            overrides=args.overrides,
-            run_mode=RunMode.MULTIRUN if args.multirun else RunMode.RUN,
-            with_log_configuration=False,
-        )
-    except (OmegaConfBaseException, HydraException, yaml.YAMLError) as err:  # hydra.main: several lines or a traceback
-        raise composition_error(err) from None
-    finally:
-        GlobalHydra.instance().clear()
-    check_hydra_node(
-        {
-            section: _checked_values(composed.hydra._get_node(section))
-            for section in ("callbacks", "job_logging", "hydra_logging")
-            if section in composed.hydra
-        }
-    )
+    return main
 
 
 def stage_main(stage: Stage, config_name: str = "config"):
@@ -348,23 +319,57 @@ def stage_main(stage: Stage, config_name: str = "config"):
         >>> from torchrl_fusion.pipeline.stages import TRAIN_TASK
         >>> main = stage_main(TRAIN_TASK)  # in recipes/train_task.py; main() reads sys.argv
     """
-    import hydra
-
     if not isinstance(stage, Stage):
         raise TypeError(f"stage_main runs a Stage, got {stage!r}.")
 
     def task(cfg) -> None:
         run_stage(stage, cfg)
 
-    task.__module__ = "__main__"  # hydra names the job after the calling script
-    hydra_main = hydra.main(config_path=CONFIG_PATH, config_name=config_name, version_base=None)(task)
+    return _hydra_command(task, config_name)
 
-    def main() -> None:
-        try:
-            _check_hydra_node(sys.argv[1:], config_name, sys.argv[0])
-        except ConfigError as err:
-            print(f"error: {err}", file=sys.stderr)
-            sys.exit(2)
-        hydra_main()
 
-    return main
+def driver_main(run: Callable[[dict, list, dict], None], config_name: str, section: str):
+    """The command line of a recipe that drives many runs (``recipes/reproduce.py``, ``recipes/tune_fusion.py``):
+    ``hydra.main`` over the package's ``config_name`` — the pipeline's schema with the driver's ``section``
+    (:mod:`~torchrl_fusion.pipeline.config.drivers`) —, calling ``run(settings, overrides, backend)``: the section's
+    settings (checked), the command line's overrides for every run the driver loads
+    (:func:`~torchrl_fusion.pipeline.config.run_overrides`) and the ``backend`` section. Refusals and Ctrl-C end as
+    :func:`recipe_main` ends them.
+
+    Examples:
+        >>> def run(settings, overrides, backend): ...
+        >>> main = driver_main(run, "reproduce", "reproduce")  # in recipes/reproduce.py; main() reads sys.argv
+    """
+    if section not in ("reproduce", "tune"):
+        raise ValueError(f"driver_main drives the reproduce or tune section, got {section!r}.")
+
+    def task(cfg) -> None:
+        from hydra.core.hydra_config import HydraConfig
+        from omegaconf import OmegaConf
+
+        from torchrl_fusion.pipeline.config import run_overrides
+
+        def body() -> None:
+            try:
+                getattr(_checked_object(cfg), section).check()
+                settings = OmegaConf.to_container(cfg[section], resolve=True)
+                run(settings, run_overrides(HydraConfig.get().overrides.task), OmegaConf.to_container(cfg.backend))
+            except ConfigError as err:  # a setting of the driver's or of a run it loads: one line, exit 2
+                raise SystemExit(str(err)) from None
+
+        recipe_main(body)
+
+    return _hydra_command(task, config_name, {"reproduce": ReproduceConfig, "tune": TuneConfig}[section])
+
+
+def _checked_object(cfg):
+    """The composed config as its schema's dataclass (every section's ``__post_init__`` checks run)."""
+    from omegaconf import OmegaConf
+    from omegaconf.errors import OmegaConfBaseException
+
+    try:
+        return OmegaConf.to_object(cfg)
+    except OmegaConfBaseException as err:
+        from torchrl_fusion.pipeline.config.messages import one_line
+
+        raise ConfigError(one_line(err)) from None

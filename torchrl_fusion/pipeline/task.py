@@ -148,7 +148,7 @@ def resume_task(run: RunDirectory, config: dict, actor, loss, optimizer, target_
             raise FileNotFoundError(
                 f"{checkpoint} is a complete task checkpoint but its trajectory storage ({run.own_trajectories}) is "
                 f"missing: the stored episodes are what the user scores. Restore them (recipes/reproduce.py "
-                f"--regenerate-trajectories for a committed results/ run), or retrain from scratch with "
+                f"reproduce.regenerate_trajectories=true for a committed results/ run), or retrain from scratch with "
                 f"task.resume=false (which deletes the checkpoint)."
             )
         progress_checkpoint.unlink(missing_ok=True)  # progress without its trajectories cannot be resumed

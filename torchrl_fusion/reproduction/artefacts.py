@@ -45,7 +45,7 @@ def regenerate_trajectories(only: list[str] | None = None, results_dir: str | Pa
     into the run only when the retrained weights equal the committed ones bit for bit, which shows that the same
     episodes were collected — those the committed intent models and MORL baselines were trained on. Training is
     deterministic for a given CPU and thread count; on another, the weights differ and this is an error naming the
-    largest difference (nothing is moved; retrain the tables from scratch with ``--train`` instead).
+    largest difference (nothing is moved; retrain the tables from scratch with ``reproduce.train=true`` instead).
 
     Returns ``{"folder/run": stored episodes}``.
     """
@@ -63,7 +63,9 @@ def regenerate_trajectories(only: list[str] | None = None, results_dir: str | Pa
             log(f"[{name}] has its trajectories; nothing to do")
             continue
         if not checkpoint.exists():
-            raise FileNotFoundError(f"{checkpoint} is missing: train {name} with --train (nothing to regenerate).")
+            raise FileNotFoundError(
+                f"{checkpoint} is missing: train {name} with reproduce.train=true (nothing to regenerate)."
+            )
         scratch = run_dir.parent / f".{run_dir.name}.regenerate"
         shutil.rmtree(scratch, ignore_errors=True)
         scratch_config = copy.deepcopy(config)
@@ -78,7 +80,7 @@ def regenerate_trajectories(only: list[str] | None = None, results_dir: str | Pa
                 f"{name}: the retrained task policy differs from the committed one (largest weight difference {worst:.3g}, "
                 f"frames {again['frames']} vs {committed['frames']}), so its episodes are not those the committed models "
                 f"were trained on; nothing was moved ({scratch} kept for inspection). This CPU or thread count differs "
-                f"from the one that trained it: retrain the tables from scratch (delete their checkpoints, --train)."
+                f"from the one that trained it: retrain the tables from scratch (delete their checkpoints, reproduce.train=true)."
             )
         os.replace(scratch / "trajectories", run_dir / "trajectories")
         shutil.rmtree(scratch)

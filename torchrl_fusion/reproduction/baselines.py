@@ -23,7 +23,7 @@ _FUSION_FREE = tuple(FUSION_FREE_CHECKPOINTS)
 def _dqn_inputs(config: dict) -> dict:
     """What DQN's greedy episodes depend on: the task checkpoint, the env (``num_workers`` included: it seeds the
     workers) and the evaluation's seeds and lengths — as the run was evaluated (its ``config_evaluate.yaml``, which
-    holds command-line overrides such as ``--set env.num_workers=1``), else as configured."""
+    holds command-line overrides such as ``env.num_workers=1``), else as configured."""
     saved = RunDirectory(config).path / "config_evaluate.yaml"
     evaluated = yaml.safe_load(saved.read_text()) if saved.exists() else config
     # The task checkpoint where the run finds it now (whether it changed since is retrained_since's question).

@@ -77,9 +77,10 @@ def render_table(table: dict, runs: list[dict]) -> str:
     out += [
         "Regenerate (evaluation only, from the committed checkpoints):",
         "",
-        f"    .venv/bin/python recipes/reproduce.py --only {table['folder']}",
+        f"    .venv/bin/python recipes/reproduce.py 'reproduce.only=[{table['folder']}]'",
         "",
-        "Retrain what is missing, then evaluate: add `--train` (deletes nothing; delete a run's checkpoints to retrain it).",
+        "Retrain what is missing, then evaluate: add `reproduce.train=true` (deletes nothing; delete a run's checkpoints to "
+        "retrain it).",
         "",
     ]
     out += [
@@ -107,7 +108,9 @@ def render_table(table: dict, runs: list[dict]) -> str:
                 cells.append(paper.get(method, {}).get(name, "--"))
             out.append("| " + " | ".join(cells) + " |")
         out.append("")
-        fusion = {**config["fusion"], **(run.get("fusion") or {})}  # the values evaluated (calibrated ones included)
+        # The values evaluated (calibrated ones included); an evaluation recorded before intent_values and budget
+        # existed ran on the trained model's values without a budget, whatever today's defaults say.
+        fusion = {**config["fusion"], "intent_values": "rudder", "budget": None, **(run.get("fusion") or {})}
         resolved = {**config, "fusion": fusion}
         out.append(
             f"Scale: {evaluate_cfg['seeds']} seeds × {evaluate_cfg['episodes']} episodes (seeds {evaluate_cfg['seed']}…"
@@ -143,7 +146,7 @@ def render_table(table: dict, runs: list[dict]) -> str:
             out += [
                 "",
                 f"**Stale**: {_stale_text(stale)}; these rows describe the earlier checkpoints and get no verdict. "
-                f"Re-evaluate: `.venv/bin/python recipes/reproduce.py --only {table['folder']}/{run['name']}`.",
+                f"Re-evaluate: `.venv/bin/python recipes/reproduce.py 'reproduce.only=[{table['folder']}/{run['name']}]'`.",
             ]
         if check:
             out += [

@@ -18,6 +18,7 @@ Examples:
 """
 
 from torchrl_fusion.pipeline.config.checks import MAX_SEED, ConfigError
+from torchrl_fusion.pipeline.config.drivers import ReproduceConfig, TuneConfig, run_overrides
 from torchrl_fusion.pipeline.config.fusion import (
     FUSION_SETTINGS,
     INTENT_VALUES,
@@ -85,15 +86,18 @@ __all__ = [
     "PAPER_FUSION",
     "PipelineConfig",
     "RETENTION_ESTIMATORS",
+    "ReproduceConfig",
     "RunConfig",
     "SELECTIONS",
     "TaskConfig",
+    "TuneConfig",
     "VAEConfig",
     "apply_overrides",
     "composition_error",
     "episodes_to_label",
     "user_labels_file",
     "load_config",
+    "run_overrides",
     "save_config",
     "validate",
 ]

@@ -56,11 +56,11 @@ def validate(config) -> dict:
         raise ConfigError(one_line(err)) from None
 
 
-def composition_error(err: BaseException) -> ConfigError:
+def composition_error(err: BaseException, schema: type = PipelineConfig) -> ConfigError:
     """Hydra's error composing a config (an override that does not parse or merge, a config group option or file
-    that does not exist) as one line, with the nearest keys for an unknown one."""
+    that does not exist) as one line, with the nearest keys of ``schema`` for an unknown one."""
     unknown = key_error_in(err)
-    return ConfigError(one_line(err) + (nearest_keys(unknown, PipelineConfig)[1] if unknown is not None else ""))
+    return ConfigError(one_line(err) + (nearest_keys(unknown, schema)[1] if unknown is not None else ""))
 
 
 def load_config(name: str | Path = "config", overrides: Sequence[str] = ()) -> dict:

@@ -1,0 +1,54 @@
+"""recipes/reproduce.py and recipes/tune_fusion.py take hydra overrides as the stage recipes do: their own section,
+``backend``, and every other override applied to each run they load."""
+
+from pathlib import Path
+
+import pytest
+import recipe_runs
+
+from torchrl_fusion.pipeline.config import run_overrides
+
+REPO = Path(__file__).resolve().parents[1]
+REPRODUCE = str(REPO / "recipes" / "reproduce.py")
+
+
+@pytest.fixture
+def in_repo(monkeypatch):
+    monkeypatch.chdir(REPO)  # the recipe moves to the repository root; the test's directory comes back afterwards
+
+
+def test_overrides_for_the_runs_leave_out_the_drivers_own_sections():
+    given = ["reproduce.only=[grid]", "evaluate.seeds=2", "backend.name=ray", "tune.seed=3", "env=pong", "~run.logger"]
+    assert run_overrides(given) == ["evaluate.seeds=2", "env=pong", "~run.logger"]
+
+
+def test_reproduce_refuses_in_one_line(monkeypatch, capsys, in_repo):
+    refused = recipe_runs.refused
+    assert "did you mean reproduce.only" in refused(monkeypatch, capsys, REPRODUCE, "reproduce.onl=[grid]")
+    assert "did you mean evaluate.seeds" in refused(monkeypatch, capsys, REPRODUCE, "evaluate.sedes=2")
+    assert "backend.name = 'nope' is not a backend" in refused(monkeypatch, capsys, REPRODUCE, "backend.name=nope")
+    assert "reproduce.only names no table" in refused(monkeypatch, capsys, REPRODUCE, "reproduce.only=[]")
+    unknown = refused(monkeypatch, capsys, REPRODUCE, "reproduce.only=[nosuchtable]", "reproduce.evaluate=false")
+    assert "nosuchtable" in unknown
+
+
+def test_reproduce_hands_its_settings_and_the_runs_overrides_to_the_driver(monkeypatch, capsys, in_repo):
+    import torchrl_fusion.reproduction as reproduction
+    from torchrl_fusion.backends import LocalBackend
+
+    calls = []
+    monkeypatch.setattr(reproduction, "reproduce", lambda *args, **kwargs: calls.append((args, kwargs)))
+    recipe_runs.run_recipe(
+        monkeypatch,
+        REPRODUCE,
+        "reproduce.only=[grid_table2,pong_table5/preference]",
+        "reproduce.train=true",
+        "evaluate.seeds=2",
+        "env.num_workers=1",
+    )
+    ((args, kwargs),) = calls
+    assert args == (["grid_table2", "pong_table5/preference"],)
+    assert kwargs["train"] and kwargs["evaluate_runs"]
+    assert kwargs["overrides"] == ["evaluate.seeds=2", "env.num_workers=1"]
+    assert isinstance(kwargs["backend"], LocalBackend)
+    assert "reproduce:" in capsys.readouterr().out
