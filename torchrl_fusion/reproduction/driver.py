@@ -20,7 +20,7 @@ from torchrl_fusion.pipeline.run import RunDirectory
 from torchrl_fusion.pipeline.task import train_task
 from torchrl_fusion.reproduction.artefacts import write_checkpoint_manifest
 from torchrl_fusion.reproduction.baselines import _with_borrowed_baselines
-from torchrl_fusion.reproduction.manifest import RESULTS_DIR, expand_sweeps, run_config
+from torchrl_fusion.reproduction.manifest import RESULTS_DIR, configs_loaded_once, expand_sweeps, run_config
 from torchrl_fusion.reproduction.render import _training_summary, render_calibration, render_summary, render_table
 
 __all__ = ["reproduce"]
@@ -106,6 +106,11 @@ def reproduce(
         >>> from torchrl_fusion.backends import RayBackend
         >>> reproduce(["grid_table2"], backend=RayBackend(num_cpus=2))  # doctest: +SKIP
     """
+    with configs_loaded_once():
+        return _reproduce(only, train, evaluate_runs, overrides, results_dir, backend, log)
+
+
+def _reproduce(only, train, evaluate_runs, overrides, results_dir, backend, log) -> dict:
     results_dir = Path(results_dir)
     backend = backend or LocalBackend()
     manifest_path = results_dir / "manifest.yaml"

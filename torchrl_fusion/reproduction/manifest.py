@@ -2,14 +2,17 @@
 
 from __future__ import annotations
 
+import copy
 import os
+from contextlib import contextmanager
+from contextvars import ContextVar
 from pathlib import Path
 
 import yaml
 
 from torchrl_fusion.pipeline.config import load_config
 
-__all__ = ["RESULTS_DIR", "expand_sweeps", "run_config"]
+__all__ = ["RESULTS_DIR", "configs_loaded_once", "expand_sweeps", "run_config"]
 
 
 RESULTS_DIR = Path(__file__).resolve().parents[2] / "results"
@@ -47,21 +50,46 @@ def expand_sweeps(table: dict) -> list[dict]:
     return runs
 
 
+_LOADED: ContextVar[dict | None] = ContextVar("loaded_run_configs", default=None)
+
+
+@contextmanager
+def configs_loaded_once():
+    """Within it, :func:`run_config` composes each file with each set of overrides once and hands out copies: a
+    reproduction reads every run's config several times (its units, the borrowed baselines, ``SUMMARY.md``,
+    ``CALIBRATION.md``), at about half a second a composition."""
+    token = _LOADED.set({})
+    try:
+        yield
+    finally:
+        _LOADED.reset(token)
+
+
+def _load(path: Path, overrides) -> dict:
+    loaded = _LOADED.get()
+    if loaded is None:
+        return load_config(path, overrides)
+    key = (str(Path(path).resolve()), tuple(overrides))
+    if key not in loaded:
+        loaded[key] = load_config(path, overrides)
+    return copy.deepcopy(loaded[key])
+
+
 def run_config(results_dir: Path, folder: str, spec: dict, overrides=()) -> tuple[dict, str]:
     """A run's config and how to cite it: ``<folder>/<name>.yaml``, or ``base`` + ``overrides`` with
     ``run.dir = <results>/<folder>/<name>`` and ``run.inherit`` = the base's run dir and what the base inherits."""
     if "base" not in spec:
         path = results_dir / folder / f"{spec['name']}.yaml"
-        return load_config(path, overrides), f"`{results_dir.name}/{folder}/{spec['name']}.yaml`"
+        return _load(path, overrides), f"`{results_dir.name}/{folder}/{spec['name']}.yaml`"
     base_path = (results_dir / folder / spec["base"]).resolve()
-    base = load_config(base_path)
+    base = _load(base_path, ())
     inherit = [base["run"]["dir"], *base["run"]["inherit"]]
     # Run dirs are <results>/<table>/<run>, relative to the working directory: the base's, with this folder and name.
     run_dir = (Path(base["run"]["dir"]).parent.parent / folder / spec["name"]).as_posix()
     own = [*spec.get("overrides", []), f"run.dir={run_dir}", f"run.inherit=[{','.join(inherit)}]"]
     base_cite = os.path.normpath(f"{results_dir.name}/{folder}/{spec['base']}")
     cite = f"`{base_cite}` with `{' '.join(spec.get('overrides', []))}`"
-    return load_config(base_path, [*own, *overrides]), cite
+    return _load(base_path, [*own, *overrides]), cite
 
 
 def _selected_runs(results_dir: Path, only) -> list[tuple[str, dict]]:
