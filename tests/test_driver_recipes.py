@@ -52,3 +52,17 @@ def test_reproduce_hands_its_settings_and_the_runs_overrides_to_the_driver(monke
     assert kwargs["overrides"] == ["evaluate.seeds=2", "env.num_workers=1"]
     assert isinstance(kwargs["backend"], LocalBackend)
     assert "reproduce:" in capsys.readouterr().out
+
+
+def test_ctrl_c_stops_reproduce_with_130_and_says_how_to_resume(monkeypatch, capsys, in_repo):
+    import torchrl_fusion.reproduction as reproduction
+
+    def interrupted(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(reproduction, "reproduce", interrupted)
+    with pytest.raises(SystemExit) as exit_:
+        recipe_runs.run_recipe(monkeypatch, REPRODUCE, "reproduce.only=[grid_table2]")
+    assert exit_.value.code == 130
+    err = capsys.readouterr().err
+    assert "Run the same command again to resume" in err and "Traceback" not in err

@@ -356,10 +356,23 @@ def driver_main(run: Callable[[dict, list, dict], None], config_name: str, secti
                 run(settings, run_overrides(HydraConfig.get().overrides.task), OmegaConf.to_container(cfg.backend))
             except ConfigError as err:  # a setting of the driver's or of a run it loads: one line, exit 2
                 raise SystemExit(str(err)) from None
+            except KeyboardInterrupt:
+                if _debug():
+                    raise
+                print(f"\ninterrupted: {_INTERRUPTED[section]}", file=sys.stderr)
+                sys.exit(130)
 
         recipe_main(body)
 
     return _hydra_command(task, config_name, {"reproduce": ReproduceConfig, "tune": TuneConfig}[section])
+
+
+_INTERRUPTED = {
+    "reproduce": "reproduce stopped; the stages it trained and the evaluation units it finished are kept in the runs' "
+    "directories. Run the same command again to resume.",
+    "tune": "tune_fusion stopped; its rows are printed at the end, so none was written. Run the same command again.",
+}
+"""What a driver's Ctrl-C leaves, in one line (exit 130)."""
 
 
 def _checked_object(cfg):
