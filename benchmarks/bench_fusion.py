@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import time
 
 import torch
@@ -16,7 +17,7 @@ from torchrl_fusion.pipeline.actors import build_actor
 from torchrl_fusion.pipeline.calibration import resolve_fusion_settings
 from torchrl_fusion.pipeline.factories import make_intent_model, make_qvalue_actor, registration
 from torchrl_fusion.pipeline.fusion_settings import FusionTransforms
-from torchrl_fusion.transforms import DynamicTemperature
+from torchrl_fusion.transforms import DynamicTemperature, TaskBudgetTracker
 
 
 def _inputs(config: dict, batch: int) -> TensorDict:
@@ -47,7 +48,10 @@ def per_step_overhead(batches=(1, 64, 1024), repeats=7) -> list[dict]:
         greedy = make_qvalue_actor(config)
         intent = make_intent_model(config, VAE() if setting.startswith("grid") else None)
         fused = build_actor(settings, "dynamic", greedy, intent)
+        # The same actor choosing within a task-advantage budget (fusion.budget), with the transform that carries it.
+        budgeted = build_actor(dataclasses.replace(settings, budget=0.95), "dynamic", greedy, intent)
         transform = DynamicTemperature(settings.t_min, settings.t_max)
+        tracker = TaskBudgetTracker()
         for batch in batches:
             td = _inputs(config, batch)
 
@@ -60,9 +64,16 @@ def per_step_overhead(batches=(1, 64, 1024), repeats=7) -> list[dict]:
                     out = fused(td.copy())
                     transform._step(out, out.empty())
 
+            def run_budgeted():
+                with torch.no_grad():
+                    out = budgeted(td.copy())
+                    next_td = transform._step(out, out.empty())
+                    tracker._step(out, next_td)
+
             inner = 1 if batch >= 1024 else 10
             t_greedy = median_seconds(run_greedy, repeats=repeats, inner=inner)
             t_fused = median_seconds(run_fused, repeats=repeats, inner=inner)
+            t_budgeted = median_seconds(run_budgeted, repeats=repeats, inner=inner)
             rows.append(
                 {
                     "setting": setting,
@@ -70,6 +81,8 @@ def per_step_overhead(batches=(1, 64, 1024), repeats=7) -> list[dict]:
                     "greedy_ms": 1e3 * t_greedy,
                     "fused_ms": 1e3 * t_fused,
                     "ratio": t_fused / t_greedy,
+                    "fused_with_budget_ms": 1e3 * t_budgeted,
+                    "budget_ms": 1e3 * (t_budgeted - t_fused),
                 }
             )
     return rows
@@ -163,6 +176,10 @@ def overhead_beyond_networks(batches=(1, 1024), repeats=15) -> list[dict]:
 
 
 if __name__ == "__main__":
+    import argparse
     import json
 
-    print(json.dumps(overhead_beyond_networks(), indent=2))
+    parser = argparse.ArgumentParser(description="one benchmark of this module, printed as JSON")
+    parser.add_argument("what", nargs="?", default="beyond", choices=["beyond", "per_step"])
+    what = parser.parse_args().what
+    print(json.dumps(overhead_beyond_networks() if what == "beyond" else per_step_overhead(), indent=2))

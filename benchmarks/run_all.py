@@ -41,7 +41,7 @@ def main() -> None:
     for row in results["fusion_overhead"]:
         print(
             f"   {row['setting']:<12} batch {row['batch']:>5}: greedy {row['greedy_ms']:8.3f} ms, fused {row['fused_ms']:8.3f} ms, "
-            f"ratio {row['ratio']:.2f}"
+            f"ratio {row['ratio']:.2f}; with a task-advantage budget {row['fused_with_budget_ms']:8.3f} ms"
             + ("   (target <= 2.0)" if row["setting"] == "grid pixels" and row["batch"] == 1024 else "")
         )
     beyond = results["fusion_overhead_beyond_networks"] = bench_fusion.overhead_beyond_networks(
