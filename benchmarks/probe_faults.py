@@ -407,11 +407,9 @@ def probes() -> list[Probe]:
         "tune_fusion: reported seeds": [
             python,
             str(REPO / "recipes/tune_fusion.py"),
-            "quickstart",
-            "--seed",
-            "100",
-            "--grid",
-            "fusion.t_min=0.1",
+            "tune.config=quickstart",
+            "tune.seed=100",
+            "tune.grid={fusion.t_min: [0.1]}",
         ],
         "inspect_intent: bad --compare": [
             python,
