@@ -12,7 +12,7 @@ seeds ``tune.seed … tune.seed + tune.seeds − 1`` must not overlap the config
 ones): a setting chosen on the seeds it is reported on would be a result tuned by interaction on the test sample. Every
 other override (``fusion.budget=null``) applies to every point, checked against the pipeline's schema as a stage
 recipe's overrides are. Prints one markdown row per grid point (and per baseline): every metric's mean over the seeds
-with its 95 % interval.
+with its 95 % interval; ``tune.out`` holds the same with every seed's value, in seed order.
 """
 
 import itertools
@@ -66,9 +66,11 @@ def run(tune: dict, overrides: list[str], backend: dict) -> None:
             units.append(WorkUnit(f"{label} seed {first + index}", evaluation_unit, (config, method, index)))
     backend = make_backend(backend)
     started = time.perf_counter()
-    metrics: dict[str, list[dict]] = {}
+    by_seed: dict[str, dict[int, dict]] = {}
     for unit, result in backend.run(units, desc="tune"):
-        metrics.setdefault(unit.key.rsplit(" seed ", 1)[0], []).append(result["metrics"])
+        label, seed = unit.key.rsplit(" seed ", 1)
+        by_seed.setdefault(label, {})[int(seed)] = result["metrics"]
+    metrics = {label: [seeds_[s] for s in sorted(seeds_)] for label, seeds_ in by_seed.items()}  # in seed order
     names = list(next(iter(metrics.values()))[0])
     print(f"\n{config_path}: {seeds} seeds × {episodes} episodes (seeds {first}…{first + seeds - 1})")
     print("| setting | T_φ, T_min, T_max, η, m | " + " | ".join(names) + " |")
@@ -84,7 +86,17 @@ def run(tune: dict, overrides: list[str], backend: dict) -> None:
         stats = {name: _interval([m[name] for m in metrics[label]]) for name in names}
         cells = [f"{mean:.3f} [{low:.3f}, {high:.3f}]" for mean, low, high in stats.values()]
         print(f"| {label} | {settings if method == 'dynamic' else '—'} | " + " | ".join(cells) + " |")
-        out.append({"setting": label, "method": method, "fusion": fusion, "sources": sources, "metrics": stats})
+        per_seed = {name: [m[name] for m in metrics[label]] for name in names}  # seeds tune.seed, tune.seed + 1, ...
+        out.append(
+            {
+                "setting": label,
+                "method": method,
+                "fusion": fusion,
+                "sources": sources,
+                "metrics": stats,
+                "per_seed": per_seed,
+            }
+        )
     print(f"(* calibrated from stored data; {time.perf_counter() - started:.0f} s)")
     if tune["out"]:
         Path(tune["out"]).write_text(json.dumps(out, indent=2))
