@@ -25,11 +25,12 @@ evaluate:
   episodes: 300
   num_envs: 100
 fusion:
-  # Chosen on evaluation seeds 500-501 (2 × 100 games), never on the reported seeds 100-109, by the rule "the most
-  # desired percent among the settings that keep ≥ 95 % of DQN's score there" (DQN 0.693): REPRODUCTION.md, Pong,
-  # `recipes/tune_fusion.py` grids. The intent model restarts every 50 steps (fusion.intent_window: snippet).
+  # Chosen on tuning seeds 700-704 (5 × 300 games), never on the reported seeds 100-109, by the rule "the most desired
+  # percent among the settings whose retention (per seed, over DQN's on that seed) has a 95 % interval at or above
+  # 0.95": REPRODUCTION.md, Pong, "Hand settings at the larger tuning sample". T_φ, T_min and m from the earlier
+  # grids on seeds 500-501. The intent model restarts every 50 steps (fusion.intent_window: snippet).
   t_task: 0.005
   t_min: 0.1
-  t_max: 0.3
+  t_max: 0.5
   eta: 5.0
   slope: 1.0

@@ -3,6 +3,7 @@ run:
   logger: csv
   inherit:
   - results/pong/task
+  threads: null
 env:
   registration:
     _target_: torchrl_fusion.envs.registrations.pong
@@ -40,6 +41,9 @@ task:
   eval_every: 20
   eval_episodes: 8
   storage_steps: 1000000
+  policy: null
+  policy_sha256: null
+  episodes: null
 vae:
   updates: 2000
   batch_size: 128
@@ -52,9 +56,14 @@ intent:
   mode: preference
   wish: null
   feedback: graded
+  pairs: null
   snippet_length: 50
   features: observation
   score_file: null
+  pair_file: null
+  noise: null
+  active: null
+  holdout: null
   hidden_size: 64
   updates: 3000
   batch_size: 64
@@ -80,14 +89,26 @@ fusion:
     task_decides: 0.75
     slope_factor: 0.3
     eta_rule: zero
+    select: predicted
+    retention_budget: 0.95
+    fitted_updates: 3000
+    prediction_gamma: null
+    retention_estimator: joint
+    prediction_fits: 3
+    prediction_horizon: null
+    adherence_estimator: fitted
   t_task: 0.005
   t_min: 0.1
-  t_max: 0.3
+  t_max: 0.5
   eta: 5.0
   slope: 1.0
   static_temperature: null
   operator: geometric
   intent_window: snippet
+  intent_values: auto
+  continuation_updates: 3000
+  budget: null
+  budget_floor: null
 evaluate:
   methods:
   - dqn
@@ -103,10 +124,13 @@ evaluate:
 label:
   host: 127.0.0.1
   port: 8000
+  allowed_hosts: null
   episodes: null
   score_min: 0.0
   score_max: 1.0
   max_frames: 300
+  order: draw
+  refit_every: 10
 backend:
   name: local
   address: null
