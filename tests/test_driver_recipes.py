@@ -66,3 +66,20 @@ def test_ctrl_c_stops_reproduce_with_130_and_says_how_to_resume(monkeypatch, cap
     assert exit_.value.code == 130
     err = capsys.readouterr().err
     assert "Run the same command again to resume" in err and "Traceback" not in err
+
+
+def test_a_reproduction_composes_each_run_config_once_and_hands_out_copies(monkeypatch):
+    from torchrl_fusion.reproduction import manifest
+
+    calls = []
+    real = manifest.load_config
+    monkeypatch.setattr(manifest, "load_config", lambda *args: calls.append(args) or real(*args))
+    results, spec = REPO / "results", {"name": "preference"}
+    with manifest.configs_loaded_once():
+        first, _ = manifest.run_config(results, "grid_table2", spec)
+        first["fusion"]["t_max"] = -1.0  # a caller's change stays in its copy
+        second, _ = manifest.run_config(results, "grid_table2", spec)
+        other, _ = manifest.run_config(results, "grid_table2", spec, ["evaluate.seeds=2"])
+    assert len(calls) == 2 and second["fusion"]["t_max"] == 0.5 and other["evaluate"]["seeds"] == 2
+    manifest.run_config(results, "grid_table2", spec)  # outside a reproduction: composed afresh
+    assert len(calls) == 3
